@@ -1,0 +1,136 @@
+"""Generated furniture: each builder returns parts in a local frame whose footprint is
+centred on the origin, standing on z = 0, with its front facing +y (its back against a wall).
+
+Sizes are typical catalogue sizes in metres, jittered per seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import meshes
+from .types import Mesh
+
+# Kinds whose back goes against a wall; the others stand free in the room.
+WALL_KINDS = ("sofa", "shelf", "cabinet", "bed", "desk")
+
+# Material slot roles used by the builders; room.py binds each role to a scene material.
+ROLES = ("wood", "fabric", "metal", "bedding", "books")
+
+
+@dataclass(frozen=True, eq=False)
+class FurniturePiece:
+    kind: str
+    size: tuple[float, float, float]  # width (x), depth (y), height (z)
+    mesh: Mesh  # local frame; face_material indexes ``roles``
+    roles: tuple[str, ...]
+
+
+def _jitter(rng: np.random.Generator, value: float, rel: float = 0.1) -> float:
+    return float(value * rng.uniform(1.0 - rel, 1.0 + rel))
+
+
+def _legs(w: float, d: float, h: float, thick: float, material: int) -> list[Mesh]:
+    xs, ys = (-w / 2 + thick, w / 2 - thick), (-d / 2 + thick, d / 2 - thick)
+    return [meshes.box([x - thick / 2, y - thick / 2, 0], [x + thick / 2, y + thick / 2, h], material) for x in xs for y in ys]
+
+
+def _table(rng, w=None, d=None, h=0.75) -> FurniturePiece:
+    w = w or _jitter(rng, 1.4, 0.2)
+    d = d or _jitter(rng, 0.85, 0.1)
+    top = 0.04
+    parts = [meshes.box([-w / 2, -d / 2, h - top], [w / 2, d / 2, h], 0)] + _legs(w, d, h - top, 0.06, 0)
+    return FurniturePiece("table", (w, d, h), meshes.merge(parts), ("wood",))
+
+
+def _desk(rng) -> FurniturePiece:
+    w, d, h = _jitter(rng, 1.4, 0.1), _jitter(rng, 0.7, 0.08), 0.75
+    parts = [meshes.box([-w / 2, -d / 2, h - 0.035], [w / 2, d / 2, h], 0)]
+    parts += [meshes.box([w / 2 - 0.45, -d / 2 + 0.02, 0], [w / 2 - 0.02, d / 2 - 0.02, h - 0.035], 0)]  # drawer block
+    parts += [meshes.box([-w / 2 + 0.02, -d / 2 + 0.02, 0], [-w / 2 + 0.06, d / 2 - 0.02, h - 0.035], 0)]  # side panel
+    parts += [meshes.box([w / 2 - 0.3, d / 2 - 0.02, h * z], [w / 2 - 0.15, d / 2 + 0.005, h * z + 0.02], 1) for z in (0.3, 0.6)]
+    return FurniturePiece("desk", (w, d, h), meshes.merge(parts), ("wood", "metal"))
+
+
+def _chair(rng) -> FurniturePiece:
+    w, d, h, seat = _jitter(rng, 0.46, 0.05), _jitter(rng, 0.48, 0.05), _jitter(rng, 0.9, 0.05), 0.46
+    parts = [meshes.box([-w / 2, -d / 2, seat - 0.04], [w / 2, d / 2, seat], 0)] + _legs(w, d, seat - 0.04, 0.04, 0)
+    parts.append(meshes.box([-w / 2, -d / 2, seat], [w / 2, -d / 2 + 0.04, h], 0))  # backrest
+    return FurniturePiece("chair", (w, d, h), meshes.merge(parts), ("wood",))
+
+
+def _sofa(rng) -> FurniturePiece:
+    w, d, h = _jitter(rng, 2.0, 0.15), _jitter(rng, 0.9, 0.08), _jitter(rng, 0.85, 0.05)
+    arm, back = 0.18, 0.2
+    parts = [
+        meshes.box([-w / 2, -d / 2, 0.08], [w / 2, d / 2, 0.4], 0),  # base
+        meshes.box([-w / 2 + arm, -d / 2 + back, 0.4], [w / 2 - arm, d / 2, 0.52], 0),  # seat cushion
+        meshes.box([-w / 2, -d / 2, 0.4], [w / 2, -d / 2 + back, h], 0),  # backrest
+        meshes.box([-w / 2, -d / 2, 0.4], [-w / 2 + arm, d / 2, 0.65], 0),  # arms
+        meshes.box([w / 2 - arm, -d / 2, 0.4], [w / 2, d / 2, 0.65], 0),
+    ]
+    parts += [meshes.box([x - 0.03, y - 0.03, 0], [x + 0.03, y + 0.03, 0.08], 1)
+              for x in (-w / 2 + 0.08, w / 2 - 0.08) for y in (-d / 2 + 0.08, d / 2 - 0.08)]
+    return FurniturePiece("sofa", (w, d, h), meshes.merge(parts), ("fabric", "metal"))
+
+
+def _shelf(rng) -> FurniturePiece:
+    w, d, h = _jitter(rng, 0.9, 0.15), _jitter(rng, 0.35, 0.1), _jitter(rng, 1.9, 0.1)
+    t = 0.025
+    parts = [
+        meshes.box([-w / 2, -d / 2, 0], [-w / 2 + t, d / 2, h], 0),
+        meshes.box([w / 2 - t, -d / 2, 0], [w / 2, d / 2, h], 0),
+        meshes.box([-w / 2, -d / 2, 0], [w / 2, -d / 2 + 0.01, h], 0),  # back panel
+    ]
+    n_boards = int(rng.integers(4, 6))
+    levels = np.linspace(0.0, h - t, n_boards + 1)
+    for z in levels:
+        parts.append(meshes.box([-w / 2 + t, -d / 2 + 0.01, z], [w / 2 - t, d / 2, z + t], 0))
+    for z0, z1 in zip(levels[:-1], levels[1:]):  # a row of books on most boards
+        if rng.random() < 0.25:
+            continue
+        x = -w / 2 + t + 0.01
+        while True:
+            bw, bh = rng.uniform(0.02, 0.05), min(rng.uniform(0.17, 0.3), z1 - z0 - t - 0.02)
+            if x + bw > w / 2 - t - 0.01 or bh < 0.05:
+                break
+            bd = rng.uniform(0.6, 0.9) * (d - 0.03)
+            parts.append(meshes.box([x, -d / 2 + 0.012, z0 + t], [x + bw, -d / 2 + 0.012 + bd, z0 + t + bh], 1))
+            x += bw + (rng.uniform(0.05, 0.2) if rng.random() < 0.1 else 0.002)
+    return FurniturePiece("shelf", (w, d, h), meshes.merge(parts), ("wood", "books"))
+
+
+def _cabinet(rng) -> FurniturePiece:
+    w, d, h = _jitter(rng, 1.0, 0.25), _jitter(rng, 0.45, 0.1), _jitter(rng, 0.85, 0.15)
+    parts = [meshes.box([-w / 2, -d / 2, 0.05], [w / 2, d / 2, h - 0.03], 0),
+             meshes.box([-w / 2 - 0.01, -d / 2, h - 0.03], [w / 2 + 0.01, d / 2 + 0.015, h], 0),
+             meshes.box([-w / 2 + 0.03, -d / 2 + 0.03, 0], [w / 2 - 0.03, d / 2 - 0.03, 0.05], 1)]
+    n_doors = 2 if w > 0.8 else 1
+    for i in range(n_doors):
+        x = -w / 2 + (i + 0.5) * w / n_doors + (0.35 if n_doors == 1 else (0.1 if i == 0 else -0.1)) * w / n_doors
+        parts.append(meshes.box([x - 0.01, d / 2, h * 0.55], [x + 0.01, d / 2 + 0.02, h * 0.75], 1))
+    return FurniturePiece("cabinet", (w, d, h), meshes.merge(parts), ("wood", "metal"))
+
+
+def _bed(rng) -> FurniturePiece:
+    w, d = _jitter(rng, 1.6, 0.12), _jitter(rng, 2.05, 0.03)
+    parts = [
+        meshes.box([-w / 2, -d / 2, 0], [w / 2, d / 2, 0.3], 0),  # frame
+        meshes.box([-w / 2, -d / 2, 0], [w / 2, -d / 2 + 0.06, 1.0], 0),  # headboard
+        meshes.box([-w / 2 + 0.03, -d / 2 + 0.06, 0.3], [w / 2 - 0.03, d / 2 - 0.03, 0.52], 1),  # mattress
+        meshes.box([-w / 2 + 0.1, -d / 2 + 0.1, 0.52], [-0.05, -d / 2 + 0.5, 0.64], 1),  # pillows
+        meshes.box([0.05, -d / 2 + 0.1, 0.52], [w / 2 - 0.1, -d / 2 + 0.5, 0.64], 1),
+    ]
+    return FurniturePiece("bed", (w, d, 1.0), meshes.merge(parts), ("wood", "bedding"))
+
+
+BUILDERS = {
+    "table": _table, "desk": _desk, "chair": _chair, "sofa": _sofa,
+    "shelf": _shelf, "cabinet": _cabinet, "bed": _bed,
+}
+
+
+def build_piece(kind: str, rng: np.random.Generator) -> FurniturePiece:
+    return BUILDERS[kind](rng)

@@ -1,0 +1,194 @@
+"""Plain data produced by assembly: what the scene contains, with no renderer in sight.
+
+Units: metres, world Z up. Colours are linear Rec.709 RGB in 0..1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+MATERIAL_KINDS = ("paint", "wood", "tile", "fabric", "metal", "plastic", "skin", "emissive")
+
+
+@dataclass(frozen=True)
+class Material:
+    """A procedural material. ``pattern_scale_m`` is the size of one pattern repeat
+    (plank width, tile size, weave or mottling size); textures are pinned to each
+    surface's rest position, so they move with the surface and flow can be checked
+    photometrically."""
+
+    name: str
+    kind: str
+    base_color: tuple[float, float, float]
+    secondary_color: tuple[float, float, float]
+    roughness: float = 0.5
+    pattern_scale_m: float = 0.2
+    metallic: float = 0.0
+    emission_strength: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in MATERIAL_KINDS:
+            raise ValueError(f"material {self.name!r}: unknown kind {self.kind!r}; known: {', '.join(MATERIAL_KINDS)}")
+        for c in (*self.base_color, *self.secondary_color):
+            if not 0.0 <= c <= 1.0:
+                raise ValueError(f"material {self.name!r}: colour components must be in [0, 1]")
+        if self.pattern_scale_m <= 0:
+            raise ValueError(f"material {self.name!r}: pattern_scale_m must be positive")
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    """Triangle mesh. ``face_material`` indexes the owning object's ``materials``."""
+
+    vertices: np.ndarray  # (V, 3) float64, metres
+    faces: np.ndarray  # (F, 3) int64
+    face_material: np.ndarray  # (F,) int64
+    smooth: bool = False
+
+    def __post_init__(self) -> None:
+        if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
+            raise ValueError(f"vertices must be (V, 3), got {self.vertices.shape}")
+        if self.faces.ndim != 2 or self.faces.shape[1] != 3:
+            raise ValueError(f"faces must be (F, 3) triangles, got {self.faces.shape}")
+        if self.faces.size and (self.faces.min() < 0 or self.faces.max() >= len(self.vertices)):
+            raise ValueError("faces index vertices that do not exist")
+        if self.face_material.shape != (len(self.faces),):
+            raise ValueError("face_material needs one entry per face")
+
+
+@dataclass(frozen=True, eq=False)
+class StaticObject:
+    """A rigid, motionless part of the scene (wall, floor, furniture, prop)."""
+
+    name: str
+    category: str
+    instance_id: int
+    mesh: Mesh
+    materials: tuple[str, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class Actor:
+    """A deforming, moving object with constant topology.
+
+    ``vertex_frames[k]`` holds the world positions of ``rest.vertices`` at frame ``k - 1``
+    (sampled one frame past each end of the sequence, like the camera path), so that the
+    renderer sees the true motion at the first and last frame. ``root_path[k]`` is the
+    actor's floor position at the same frames, and ``focus_height_m`` where a camera operator
+    would aim (chest height).
+    """
+
+    name: str
+    category: str
+    instance_id: int
+    rest: Mesh
+    materials: tuple[str, ...]
+    vertex_frames: np.ndarray  # (N+2, V, 3)
+    root_path: np.ndarray  # (N+2, 3)
+    focus_height_m: float
+
+    def __post_init__(self) -> None:
+        n_vertices = len(self.rest.vertices)
+        if self.vertex_frames.ndim != 3 or self.vertex_frames.shape[1:] != (n_vertices, 3):
+            raise ValueError(f"actor {self.name!r}: vertex_frames must be (N+2, {n_vertices}, 3)")
+        if self.root_path.shape != (self.vertex_frames.shape[0], 3):
+            raise ValueError(f"actor {self.name!r}: root_path must have one row per frame")
+
+
+@dataclass(frozen=True)
+class Light:
+    """``AREA`` lights are squares of side ``size_m`` facing straight down; ``POINT`` lights
+    are spheres of radius ``size_m``."""
+
+    name: str
+    kind: str
+    position: tuple[float, float, float]
+    size_m: float
+    power_w: float
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("AREA", "POINT"):
+            raise ValueError(f"light {self.name!r}: kind must be AREA or POINT, got {self.kind!r}")
+        if self.power_w <= 0 or self.size_m <= 0:
+            raise ValueError(f"light {self.name!r}: power and size must be positive")
+
+
+@dataclass(frozen=True, eq=False)
+class OccupancyGrid:
+    """Top-down map of the floor. ``clearance_m[r, c]`` is the distance from the centre of
+    cell (r, c) to the nearest wall or furniture footprint; 0 inside obstacles. Row r covers
+    y in [origin_y + r*cell, ...), column c covers x likewise."""
+
+    origin_xy: tuple[float, float]
+    cell_m: float
+    clearance_m: np.ndarray  # (rows, cols) float32
+
+    def clearance_at(self, xy: np.ndarray) -> np.ndarray:
+        """Clearance at points (..., 2); points outside the map have clearance 0."""
+        xy = np.asarray(xy, float)
+        cols = np.floor((xy[..., 0] - self.origin_xy[0]) / self.cell_m).astype(int)
+        rows = np.floor((xy[..., 1] - self.origin_xy[1]) / self.cell_m).astype(int)
+        n_rows, n_cols = self.clearance_m.shape
+        inside = (rows >= 0) & (rows < n_rows) & (cols >= 0) & (cols < n_cols)
+        out = np.zeros(xy.shape[:-1], np.float32)
+        out[inside] = self.clearance_m[rows[inside], cols[inside]]
+        return out
+
+    def free_cells_xy(self, min_clearance_m: float) -> np.ndarray:
+        """Centres (K, 2) of the cells with at least ``min_clearance_m`` of clearance."""
+        rows, cols = np.nonzero(self.clearance_m >= min_clearance_m)
+        return np.stack(
+            [self.origin_xy[0] + (cols + 0.5) * self.cell_m, self.origin_xy[1] + (rows + 0.5) * self.cell_m], axis=-1
+        )
+
+
+@dataclass(frozen=True)
+class AssetRecord:
+    """Where an asset came from and under which licence, for the sequence metadata."""
+
+    name: str
+    source: str
+    licence: str
+    attribution: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class AssembledScene:
+    name: str
+    seed: int
+    n_frames: int
+    fps: float
+    materials: dict[str, Material]
+    objects: tuple[StaticObject, ...]
+    actors: tuple[Actor, ...]
+    lights: tuple[Light, ...]
+    world_color: tuple[float, float, float]
+    world_strength: float
+    occupancy: OccupancyGrid
+    room_bounds: tuple[tuple[float, float, float], tuple[float, float, float]]  # interior min, max corner
+    assets: tuple[AssetRecord, ...]
+    params: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        ids = [o.instance_id for o in self.objects] + [a.instance_id for a in self.actors]
+        if len(set(ids)) != len(ids) or min(ids, default=1) < 1:
+            raise ValueError("instance ids must be unique and >= 1 (0 is the background)")
+        names = [o.name for o in self.objects] + [a.name for a in self.actors]
+        if len(set(names)) != len(names):
+            raise ValueError("object and actor names must be unique")
+        for owner in (*self.objects, *self.actors):
+            missing = [m for m in owner.materials if m not in self.materials]
+            if missing:
+                raise ValueError(f"{owner.name!r} uses undefined materials {missing}")
+        for actor in self.actors:
+            if actor.vertex_frames.shape[0] != self.n_frames + 2:
+                raise ValueError(f"actor {actor.name!r} must have n_frames + 2 vertex frames")
+
+    def instance_table(self) -> list[dict]:
+        """One row per instance id: name, category and whether it is a foreground actor."""
+        rows = [{"id": o.instance_id, "name": o.name, "category": o.category, "foreground": False} for o in self.objects]
+        rows += [{"id": a.instance_id, "name": a.name, "category": a.category, "foreground": True} for a in self.actors]
+        return sorted(rows, key=lambda r: r["id"])

@@ -1,0 +1,82 @@
+"""Procedural Cycles materials from assembly's ``Material`` records.
+
+Every pattern is driven by the mesh's ``rest_position`` attribute, so textures stay glued
+to deforming surfaces (flow can be checked photometrically) and need no UV maps.
+"""
+
+from __future__ import annotations
+
+from ...assembly.types import Material
+
+REST_ATTRIBUTE = "rest_position"
+
+
+def _ramp(nodes, links, fac_socket, low, high, lo_pos=0.0, hi_pos=1.0):
+    ramp = nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[0].position = lo_pos
+    ramp.color_ramp.elements[0].color = (*low, 1.0)
+    ramp.color_ramp.elements[1].position = hi_pos
+    ramp.color_ramp.elements[1].color = (*high, 1.0)
+    links.new(fac_socket, ramp.inputs["Factor"])
+    return ramp.outputs["Color"]
+
+
+def _pattern(nodes, links, material: Material, coords):
+    """(colour socket, height socket) of the material's pattern."""
+    scale = 1.0 / material.pattern_scale_m
+    low, high = material.secondary_color, material.base_color
+    kind = material.kind
+    if kind == "wood":
+        wave = nodes.new("ShaderNodeTexWave")
+        wave.wave_type = "BANDS"
+        wave.bands_direction = "X"
+        wave.inputs["Scale"].default_value = scale
+        wave.inputs["Distortion"].default_value = 6.0
+        wave.inputs["Detail"].default_value = 3.0
+        links.new(coords, wave.inputs["Vector"])
+        return _ramp(nodes, links, wave.outputs["Factor"], low, high), wave.outputs["Factor"]
+    if kind == "tile":
+        brick = nodes.new("ShaderNodeTexBrick")
+        brick.offset = 0.0
+        brick.inputs["Scale"].default_value = 1.0 / material.pattern_scale_m / 2.0
+        brick.inputs["Brick Width"].default_value = 1.0
+        brick.inputs["Row Height"].default_value = 1.0
+        brick.inputs["Mortar Size"].default_value = 0.015
+        brick.inputs["Color1"].default_value = (*high, 1.0)
+        brick.inputs["Color2"].default_value = (*[c * 0.9 for c in high], 1.0)
+        brick.inputs["Mortar"].default_value = (*low, 1.0)
+        links.new(coords, brick.inputs["Vector"])
+        return brick.outputs["Color"], brick.outputs["Factor"]
+    noise = nodes.new("ShaderNodeTexNoise")
+    noise.inputs["Scale"].default_value = scale
+    noise.inputs["Detail"].default_value = 8.0 if kind in ("fabric", "skin") else 4.0
+    noise.inputs["Roughness"].default_value = 0.6
+    links.new(coords, noise.inputs["Vector"])
+    # Paint keeps a gentle mottling; fabric and plastic show more contrast.
+    lo_pos, hi_pos = (0.3, 0.7) if kind in ("paint", "metal", "skin") else (0.35, 0.65)
+    return _ramp(nodes, links, noise.outputs["Factor"], low, high, lo_pos, hi_pos), noise.outputs["Factor"]
+
+
+def build_material(bpy, material: Material):
+    mat = bpy.data.materials.new(material.name)
+    tree = mat.node_tree
+    nodes, links = tree.nodes, tree.links
+    bsdf = nodes["Principled BSDF"]
+    if material.kind == "emissive":
+        bsdf.inputs["Emission Color"].default_value = (*material.base_color, 1.0)
+        bsdf.inputs["Emission Strength"].default_value = material.emission_strength
+        bsdf.inputs["Base Color"].default_value = (*material.base_color, 1.0)
+        return mat
+    attr = nodes.new("ShaderNodeAttribute")
+    attr.attribute_type = "GEOMETRY"
+    attr.attribute_name = REST_ATTRIBUTE
+    color, height = _pattern(nodes, links, material, attr.outputs["Vector"])
+    links.new(color, bsdf.inputs["Base Color"])
+    bump = nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value = 0.15 if material.kind in ("paint", "metal", "plastic") else 0.3
+    bump.inputs["Distance"].default_value = 0.002
+    links.new(height, bump.inputs["Height"])
+    links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    bsdf.inputs["Roughness"].default_value = material.roughness
+    bsdf.inputs["Metallic"].default_value = material.metallic
+    return mat

@@ -1,0 +1,61 @@
+"""Decoders for Cycles' render passes (plain numpy; facts in shared/reference/cycles_passes.md).
+
+Each pass is decoded in exactly one function here, and tests compare each with an
+independent computation (reprojection with the cameras).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...exr import read_exr_channels
+
+# Cycles writes 1e10 (65504 once stored as half float) where a camera ray hits nothing.
+NO_HIT_DEPTH = 6.0e4
+
+
+def decode_flow(vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward (t -> t+1) and backward (t -> t-1) flow in pixels, u right and v down.
+
+    Cycles' Vector pass (H, W, 4) holds, in raster pixels with y pointing UP,
+    R,G = p(t-1) - p(t) and B,A = p(t) - p(t+1). Rows of the array are top to bottom.
+    """
+    if vector.ndim != 3 or vector.shape[2] != 4:
+        raise ValueError(f"vector pass must be (H, W, 4), got {vector.shape}")
+    flow_fwd = np.stack([-vector[..., 2], vector[..., 3]], axis=-1)
+    flow_bwd = np.stack([vector[..., 0], -vector[..., 1]], axis=-1)
+    return flow_fwd.astype(np.float32), flow_bwd.astype(np.float32)
+
+
+def decode_depth(z: np.ndarray) -> np.ndarray:
+    """Planar depth in metres with pixels that hit nothing set to 0 (invalid)."""
+    depth = np.asarray(z, np.float32).copy()
+    depth[~np.isfinite(depth) | (depth >= NO_HIT_DEPTH) | (depth <= 0)] = 0.0
+    return depth
+
+
+def decode_instance_ids(index: np.ndarray) -> np.ndarray:
+    """Object-index pass (first sample, integers stored as floats) to uint16 ids; 0 = background."""
+    ids = np.rint(index)
+    if np.any(np.abs(index - ids) > 1e-3):
+        raise ValueError("object index pass holds non-integer values: it must come from the first sample only")
+    return ids.astype(np.uint16)
+
+
+def read_cycles_exr(path) -> dict[str, np.ndarray]:
+    """Passes of one view layer of a Cycles multilayer EXR, keyed by pass name:
+    'Combined' (H, W, 4), 'Depth' (H, W), 'Vector' (H, W, 4), 'Object Index' (H, W)."""
+    channels = read_exr_channels(path)
+    passes: dict[str, dict[str, np.ndarray]] = {}
+    for name, pixels in channels.items():
+        _layer, pass_name, *component = name.split(".")
+        passes.setdefault(pass_name, {})[component[0] if component else ""] = pixels
+    out = {}
+    for pass_name, comps in passes.items():
+        if "" in comps:  # interleaved (H, W, C) as the OpenEXR bindings return RGBA
+            out[pass_name] = comps[""]
+        elif set(comps) <= {"X", "Y", "Z", "W"} and len(comps) > 1:
+            out[pass_name] = np.stack([comps[c] for c in "XYZW" if c in comps], axis=-1)
+        else:
+            out[pass_name] = next(iter(comps.values()))
+    return out

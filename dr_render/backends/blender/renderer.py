@@ -1,0 +1,147 @@
+"""Cycles renderer for one sequence: one Blender scene, one render call per view and frame."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ...annotations import RenderedView
+from ...assembly.types import AssembledScene
+from ...cameras import VIEWS, StereoCameraPath
+from ...errors import DrRenderError
+from ...exr import read_exr_header
+from ...settings import RenderSettings
+from . import import_bpy
+from .passes import decode_depth, decode_flow, decode_instance_ids, read_cycles_exr
+from .scene_builder import FRAME_OFFSET, build_scene
+
+GPU_BACKENDS = ("OPTIX", "CUDA", "HIP", "ONEAPI", "METAL")
+
+
+@contextlib.contextmanager
+def _output_to(log_path: Path):
+    """Send Blender's C-level stdout/stderr chatter to a log file for the duration."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    with open(log_path, "ab") as log:
+        os.dup2(log.fileno(), 1)
+        os.dup2(log.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+
+
+def _select_gpu(bpy, scene) -> str:
+    prefs = bpy.context.preferences.addons["cycles"].preferences
+    for backend in GPU_BACKENDS:
+        try:
+            prefs.compute_device_type = backend
+        except TypeError:
+            continue
+        prefs.get_devices()
+        devices = [d for d in prefs.devices if d.type == backend]
+        if devices:
+            for d in prefs.devices:
+                d.use = d.type == backend
+            scene.cycles.device = "GPU"
+            return backend
+    raise DrRenderError("--device gpu: Cycles found no CUDA, OptiX, HIP, oneAPI or Metal device; use --device cpu")
+
+
+def configure_cycles(bpy, scene, settings: RenderSettings) -> str:
+    """Apply render settings; returns the compute device used ('CPU' or the GPU backend)."""
+    scene.render.engine = "CYCLES"
+    device = _select_gpu(bpy, scene) if settings.device == "gpu" else "CPU"
+    if device == "CPU":
+        scene.cycles.device = "CPU"
+    cyc = scene.cycles
+    cyc.samples = settings.samples
+    cyc.use_adaptive_sampling = settings.adaptive_threshold > 0
+    if settings.adaptive_threshold > 0:
+        cyc.adaptive_threshold = settings.adaptive_threshold
+    cyc.use_denoising = settings.denoise
+    cyc.denoiser = "OPENIMAGEDENOISE"
+    cyc.seed = 0
+    cyc.use_animated_seed = False
+    cyc.filter_width = settings.filter_width_px
+    render = scene.render
+    render.resolution_x, render.resolution_y, render.resolution_percentage = settings.width, settings.height, 100
+    render.pixel_aspect_x = render.pixel_aspect_y = 1.0
+    render.use_motion_blur = False  # the vector pass exists only without motion blur
+    render.film_transparent = False
+    if settings.threads > 0:
+        render.threads_mode, render.threads = "FIXED", settings.threads
+    else:
+        render.threads_mode = "AUTO"
+    scene.view_settings.view_transform = "Standard"
+    layer = scene.view_layers[0]
+    layer.use_pass_z = layer.use_pass_vector = layer.use_pass_object_index = True
+    fmt = render.image_settings
+    fmt.media_type = "MULTI_LAYER_IMAGE"  # Blender 5.0: choose the media type before the format
+    fmt.file_format = "OPEN_EXR_MULTILAYER"
+    fmt.color_depth = "32"
+    fmt.exr_codec = "ZIP"
+    return device
+
+
+class BlenderRenderer:
+    """Holds the Blender scene of one sequence; ``render_frame`` renders both views of a frame."""
+
+    def __init__(self, scene_data: AssembledScene, path: StereoCameraPath, settings: RenderSettings, log_path: Path):
+        self._bpy = bpy = import_bpy()
+        self._log_path = log_path
+        self._tmp = tempfile.TemporaryDirectory(prefix="dr-render-")
+        with _output_to(log_path):
+            bpy.ops.wm.read_factory_settings(use_empty=True)
+            self._scene = bpy.context.scene
+            self.device = configure_cycles(bpy, self._scene, settings)
+            self._cameras = build_scene(bpy, scene_data, path, Path(self._tmp.name))
+        self.blender_version = bpy.app.version_string
+
+    def render_frame(self, frame: int) -> dict[str, RenderedView]:
+        bpy, scene = self._bpy, self._scene
+        scene.frame_set(frame + FRAME_OFFSET)
+        out = {}
+        for view in VIEWS:
+            scene.camera = self._cameras[view]
+            exr_path = Path(self._tmp.name) / f"{view}.exr"
+            scene.render.filepath = str(exr_path)
+            with _output_to(self._log_path):
+                bpy.ops.render.render(write_still=True)
+            out[view] = _decode(exr_path)
+        return out
+
+    def close(self) -> None:
+        self._tmp.cleanup()
+
+
+def _decode(exr_path: Path) -> RenderedView:
+    passes = read_cycles_exr(exr_path)
+    flow_fwd, flow_bwd = decode_flow(passes["Vector"])
+    header = read_exr_header(exr_path)
+    return RenderedView(
+        rgb_linear=np.ascontiguousarray(passes["Combined"][..., :3], dtype=np.float32),
+        depth_m=decode_depth(passes["Depth"]),
+        flow_fwd_px=flow_fwd,
+        flow_bwd_px=flow_bwd,
+        instance_id=decode_instance_ids(passes["Object Index"]),
+        render_seconds=_seconds(header.get("cycles.ViewLayer.total_time", "0")),
+    )
+
+
+def _seconds(duration: str) -> float:
+    """Cycles' '[HH:]MM:SS.ss' durations in seconds."""
+    total = 0.0
+    for part in str(duration).split(":"):
+        total = total * 60.0 + float(part)
+    return total

@@ -1,0 +1,132 @@
+"""Turns an ``AssembledScene`` and a ``StereoCameraPath`` into a bpy scene.
+
+Frame numbering: sequence frame ``f`` is Blender frame ``f + FRAME_OFFSET``, so the extra
+samples at frames -1 and N (which give flow at the ends) are Blender frames 0 and N + 1.
+"""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from ...assembly.types import Actor, AssembledScene, Light, Mesh
+from ...cameras import VIEWS, StereoCameraPath, opencv_to_blender
+from .materials import REST_ATTRIBUTE, build_material
+
+FRAME_OFFSET = 1
+SENSOR_WIDTH_MM = 36.0
+
+
+def _mesh_data(bpy, name: str, mesh: Mesh, rest: np.ndarray, positions: np.ndarray, materials: list):
+    data = bpy.data.meshes.new(name)
+    data.from_pydata(positions.tolist(), [], mesh.faces.tolist())
+    data.polygons.foreach_set("material_index", mesh.face_material.astype(np.int32))
+    for mat in materials:
+        data.materials.append(mat)
+    attr = data.attributes.new(REST_ATTRIBUTE, "FLOAT_VECTOR", "POINT")
+    attr.data.foreach_set("vector", rest.astype(np.float32).ravel())
+    if mesh.smooth:
+        data.shade_smooth()
+    data.update()
+    return data
+
+
+def write_pc2(path: Path, frames: np.ndarray) -> None:
+    """A PC2 point cache (the format of Blender's Mesh Cache modifier), one sample per frame."""
+    frames = np.ascontiguousarray(frames, dtype="<f4")
+    n_samples, n_points, _ = frames.shape
+    with open(path, "wb") as fh:
+        fh.write(b"POINTCACHE2\0" + struct.pack("<iiffi", 1, n_points, 0.0, 1.0, n_samples))
+        fh.write(frames.tobytes())
+
+
+def _add_actor(bpy, collection, actor: Actor, materials: dict, cache_dir: Path):
+    """A deforming actor: its mesh is overwritten every frame from a PC2 cache, so the
+    topology is constant and Cycles' vector pass includes the deformation."""
+    data = _mesh_data(bpy, actor.name, actor.rest, actor.rest.vertices, actor.vertex_frames[FRAME_OFFSET],
+                      [materials[m] for m in actor.materials])
+    obj = bpy.data.objects.new(actor.name, data)
+    obj.pass_index = actor.instance_id
+    collection.objects.link(obj)
+    cache = cache_dir / f"{actor.name}.pc2"
+    write_pc2(cache, actor.vertex_frames)
+    mod = obj.modifiers.new("motion", "MESH_CACHE")
+    mod.cache_format = "PC2"
+    mod.filepath = str(cache)
+    mod.frame_start = 0.0  # PC2 sample k is Blender frame k
+    mod.forward_axis, mod.up_axis = "POS_Y", "POS_Z"  # identity: the cache is in Blender's world axes
+    return obj
+
+
+def _add_light(bpy, collection, light: Light):
+    data = bpy.data.lights.new(light.name, light.kind)
+    data.energy = light.power_w
+    data.color = light.color
+    if light.kind == "AREA":
+        data.shape = "SQUARE"
+        data.size = light.size_m
+    else:
+        data.shadow_soft_size = light.size_m
+    obj = bpy.data.objects.new(light.name, data)
+    obj.location = light.position  # area lights emit along their local -Z: straight down
+    collection.objects.link(obj)
+
+
+def _add_world(bpy, scene, color, strength: float) -> None:
+    world = bpy.data.worlds.new("world")
+    background = world.node_tree.nodes["Background"]
+    background.inputs["Color"].default_value = (*color, 1.0)
+    background.inputs["Strength"].default_value = strength
+    scene.world = world
+
+
+def _add_cameras(bpy, scene, path: StereoCameraPath) -> dict[str, object]:
+    intr = path.intrinsics
+    if abs(intr.cx - (intr.width - 1) / 2) > 1e-9 or abs(intr.cy - (intr.height - 1) / 2) > 1e-9 or intr.fx != intr.fy:
+        raise ValueError("the Blender backend renders centred, square-pixel pinholes only")
+    cams = {}
+    for view in VIEWS:
+        data = bpy.data.cameras.new(f"cam_{view}")
+        data.sensor_fit = "HORIZONTAL"
+        data.sensor_width = SENSOR_WIDTH_MM
+        data.lens = intr.fx * SENSOR_WIDTH_MM / intr.width
+        data.clip_start, data.clip_end = 0.01, 1000.0
+        obj = bpy.data.objects.new(f"cam_{view}", data)
+        obj.rotation_mode = "QUATERNION"
+        scene.collection.objects.link(obj)
+        for frame in range(-1, path.n_frames + 1):
+            obj.matrix_world = _matrix(opencv_to_blender(path.cam2world(view, frame)))
+            obj.keyframe_insert("location", frame=frame + FRAME_OFFSET)
+            obj.keyframe_insert("rotation_quaternion", frame=frame + FRAME_OFFSET)
+        cams[view] = obj
+    return cams
+
+
+def _matrix(array: np.ndarray):
+    from mathutils import Matrix
+
+    return Matrix(array.tolist())
+
+
+def build_scene(bpy, scene_data: AssembledScene, path: StereoCameraPath, cache_dir: Path) -> dict[str, object]:
+    """Fill the current (empty) Blender scene; returns the camera object per view."""
+    scene = bpy.context.scene
+    materials = {name: build_material(bpy, m) for name, m in scene_data.materials.items()}
+    collection = scene.collection
+    for item in scene_data.objects:
+        data = _mesh_data(bpy, item.name, item.mesh, item.mesh.vertices, item.mesh.vertices,
+                          [materials[m] for m in item.materials])
+        obj = bpy.data.objects.new(item.name, data)
+        obj.pass_index = item.instance_id
+        collection.objects.link(obj)
+    for actor in scene_data.actors:
+        _add_actor(bpy, collection, actor, materials, cache_dir)
+    for light in scene_data.lights:
+        _add_light(bpy, collection, light)
+    _add_world(bpy, scene, scene_data.world_color, scene_data.world_strength)
+    scene.frame_start = FRAME_OFFSET
+    scene.frame_end = path.n_frames - 1 + FRAME_OFFSET
+    scene.render.fps = int(round(path.fps))
+    return _add_cameras(bpy, scene, path)

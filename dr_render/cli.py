@@ -1,0 +1,80 @@
+"""``dr-render``: render a sequence (default command), list scenes, validate output."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import DrRenderError
+from .settings import DEVICES, PRESETS, parse_resolution, settings_for
+from .spec import known_scenes
+
+SUBCOMMANDS = ("render", "scenes")
+
+
+def _render_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="dr-render",
+        description="Render one stereo video with ground truth. Other commands: `dr-render scenes`.",
+    )
+    p.add_argument("--scene", required=True, help="scene name (see `dr-render scenes`)")
+    p.add_argument("--seed", type=int, required=True, help="sequence seed: layout, cast, motion, camera path")
+    p.add_argument("--out", type=Path, help="output folder (default: out/<scene>_seed<seed>_<preset>)")
+    p.add_argument("--preset", choices=sorted(PRESETS), default="preview",
+                   help="preview: quick CPU check; paper: 1280x720, 300 frames, 30 fps")
+    p.add_argument("--frames", type=int, help="number of frames (overrides the preset)")
+    p.add_argument("--resolution", help="WIDTHxHEIGHT (overrides the preset)")
+    p.add_argument("--samples", type=int, help="Cycles samples per pixel (overrides the preset)")
+    p.add_argument("--device", choices=DEVICES, default="cpu", help="render on CPU or GPU (CUDA/OptiX/HIP)")
+    p.add_argument("--threads", type=int, default=0, help="CPU threads (0: all cores)")
+    p.add_argument("--actors", type=int, help="number of actors (default: sampled from the scene spec)")
+    p.add_argument("--no-denoise", action="store_true", help="keep the raw path-traced RGB")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def _render(argv: list[str]) -> int:
+    args = _render_parser().parse_args(argv)
+    width, height = parse_resolution(args.resolution) if args.resolution else (None, None)
+    settings = settings_for(args.preset, width=width, height=height, n_frames=args.frames, samples=args.samples,
+                            device=args.device, threads=args.threads, denoise=False if args.no_denoise else None)
+    if args.actors is not None and args.actors < 0:
+        raise DrRenderError(f"--actors must be 0 or more, got {args.actors}")
+    from .pipeline import plan_sequence, render_sequence
+
+    out = args.out or Path("out") / f"{args.scene}_seed{args.seed}_{args.preset}"
+    plan = plan_sequence(args.scene, args.seed, settings, n_actors=args.actors)
+    report = render_sequence(plan, settings, out, progress=not args.quiet)
+    total = report.frames_rendered + report.frames_skipped
+    per_frame = report.wall_seconds / report.frames_rendered if report.frames_rendered else 0.0
+    print(f"{report.out_dir}: {total} stereo frames ({report.frames_rendered} rendered, {report.frames_skipped} already "
+          f"done), {report.wall_seconds:.1f} s wall, {per_frame:.2f} s per stereo frame")
+    return 0
+
+
+def _scenes(argv: list[str]) -> int:
+    from .spec import load_spec
+
+    argparse.ArgumentParser(prog="dr-render scenes", description="List the named scenes.").parse_args(argv)
+    for name in known_scenes():
+        spec = load_spec(name)
+        print(f"{name:18s} {spec.kind:10s} {spec.description}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = argv.pop(0) if argv and argv[0] in SUBCOMMANDS else "render"
+    try:
+        return {"render": _render, "scenes": _scenes}[command](argv)
+    except DrRenderError as exc:
+        print(f"dr-render: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("dr-render: interrupted; rerun the same command to continue where it stopped", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,171 @@
+"""Runs the stages in order: spec -> assembly -> camera path -> backend -> writer.
+
+``plan_sequence`` is pure (no Blender); ``render_sequence`` renders whatever frames of a
+sequence are missing on disk, so rerunning after an interruption continues where it stopped.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import subprocess
+import time
+from dataclasses import dataclass
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from . import __version__
+from .annotations import complete_view
+from .assembly import assemble, scene_digest
+from .assembly.types import AssembledScene
+from .cameras import VIEWS, StereoCameraPath
+from .errors import DrRenderError
+from .layout import FILE_KINDS, FORMAT_VERSION, SequenceLayout
+from .paths import REPO_ROOT
+from .settings import RenderSettings
+from .spec import load_spec
+from .trajectory import load_preset, sample_camera_path
+from .writer import cameras_record, remove_partial_files, write_json, write_view_frame
+
+
+class OutputConflict(DrRenderError):
+    pass
+
+
+@dataclass(frozen=True, eq=False)
+class SequencePlan:
+    """Everything decided before rendering: the scene, the cameras and what was sampled."""
+
+    scene: AssembledScene
+    path: StereoCameraPath
+    sampled: dict
+
+
+@dataclass(frozen=True)
+class RenderReport:
+    out_dir: Path
+    frames_rendered: int
+    frames_skipped: int
+    render_seconds: float  # Cycles' own time (sync + path tracing), all views
+    wall_seconds: float
+
+
+def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors: int | None = None) -> SequencePlan:
+    spec = load_spec(scene_name)
+    scene = assemble(spec, seed, settings.n_frames, settings.fps, n_actors=n_actors)
+    path, camera_params = sample_camera_path(scene, seed, settings.width, settings.height, load_preset(settings.trajectory))
+    return SequencePlan(scene, path, {"scene": scene.params, "camera": camera_params, "n_actors": len(scene.actors)})
+
+
+def _path_digest(path: StereoCameraPath) -> str:
+    h = hashlib.sha256(np.ascontiguousarray(path.left_cam2world).tobytes())
+    h.update(repr((path.intrinsics, path.baseline_m, path.fps)).encode())
+    return h.hexdigest()
+
+
+def _software() -> dict:
+    versions = {"dr-render": __version__, "python": platform.python_version()}
+    for dist in ("bpy", "numpy", "openexr", "opencv-python-headless"):
+        try:
+            versions[dist] = importlib_metadata.version(dist)
+        except importlib_metadata.PackageNotFoundError:
+            versions[dist] = None
+    try:
+        commit = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                timeout=5, check=False).stdout.strip()
+    except OSError:
+        commit = ""
+    versions["dr-render-commit"] = commit or None
+    return versions
+
+
+def _metadata(plan: SequencePlan, settings: RenderSettings, identity: dict, status: dict) -> dict:
+    scene, path = plan.scene, plan.path
+    n = settings.n_frames
+    return {
+        "format": FORMAT_VERSION,
+        "scene": scene.name,
+        "seed": scene.seed,
+        "n_frames": n,
+        "fps": settings.fps,
+        "width": settings.width,
+        "height": settings.height,
+        "views": list(VIEWS),
+        "baseline_m": path.baseline_m,
+        "identity": identity,
+        "settings": settings.to_dict(),
+        "sampled": plan.sampled,
+        "instances": scene.instance_table(),
+        "assets": [vars(a) for a in scene.assets],
+        "software": _software(),
+        "files": {kind: SequenceLayout.relative_pattern(kind) for kind in FILE_KINDS},
+        "flow_fwd_frames": [0, n - 2] if n > 1 else None,
+        "flow_bwd_frames": [1, n - 1] if n > 1 else None,
+        "conventions": {
+            "world": "metres, Z up",
+            "cameras": "cameras.json; OpenCV (x right, y down, z forward); pixel centres at integer coordinates",
+            "depth": "planar camera z in metres, float32, 0 = invalid (no surface)",
+            "disparity": "fx * baseline / depth in pixels, float32, 0 = invalid; left x matches right x - d, right x matches left x + d",
+            "flow": "pixels, u right, v down; flow_fwd t -> t+1, flow_bwd t -> t-1",
+            "instance": "uint16 PNG, 0 = background; ids in 'instances'",
+            "mask": "uint8 PNG, 255 where an actor (foreground instance) is visible",
+            "rgb": "rgb/*.exr scene-linear Rec.709 half float; rgb/*.png sRGB 8-bit",
+        },
+        "status": status,
+    }
+
+
+def _check_output(layout: SequenceLayout, identity: dict) -> None:
+    if not layout.metadata_path.exists():
+        if layout.root.exists() and any(layout.root.iterdir()):
+            raise OutputConflict(f"{layout.root} is not empty and holds no dr-render sequence: choose another --out")
+        return
+    try:
+        existing = json.loads(layout.metadata_path.read_text()).get("identity")
+    except json.JSONDecodeError as exc:
+        raise OutputConflict(f"{layout.metadata_path} is unreadable ({exc}): delete the folder or choose another --out") from exc
+    if existing != identity:
+        raise OutputConflict(
+            f"{layout.root} already holds another sequence (scene {existing.get('scene') if existing else '?'}, "
+            f"seed {existing.get('seed') if existing else '?'}, other settings): choose another --out or delete it"
+        )
+
+
+def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str | Path, progress: bool = True) -> RenderReport:
+    """Render the frames of ``plan`` that are not yet complete in ``out_dir``."""
+    started = time.perf_counter()
+    layout = SequenceLayout(out_dir)
+    identity = {"scene": plan.scene.name, "seed": plan.scene.seed, "settings": settings.identity(),
+                "scene_digest": scene_digest(plan.scene), "camera_digest": _path_digest(plan.path)}
+    _check_output(layout, identity)
+    layout.root.mkdir(parents=True, exist_ok=True)
+    remove_partial_files(layout)
+    n = settings.n_frames
+    todo = [f for f in range(n) if not layout.frame_complete(f, n)]
+    write_json(layout.cameras_path, cameras_record(plan.path))
+    write_json(layout.metadata_path, _metadata(plan, settings, identity, {"complete": not todo}))
+    render_seconds = 0.0
+    if todo:
+        from .backends.blender.renderer import BlenderRenderer  # the only route to bpy
+
+        foreground = {a.instance_id for a in plan.scene.actors}
+        renderer = BlenderRenderer(plan.scene, plan.path, settings, layout.log_path)
+        try:
+            bar = tqdm(todo, desc=f"{plan.scene.name} seed {plan.scene.seed}", unit="frame", disable=not progress)
+            for frame in bar:
+                views = renderer.render_frame(frame)
+                for view, rendered in views.items():
+                    render_seconds += rendered.render_seconds
+                    data = complete_view(rendered, plan.path.intrinsics.fx, plan.path.baseline_m, foreground)
+                    write_view_frame(layout, view, frame, n, data)
+        finally:
+            renderer.close()
+    wall = time.perf_counter() - started
+    status = {"complete": True, "frames_rendered_last_run": len(todo), "render_seconds_last_run": render_seconds,
+              "wall_seconds_last_run": wall}
+    write_json(layout.metadata_path, _metadata(plan, settings, identity, status))
+    return RenderReport(layout.root, len(todo), n - len(todo), render_seconds, wall)

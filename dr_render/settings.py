@@ -1,0 +1,75 @@
+"""Render settings and presets: the one place that holds defaults."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import asdict, dataclass, replace
+
+from .errors import DrRenderError
+
+DEVICES = ("cpu", "gpu")
+
+
+class SettingsError(DrRenderError):
+    pass
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    width: int
+    height: int
+    n_frames: int
+    fps: float
+    samples: int
+    denoise: bool = True
+    device: str = "cpu"
+    threads: int = 0  # 0: all cores
+    # Blackman-Harris width in pixels. Smaller gives flow closer to exact at the pixel centre
+    # (0.01: <= 2e-4 px) but aliased RGB; 1.5 is Cycles' default anti-aliasing.
+    filter_width_px: float = 1.5
+    adaptive_threshold: float = 0.05  # 0 disables adaptive sampling
+    trajectory: str = "handheld"
+
+    def __post_init__(self) -> None:
+        if not (16 <= self.width <= 8192 and 16 <= self.height <= 8192):
+            raise SettingsError(f"resolution {self.width}x{self.height} is outside 16..8192 pixels per side")
+        if self.n_frames < 1:
+            raise SettingsError(f"--frames must be at least 1, got {self.n_frames}")
+        if self.samples < 1:
+            raise SettingsError(f"--samples must be at least 1, got {self.samples}")
+        if self.fps <= 0:
+            raise SettingsError(f"fps must be positive, got {self.fps}")
+        if self.device not in DEVICES:
+            raise SettingsError(f"--device must be one of {', '.join(DEVICES)}, got {self.device!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def identity(self) -> dict:
+        """The settings that decide what the sequence is (not how fast it is made)."""
+        d = self.to_dict()
+        for key in ("device", "threads"):
+            d.pop(key)
+        return d
+
+
+PRESETS: dict[str, RenderSettings] = {
+    # Finishes in a few minutes on 2 CPU cores.
+    "preview": RenderSettings(width=320, height=180, n_frames=12, fps=30.0, samples=16),
+    # The paper's setting: 1280x720, 300 frames at 30 fps.
+    "paper": RenderSettings(width=1280, height=720, n_frames=300, fps=30.0, samples=64),
+}
+
+
+def parse_resolution(text: str) -> tuple[int, int]:
+    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not match:
+        raise SettingsError(f"bad resolution {text!r}: write it as WIDTHxHEIGHT, e.g. 640x360")
+    return int(match.group(1)), int(match.group(2))
+
+
+def settings_for(preset: str, **overrides) -> RenderSettings:
+    """A preset with the given fields replaced (None values are ignored)."""
+    if preset not in PRESETS:
+        raise SettingsError(f"unknown preset {preset!r}; known presets: {', '.join(PRESETS)}")
+    return replace(PRESETS[preset], **{k: v for k, v in overrides.items() if v is not None})

@@ -1,0 +1,118 @@
+"""Scene specifications: one TOML file per named scene in ``scenes/``.
+
+A spec describes the kind of space (size ranges, style, furniture) and the assembly turns
+spec + seed into a concrete scene. Specs are validated on load, so a typo in a spec fails
+with the file and key named, not somewhere inside a render.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import DrRenderError
+from .paths import SCENES_DIR
+
+FURNITURE_KINDS = ("sofa", "table", "shelf", "cabinet", "bed", "desk", "chair")
+FLOOR_KINDS = ("wood", "tile", "fabric")
+
+
+class UnknownSceneError(DrRenderError):
+    pass
+
+
+class SpecError(DrRenderError):
+    pass
+
+
+Range = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    name: str
+    kind: str
+    description: str
+    width_m: Range
+    depth_m: Range
+    height_m: Range
+    wall_colors: tuple[tuple[float, float, float], ...]
+    floor_kinds: tuple[str, ...]
+    furniture: dict[str, tuple[int, int]]  # kind -> (min count, max count)
+    lights: tuple[int, int]
+    actors: tuple[int, int]
+
+
+def _range(table: dict, key: str, where: str) -> Range:
+    value = table.get(key)
+    if not (isinstance(value, list) and len(value) == 2 and all(isinstance(v, (int, float)) for v in value)):
+        raise SpecError(f"{where}: '{key}' must be a [min, max] pair of numbers")
+    lo, hi = float(value[0]), float(value[1])
+    if not 0 < lo <= hi:
+        raise SpecError(f"{where}: '{key}' must satisfy 0 < min <= max, got {value}")
+    return lo, hi
+
+
+def _check_keys(table: dict, allowed: set[str], where: str) -> None:
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise SpecError(f"{where}: unknown keys {unknown}; allowed: {sorted(allowed)}")
+
+
+def parse_spec(data: dict, where: str) -> SceneSpec:
+    _check_keys(data, {"name", "kind", "description", "room", "style", "furniture", "lights", "actors"}, where)
+    room, style, furniture = data.get("room", {}), data.get("style", {}), data.get("furniture", {})
+    _check_keys(room, {"width_m", "depth_m", "height_m"}, f"{where} [room]")
+    _check_keys(style, {"wall_colors", "floor"}, f"{where} [style]")
+    _check_keys(furniture, set(FURNITURE_KINDS), f"{where} [furniture]")
+    floors = tuple(style.get("floor", ["wood"]))
+    bad_floors = [f for f in floors if f not in FLOOR_KINDS]
+    if bad_floors or not floors:
+        raise SpecError(f"{where}: [style] floor must list some of {FLOOR_KINDS}, got {list(floors)}")
+    colors = tuple(tuple(float(c) for c in rgb) for rgb in style.get("wall_colors", [[0.8, 0.8, 0.78]]))
+    if not colors or any(len(rgb) != 3 or not all(0 <= c <= 1 for c in rgb) for rgb in colors):
+        raise SpecError(f"{where}: [style] wall_colors must be a list of linear RGB triples in [0, 1]")
+    counts = {}
+    for kind, value in furniture.items():
+        if not (isinstance(value, list) and len(value) == 2 and 0 <= value[0] <= value[1]):
+            raise SpecError(f"{where}: [furniture] {kind} must be a [min, max] count")
+        counts[kind] = (int(value[0]), int(value[1]))
+    lights = data.get("lights", [1, 2])
+    actors = data.get("actors", [1, 2])
+    for key, value in (("lights", lights), ("actors", actors)):
+        if not (isinstance(value, list) and len(value) == 2 and 0 <= value[0] <= value[1]):
+            raise SpecError(f"{where}: '{key}' must be a [min, max] count")
+    return SceneSpec(
+        name=str(data.get("name", "")),
+        kind=str(data.get("kind", "room")),
+        description=str(data.get("description", "")),
+        width_m=_range(room, "width_m", f"{where} [room]"),
+        depth_m=_range(room, "depth_m", f"{where} [room]"),
+        height_m=_range(room, "height_m", f"{where} [room]"),
+        wall_colors=colors,
+        floor_kinds=floors,
+        furniture=counts,
+        lights=(int(lights[0]), int(lights[1])),
+        actors=(int(actors[0]), int(actors[1])),
+    )
+
+
+def known_scenes(scenes_dir: Path = SCENES_DIR) -> list[str]:
+    return sorted(p.stem for p in scenes_dir.glob("*.toml"))
+
+
+def load_spec(name: str, scenes_dir: Path = SCENES_DIR) -> SceneSpec:
+    """The spec named ``name``; an unknown name lists the known ones."""
+    path = scenes_dir / f"{name}.toml"
+    if not path.is_file():
+        raise UnknownSceneError(f"unknown scene {name!r}; known scenes: {', '.join(known_scenes(scenes_dir))}")
+    with path.open("rb") as fh:
+        try:
+            data = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise SpecError(f"{path}: not valid TOML: {exc}") from exc
+    spec = parse_spec(data, str(path))
+    if spec.name != name:
+        raise SpecError(f"{path}: 'name' is {spec.name!r} but the file is named {name!r}")
+    return spec

@@ -1,0 +1,79 @@
+"""Writes one sequence: per-frame files (each atomically: temporary name, then rename),
+the cameras and the metadata. Takes only arrays and plain data; never asks the renderer."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .annotations import ViewFrame
+from .cameras import VIEWS, StereoCameraPath, invert_rigid
+from .exr import write_exr
+from .layout import SequenceLayout
+
+
+def _atomic(path: Path, write) -> None:
+    """Call ``write(tmp_path)`` and move the result into place, so readers never see half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def _write_png(path: Path, image: np.ndarray) -> None:
+    if not cv2.imwrite(str(path), image):
+        raise OSError(f"could not write {path}")
+
+
+def write_json(path: Path, data) -> None:
+    def write(tmp: Path) -> None:
+        tmp.write_text(json.dumps(data, indent=1, sort_keys=False) + "\n")
+
+    _atomic(path, write)
+
+
+def remove_partial_files(layout: SequenceLayout) -> None:
+    """Temporary files left by an interrupted run."""
+    for tmp in layout.root.glob("*/*/.*.tmp.*"):
+        tmp.unlink()
+
+
+def write_view_frame(layout: SequenceLayout, view: str, frame: int, n_frames: int, data: ViewFrame) -> None:
+    writers = {
+        "rgb_exr": lambda p: write_exr(p, {"RGB": data.rgb_linear}, half=True),
+        "rgb_png": lambda p: _write_png(p, cv2.cvtColor(data.rgb_srgb8, cv2.COLOR_RGB2BGR)),
+        "depth": lambda p: write_exr(p, {"Z": data.depth_m}),
+        "disparity": lambda p: write_exr(p, {"D": data.disparity_px}),
+        "flow_fwd": lambda p: write_exr(p, {"u": data.flow_fwd_px[..., 0], "v": data.flow_fwd_px[..., 1]}),
+        "flow_bwd": lambda p: write_exr(p, {"u": data.flow_bwd_px[..., 0], "v": data.flow_bwd_px[..., 1]}),
+        "instance": lambda p: _write_png(p, data.instance_id.astype(np.uint16)),
+        "mask": lambda p: _write_png(p, data.foreground_mask.astype(np.uint8) * 255),
+    }
+    for kind in layout.kinds_for_frame(frame, n_frames):
+        _atomic(layout.path(view, kind, frame), writers[kind])
+
+
+def cameras_record(path: StereoCameraPath) -> dict:
+    """Both cameras of every frame, OpenCV convention (docs/FORMAT.md)."""
+    frames = []
+    for frame in range(path.n_frames):
+        entry = {"frame": frame, "timestamp_s": frame / path.fps}
+        for view in VIEWS:
+            cam2world = path.cam2world(view, frame)
+            entry[view] = {"cam2world": cam2world.tolist(), "world2cam": invert_rigid(cam2world).tolist()}
+        frames.append(entry)
+    intr = path.intrinsics
+    return {
+        "convention": "OpenCV: x right, y down, z forward; pixel centres at integer coordinates",
+        "width": intr.width,
+        "height": intr.height,
+        "K": intr.K.tolist(),
+        "hfov_deg": intr.hfov_deg,
+        "baseline_m": path.baseline_m,
+        "fps": path.fps,
+        "frames": frames,
+    }
