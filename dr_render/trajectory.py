@@ -13,7 +13,7 @@ import numpy as np
 
 from .assembly import frame_times
 from .assembly.types import AssembledScene
-from .cameras import Intrinsics, StereoCameraPath, look_at, project, invert_rigid
+from .cameras import Intrinsics, StereoCameraPath, look_at
 from .errors import DrRenderError
 from .paths import TRAJECTORIES_DIR
 from .seeding import rng_for
@@ -109,12 +109,13 @@ def sample_camera_path(scene: AssembledScene, seed: int, width: int, height: int
     times = frame_times(scene.n_frames, scene.fps)
     focus = _focus_track(scene)
     target = _lagged(focus, scene.fps, preset.look_lag_s)
-    for _attempt in range(attempts):
+    anchors = _anchor_candidates(scene, focus[1, :2], preset, rng)
+    rejected = {"walls or furniture": 0, "too close to an actor": 0, "actors out of view": 0}
+    for attempt in range(attempts):
         cam_height = rng.uniform(*preset.height_m)
-        distance = rng.uniform(*preset.distance_m)
-        bearing = rng.uniform(0, 2 * np.pi)
-        anchor = focus[1, :2] + distance * np.array([np.cos(bearing), np.sin(bearing)])
-        amplitude = rng.uniform(*preset.drift_amplitude_m)
+        anchor = anchors[rng.integers(min(len(anchors), 20 + attempt))]  # widen the choice as attempts fail
+        distance = float(np.linalg.norm(anchor - focus[1, :2]))
+        amplitude = rng.uniform(*preset.drift_amplitude_m) * (1.0 - 0.8 * attempt / attempts)
         drift = np.stack([
             _band_limited(rng, times, (1 / preset.drift_period_s[1], 1 / preset.drift_period_s[0]), 3) for _ in range(2)
         ], axis=1) * amplitude / np.sqrt(2)
@@ -127,14 +128,16 @@ def sample_camera_path(scene: AssembledScene, seed: int, width: int, height: int
             for k, (c, t) in enumerate(zip(centres, target))
         ])
         right_centres = centres + baseline * left[:, :3, 0]
-        if np.any(scene.occupancy.clearance_at(centres[:, :2]) < preset.clearance_m):
-            continue
-        if np.any(scene.occupancy.clearance_at(right_centres[:, :2]) < preset.clearance_m):
+        if (np.any(scene.occupancy.clearance_at(centres[:, :2]) < preset.clearance_m)
+                or np.any(scene.occupancy.clearance_at(right_centres[:, :2]) < preset.clearance_m)):
+            rejected["walls or furniture"] += 1
             continue
         if any(np.min(np.linalg.norm(centres[:, :2] - a.root_path[:, :2], axis=1)) < preset.actor_distance_m
                for a in scene.actors):
+            rejected["too close to an actor"] += 1
             continue
         if not _actors_visible(scene, left, intrinsics):
+            rejected["actors out of view"] += 1
             continue
         path = StereoCameraPath(intrinsics, baseline, scene.fps, left)
         params = {"preset": preset.name, "baseline_m": baseline, "hfov_deg": hfov, "height_m": float(cam_height),
@@ -142,19 +145,42 @@ def sample_camera_path(scene: AssembledScene, seed: int, width: int, height: int
                   "shake_rms_deg": float(np.degrees(shake_rms))}
         return path, params
     raise TrajectoryError(
-        f"no collision-free camera path found for scene {scene.name!r} seed {seed} after {attempts} attempts; "
-        "try another seed or fewer actors"
+        f"no camera path found for scene {scene.name!r} seed {seed} in {attempts} attempts "
+        f"(rejected: {', '.join(f'{k} {v}' for k, v in rejected.items())}); try another seed or fewer actors"
     )
 
 
+def _anchor_candidates(scene: AssembledScene, focus_xy: np.ndarray, preset: TrajectoryPreset,
+                       rng: np.random.Generator) -> np.ndarray:
+    """Free floor points for the camera's resting position, those whose distance to the
+    action is closest to the preset's range first (in random order within equal preference)."""
+    cells = scene.occupancy.free_cells_xy(preset.clearance_m + 0.1)
+    if len(cells) == 0:
+        raise TrajectoryError(f"scene {scene.name!r} has no free floor space for the camera")
+    if scene.actors:  # keep out of every actor's way for the whole sequence
+        walked = np.concatenate([a.root_path[::5, :2] for a in scene.actors])
+        gap = np.min(np.linalg.norm(cells[:, None, :] - walked[None, :, :], axis=2), axis=1)
+        clear = gap >= preset.actor_distance_m + preset.drift_amplitude_m[1]
+        if clear.any():
+            cells = cells[clear]
+    dist = np.linalg.norm(cells - focus_xy, axis=1)
+    lo, hi = preset.distance_m
+    off_range = np.maximum(lo - dist, 0.0) + np.maximum(dist - hi, 0.0)
+    order = rng.permutation(len(cells))
+    cells, off_range = cells[order], off_range[order]
+    return cells[np.argsort(np.round(off_range, 1), kind="stable")]
+
+
 def _actors_visible(scene: AssembledScene, left_cam2world: np.ndarray, intrinsics: Intrinsics) -> bool:
-    frames = left_cam2world[1:-1]
+    """Every actor's focus point is inside the left image in enough of the frames."""
+    world2cam = np.linalg.inv(left_cam2world[1:-1])  # (T, 4, 4)
     for actor in scene.actors:
         pts = actor.root_path[1:-1] + [0.0, 0.0, actor.focus_height_m]
-        visible = 0
-        for cam2world, p in zip(frames, pts):
-            uv, z = project(p, intrinsics.K, invert_rigid(cam2world))
-            visible += bool(z > 0 and 0 <= uv[0] < intrinsics.width and 0 <= uv[1] < intrinsics.height)
-        if visible < MIN_ACTOR_VISIBILITY * len(frames):
+        cam = np.einsum("tij,tj->ti", world2cam[:, :3, :3], pts) + world2cam[:, :3, 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = intrinsics.fx * cam[:, 0] / cam[:, 2] + intrinsics.cx
+            v = intrinsics.fy * cam[:, 1] / cam[:, 2] + intrinsics.cy
+        inside = (cam[:, 2] > 0) & (u >= 0) & (u < intrinsics.width) & (v >= 0) & (v < intrinsics.height)
+        if inside.mean() < MIN_ACTOR_VISIBILITY:
             return False
     return True

@@ -20,6 +20,7 @@ PARENT = {"spine": "root", "thigh_l": "root", "shin_l": "thigh_l", "thigh_r": "r
           "upperarm_l": "spine", "forearm_l": "upperarm_l", "upperarm_r": "spine", "forearm_r": "upperarm_r"}
 PATH_CLEARANCE_M = 0.4
 MIN_ACTOR_GAP_M = 0.7
+CAST_SPREAD_M = 2.0  # loop centres of a cast stay this close to the first actor's
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,11 +150,16 @@ def _loop(centre: np.ndarray, radii: np.ndarray, tilt: float, n: int = 400) -> n
     return pts @ np.array([[c, s], [-s, c]]) + centre
 
 
-def sample_walk_loop(occupancy: OccupancyGrid, rng: np.random.Generator, attempts: int = 200) -> np.ndarray:
-    """A closed elliptical walking path (K, 2) whose every point has walking clearance."""
+def sample_walk_loop(occupancy: OccupancyGrid, rng: np.random.Generator, near: np.ndarray | None = None,
+                     attempts: int = 200) -> np.ndarray:
+    """A closed elliptical walking path (K, 2) whose every point has walking clearance,
+    centred within ``CAST_SPREAD_M`` of ``near`` where possible (so one camera can film the cast)."""
     candidates = occupancy.free_cells_xy(PATH_CLEARANCE_M)
     if len(candidates) == 0:
         raise ValueError("no free floor space for an actor")
+    if near is not None:
+        close = np.linalg.norm(candidates - near, axis=1) <= CAST_SPREAD_M
+        candidates = candidates[close] if close.any() else candidates
     for attempt in range(attempts):
         shrink = 1.0 - 0.7 * attempt / attempts
         centre = candidates[rng.integers(len(candidates))]
@@ -205,7 +211,7 @@ def place_people(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_
         actors, materials, params = [], {}, []
         for i in range(count):
             body = build_body(rng)
-            loop = sample_walk_loop(occupancy, rng)
+            loop = sample_walk_loop(occupancy, rng, near=actors[0].root_path[:, :2].mean(axis=0) if actors else None)
             speed = float(rng.uniform(0.5, 1.1))
             start = float(rng.uniform(0.0, 10.0))
             verts, roots = walk_along(body, loop, times, speed, start)

@@ -1,0 +1,65 @@
+"""Independent geometric oracles: flow and stereo correspondence from depth and cameras,
+and image warping. Used by tests and ``dr-render validate``; they share no code with the
+renderer's pass decoding, only the camera conventions."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from .cameras import pixel_grid, project, unproject
+
+
+def reprojection_flow(depth_m: np.ndarray, K: np.ndarray, cam2world_src: np.ndarray,
+                      world2cam_dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Flow (H, W, 2) that a static surface seen at ``depth_m`` from the source camera has
+    into the destination camera, and the surface's depth in the destination camera (H, W)."""
+    height, width = depth_m.shape
+    points = unproject(depth_m, K, cam2world_src)
+    uv, z = project(points, K, world2cam_dst)
+    return (uv - pixel_grid(width, height)).astype(np.float32), z.astype(np.float32)
+
+
+def warp(image: np.ndarray, flow: np.ndarray, interpolation: int = cv2.INTER_LINEAR) -> np.ndarray:
+    """``out[p] = image[p + flow[p]]`` (bilinear; NaN where p + flow leaves the image)."""
+    height, width = flow.shape[:2]
+    grid = pixel_grid(width, height) + flow
+    map_x, map_y = grid[..., 0].astype(np.float32), grid[..., 1].astype(np.float32)
+    src = image.astype(np.float32)
+    out = cv2.remap(src, map_x, map_y, interpolation, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
+    inside = (map_x >= 0) & (map_x <= width - 1) & (map_y >= 0) & (map_y <= height - 1)
+    out[~inside] = np.nan
+    return out
+
+
+def disparity_as_flow(disparity_px: np.ndarray, view: str) -> np.ndarray:
+    """The flow that takes a pixel of ``view`` to its match in the other view of a rectified pair."""
+    sign = -1.0 if view == "left" else 1.0
+    return np.stack([sign * disparity_px, np.zeros_like(disparity_px)], axis=-1)
+
+
+def depth_edges(depth_m: np.ndarray, rel_step: float = 0.02, radius_px: int = 1) -> np.ndarray:
+    """Pixels within ``radius_px`` of a depth discontinuity or of invalid depth: places where
+    one pixel can mix surfaces. Inverse depth is affine in pixel coordinates on any plane, so
+    its second difference is ~0 on smooth surfaces however slanted, and large at a jump."""
+    invalid = depth_m <= 0
+    inv = np.where(invalid, 0.0, 1.0 / np.where(invalid, 1.0, depth_m)).astype(np.float64)
+    pad = np.pad(inv, 1, mode="edge")
+    h, w = inv.shape
+    edge = np.zeros(inv.shape, bool)
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        ahead = pad[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+        behind = pad[1 - dy:1 - dy + h, 1 - dx:1 - dx + w]
+        edge |= np.abs(ahead - 2.0 * inv + behind) > rel_step * inv
+    edge |= invalid
+    kernel = np.ones((2 * radius_px + 1, 2 * radius_px + 1), np.uint8)
+    return cv2.dilate(edge.astype(np.uint8), kernel) > 0
+
+
+def visible_in_target(depth_src_in_dst: np.ndarray, flow: np.ndarray, depth_dst: np.ndarray,
+                      rel_tol: float = 0.01) -> np.ndarray:
+    """Pixels whose surface point lands inside the target image and is not hidden there:
+    the target's depth at the landing spot equals the point's depth in the target camera."""
+    sampled = warp(depth_dst, flow, cv2.INTER_NEAREST)
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(sampled) & (np.abs(sampled - depth_src_in_dst) <= rel_tol * depth_src_in_dst)

@@ -1,0 +1,72 @@
+"""Reads one sequence written by dr-render (docs/FORMAT.md)."""
+
+from __future__ import annotations
+
+import json
+from functools import cached_property
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .errors import DrRenderError
+from .exr import read_exr
+from .layout import SequenceLayout
+
+
+class SequenceError(DrRenderError):
+    pass
+
+
+class Sequence:
+    def __init__(self, root: str | Path):
+        self.layout = SequenceLayout(root)
+        if not self.layout.metadata_path.is_file():
+            raise SequenceError(f"{root} holds no dr-render sequence (no metadata.json)")
+
+    @property
+    def root(self) -> Path:
+        return self.layout.root
+
+    @cached_property
+    def metadata(self) -> dict:
+        return json.loads(self.layout.metadata_path.read_text())
+
+    @cached_property
+    def cameras(self) -> dict:
+        return json.loads(self.layout.cameras_path.read_text())
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.metadata["n_frames"])
+
+    @property
+    def K(self) -> np.ndarray:
+        return np.array(self.cameras["K"])
+
+    @property
+    def baseline_m(self) -> float:
+        return float(self.cameras["baseline_m"])
+
+    def cam2world(self, view: str, frame: int) -> np.ndarray:
+        return np.array(self.cameras["frames"][frame][view]["cam2world"])
+
+    def world2cam(self, view: str, frame: int) -> np.ndarray:
+        return np.array(self.cameras["frames"][frame][view]["world2cam"])
+
+    def load(self, view: str, kind: str, frame: int) -> np.ndarray:
+        """One file as an array: rgb_png (H, W, 3) uint8 RGB, rgb_exr (H, W, 3), depth and
+        disparity (H, W) float32, flow_* (H, W, 2) float32, instance (H, W) uint16, mask (H, W) bool."""
+        path = self.layout.path(view, kind, frame)
+        if not path.is_file():
+            raise SequenceError(f"{self.root.name}: missing {path.relative_to(self.root)}")
+        if path.suffix == ".exr":
+            return read_exr(path)
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if image is None:
+            raise SequenceError(f"{self.root.name}: unreadable {path.relative_to(self.root)}")
+        if kind == "rgb_png":
+            return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+        if kind == "mask":
+            return image > 127
+        return image

@@ -1,0 +1,53 @@
+"""Scenes and camera paths built by hand for tests with known answers."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dr_render.assembly import meshes
+from dr_render.assembly.types import AssembledScene, Light, Material, OccupancyGrid, StaticObject
+from dr_render.cameras import Intrinsics, StereoCameraPath, look_at
+from dr_render.settings import RenderSettings
+
+TINY = RenderSettings(width=64, height=48, n_frames=3, fps=30.0, samples=16, denoise=True, threads=2)
+
+GREY = Material("grey", "paint", (0.5, 0.5, 0.5), (0.4, 0.4, 0.4), 0.8, 0.3)
+RED = Material("red", "plastic", (0.8, 0.1, 0.1), (0.7, 0.1, 0.1), 0.5, 0.3)
+
+
+def wall_scene(distance_m: float, marker_at=None, marker_radius_m: float = 0.15, n_frames: int = 1) -> AssembledScene:
+    """A 40 m wide wall in the plane y = distance (facing a camera at the origin looking
+    along +y), lit from the camera side; optionally a red sphere centred at ``marker_at``."""
+    wall = StaticObject("wall", "wall", 1, meshes.box([-20, distance_m, -20], [20, distance_m + 0.1, 20]), ("grey",))
+    objects = [wall]
+    if marker_at is not None:
+        sphere = meshes.uv_sphere(marker_at, [marker_radius_m] * 3, n_rings=32, n_sides=48)
+        objects.append(StaticObject("marker", "prop", 2, sphere, ("red",)))
+    occupancy = OccupancyGrid((-1.0, -1.0), 0.1, np.ones((20, 20), np.float32))
+    return AssembledScene(
+        name="test_wall", seed=0, n_frames=n_frames, fps=30.0, materials={"grey": GREY, "red": RED},
+        objects=tuple(objects), actors=(), lights=(Light("key", "POINT", (0.0, 0.5, 0.0), 0.1, 200.0),),
+        world_color=(0.5, 0.5, 0.5), world_strength=0.5, occupancy=occupancy,
+        room_bounds=((-20.0, 0.0, -20.0), (20.0, distance_m, 20.0)), assets=(),
+    )
+
+
+def fixed_camera(intrinsics: Intrinsics, n_frames: int = 1, baseline_m: float = 0.1) -> StereoCameraPath:
+    """Left camera at the origin looking along +y, for every frame."""
+    cam = look_at(np.zeros(3), np.array([0.0, 1.0, 0.0]))
+    return StereoCameraPath(intrinsics, baseline_m, 30.0, np.repeat(cam[None], n_frames + 2, axis=0))
+
+
+def moving_camera(start_cam2world: np.ndarray, intrinsics: Intrinsics, n_frames: int, baseline_m: float,
+                  step_m=(0.05, 0.0, 0.02), yaw_deg_per_frame: float = 2.0) -> StereoCameraPath:
+    """A camera that slides and turns each frame by a fixed step: larger motion than a handheld
+    path at tiny resolution, so that a sign or scale error in flow cannot hide."""
+    cams = []
+    for k in range(n_frames + 2):
+        a = np.radians(yaw_deg_per_frame * (k - 1))
+        turn = np.eye(4)
+        turn[:3, :3] = [[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]]  # about camera y (down)
+        cam = start_cam2world @ turn
+        cam[:3, 3] = start_cam2world[:3, 3] + (k - 1) * np.asarray(step_m)
+        cams.append(cam)
+    return StereoCameraPath(intrinsics, baseline_m, 30.0, np.stack(cams))

@@ -1,0 +1,121 @@
+"""The CLI end to end, resuming, and refusing to mix sequences: real renders, tiny settings."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from helpers import TINY
+
+from dr_render.layout import FILE_KINDS, SequenceLayout
+from dr_render.pipeline import OutputConflict, plan_sequence, render_sequence
+from dr_render.sequence import Sequence
+
+pytestmark = pytest.mark.render
+
+SHAPES = {
+    "rgb_png": ((48, 64, 3), np.uint8), "rgb_exr": ((48, 64, 3), np.float32), "depth": ((48, 64), np.float32),
+    "disparity": ((48, 64), np.float32), "flow_fwd": ((48, 64, 2), np.float32), "flow_bwd": ((48, 64, 2), np.float32),
+    "instance": ((48, 64), np.uint16), "mask": ((48, 64), np.bool_),
+}
+
+
+def test_cli_writes_every_documented_file(cli_sequence):
+    seq = cli_sequence
+    meta = seq.metadata
+    assert meta["scene"] == "apartment_0" and meta["seed"] == 3 and meta["n_frames"] == 3
+    assert meta["status"]["complete"] is True
+    assert 0.04 <= meta["baseline_m"] <= 0.30
+    assert meta["sampled"]["n_actors"] >= 1
+    assert meta["assets"] and all(a["licence"] for a in meta["assets"])
+    assert meta["software"]["bpy"] == "5.0.1"
+    table = {row["id"]: row for row in meta["instances"]}
+    actor_ids = {i for i, row in table.items() if row["foreground"]}
+    assert actor_ids and all(table[i]["category"] == "person" for i in actor_ids)
+    for frame in range(3):
+        for view in ("left", "right"):
+            kinds = SequenceLayout.kinds_for_frame(frame, 3)
+            for kind in FILE_KINDS:
+                path = seq.layout.path(view, kind, frame)
+                assert path.is_file() == (kind in kinds), path
+            for kind in kinds:
+                array = seq.load(view, kind, frame)
+                shape, dtype = SHAPES[kind]
+                assert array.shape == shape and array.dtype == dtype, (kind, array.shape, array.dtype)
+                if array.dtype.kind == "f":
+                    assert np.isfinite(array).all(), kind
+            depth = seq.load(view, "depth", frame)
+            assert (depth > 0).all(), "a closed room leaves no pixel without a surface"
+            assert np.allclose(seq.load(view, "disparity", frame), seq.K[0, 0] * seq.baseline_m / depth, rtol=1e-5)
+            ids = seq.load(view, "instance", frame)
+            assert set(np.unique(ids)) <= set(table)
+            assert np.array_equal(seq.load(view, "mask", frame), np.isin(ids, sorted(actor_ids)))
+    assert any(seq.load(v, "mask", f).any() for v in ("left", "right") for f in range(3)), "the actor is never seen"
+    cams = seq.cameras
+    assert len(cams["frames"]) == 3
+    for entry in cams["frames"]:
+        left, right = np.array(entry["left"]["cam2world"]), np.array(entry["right"]["cam2world"])
+        assert np.allclose(left[:3, :3], right[:3, :3])
+        assert np.allclose(np.linalg.inv(left)[:3, 3] - np.linalg.inv(right)[:3, 3], [seq.baseline_m, 0, 0])
+        assert np.allclose(np.array(entry["left"]["world2cam"]) @ left, np.eye(4))
+
+
+def test_actor_pixels_move(cli_sequence):
+    """Actor flow differs from what the camera motion alone would give the static scene."""
+    from dr_render.geometry import reprojection_flow
+
+    seq = cli_sequence
+    moving = []
+    for view in ("left", "right"):
+        mask = seq.load(view, "mask", 1)
+        if mask.sum() < 10:
+            continue
+        depth = seq.load(view, "depth", 1)
+        static, _ = reprojection_flow(depth, seq.K, seq.cam2world(view, 1), seq.world2cam(view, 2))
+        moving.append(np.linalg.norm(seq.load(view, "flow_fwd", 1) - static, axis=-1)[mask].mean())
+    assert moving and max(moving) > 0.05
+
+
+def test_rerun_renders_only_missing_frames(tmp_path):
+    plan = plan_sequence("room_0", 5, TINY, n_actors=1)
+    first = render_sequence(plan, TINY, tmp_path, progress=False)
+    assert first.frames_rendered == 3
+    layout = SequenceLayout(tmp_path)
+    original = Sequence(tmp_path).load("right", "flow_fwd", 1)
+    layout.path("right", "flow_fwd", 1).unlink()  # as if killed mid-frame
+    tmp_left_behind = layout.path("left", "depth", 1).with_name(".000001.tmp.exr")
+    tmp_left_behind.write_bytes(b"truncated")
+    again = render_sequence(plan, TINY, tmp_path, progress=False)
+    assert (again.frames_rendered, again.frames_skipped) == (1, 2)
+    assert np.array_equal(Sequence(tmp_path).load("right", "flow_fwd", 1), original)
+    assert not tmp_left_behind.exists()
+    assert render_sequence(plan, TINY, tmp_path, progress=False).frames_rendered == 0
+
+
+def test_output_folder_of_another_sequence_is_refused(tmp_path):
+    render_sequence(plan_sequence("room_0", 5, TINY, n_actors=0), TINY, tmp_path, progress=False)
+    with pytest.raises(OutputConflict, match="another sequence"):
+        render_sequence(plan_sequence("room_0", 6, TINY, n_actors=0), TINY, tmp_path, progress=False)
+    meta = json.loads((tmp_path / "metadata.json").read_text())
+    assert meta["seed"] == 5
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--scene", "nowhere", "--seed", "1"], "unknown scene 'nowhere'; known scenes: apartment_0"),
+    (["--scene", "room_0", "--seed", "1", "--resolution", "64by48"], "bad resolution '64by48'"),
+    (["--scene", "room_0", "--seed", "1", "--resolution", "8x8"], "outside 16..8192"),
+    (["--scene", "room_0", "--seed", "1", "--frames", "0"], "--frames must be at least 1"),
+])
+def test_bad_input_gets_a_one_line_error(args, message, tmp_path):
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", *args, "--out", str(tmp_path / "x")],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr
+
+
+def test_scenes_command_lists_all_named_scenes():
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", "scenes"], capture_output=True, text=True, timeout=60)
+    names = [line.split()[0] for line in result.stdout.splitlines()]
+    assert result.returncode == 0 and len(names) == 18 and "apartment_0" in names and "office_4" in names

@@ -1,0 +1,158 @@
+"""Stages before the backend: no Blender needed, and none is imported."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import TINY
+
+from dr_render.annotations import disparity_from_depth, linear_to_srgb8
+from dr_render.assembly import assemble, scene_digest
+from dr_render.backends.blender.passes import decode_depth, decode_flow, decode_instance_ids
+from dr_render.cameras import Intrinsics, invert_rigid, look_at, opencv_to_blender, project, unproject
+from dr_render.settings import SettingsError, parse_resolution, settings_for
+from dr_render.spec import SpecError, UnknownSceneError, known_scenes, load_spec, parse_spec
+from dr_render.trajectory import load_preset, sample_camera_path
+
+PACKAGE = Path(__file__).resolve().parent.parent / "dr_render"
+
+
+def test_pure_stages_import_without_bpy():
+    code = ("import sys, dr_render.pipeline, dr_render.cli, dr_render.geometry, dr_render.sequence, "
+            "dr_render.backends.blender.passes; assert 'bpy' not in sys.modules, 'bpy was imported'")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+
+
+def _imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            names.add(("." * node.level) + (node.module or ""))
+    return names
+
+
+def test_only_the_blender_backend_imports_bpy():
+    for path in PACKAGE.rglob("*.py"):
+        if "bpy" in {n.split(".")[0] for n in _imports(path)} or "mathutils" in {n.split(".")[0] for n in _imports(path)}:
+            assert "backends/blender" in path.as_posix(), f"{path} imports bpy outside the backend"
+
+
+def test_data_flows_one_way():
+    """Assembly and trajectories never import the backend, writer or readers."""
+    later = ("backends", "writer", "pipeline", "sequence", "cli")
+    for path in list((PACKAGE / "assembly").rglob("*.py")) + [PACKAGE / "trajectory.py", PACKAGE / "cameras.py"]:
+        for name in _imports(path):
+            assert not any(part in later for part in name.lstrip(".").split(".")), f"{path} imports {name}"
+
+
+def test_every_named_scene_assembles_deterministically():
+    assert len(known_scenes()) == 18
+    for name in known_scenes():
+        a = assemble(load_spec(name), 11, 4, 30.0)
+        b = assemble(load_spec(name), 11, 4, 30.0)
+        assert scene_digest(a) == scene_digest(b), name
+        assert scene_digest(assemble(load_spec(name), 12, 4, 30.0)) != scene_digest(a), name
+
+
+def test_seed_changes_layout_cast_path_and_baseline():
+    preset = load_preset("handheld")
+    plans = []
+    for seed in (1, 2):
+        scene = assemble(load_spec("apartment_0"), seed, 10, 30.0)
+        path, params = sample_camera_path(scene, seed, 64, 48, preset)
+        plans.append((scene, path, params))
+    (s1, p1, q1), (s2, p2, q2) = plans
+    assert s1.params["room"] != s2.params["room"]
+    assert q1["baseline_m"] != q2["baseline_m"]
+    assert not np.allclose(p1.left_cam2world, p2.left_cam2world)
+
+
+def test_camera_paths_are_rectified_in_range_and_in_free_space():
+    preset = load_preset("handheld")
+    baselines = []
+    for seed in range(12):
+        scene = assemble(load_spec("room_0"), seed, 20, 30.0)
+        path, params = sample_camera_path(scene, seed, 64, 48, preset)
+        baselines.append(path.baseline_m)
+        for frame in range(-1, 21):
+            left, right = path.cam2world("left", frame), path.cam2world("right", frame)
+            assert np.allclose(left[:3, :3], right[:3, :3])
+            assert np.allclose(invert_rigid(right) @ left[:, 3], [-path.baseline_m, 0, 0, 1])
+            assert np.allclose(left[:3, :3].T @ left[:3, :3], np.eye(3))
+            assert 1.0 < left[2, 3] < 1.5
+        centres = path.left_cam2world[:, :2, 3]
+        assert scene.occupancy.clearance_at(centres).min() >= preset.clearance_m
+        speed = np.linalg.norm(np.diff(path.left_cam2world[:, :3, 3], axis=0), axis=1) * 30.0
+        assert speed.max() < 1.5, "a handheld camera moves at most at walking speed"
+    assert min(baselines) >= 0.04 and max(baselines) <= 0.30 and max(baselines) - min(baselines) > 0.1
+
+
+def test_flow_decoder_signs_follow_cycles_vector_layout():
+    # A point moving right by 2 px and down by 1 px per frame (raster y up in Cycles):
+    # p(t-1) - p(t) = (-2, +1) in raster coordinates, p(t) - p(t+1) likewise.
+    vector = np.zeros((2, 3, 4), np.float32)
+    vector[...] = [-2.0, 1.0, -2.0, 1.0]
+    fwd, bwd = decode_flow(vector)
+    assert np.allclose(fwd, [2.0, 1.0]) and np.allclose(bwd, [-2.0, -1.0])
+
+
+def test_depth_and_id_decoders():
+    assert np.array_equal(decode_depth(np.array([[1.5, 1e10, 65504.0, np.inf]])), np.array([[1.5, 0, 0, 0]], np.float32))
+    assert decode_instance_ids(np.array([[0.0, 3.0, 17.0]])).tolist() == [[0, 3, 17]]
+    with pytest.raises(ValueError, match="first sample"):
+        decode_instance_ids(np.array([[2.5]]))
+
+
+def test_disparity_and_srgb():
+    assert np.allclose(disparity_from_depth(np.array([[2.0, 0.0]], np.float32), 500.0, 0.1), [[25.0, 0.0]])
+    srgb = linear_to_srgb8(np.array([-0.1, 0.0031308, 0.18, 1.0, 2.0]))
+    assert srgb.tolist() == [0, 10, 118, 255, 255]  # 18% grey encodes to 46% (117.65)
+
+
+def test_camera_projection_round_trip_and_blender_axes():
+    intr = Intrinsics.from_hfov(64, 48, 70.0)
+    assert (intr.cx, intr.cy) == (31.5, 23.5) and intr.hfov_deg == pytest.approx(70.0)
+    cam = look_at(np.array([1.0, 2.0, 1.2]), np.array([3.0, 4.0, 1.0]))
+    depth = np.full((48, 64), 2.5)
+    points = unproject(depth, intr.K, cam)
+    uv, z = project(points, intr.K, invert_rigid(cam))
+    xs, ys = np.meshgrid(np.arange(64), np.arange(48))
+    assert np.allclose(uv[..., 0], xs) and np.allclose(uv[..., 1], ys) and np.allclose(z, 2.5)
+    blender = opencv_to_blender(cam)
+    assert np.allclose(blender[:3, 2], -cam[:3, 2])  # Blender looks down its -Z
+    assert np.allclose(blender[:3, 1], -cam[:3, 1])  # and its +Y is image up
+    assert cam[2, 1] < 0  # OpenCV's image y points down in the world
+
+
+def test_spec_and_settings_errors_name_the_problem():
+    with pytest.raises(UnknownSceneError, match="known scenes: apartment_0, apartment_1"):
+        load_spec("apartment_9")
+    with pytest.raises(SpecError, match=r"unknown keys \['colour'\]"):
+        parse_spec({"name": "x", "room": {"width_m": [4, 5], "depth_m": [4, 5], "height_m": [2.5, 2.6]},
+                    "colour": 1}, "x.toml")
+    with pytest.raises(SpecError, match="'width_m' must be a"):
+        parse_spec({"name": "x", "room": {"width_m": 4, "depth_m": [4, 5], "height_m": [2.5, 2.6]}}, "x.toml")
+    with pytest.raises(SettingsError, match="WIDTHxHEIGHT"):
+        parse_resolution("640*360")
+    with pytest.raises(SettingsError, match="unknown preset"):
+        settings_for("fast")
+    assert settings_for("paper").width == 1280 and settings_for("paper").n_frames == 300
+    assert TINY.identity() == settings_for("preview", **{k: v for k, v in TINY.to_dict().items()}).identity()
+
+
+def test_missing_system_library_gets_an_actionable_error(tmp_path):
+    fake = tmp_path / "bpy.py"
+    fake.write_text("raise ImportError('libXrender.so.1: cannot open shared object file: No such file or directory')\n")
+    env = {"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", "--scene", "room_0", "--seed", "1", "--frames", "1",
+                             "--resolution", "32x24", "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                            timeout=120, env=env, cwd=Path(__file__).resolve().parent.parent)
+    assert result.returncode == 2
+    assert "libXrender.so.1" in result.stderr and "install.sh" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
