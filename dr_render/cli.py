@@ -10,13 +10,14 @@ from .errors import DrRenderError
 from .settings import DEVICES, PRESETS, parse_resolution, settings_for
 from .spec import known_scenes
 
-SUBCOMMANDS = ("render", "scenes")
+SUBCOMMANDS = ("render", "scenes", "validate")
 
 
 def _render_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="dr-render",
-        description="Render one stereo video with ground truth. Other commands: `dr-render scenes`.",
+        description="Render one stereo video with ground truth. "
+                    "Other commands: `dr-render scenes`, `dr-render validate DIR`.",
     )
     p.add_argument("--scene", required=True, help="scene name (see `dr-render scenes`)")
     p.add_argument("--seed", type=int, required=True, help="sequence seed: layout, cast, motion, camera path")
@@ -31,6 +32,7 @@ def _render_parser() -> argparse.ArgumentParser:
     p.add_argument("--actors", type=int, help="number of actors (default: sampled from the scene spec)")
     p.add_argument("--no-denoise", action="store_true", help="keep the raw path-traced RGB")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--validate", action="store_true", help="run `dr-render validate` on the sequence afterwards")
     return p
 
 
@@ -50,7 +52,26 @@ def _render(argv: list[str]) -> int:
     per_frame = report.wall_seconds / report.frames_rendered if report.frames_rendered else 0.0
     print(f"{report.out_dir}: {total} stereo frames ({report.frames_rendered} rendered, {report.frames_skipped} already "
           f"done), {report.wall_seconds:.1f} s wall, {per_frame:.2f} s per stereo frame")
-    return 0
+    return _validate([str(report.out_dir)]) if args.validate else 0
+
+
+def _validate(argv: list[str]) -> int:
+    from .validate import find_sequences, format_table, validate_sequence, write_report
+
+    p = argparse.ArgumentParser(prog="dr-render validate",
+                                description="Check the ground truth of a sequence or of every sequence below a folder.")
+    p.add_argument("path", type=Path, help="a sequence folder, or a folder holding sequences")
+    p.add_argument("--json", type=Path, help="where to write the JSON report (default: PATH/validation.json)")
+    args = p.parse_args(argv)
+    results = []
+    for seq_dir in find_sequences(args.path):
+        results += validate_sequence(seq_dir)
+    print(format_table(results))
+    report = args.json or args.path / "validation.json"
+    write_report(results, report)
+    failed = [r for r in results if not r.passed]
+    print(f"{len(results) - len(failed)} passed, {len(failed)} failed (report: {report})")
+    return 1 if failed else 0
 
 
 def _scenes(argv: list[str]) -> int:
@@ -67,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = argv.pop(0) if argv and argv[0] in SUBCOMMANDS else "render"
     try:
-        return {"render": _render, "scenes": _scenes}[command](argv)
+        return {"render": _render, "scenes": _scenes, "validate": _validate}[command](argv)
     except DrRenderError as exc:
         print(f"dr-render: error: {exc}", file=sys.stderr)
         return 2

@@ -56,6 +56,19 @@ def depth_edges(depth_m: np.ndarray, rel_step: float = 0.02, radius_px: int = 1)
     return cv2.dilate(edge.astype(np.uint8), kernel) > 0
 
 
+def silhouette_edges(instance_id: np.ndarray, depth_m: np.ndarray, rel_jump: float = 0.03) -> np.ndarray:
+    """Pixels next to another instance or to a depth jump (relative step above ``rel_jump``,
+    e.g. an arm in front of the torso): where flow blends two motions. Unlike ``depth_edges``
+    it leaves smoothly curved surfaces (bodies) alone."""
+    ids = instance_id.astype(np.int32)
+    kernel = np.ones((3, 3), np.uint8)
+    boundary = cv2.dilate(ids.astype(np.float32), kernel) != cv2.erode(ids.astype(np.float32), kernel)
+    d = depth_m.astype(np.float32)
+    near, far = cv2.erode(d, kernel), cv2.dilate(d, kernel)
+    jump = (far - near) > rel_jump * np.maximum(near, 1e-6)
+    return boundary | jump | (d <= 0)
+
+
 def visible_in_target(depth_src_in_dst: np.ndarray, flow: np.ndarray, depth_dst: np.ndarray,
                       rel_tol: float = 0.01) -> np.ndarray:
     """Pixels whose surface point lands inside the target image and is not hidden there:

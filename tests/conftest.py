@@ -30,10 +30,10 @@ def static_sequence(static_plan, tmp_path_factory) -> Sequence:
 
 @pytest.fixture(scope="session")
 def cli_sequence(tmp_path_factory) -> Sequence:
-    """The real CLI on a tiny setting: apartment_0, seed 3, with its sampled actors."""
+    """The real CLI on a tiny setting (96x72, 3 frames): apartment_0, seed 3, with its sampled actors."""
     out = tmp_path_factory.mktemp("cli") / "seq"
     cmd = [sys.executable, "-m", "dr_render.cli", "--scene", "apartment_0", "--seed", "3", "--frames", "3",
-           "--resolution", "64x48", "--samples", "4", "--no-denoise", "--threads", "2", "--quiet", "--out", str(out)]
+           "--resolution", "96x72", "--samples", "16", "--threads", "2", "--quiet", "--out", str(out)]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     return Sequence(out)
@@ -42,3 +42,12 @@ def cli_sequence(tmp_path_factory) -> Sequence:
 @pytest.fixture(scope="session")
 def actor_settings():
     return replace(TINY, width=96, height=72)
+
+
+@pytest.fixture(scope="session")
+def sgbm_sequence(tmp_path_factory) -> Sequence:
+    """Large enough (160x120) for a stereo matcher to have textured pixels to work with."""
+    settings = replace(TINY, width=160, height=120, n_frames=2)
+    out = tmp_path_factory.mktemp("sgbm")
+    render_sequence(plan_sequence("apartment_0", 3, settings), settings, out, progress=False)
+    return Sequence(out)

@@ -14,10 +14,11 @@ from dr_render.sequence import Sequence
 
 pytestmark = pytest.mark.render
 
+H, W = 72, 96
 SHAPES = {
-    "rgb_png": ((48, 64, 3), np.uint8), "rgb_exr": ((48, 64, 3), np.float32), "depth": ((48, 64), np.float32),
-    "disparity": ((48, 64), np.float32), "flow_fwd": ((48, 64, 2), np.float32), "flow_bwd": ((48, 64, 2), np.float32),
-    "instance": ((48, 64), np.uint16), "mask": ((48, 64), np.bool_),
+    "rgb_png": ((H, W, 3), np.uint8), "rgb_exr": ((H, W, 3), np.float32), "depth": ((H, W), np.float32),
+    "disparity": ((H, W), np.float32), "flow_fwd": ((H, W, 2), np.float32), "flow_bwd": ((H, W, 2), np.float32),
+    "instance": ((H, W), np.uint16), "mask": ((H, W), np.bool_),
 }
 
 

@@ -1,0 +1,327 @@
+"""``dr-render validate``: prove the ground truth of written sequences with independent oracles.
+
+Every check recomputes what a file should hold from other files (depth + cameras, images)
+without the renderer's code path; thresholds and their reasons are in docs/VALIDATION.md.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .cameras import VIEWS, pixel_grid, project, unproject
+from .errors import DrRenderError
+from .geometry import depth_edges, disparity_as_flow, reprojection_flow, silhouette_edges, visible_in_target, warp
+from .layout import SequenceLayout
+from .sequence import Sequence, SequenceError
+
+# Thresholds (docs/VALIDATION.md explains each).
+STATIC_FLOW_MEAN_PX = 0.05
+STATIC_FLOW_P99_PX = 0.5
+ACTOR_PHOTOMETRIC_MAX = 0.04  # mean abs sRGB difference in [0, 1]
+DISPARITY_REL_ERR = 1e-4
+STEREO_DEPTH_AGREEMENT_MIN = 0.85
+STEREO_PHOTOMETRIC_MAX = 0.015  # on textured pixels, where a misalignment shows
+CAMERA_TOL = 1e-6
+SUBPIXEL_OFFSET_MAX_PX = 0.05
+SGBM_WITHIN_1PX_MIN = 0.5
+SGBM_MIN_PIXELS = 500  # fewer textured pixels (tiny renders) say nothing about a matcher
+MIN_PIXELS = 20
+
+SHAPES = {"rgb_png": (3, np.uint8), "rgb_exr": (3, np.float32), "depth": (0, np.float32),
+          "disparity": (0, np.float32), "flow_fwd": (2, np.float32), "flow_bwd": (2, np.float32),
+          "instance": (0, np.uint16), "mask": (0, np.bool_)}
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    sequence: str
+    check: str
+    metric: str
+    value: float
+    threshold: str  # e.g. "<= 0.05"
+    passed: bool
+    detail: str = ""
+
+
+class ValidationError(DrRenderError):
+    pass
+
+
+def _result(seq: Sequence, check: str, metric: str, value: float, op: str, limit: float, detail: str = "") -> CheckResult:
+    passed = bool(np.isfinite(value) and (value <= limit if op == "<=" else value >= limit))
+    return CheckResult(seq.root.name, check, metric, float(value), f"{op} {limit:g}", passed, detail)
+
+
+def _rgb01(seq: Sequence, view: str, frame: int) -> np.ndarray:
+    return seq.load(view, "rgb_png", frame).astype(np.float32) / 255.0
+
+
+def _textured(rgb01: np.ndarray) -> np.ndarray:
+    """Pixels whose grey-level gradient (3x3 Sobel) exceeds 0.1: where a shift changes the colour."""
+    gray = cv2.cvtColor(rgb01, cv2.COLOR_RGB2GRAY)
+    return np.hypot(cv2.Sobel(gray, cv2.CV_32F, 1, 0), cv2.Sobel(gray, cv2.CV_32F, 0, 1)) > 0.1
+
+
+def _foreground_ids(seq: Sequence) -> list[int]:
+    return sorted(row["id"] for row in seq.metadata["instances"] if row["foreground"])
+
+
+def check_completeness(seq: Sequence) -> list[CheckResult]:
+    problems = []
+    n, width, height = seq.n_frames, seq.metadata["width"], seq.metadata["height"]
+    if len(seq.cameras.get("frames", [])) != n:
+        problems.append(f"cameras.json has {len(seq.cameras.get('frames', []))} frames, metadata says {n}")
+    for frame in range(n):
+        for view in VIEWS:
+            for kind in SequenceLayout.kinds_for_frame(frame, n):
+                rel = seq.layout.path(view, kind, frame).relative_to(seq.root)
+                try:
+                    array = seq.load(view, kind, frame)
+                except SequenceError:
+                    problems.append(f"missing or unreadable {rel}")
+                    continue
+                channels, dtype = SHAPES[kind]
+                shape = (height, width, channels) if channels else (height, width)
+                if array.shape != shape or array.dtype != dtype:
+                    problems.append(f"{rel}: {array.shape} {array.dtype}, expected {shape} {np.dtype(dtype)}")
+                elif array.dtype.kind == "f" and not np.isfinite(array).all():
+                    problems.append(f"{rel}: NaN or inf")
+                elif kind == "depth" and (array < 0).any():
+                    problems.append(f"{rel}: negative depth")
+    detail = "; ".join(problems[:5]) + (f"; and {len(problems) - 5} more" if len(problems) > 5 else "")
+    return [_result(seq, "completeness", "problems", len(problems), "<=", 0, detail)]
+
+
+def check_static_flow(seq: Sequence) -> list[CheckResult]:
+    """Flow of static-scene pixels equals depth reprojected into the neighbouring frame's camera."""
+    fg = _foreground_ids(seq)
+    out = []
+    for kind, step in (("flow_fwd", 1), ("flow_bwd", -1)):
+        errors = []
+        for view in VIEWS:
+            for frame in range(seq.n_frames):
+                other = frame + step
+                if not 0 <= other < seq.n_frames:
+                    continue
+                depth = seq.load(view, "depth", frame)
+                expected, _ = reprojection_flow(depth, seq.K, seq.cam2world(view, frame), seq.world2cam(view, other))
+                keep = ~depth_edges(depth) & ~np.isin(seq.load(view, "instance", frame), fg)
+                errors.append(np.linalg.norm(seq.load(view, kind, frame) - expected, axis=-1)[keep])
+        err = np.concatenate(errors) if errors else np.zeros(0)
+        if len(err) < MIN_PIXELS:
+            continue
+        out.append(_result(seq, f"static_flow_{kind[5:]}", "mean error px", err.mean(), "<=", STATIC_FLOW_MEAN_PX))
+        out.append(_result(seq, f"static_flow_{kind[5:]}", "p99 error px", np.percentile(err, 99), "<=", STATIC_FLOW_P99_PX))
+    return out
+
+
+def check_actor_flow(seq: Sequence) -> list[CheckResult]:
+    """Warping frame t+-1 with the flow reproduces frame t on actor pixels seen in both frames
+    (same instance at both ends, depth continuous along the flow: no occlusion)."""
+    fg = _foreground_ids(seq)
+    out = []
+    for kind, step in (("flow_fwd", 1), ("flow_bwd", -1)):
+        errors = []
+        for view in VIEWS:
+            for frame in range(seq.n_frames):
+                other = frame + step
+                if not fg or not 0 <= other < seq.n_frames:
+                    continue
+                ids, depth = seq.load(view, "instance", frame), seq.load(view, "depth", frame)
+                actor = np.isin(ids, fg) & ~silhouette_edges(ids, depth)
+                if not actor.any():
+                    continue
+                flow = seq.load(view, kind, frame)
+                same = warp(seq.load(view, "instance", other).astype(np.float32), flow, cv2.INTER_NEAREST) == ids
+                depth_there = warp(seq.load(view, "depth", other), flow, cv2.INTER_NEAREST)
+                with np.errstate(invalid="ignore"):
+                    continuous = np.abs(depth_there - depth) <= 0.05 * depth + 0.05  # actors move < 5 cm/frame
+                seen = actor & same & continuous
+                diff = np.abs(warp(_rgb01(seq, view, other), flow) - _rgb01(seq, view, frame)).mean(axis=-1)
+                errors.append(diff[seen])
+        err = np.concatenate(errors) if errors else np.zeros(0)
+        if len(err) >= MIN_PIXELS:
+            out.append(_result(seq, f"actor_flow_{kind[5:]}", "photometric error", float(np.nanmean(err)), "<=",
+                               ACTOR_PHOTOMETRIC_MAX, f"{len(err)} actor pixels"))
+    return out
+
+
+def check_stereo(seq: Sequence) -> list[CheckResult]:
+    out = []
+    for view, other in (("left", "right"), ("right", "left")):
+        rel_errs, agree, photo = [], [], []
+        for frame in range(seq.n_frames):
+            depth, disparity = seq.load(view, "depth", frame), seq.load(view, "disparity", frame)
+            valid = depth > 0
+            expected = np.where(valid, seq.K[0, 0] * seq.baseline_m / np.where(valid, depth, 1.0), 0.0)
+            rel_errs.append(np.abs(disparity - expected)[valid] / expected[valid])
+            flow = disparity_as_flow(disparity, view)
+            inside = np.isfinite(warp(depth, flow, cv2.INTER_NEAREST)) & valid & ~depth_edges(depth)
+            visible = visible_in_target(depth, flow, seq.load(other, "depth", frame)) & inside
+            agree.append((visible.sum(), inside.sum()))
+            rgb = _rgb01(seq, view, frame)
+            diff = np.abs(warp(_rgb01(seq, other, frame), flow) - rgb).mean(axis=-1)
+            photo.append(diff[visible & _textured(rgb)])
+        rel = np.concatenate(rel_errs)
+        share = sum(a for a, _ in agree) / max(sum(b for _, b in agree), 1)
+        out.append(_result(seq, f"stereo_{view}", "max disparity vs fx*b/z rel error", rel.max() if len(rel) else 0.0,
+                           "<=", DISPARITY_REL_ERR))
+        out.append(_result(seq, f"stereo_{view}", "share of matches with equal depth", share, ">=",
+                           STEREO_DEPTH_AGREEMENT_MIN))
+        err = np.concatenate(photo)
+        if len(err) >= MIN_PIXELS:
+            out.append(_result(seq, f"stereo_{view}", "photometric error", float(np.nanmean(err)), "<=",
+                               STEREO_PHOTOMETRIC_MAX))
+    return out
+
+
+def _depth_shift(depth_dst: np.ndarray, uv: np.ndarray, z_pred: np.ndarray, keep: np.ndarray) -> tuple[float, int]:
+    """Least-squares horizontal shift s (px) such that the destination view shows the
+    projected points at ``uv + (s, 0)``, from inverse depth (affine on planes, so bilinear
+    sampling is exact there); also the number of pixels that constrain it."""
+    inv = np.where(depth_dst > 0, 1.0 / np.where(depth_dst > 0, depth_dst, 1.0), 0.0).astype(np.float32)
+    grad_x = cv2.Sobel(inv, cv2.CV_32F, 1, 0, ksize=1) / 2.0  # central difference
+    map_x, map_y = uv[..., 0].astype(np.float32), uv[..., 1].astype(np.float32)
+    sampled = cv2.remap(inv, map_x, map_y, cv2.INTER_LINEAR)
+    g = cv2.remap(grad_x, map_x, map_y, cv2.INTER_LINEAR)
+    smooth_dst = ~depth_edges(depth_dst, radius_px=2)
+    keep = keep & (cv2.remap(smooth_dst.astype(np.uint8), map_x, map_y, cv2.INTER_NEAREST) > 0)
+    keep &= np.abs(g) > 1e-4 * np.abs(sampled)  # slanted surfaces only: fronto-parallel ones carry no shift
+    residual = sampled - 1.0 / z_pred
+    keep &= np.abs(residual) < 0.01 * sampled  # occluded in the destination view: another surface
+    if keep.sum() < MIN_PIXELS:
+        return 0.0, 0
+    return float(-np.sum(residual[keep] * g[keep]) / np.sum(g[keep] ** 2)), int(keep.sum())
+
+
+def check_cameras(seq: Sequence) -> list[CheckResult]:
+    """Rig geometry from cameras.json, K against the stored field of view, and the cameras
+    against what the renderer drew: left-view surface points projected through the right
+    camera must land where the right view's depth shows them (no sub-pixel shift)."""
+    rot_err, centre_err = 0.0, 0.0
+    for frame in range(seq.n_frames):
+        left, right = seq.cam2world("left", frame), seq.cam2world("right", frame)
+        rot_err = max(rot_err, float(np.abs(left[:3, :3] - right[:3, :3]).max()))
+        offset = left[:3, :3].T @ (right[:3, 3] - left[:3, 3])
+        centre_err = max(centre_err, float(np.abs(offset - [seq.baseline_m, 0.0, 0.0]).max()))
+    cams = seq.cameras
+    width, height = cams["width"], cams["height"]
+    hfov = seq.metadata["sampled"].get("camera", {}).get("hfov_deg", cams["hfov_deg"])
+    fx_expected = (width / 2) / np.tan(np.radians(hfov) / 2)
+    K = seq.K
+    k_err = max(abs(K[0, 0] - fx_expected) / fx_expected, abs(K[1, 1] - fx_expected) / fx_expected,
+                abs(K[0, 2] - (width - 1) / 2), abs(K[1, 2] - (height - 1) / 2))
+    out = [
+        _result(seq, "cameras", "max rotation difference left/right", rot_err, "<=", CAMERA_TOL),
+        _result(seq, "cameras", "right centre offset error m", centre_err, "<=", CAMERA_TOL),
+        _result(seq, "cameras", "K vs stored field of view", k_err, "<=", CAMERA_TOL),
+    ]
+    shifts = []
+    for frame in range(seq.n_frames):
+        depth = seq.load("left", "depth", frame)
+        uv, z = project(unproject(depth, K, seq.cam2world("left", frame)), K, seq.world2cam("right", frame))
+        inside = (uv[..., 0] > 1) & (uv[..., 0] < width - 2) & (uv[..., 1] > 1) & (uv[..., 1] < height - 2)
+        keep = (depth > 0) & ~depth_edges(depth, radius_px=2) & inside
+        shift, used = _depth_shift(seq.load("right", "depth", frame), uv, z, keep)
+        if used:
+            shifts.append((shift, used))
+    if shifts:
+        shift = float(np.average([s for s, _ in shifts], weights=[w for _, w in shifts]))
+        out.append(_result(seq, "cameras", "right view shift vs cameras px", abs(shift), "<=",
+                           SUBPIXEL_OFFSET_MAX_PX, f"signed {shift:+.4f} px over {len(shifts)} frames"))
+    return out
+
+
+def check_ids(seq: Sequence) -> list[CheckResult]:
+    fg = _foreground_ids(seq)
+    known = {row["id"] for row in seq.metadata["instances"]} | {0}
+    mismatched, unknown = 0, set()
+    for frame in range(seq.n_frames):
+        for view in VIEWS:
+            ids = seq.load(view, "instance", frame)
+            mismatched += int((seq.load(view, "mask", frame) != np.isin(ids, fg)).sum())
+            unknown |= set(np.unique(ids).tolist()) - known
+    return [
+        _result(seq, "ids", "mask pixels differing from union of actor ids", mismatched, "<=", 0),
+        _result(seq, "ids", "ids missing from the id table", len(unknown), "<=", 0,
+                f"unknown ids {sorted(unknown)[:10]}" if unknown else ""),
+    ]
+
+
+def check_sgbm(seq: Sequence) -> list[CheckResult]:
+    """OpenCV's semi-global matcher on the RGB pair agrees with the left disparity on textured
+    pixels: an estimate that shares nothing with our geometry, to catch scale, sign or
+    baseline mistakes that every other check could share."""
+    within, total = 0, 0
+    for frame in range(seq.n_frames):
+        left = cv2.cvtColor(seq.load("left", "rgb_png", frame), cv2.COLOR_RGB2GRAY)
+        right = cv2.cvtColor(seq.load("right", "rgb_png", frame), cv2.COLOR_RGB2GRAY)
+        truth = seq.load("left", "disparity", frame)
+        n_disp = int(np.ceil((truth.max() * 1.5 + 8) / 16) * 16)
+        block = 5
+        matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=n_disp, blockSize=block, P1=8 * block**2,
+                                        P2=32 * block**2, uniquenessRatio=10, disp12MaxDiff=1,
+                                        mode=cv2.STEREO_SGBM_MODE_HH)
+        estimate = matcher.compute(left, right).astype(np.float32) / 16.0
+        textured = cv2.Laplacian(left.astype(np.float32), cv2.CV_32F, ksize=3)
+        textured = cv2.GaussianBlur(np.abs(textured), (5, 5), 0) > 4.0
+        keep = (estimate > 0) & textured & (truth > 0) & ~depth_edges(seq.load("left", "depth", frame), radius_px=2)
+        keep[:, :n_disp] = False  # no match possible left of numDisparities
+        within += int((np.abs(estimate - truth) <= 1.0)[keep].sum())
+        total += int(keep.sum())
+    if total < SGBM_MIN_PIXELS:
+        return [CheckResult(seq.root.name, "sgbm", "share within 1 px", float("nan"), f">= {SGBM_WITHIN_1PX_MIN:g}",
+                            True, "too few textured pixels to judge (skipped)")]
+    return [_result(seq, "sgbm", "share within 1 px", within / total, ">=", SGBM_WITHIN_1PX_MIN, f"{total} pixels")]
+
+
+CHECKS = {
+    "completeness": check_completeness,
+    "static_flow": check_static_flow,
+    "actor_flow": check_actor_flow,
+    "stereo": check_stereo,
+    "cameras": check_cameras,
+    "ids": check_ids,
+    "sgbm": check_sgbm,
+}
+
+
+def validate_sequence(root: str | Path) -> list[CheckResult]:
+    """All checks of one sequence; with files missing only completeness runs."""
+    seq = Sequence(root)
+    results = check_completeness(seq)
+    if not results[0].passed:
+        return results
+    for name, check in CHECKS.items():
+        if name != "completeness":
+            results += check(seq)
+    return results
+
+
+def find_sequences(path: str | Path) -> list[Path]:
+    path = Path(path)
+    if (path / "metadata.json").is_file():
+        return [path]
+    found = sorted(p.parent for p in path.rglob("metadata.json"))
+    if not found:
+        raise ValidationError(f"{path} holds no dr-render sequence (no metadata.json below it)")
+    return found
+
+
+def format_table(results: list[CheckResult]) -> str:
+    rows = [("sequence", "check", "metric", "value", "threshold", "result")]
+    for r in results:
+        rows.append((r.sequence, r.check, r.metric, f"{r.value:.4g}", r.threshold,
+                     ("ok" if r.passed else "FAIL") + (f"  {r.detail}" if r.detail else "")))
+    widths = [max(len(row[i]) for row in rows) for i in range(5)]
+    return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(row[:5], widths)) + "  " + row[5] for row in rows)
+
+
+def write_report(results: list[CheckResult], path: str | Path) -> None:
+    Path(path).write_text(json.dumps({"passed": all(r.passed for r in results),
+                                      "results": [asdict(r) for r in results]}, indent=1) + "\n")

@@ -1,0 +1,68 @@
+"""Flow on a deforming actor equals the motion of its skinned surface points, projected
+through the cameras: an oracle independent of Cycles' vector pass."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from helpers import TINY
+
+from dr_render.cameras import pixel_grid, project, unproject
+from dr_render.geometry import depth_edges
+from dr_render.pipeline import plan_sequence, render_sequence
+from dr_render.sequence import Sequence
+
+pytestmark = pytest.mark.render
+
+
+def _locate_on_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray):
+    """For each point on the mesh surface: the face it lies on and its barycentric weights."""
+    a, b, c = (vertices[faces[:, i]] for i in range(3))
+    e0, e1 = b - a, c - a
+    normal = np.cross(e0, e1)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True) + 1e-20
+    rel = points[:, None, :] - a[None]  # (P, F, 3)
+    plane_dist = np.abs(np.einsum("pfk,fk->pf", rel, normal))
+    d00, d01, d11 = (e0 * e0).sum(1), (e0 * e1).sum(1), (e1 * e1).sum(1)
+    d20, d21 = np.einsum("pfk,fk->pf", rel, e0), np.einsum("pfk,fk->pf", rel, e1)
+    denom = d00 * d11 - d01 * d01 + 1e-30
+    v = (d11 * d20 - d01 * d21) / denom
+    w = (d00 * d21 - d01 * d20) / denom
+    u = 1.0 - v - w
+    inside = (u >= -1e-4) & (v >= -1e-4) & (w >= -1e-4)
+    score = np.where(inside, plane_dist, np.inf)
+    face = np.argmin(score, axis=1)
+    rows = np.arange(len(points))
+    return face, np.stack([u[rows, face], v[rows, face], w[rows, face]], axis=1), score[rows, face]
+
+
+def test_deforming_actor_flow_matches_projected_vertex_motion(tmp_path):
+    settings = replace(TINY, width=96, height=72)
+    plan = plan_sequence("room_0", 5, settings, n_actors=1)
+    render_sequence(plan, settings, tmp_path, progress=False)
+    seq = Sequence(tmp_path)
+    actor = plan.scene.actors[0]
+    checked = 0
+    for view in ("left", "right"):
+        for frame, kind, other in ((1, "flow_fwd", 2), (1, "flow_bwd", 0)):
+            mask = seq.load(view, "mask", frame) & ~depth_edges(seq.load(view, "depth", frame))
+            if mask.sum() < 20:
+                continue
+            depth = seq.load(view, "depth", frame)
+            points = unproject(depth, seq.K, seq.cam2world(view, frame))[mask]
+            face, bary, dist = _locate_on_mesh(points, actor.vertex_frames[frame + 1], actor.rest.faces)
+            assert np.percentile(dist, 95) < 1e-3, "depth must put actor pixels on the actor's surface"
+            tri_other = actor.vertex_frames[other + 1][actor.rest.faces[face]]  # (P, 3, 3)
+            moved = np.einsum("pk,pkj->pj", bary, tri_other)
+            uv, _ = project(moved, seq.K, seq.world2cam(view, other))
+            expected = uv - pixel_grid(settings.width, settings.height)[mask]
+            flow = seq.load(view, kind, frame)[mask]
+            err = np.linalg.norm(flow - expected, axis=1)
+            # The actor's own motion must matter: it differs from the static-scene flow.
+            static_uv, _ = project(points, seq.K, seq.world2cam(view, other))
+            own_motion = np.linalg.norm(uv - static_uv, axis=1)
+            assert own_motion.mean() > 0.2
+            good = dist < 1e-3
+            assert err[good].mean() < 0.05, f"{view} {kind}: mean {err[good].mean():.4f} px"
+            checked += 1
+    assert checked >= 2

@@ -1,0 +1,151 @@
+"""`dr-render validate`: each check passes on a real render and fails, naming itself, on a
+deliberately broken copy."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from dr_render.exr import write_exr
+from dr_render.sequence import Sequence
+from dr_render.validate import validate_sequence
+
+pytestmark = pytest.mark.render
+
+
+def _failed(results) -> dict[str, list]:
+    out = {}
+    for r in results:
+        if not r.passed:
+            out.setdefault(r.check, []).append(r)
+    return out
+
+
+@pytest.fixture
+def broken(cli_sequence, tmp_path):
+    """A fresh copy of the CLI's sequence to break."""
+    dst = tmp_path / "seq"
+    shutil.copytree(cli_sequence.root, dst)
+    return Sequence(dst)
+
+
+def _rewrite_flow(seq, kind, fn):
+    for view in ("left", "right"):
+        for frame in range(seq.n_frames):
+            path = seq.layout.path(view, kind, frame)
+            if path.exists():
+                flow = fn(seq.load(view, kind, frame), view, frame)
+                write_exr(path, {"u": flow[..., 0], "v": flow[..., 1]})
+
+
+def test_a_real_render_passes_every_check(cli_sequence, static_sequence):
+    for seq in (cli_sequence, static_sequence):
+        results = validate_sequence(seq.root)
+        assert not _failed(results), [r for r in results if not r.passed]
+        checks = {r.check for r in results}
+        assert {"completeness", "static_flow_fwd", "static_flow_bwd", "stereo_left", "stereo_right", "cameras",
+                "ids", "sgbm"} <= checks
+    assert {"actor_flow_fwd", "actor_flow_bwd"} <= {r.check for r in validate_sequence(cli_sequence.root)}
+
+
+def test_sgbm_agrees_on_a_real_render_and_catches_scaled_disparity(sgbm_sequence, tmp_path):
+    results = {(r.check, r.metric): r for r in validate_sequence(sgbm_sequence.root)}
+    sgbm = results[("sgbm", "share within 1 px")]
+    assert sgbm.passed and np.isfinite(sgbm.value), sgbm
+    dst = tmp_path / "seq"
+    shutil.copytree(sgbm_sequence.root, dst)
+    seq = Sequence(dst)
+    for frame in range(seq.n_frames):
+        write_exr(seq.layout.path("left", "disparity", frame), {"D": seq.load("left", "disparity", frame) * 1.5})
+    assert "sgbm" in _failed(validate_sequence(dst))
+
+
+def test_flipped_flow_sign_fails_flow_checks(broken):
+    _rewrite_flow(broken, "flow_fwd", lambda f, v, t: -f)
+    failed = _failed(validate_sequence(broken.root))
+    assert "static_flow_fwd" in failed and "actor_flow_fwd" in failed
+    assert "static_flow_bwd" not in failed
+
+
+def test_flipped_actor_flow_fails_actor_check_only(broken):
+    def flip_on_actors(flow, view, frame):
+        mask = broken.load(view, "mask", frame)
+        flow[mask] *= -1
+        return flow
+
+    _rewrite_flow(broken, "flow_bwd", flip_on_actors)
+    failed = _failed(validate_sequence(broken.root))
+    assert "actor_flow_bwd" in failed and "static_flow_bwd" not in failed
+
+
+def test_scaled_disparity_fails_stereo(broken):
+    for frame in range(broken.n_frames):
+        path = broken.layout.path("right", "disparity", frame)
+        write_exr(path, {"D": broken.load("right", "disparity", frame) * 1.1})
+    failed = _failed(validate_sequence(broken.root))
+    assert "stereo_right" in failed and "stereo_left" not in failed
+
+
+def test_right_image_shifted_by_one_pixel_fails_stereo_photometry(broken):
+    import cv2
+
+    for frame in range(broken.n_frames):
+        rgb = broken.load("right", "rgb_png", frame)
+        shifted = np.roll(rgb, 1, axis=1)
+        cv2.imwrite(str(broken.layout.path("right", "rgb_png", frame)), cv2.cvtColor(shifted, cv2.COLOR_RGB2BGR))
+    failed = _failed(validate_sequence(broken.root))
+    assert any(r.metric.startswith("photometric error") for r in failed.get("stereo_left", []))
+
+
+def test_right_camera_turned_by_half_a_pixel_fails_cameras(broken):
+    cams = json.loads(broken.layout.cameras_path.read_text())
+    fx = cams["K"][0][0]
+    a = np.arctan(0.5 / fx)  # turning about the camera's y axis shifts the image by 0.5 px
+    turn = np.array([[np.cos(a), 0, np.sin(a), 0], [0, 1, 0, 0], [-np.sin(a), 0, np.cos(a), 0], [0, 0, 0, 1]])
+    for entry in cams["frames"]:
+        c2w = np.array(entry["right"]["cam2world"]) @ turn
+        entry["right"] = {"cam2world": c2w.tolist(), "world2cam": np.linalg.inv(c2w).tolist()}
+    broken.layout.cameras_path.write_text(json.dumps(cams))
+    results = validate_sequence(broken.root)
+    failed = _failed(results)
+    assert "cameras" in failed
+    shift = next(r for r in results if r.metric == "right view shift vs cameras px")
+    assert not shift.passed and 0.35 < shift.value < 0.65, shift
+
+
+def test_deleted_frame_fails_completeness(broken):
+    broken.layout.path("left", "depth", 1).unlink()
+    results = validate_sequence(broken.root)
+    assert [r.check for r in results] == ["completeness"]
+    assert not results[0].passed and "left/depth/000001.exr" in results[0].detail
+
+
+def test_wrong_mask_and_unknown_id_fail_ids(broken):
+    import cv2
+
+    mask = broken.load("left", "mask", 0).astype(np.uint8) * 255
+    mask[0, :5] = 255 - mask[0, :5]
+    cv2.imwrite(str(broken.layout.path("left", "mask", 0)), mask)
+    ids = broken.load("right", "instance", 2)
+    ids[-1, -1] = 999
+    cv2.imwrite(str(broken.layout.path("right", "instance", 2)), ids)
+    failed = _failed(validate_sequence(broken.root))
+    assert {r.metric for r in failed["ids"]} == {"mask pixels differing from union of actor ids",
+                                                  "ids missing from the id table"}
+
+
+def test_cli_prints_table_writes_json_and_sets_exit_code(cli_sequence, broken, tmp_path):
+    ok = subprocess.run([sys.executable, "-m", "dr_render.cli", "validate", str(cli_sequence.root), "--json",
+                         str(tmp_path / "ok.json")], capture_output=True, text=True, timeout=300)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    assert "static_flow_fwd" in ok.stdout and "threshold" in ok.stdout
+    assert json.loads((tmp_path / "ok.json").read_text())["passed"] is True
+    broken.layout.path("right", "flow_fwd", 0).unlink()
+    bad = subprocess.run([sys.executable, "-m", "dr_render.cli", "validate", str(broken.root.parent)],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 1 and "FAIL" in bad.stdout and "completeness" in bad.stdout
+    report = json.loads((broken.root.parent / "validation.json").read_text())
+    assert report["passed"] is False
