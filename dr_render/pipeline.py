@@ -100,6 +100,8 @@ def _metadata(plan: SequencePlan, settings: RenderSettings, identity: dict, stat
         "settings": settings.to_dict(),
         "sampled": plan.sampled,
         "instances": scene.instance_table(),
+        "reference_planes": [{"id": p.instance_id, "normal": list(p.normal), "offset_m": p.offset_m}
+                             for p in scene.reference_planes],
         "assets": [vars(a) for a in scene.assets],
         "software": _software(),
         "files": {kind: SequenceLayout.relative_pattern(kind) for kind in FILE_KINDS},

@@ -28,6 +28,7 @@ STEREO_DEPTH_AGREEMENT_MIN = 0.85
 STEREO_PHOTOMETRIC_MAX = 0.015  # on textured pixels, where a misalignment shows
 CAMERA_TOL = 1e-6
 SUBPIXEL_OFFSET_MAX_PX = 0.05
+PLANE_DEPTH_REL_ERR = 1e-3
 SGBM_WITHIN_1PX_MIN = 0.5
 SGBM_MIN_PIXELS = 500  # fewer textured pixels (tiny renders) say nothing about a matcher
 MIN_PIXELS = 20
@@ -199,6 +200,41 @@ def _depth_shift(depth_dst: np.ndarray, uv: np.ndarray, z_pred: np.ndarray, keep
     return float(-np.sum(residual[keep] * g[keep]) / np.sum(g[keep] ** 2)), int(keep.sum())
 
 
+def _plane_shift(seq: Sequence, view: str, frame: int) -> tuple[np.ndarray, float, int]:
+    """Pixel shift (sx, sy) between the camera model and the rendered depth of the scene's
+    known planes, their mean relative depth error, and the number of pixels used.
+
+    On a plane n.X = o seen from centre C with rotation R, inverse depth is affine in pixel
+    coordinates: 1/z = w . (x, y, 1) with w = K^-T R^T n / (o - n.C). If the renderer drew
+    the plane where the camera model puts pixel p + s, then 1/z_rendered(p) - w.(p, 1) = w[:2] . s."""
+    planes = seq.metadata.get("reference_planes", [])
+    if not planes:
+        return np.zeros(2), 0.0, 0
+    depth, ids = seq.load(view, "depth", frame), seq.load(view, "instance", frame)
+    cam2world = seq.cam2world(view, frame)
+    rot, centre = cam2world[:3, :3], cam2world[:3, 3]
+    grid = pixel_grid(depth.shape[1], depth.shape[0])
+    homog = np.concatenate([grid, np.ones(depth.shape + (1,))], axis=-1)
+    smooth = ~depth_edges(depth, radius_px=1)
+    rows, residuals, rel = [], [], []
+    for plane in planes:
+        n = np.array(plane["normal"], float)
+        denom = plane["offset_m"] - n @ centre
+        keep = (ids == plane["id"]) & smooth & (depth > 0)
+        if abs(denom) < 1e-9 or keep.sum() < MIN_PIXELS:
+            continue
+        w = np.linalg.inv(seq.K).T @ rot.T @ n / denom
+        inv_pred = homog[keep] @ w
+        residuals.append(1.0 / depth[keep] - inv_pred)
+        rows.append(np.repeat(w[None, :2], keep.sum(), axis=0))
+        rel.append(np.abs(depth[keep] * inv_pred - 1.0))
+    if not rows:
+        return np.zeros(2), 0.0, 0
+    A, b = np.concatenate(rows), np.concatenate(residuals)
+    shift, *_ = np.linalg.lstsq(A, b, rcond=None)
+    return shift, float(np.concatenate(rel).mean()), len(b)
+
+
 def check_cameras(seq: Sequence) -> list[CheckResult]:
     """Rig geometry from cameras.json, K against the stored field of view, and the cameras
     against what the renderer drew: left-view surface points projected through the right
@@ -221,6 +257,16 @@ def check_cameras(seq: Sequence) -> list[CheckResult]:
         _result(seq, "cameras", "right centre offset error m", centre_err, "<=", CAMERA_TOL),
         _result(seq, "cameras", "K vs stored field of view", k_err, "<=", CAMERA_TOL),
     ]
+    for view in VIEWS:
+        found = [_plane_shift(seq, view, frame) for frame in range(seq.n_frames)]
+        found = [f for f in found if f[2]]
+        if found:
+            weights = [f[2] for f in found]
+            shift = np.average([f[0] for f in found], axis=0, weights=weights)
+            rel = float(np.average([f[1] for f in found], weights=weights))
+            out.append(_result(seq, "cameras", f"{view} view shift vs known planes px", float(np.hypot(*shift)), "<=",
+                               SUBPIXEL_OFFSET_MAX_PX, f"(x, y) = ({shift[0]:+.4f}, {shift[1]:+.4f}) px"))
+            out.append(_result(seq, "cameras", f"{view} depth vs known planes rel error", rel, "<=", PLANE_DEPTH_REL_ERR))
     shifts = []
     for frame in range(seq.n_frames):
         depth = seq.load("left", "depth", frame)

@@ -149,3 +149,15 @@ def test_cli_prints_table_writes_json_and_sets_exit_code(cli_sequence, broken, t
     assert bad.returncode == 1 and "FAIL" in bad.stdout and "completeness" in bad.stdout
     report = json.loads((broken.root.parent / "validation.json").read_text())
     assert report["passed"] is False
+
+
+def test_half_pixel_principal_point_error_is_caught_by_known_planes(broken):
+    """Both views shifted alike (a pixel-centre convention slip) is invisible to the stereo
+    checks; the room's known planes expose it."""
+    cams = json.loads(broken.layout.cameras_path.read_text())
+    cams["K"][0][2] += 0.5
+    broken.layout.cameras_path.write_text(json.dumps(cams))
+    results = validate_sequence(broken.root)
+    for view in ("left", "right"):
+        shift = next(r for r in results if r.metric == f"{view} view shift vs known planes px")
+        assert not shift.passed and 0.4 < shift.value < 0.6, shift

@@ -47,6 +47,7 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
         room_bounds=((0.0, 0.0, 0.0), (width, depth, height)),
         assets=(GENERATED_ASSET,),
         params={"room": room.params, "actors": actor_params},
+        reference_planes=tuple(room.planes),
     )
 
 

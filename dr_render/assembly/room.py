@@ -15,7 +15,7 @@ import numpy as np
 from ..spec import SceneSpec
 from . import meshes
 from .furniture import WALL_KINDS, FurniturePiece, build_piece
-from .types import Light, Material, Mesh, OccupancyGrid, StaticObject
+from .types import Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject
 
 WALL_THICKNESS_M = 0.12
 OCCUPANCY_CELL_M = 0.05
@@ -32,6 +32,7 @@ class Room:
     occupancy: OccupancyGrid
     size: tuple[float, float, float]
     params: dict
+    planes: list[ReferencePlane]
 
 
 def _color(rng: np.random.Generator, base, jitter: float = 0.06) -> tuple[float, float, float]:
@@ -180,6 +181,11 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
 
     for name, category, mesh, material in _shell(width, depth, height):
         add(name, category, mesh, (material,))
+    # The interior faces of the shell, as planes n . X = offset.
+    faces = {"floor": ((0, 0, 1), 0.0), "ceiling": ((0, 0, 1), height), "wall_south": ((0, 1, 0), 0.0),
+             "wall_north": ((0, 1, 0), depth), "wall_west": ((1, 0, 0), 0.0), "wall_east": ((1, 0, 0), width)}
+    planes = [ReferencePlane(o.instance_id, tuple(float(c) for c in faces[o.name][0]), float(faces[o.name][1]))
+              for o in objects if o.name in faces]
 
     # Tables first so that chairs can be placed around them; then wall pieces, big before small.
     order = sorted(spec.furniture, key=lambda k: (k != "table", k == "chair"))
@@ -223,4 +229,4 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
     occupancy = _occupancy(width, depth, footprints)
     params = {"width_m": width, "depth_m": depth, "height_m": height, "furniture": placed,
               "floor": materials["floor"].kind, "lights": n_lights}
-    return Room(objects, materials, lights, occupancy, (width, depth, height), params)
+    return Room(objects, materials, lights, occupancy, (width, depth, height), params, planes)

@@ -146,6 +146,16 @@ class OccupancyGrid:
 
 
 @dataclass(frozen=True)
+class ReferencePlane:
+    """A planar face of an object, ``dot(normal, X) == offset_m`` in world coordinates: known
+    geometry against which validation checks the cameras and what the renderer drew."""
+
+    instance_id: int
+    normal: tuple[float, float, float]
+    offset_m: float
+
+
+@dataclass(frozen=True)
 class AssetRecord:
     """Where an asset came from and under which licence, for the sequence metadata."""
 
@@ -171,6 +181,7 @@ class AssembledScene:
     room_bounds: tuple[tuple[float, float, float], tuple[float, float, float]]  # interior min, max corner
     assets: tuple[AssetRecord, ...]
     params: dict = field(default_factory=dict)
+    reference_planes: tuple[ReferencePlane, ...] = ()
 
     def __post_init__(self) -> None:
         ids = [o.instance_id for o in self.objects] + [a.instance_id for a in self.actors]
