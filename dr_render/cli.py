@@ -10,14 +10,14 @@ from .errors import DrRenderError
 from .settings import DEVICES, PRESETS, parse_resolution, settings_for
 from .spec import known_scenes
 
-SUBCOMMANDS = ("render", "scenes", "validate")
+SUBCOMMANDS = ("render", "scenes", "validate", "inspect")
 
 
 def _render_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="dr-render",
         description="Render one stereo video with ground truth. "
-                    "Other commands: `dr-render scenes`, `dr-render validate DIR`.",
+                    "Other commands: `dr-render scenes`, `dr-render validate DIR`, `dr-render inspect`.",
     )
     p.add_argument("--scene", required=True, help="scene name (see `dr-render scenes`)")
     p.add_argument("--seed", type=int, required=True, help="sequence seed: layout, cast, motion, camera path")
@@ -29,6 +29,7 @@ def _render_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, help="Cycles samples per pixel (overrides the preset)")
     p.add_argument("--device", choices=DEVICES, default="cpu", help="render on CPU or GPU (CUDA/OptiX/HIP)")
     p.add_argument("--threads", type=int, default=0, help="CPU threads (0: all cores)")
+    p.add_argument("--trajectory", help="camera path preset in trajectories/ (default: auto, chosen by seed)")
     p.add_argument("--actors", type=int, help="number of actors (default: sampled from the scene spec)")
     p.add_argument("--no-denoise", action="store_true", help="keep the raw path-traced RGB")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -40,7 +41,8 @@ def _render(argv: list[str]) -> int:
     args = _render_parser().parse_args(argv)
     width, height = parse_resolution(args.resolution) if args.resolution else (None, None)
     settings = settings_for(args.preset, width=width, height=height, n_frames=args.frames, samples=args.samples,
-                            device=args.device, threads=args.threads, denoise=False if args.no_denoise else None)
+                            device=args.device, threads=args.threads, denoise=False if args.no_denoise else None,
+                            trajectory=args.trajectory)
     if args.actors is not None and args.actors < 0:
         raise DrRenderError(f"--actors must be 0 or more, got {args.actors}")
     from .pipeline import plan_sequence, render_sequence
@@ -74,6 +76,35 @@ def _validate(argv: list[str]) -> int:
     return 1 if failed else 0
 
 
+def _inspect(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(prog="dr-render inspect",
+                                description="Draw the top-down plan (floor, actor paths, camera path) of a sequence, "
+                                            "rendered or not.")
+    p.add_argument("path", nargs="?", type=Path, help="a rendered sequence folder (re-plans it from its metadata)")
+    p.add_argument("--scene", help="plan this scene instead of reading a folder")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--preset", choices=sorted(PRESETS), default="preview")
+    p.add_argument("--frames", type=int)
+    p.add_argument("--trajectory", help="camera path preset (default: auto)")
+    p.add_argument("--actors", type=int)
+    p.add_argument("--out", type=Path, help="PNG to write (default: PATH/topdown.png or topdown_<scene>_seed<seed>.png)")
+    args = p.parse_args(argv)
+    from .pipeline import plan_from_metadata, plan_sequence
+    from .topdown import write_topdown
+
+    if args.path is not None:
+        plan = plan_from_metadata(args.path)
+        out = args.out or args.path / "topdown.png"
+    elif args.scene is not None and args.seed is not None:
+        settings = settings_for(args.preset, n_frames=args.frames, trajectory=args.trajectory)
+        plan = plan_sequence(args.scene, args.seed, settings, n_actors=args.actors)
+        out = args.out or Path(f"topdown_{args.scene}_seed{args.seed}.png")
+    else:
+        raise DrRenderError("inspect needs a sequence folder, or --scene and --seed")
+    print(write_topdown(plan, out))
+    return 0
+
+
 def _scenes(argv: list[str]) -> int:
     from .spec import load_spec
 
@@ -88,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = argv.pop(0) if argv and argv[0] in SUBCOMMANDS else "render"
     try:
-        return {"render": _render, "scenes": _scenes, "validate": _validate}[command](argv)
+        return {"render": _render, "scenes": _scenes, "validate": _validate, "inspect": _inspect}[command](argv)
     except DrRenderError as exc:
         print(f"dr-render: error: {exc}", file=sys.stderr)
         return 2

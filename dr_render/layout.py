@@ -35,6 +35,10 @@ class SequenceLayout:
         return self.root / "cameras.json"
 
     @property
+    def topdown_path(self) -> Path:
+        return self.root / "topdown.png"
+
+    @property
     def log_path(self) -> Path:
         return self.root / "render.log"
 

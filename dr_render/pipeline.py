@@ -28,7 +28,8 @@ from .layout import FILE_KINDS, FORMAT_VERSION, SequenceLayout
 from .paths import REPO_ROOT
 from .settings import RenderSettings
 from .spec import load_spec
-from .trajectory import load_preset, sample_camera_path
+from .trajectory import sample_rig_path
+from .topdown import write_topdown
 from .writer import cameras_record, remove_partial_files, write_json, write_view_frame
 
 
@@ -57,8 +58,28 @@ class RenderReport:
 def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors: int | None = None) -> SequencePlan:
     spec = load_spec(scene_name)
     scene = assemble(spec, seed, settings.n_frames, settings.fps, n_actors=n_actors)
-    path, camera_params = sample_camera_path(scene, seed, settings.width, settings.height, load_preset(settings.trajectory))
+    path, camera_params = sample_rig_path(scene, seed, settings.width, settings.height, settings.trajectory)
     return SequencePlan(scene, path, {"scene": scene.params, "camera": camera_params, "n_actors": len(scene.actors)})
+
+
+def plan_from_metadata(root: str | Path) -> SequencePlan:
+    """Re-plan a written sequence from its metadata (assembly and paths are deterministic);
+    refuses when today's code would plan another sequence than the one on disk."""
+    meta_path = SequenceLayout(root).metadata_path
+    if not meta_path.is_file():
+        raise DrRenderError(f"{root} holds no dr-render sequence (no metadata.json)")
+    meta = json.loads(meta_path.read_text())
+    settings = RenderSettings(**meta["settings"])
+    plan = plan_sequence(meta["scene"], meta["seed"], settings, n_actors=meta["sampled"]["n_actors"])
+    if _identity(plan, settings) != meta["identity"]:
+        raise DrRenderError(f"{root} was rendered by another version of dr-render: its scene or camera path can no "
+                            "longer be re-planned from the metadata")
+    return plan
+
+
+def _identity(plan: SequencePlan, settings: RenderSettings) -> dict:
+    return {"scene": plan.scene.name, "seed": plan.scene.seed, "settings": settings.identity(),
+            "scene_digest": scene_digest(plan.scene), "camera_digest": _path_digest(plan.path)}
 
 
 def _path_digest(path: StereoCameraPath) -> str:
@@ -141,14 +162,14 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     """Render the frames of ``plan`` that are not yet complete in ``out_dir``."""
     started = time.perf_counter()
     layout = SequenceLayout(out_dir)
-    identity = {"scene": plan.scene.name, "seed": plan.scene.seed, "settings": settings.identity(),
-                "scene_digest": scene_digest(plan.scene), "camera_digest": _path_digest(plan.path)}
+    identity = _identity(plan, settings)
     _check_output(layout, identity)
     layout.root.mkdir(parents=True, exist_ok=True)
     remove_partial_files(layout)
     n = settings.n_frames
     todo = [f for f in range(n) if not layout.frame_complete(f, n)]
     write_json(layout.cameras_path, cameras_record(plan.path))
+    write_topdown(plan, layout.topdown_path)
     write_json(layout.metadata_path, _metadata(plan, settings, identity, {"complete": not todo}))
     render_seconds = 0.0
     if todo:

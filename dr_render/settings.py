@@ -28,7 +28,7 @@ class RenderSettings:
     # (0.01: <= 2e-4 px) but aliased RGB; 1.5 is Cycles' default anti-aliasing.
     filter_width_px: float = 1.5
     adaptive_threshold: float = 0.05  # 0 disables adaptive sampling
-    trajectory: str = "handheld"
+    trajectory: str = "auto"  # a preset in trajectories/, or "auto": chosen by seed
 
     def __post_init__(self) -> None:
         if not (16 <= self.width <= 8192 and 16 <= self.height <= 8192):

@@ -23,6 +23,7 @@ from .sequence import Sequence, SequenceError
 STATIC_FLOW_MEAN_PX = 0.05
 STATIC_FLOW_P99_PX = 0.5
 ACTOR_PHOTOMETRIC_MAX = 0.04  # mean abs sRGB difference in [0, 1]
+ACTOR_NO_WORSE_THAN_STILL = 0.002
 DISPARITY_REL_ERR = 1e-4
 STEREO_DEPTH_AGREEMENT_MIN = 0.85
 STEREO_PHOTOMETRIC_MAX = 0.015  # on textured pixels, where a misalignment shows
@@ -123,11 +124,12 @@ def check_static_flow(seq: Sequence) -> list[CheckResult]:
 
 def check_actor_flow(seq: Sequence) -> list[CheckResult]:
     """Warping frame t+-1 with the flow reproduces frame t on actor pixels seen in both frames
-    (same instance at both ends, depth continuous along the flow: no occlusion)."""
+    (same instance at both ends, depth continuous along the flow: no occlusion), and it does
+    so at least as well as assuming no motion at all."""
     fg = _foreground_ids(seq)
     out = []
     for kind, step in (("flow_fwd", 1), ("flow_bwd", -1)):
-        errors = []
+        with_flow, without = [], []
         for view in VIEWS:
             for frame in range(seq.n_frames):
                 other = frame + step
@@ -143,12 +145,17 @@ def check_actor_flow(seq: Sequence) -> list[CheckResult]:
                 with np.errstate(invalid="ignore"):
                     continuous = np.abs(depth_there - depth) <= 0.05 * depth + 0.05  # actors move < 5 cm/frame
                 seen = actor & same & continuous
-                diff = np.abs(warp(_rgb01(seq, view, other), flow) - _rgb01(seq, view, frame)).mean(axis=-1)
-                errors.append(diff[seen])
-        err = np.concatenate(errors) if errors else np.zeros(0)
+                rgb, rgb_other = _rgb01(seq, view, frame), _rgb01(seq, view, other)
+                with_flow.append(np.abs(warp(rgb_other, flow) - rgb).mean(axis=-1)[seen])
+                without.append(np.abs(rgb_other - rgb).mean(axis=-1)[seen])
+        err = np.concatenate(with_flow) if with_flow else np.zeros(0)
         if len(err) >= MIN_PIXELS:
-            out.append(_result(seq, f"actor_flow_{kind[5:]}", "photometric error", float(np.nanmean(err)), "<=",
-                               ACTOR_PHOTOMETRIC_MAX, f"{len(err)} actor pixels"))
+            e_flow, e_still = float(np.nanmean(err)), float(np.nanmean(np.concatenate(without)))
+            name = f"actor_flow_{kind[5:]}"
+            out.append(_result(seq, name, "photometric error", e_flow, "<=", ACTOR_PHOTOMETRIC_MAX,
+                               f"{len(err)} actor pixels"))
+            out.append(_result(seq, name, "photometric error minus that of no motion", e_flow - e_still, "<=",
+                               ACTOR_NO_WORSE_THAN_STILL, f"no motion: {e_still:.4f}"))
     return out
 
 

@@ -120,3 +120,26 @@ def test_scenes_command_lists_all_named_scenes():
     result = subprocess.run([sys.executable, "-m", "dr_render.cli", "scenes"], capture_output=True, text=True, timeout=60)
     names = [line.split()[0] for line in result.stdout.splitlines()]
     assert result.returncode == 0 and len(names) == 18 and "apartment_0" in names and "office_4" in names
+
+
+def test_topdown_plot_beside_the_sequence_and_from_inspect(cli_sequence, tmp_path):
+    import cv2
+
+    beside = cv2.imread(str(cli_sequence.root / "topdown.png"))
+    assert beside is not None and beside.shape[0] > 100 and beside.shape[1] > 100
+    again = tmp_path / "again.png"
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", "inspect", str(cli_sequence.root), "--out", str(again)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert np.array_equal(cv2.imread(str(again)), beside), "re-planning from the metadata must give the same plan"
+    planned = tmp_path / "plan.png"
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", "inspect", "--scene", "office_1", "--seed", "2",
+                             "--trajectory", "orbit", "--frames", "60", "--out", str(planned)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    image = cv2.imread(str(planned))
+    assert image is not None
+    # The camera path is drawn in black, actor paths in colour.
+    assert (image.sum(axis=2) == 0).sum() > 50
+    assert ((image[..., 0] > 150) & (image[..., 1] < 150) & (image[..., 2] < 100)).sum() > 0 or \
+        ((image[..., 1] > 150) & (image[..., 0] < 100)).sum() > 0

@@ -28,7 +28,8 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
     """The scene ``spec`` turns into for ``seed``; ``n_actors`` overrides the spec's sampled count."""
     room = build_room(spec, rng_for(seed, "room"))
     cast_rng = rng_for(seed, "cast")
-    count = int(cast_rng.integers(spec.actors[0], spec.actors[1] + 1)) if n_actors is None else n_actors
+    sampled_count = int(cast_rng.integers(spec.actors[0], spec.actors[1] + 1))  # drawn either way: same stream after
+    count = sampled_count if n_actors is None else n_actors
     first_id = len(room.objects) + 1
     actors, actor_materials, actor_params = place_people(room.occupancy, count, frame_times(n_frames, fps), first_id, cast_rng)
     width, depth, height = room.size

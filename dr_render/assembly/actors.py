@@ -151,12 +151,12 @@ def _loop(centre: np.ndarray, radii: np.ndarray, tilt: float, n: int = 400) -> n
 
 
 def sample_walk_loop(occupancy: OccupancyGrid, rng: np.random.Generator, near: np.ndarray | None = None,
-                     attempts: int = 200) -> np.ndarray:
+                     clearance_m: float = PATH_CLEARANCE_M, attempts: int = 200) -> np.ndarray:
     """A closed elliptical walking path (K, 2) whose every point has walking clearance,
     centred within ``CAST_SPREAD_M`` of ``near`` where possible (so one camera can film the cast)."""
-    candidates = occupancy.free_cells_xy(PATH_CLEARANCE_M)
+    candidates = occupancy.free_cells_xy(clearance_m)
     if len(candidates) == 0:
-        raise ValueError("no free floor space for an actor")
+        raise ValueError("no free floor space for a walking path")
     if near is not None:
         close = np.linalg.norm(candidates - near, axis=1) <= CAST_SPREAD_M
         candidates = candidates[close] if close.any() else candidates
@@ -165,7 +165,7 @@ def sample_walk_loop(occupancy: OccupancyGrid, rng: np.random.Generator, near: n
         centre = candidates[rng.integers(len(candidates))]
         radii = rng.uniform(0.5, 1.6, 2) * shrink
         loop = _loop(centre, radii, rng.uniform(0, np.pi))
-        if np.all(occupancy.clearance_at(loop) >= PATH_CLEARANCE_M):
+        if np.all(occupancy.clearance_at(loop) >= clearance_m):
             return loop if rng.random() < 0.5 else loop[::-1]
     raise ValueError("could not fit a walking loop into the free floor space")
 
