@@ -37,6 +37,7 @@ class ViewFrame:
     flow_bwd_px: np.ndarray
     instance_id: np.ndarray
     foreground_mask: np.ndarray  # (H, W) bool: pixel shows an actor
+    tracks: dict[str, np.ndarray]  # point tracks of this view and frame, see ``track_annotations``
 
 
 def disparity_from_depth(depth_m: np.ndarray, fx_px: float, baseline_m: float) -> np.ndarray:
@@ -54,7 +55,36 @@ def linear_to_srgb8(rgb_linear: np.ndarray) -> np.ndarray:
     return np.rint(encoded * 255.0).astype(np.uint8)
 
 
-def complete_view(rendered: RenderedView, fx_px: float, baseline_m: float, foreground_ids: set[int]) -> ViewFrame:
+def track_annotations(points_world: np.ndarray, point_instance: np.ndarray, K: np.ndarray, world2cam: np.ndarray,
+                      depth_m: np.ndarray, instance_id: np.ndarray) -> dict[str, np.ndarray]:
+    """Point tracks for one view and frame: the same N surface points in every frame.
+
+    ``xy_px`` (N, 2) pixel position (pixel centres at integer coordinates), ``depth_m`` (N,)
+    camera z, ``xyz_world`` (N, 3), ``instance`` (N,) and ``visible`` (N,): the point is in
+    the image, in front of the camera, and a pixel next to it shows its instance at its depth
+    (within 2 cm or 1%), i.e. it is not hidden by another surface or by its own body."""
+    points_world = np.asarray(points_world, np.float64).reshape(-1, 3)
+    cam = points_world @ world2cam[:3, :3].T + world2cam[:3, 3]
+    z = cam[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xy = (cam @ K.T)[:, :2] / z[:, None]
+    height, width = depth_m.shape
+    visible = np.zeros(len(points_world), bool)
+    if len(points_world):
+        x0, y0 = np.floor(xy[:, 0]), np.floor(xy[:, 1])
+        inside = (z > 0) & (xy[:, 0] >= -0.5) & (xy[:, 0] <= width - 0.5) & (xy[:, 1] >= -0.5) & (xy[:, 1] <= height - 0.5)
+        tol = np.maximum(0.02, 0.01 * z)
+        for dx in (0, 1):
+            for dy in (0, 1):
+                c = np.clip(x0 + dx, 0, width - 1).astype(int)
+                r = np.clip(y0 + dy, 0, height - 1).astype(int)
+                visible |= inside & (instance_id[r, c] == point_instance) & (np.abs(depth_m[r, c] - z) <= tol)
+    return {"xy_px": xy.astype(np.float32), "depth_m": z.astype(np.float32), "xyz_world": points_world.astype(np.float32),
+            "instance": np.asarray(point_instance, np.int32), "visible": visible}
+
+
+def complete_view(rendered: RenderedView, fx_px: float, baseline_m: float, foreground_ids: set[int],
+                  tracks: dict[str, np.ndarray]) -> ViewFrame:
     """Derive the remaining annotations of a view from what the renderer produced."""
     valid = rendered.depth_m > 0
     mask = np.isin(rendered.instance_id, sorted(foreground_ids)) if foreground_ids else np.zeros(valid.shape, bool)
@@ -67,4 +97,5 @@ def complete_view(rendered: RenderedView, fx_px: float, baseline_m: float, foreg
         flow_bwd_px=np.where(valid[..., None], rendered.flow_bwd_px, 0.0).astype(np.float32),
         instance_id=rendered.instance_id,
         foreground_mask=mask,
+        tracks=tracks,
     )

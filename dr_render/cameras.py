@@ -143,3 +143,46 @@ class StereoCameraPath:
 
 
 VIEWS = ("left", "right")
+
+
+# PyTorch3D's camera axes are +X left, +Y up, +Z forward: OpenCV's x and y flipped.
+_FLIP_XY = np.diag([-1.0, -1.0, 1.0])
+
+
+def opencv_to_pytorch3d(world2cam: np.ndarray, K: np.ndarray, width: int, height: int) -> dict:
+    """PyTorch3D viewpoint (row-vector ``X_cam = X_world @ R + T``) in ``ndc_isotropic``
+    intrinsics, as the released Dynamic Replica annotations store it.
+
+    PyTorch3D's NDC spans the image edges, so pixel centres sit at half-integers there: our
+    integer-centre ``cx`` is ``cx + 0.5`` in its screen space (a centred camera has
+    principal point 0)."""
+    s = min(width, height) / 2.0
+    R = world2cam[:3, :3].T @ _FLIP_XY
+    T = _FLIP_XY @ world2cam[:3, 3]
+    return {
+        "R": R.tolist(),
+        "T": T.tolist(),
+        "focal_length": [K[0, 0] / s, K[1, 1] / s],
+        "principal_point": [(width / 2.0 - (K[0, 2] + 0.5)) / s, (height / 2.0 - (K[1, 2] + 0.5)) / s],
+        "intrinsics_format": "ndc_isotropic",
+    }
+
+
+def pytorch3d_to_opencv(viewpoint: dict, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV ``(world2cam 4x4, K 3x3)`` of a PyTorch3D viewpoint record (the inverse of
+    ``opencv_to_pytorch3d``; ``ndc_norm_image_bounds`` intrinsics are read too)."""
+    fmt = viewpoint.get("intrinsics_format", "ndc_norm_image_bounds")
+    if fmt == "ndc_isotropic":
+        sx = sy = min(width, height) / 2.0
+    elif fmt == "ndc_norm_image_bounds":
+        sx, sy = width / 2.0, height / 2.0
+    else:
+        raise ValueError(f"unknown intrinsics_format {fmt!r}")
+    fx, fy = viewpoint["focal_length"]
+    px, py = viewpoint["principal_point"]
+    K = np.array([[fx * sx, 0.0, width / 2.0 - px * sx - 0.5], [0.0, fy * sy, height / 2.0 - py * sy - 0.5],
+                  [0.0, 0.0, 1.0]])
+    world2cam = np.eye(4)
+    world2cam[:3, :3] = _FLIP_XY @ np.asarray(viewpoint["R"], float).T
+    world2cam[:3, 3] = _FLIP_XY @ np.asarray(viewpoint["T"], float)
+    return world2cam, K

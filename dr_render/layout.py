@@ -19,6 +19,7 @@ FILE_KINDS: dict[str, tuple[str, str]] = {
     "flow_bwd": ("flow_bwd", "exr"),
     "instance": ("instance", "png"),
     "mask": ("mask", "png"),
+    "tracks": ("tracks", "npz"),
 }
 
 

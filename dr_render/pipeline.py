@@ -19,10 +19,10 @@ import numpy as np
 from tqdm import tqdm
 
 from . import __version__
-from .annotations import complete_view
+from .annotations import complete_view, track_annotations
 from .assembly import assemble, scene_digest
 from .assembly.types import AssembledScene
-from .cameras import VIEWS, StereoCameraPath
+from .cameras import VIEWS, StereoCameraPath, invert_rigid
 from .errors import DrRenderError
 from .layout import FILE_KINDS, FORMAT_VERSION, SequenceLayout
 from .paths import REPO_ROOT
@@ -80,6 +80,28 @@ def plan_from_metadata(root: str | Path) -> SequencePlan:
 def _identity(plan: SequencePlan, settings: RenderSettings) -> dict:
     return {"scene": plan.scene.name, "seed": plan.scene.seed, "settings": settings.identity(),
             "scene_digest": scene_digest(plan.scene), "camera_digest": _path_digest(plan.path)}
+
+
+TRACK_POINTS_PER_ACTOR = 256
+
+
+def track_point_indices(scene: AssembledScene) -> list[np.ndarray]:
+    """Per actor, the vertices whose motion the point tracks follow: an even spread over the
+    mesh (every k-th vertex), the same for every frame."""
+    out = []
+    for actor in scene.actors:
+        n = len(actor.rest.vertices)
+        out.append(np.linspace(0, n - 1, min(n, TRACK_POINTS_PER_ACTOR)).round().astype(int))
+    return out
+
+
+def track_points(scene: AssembledScene, indices: list[np.ndarray], frame: int) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (N, 3) of the tracked points at ``frame`` and their instance ids (N,)."""
+    if not scene.actors:
+        return np.zeros((0, 3)), np.zeros(0, np.int32)
+    points = np.concatenate([a.vertex_frames[frame + 1][idx] for a, idx in zip(scene.actors, indices)])
+    ids = np.concatenate([np.full(len(idx), a.instance_id, np.int32) for a, idx in zip(scene.actors, indices)])
+    return points, ids
 
 
 def _path_digest(path: StereoCameraPath) -> str:
@@ -176,14 +198,19 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
         from .backends.blender.renderer import BlenderRenderer  # the only route to bpy
 
         foreground = {a.instance_id for a in plan.scene.actors}
+        track_vertices = track_point_indices(plan.scene)
         renderer = BlenderRenderer(plan.scene, plan.path, settings, layout.log_path)
         try:
             bar = tqdm(todo, desc=f"{plan.scene.name} seed {plan.scene.seed}", unit="frame", disable=not progress)
             for frame in bar:
                 views = renderer.render_frame(frame)
+                points, point_ids = track_points(plan.scene, track_vertices, frame)
                 for view, rendered in views.items():
                     render_seconds += rendered.render_seconds
-                    data = complete_view(rendered, plan.path.intrinsics.fx, plan.path.baseline_m, foreground)
+                    tracks = track_annotations(points, point_ids, plan.path.intrinsics.K,
+                                               invert_rigid(plan.path.cam2world(view, frame)), rendered.depth_m,
+                                               rendered.instance_id)
+                    data = complete_view(rendered, plan.path.intrinsics.fx, plan.path.baseline_m, foreground, tracks)
                     write_view_frame(layout, view, frame, n, data)
         finally:
             renderer.close()

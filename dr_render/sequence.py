@@ -56,12 +56,16 @@ class Sequence:
 
     def load(self, view: str, kind: str, frame: int) -> np.ndarray:
         """One file as an array: rgb_png (H, W, 3) uint8 RGB, rgb_exr (H, W, 3), depth and
-        disparity (H, W) float32, flow_* (H, W, 2) float32, instance (H, W) uint16, mask (H, W) bool."""
+        disparity (H, W) float32, flow_* (H, W, 2) float32, instance (H, W) uint16, mask (H, W) bool,
+        tracks: dict of arrays (see ``annotations.track_annotations``)."""
         path = self.layout.path(view, kind, frame)
         if not path.is_file():
             raise SequenceError(f"{self.root.name}: missing {path.relative_to(self.root)}")
         if path.suffix == ".exr":
             return read_exr(path)
+        if path.suffix == ".npz":
+            with np.load(path) as data:
+                return {k: data[k] for k in data.files}
         image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if image is None:
             raise SequenceError(f"{self.root.name}: unreadable {path.relative_to(self.root)}")

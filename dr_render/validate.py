@@ -37,6 +37,7 @@ MIN_PIXELS = 20
 SHAPES = {"rgb_png": (3, np.uint8), "rgb_exr": (3, np.float32), "depth": (0, np.float32),
           "disparity": (0, np.float32), "flow_fwd": (2, np.float32), "flow_bwd": (2, np.float32),
           "instance": (0, np.uint16), "mask": (0, np.bool_)}
+TRACK_KEYS = {"xy_px": 2, "depth_m": 0, "xyz_world": 3, "instance": 0, "visible": 0}
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,7 @@ def _foreground_ids(seq: Sequence) -> list[int]:
 
 def check_completeness(seq: Sequence) -> list[CheckResult]:
     problems = []
+    n_points: dict[str, int] = {}
     n, width, height = seq.n_frames, seq.metadata["width"], seq.metadata["height"]
     if len(seq.cameras.get("frames", [])) != n:
         problems.append(f"cameras.json has {len(seq.cameras.get('frames', []))} frames, metadata says {n}")
@@ -87,6 +89,9 @@ def check_completeness(seq: Sequence) -> list[CheckResult]:
                 except SequenceError:
                     problems.append(f"missing or unreadable {rel}")
                     continue
+                if kind == "tracks":
+                    problems += _track_problems(array, str(rel), n_points.setdefault(view, len(array.get("visible", []))))
+                    continue
                 channels, dtype = SHAPES[kind]
                 shape = (height, width, channels) if channels else (height, width)
                 if array.shape != shape or array.dtype != dtype:
@@ -97,6 +102,19 @@ def check_completeness(seq: Sequence) -> list[CheckResult]:
                     problems.append(f"{rel}: negative depth")
     detail = "; ".join(problems[:5]) + (f"; and {len(problems) - 5} more" if len(problems) > 5 else "")
     return [_result(seq, "completeness", "problems", len(problems), "<=", 0, detail)]
+
+
+def _track_problems(tracks: dict, rel: str, n_points: int) -> list[str]:
+    """Point tracks hold the same N points in every frame, with the documented fields."""
+    if set(tracks) != set(TRACK_KEYS):
+        return [f"{rel}: fields {sorted(tracks)}, expected {sorted(TRACK_KEYS)}"]
+    for key, channels in TRACK_KEYS.items():
+        shape = (n_points, channels) if channels else (n_points,)
+        if tracks[key].shape != shape:
+            return [f"{rel}: {key} has shape {tracks[key].shape}, expected {shape} (N must not change over frames)"]
+    if not (np.isfinite(tracks["xyz_world"]).all() and np.isfinite(tracks["depth_m"]).all()):
+        return [f"{rel}: NaN or inf"]
+    return []
 
 
 def check_static_flow(seq: Sequence) -> list[CheckResult]:

@@ -52,6 +52,7 @@ def write_view_frame(layout: SequenceLayout, view: str, frame: int, n_frames: in
         "flow_bwd": lambda p: write_exr(p, {"u": data.flow_bwd_px[..., 0], "v": data.flow_bwd_px[..., 1]}),
         "instance": lambda p: _write_png(p, data.instance_id.astype(np.uint16)),
         "mask": lambda p: _write_png(p, data.foreground_mask.astype(np.uint8) * 255),
+        "tracks": lambda p: np.savez(p, **data.tracks),
     }
     for kind in layout.kinds_for_frame(frame, n_frames):
         _atomic(layout.path(view, kind, frame), writers[kind])

@@ -41,6 +41,8 @@ def test_cli_writes_every_documented_file(cli_sequence):
                 path = seq.layout.path(view, kind, frame)
                 assert path.is_file() == (kind in kinds), path
             for kind in kinds:
+                if kind == "tracks":  # a dict of arrays: see test_point_tracks_follow_the_flow
+                    continue
                 array = seq.load(view, kind, frame)
                 shape, dtype = SHAPES[kind]
                 assert array.shape == shape and array.dtype == dtype, (kind, array.shape, array.dtype)
@@ -143,3 +145,31 @@ def test_topdown_plot_beside_the_sequence_and_from_inspect(cli_sequence, tmp_pat
     assert (image.sum(axis=2) == 0).sum() > 50
     assert ((image[..., 0] > 150) & (image[..., 1] < 150) & (image[..., 2] < 100)).sum() > 0 or \
         ((image[..., 1] > 150) & (image[..., 0] < 100)).sum() > 0
+
+
+def test_point_tracks_follow_the_flow(cli_sequence):
+    """Tracked surface points move between frames as the rendered flow says (an independent
+    path: skinned vertices projected with the cameras, against Cycles' vector pass)."""
+    import cv2
+
+    seq = cli_sequence
+    checked = 0
+    for view in ("left", "right"):
+        t0, t1 = seq.load(view, "tracks", 0), seq.load(view, "tracks", 1)
+        assert len(t0["visible"]) == len(t1["visible"]) > 0
+        assert np.array_equal(t0["instance"], t1["instance"])
+        ids = seq.load(view, "instance", 0)
+        both = t0["visible"] & t1["visible"]
+        if both.sum() < 5:
+            continue
+        xy = t0["xy_px"][both]
+        shown = ids[np.clip(np.rint(xy[:, 1]).astype(int), 0, ids.shape[0] - 1),
+                    np.clip(np.rint(xy[:, 0]).astype(int), 0, ids.shape[1] - 1)]
+        assert np.mean(shown == t0["instance"][both]) > 0.6  # limbs are 2-3 px wide at 96x72
+        flow = seq.load(view, "flow_fwd", 0)
+        sampled = np.stack([cv2.remap(flow[..., c], xy[:, 0:1].astype(np.float32), xy[:, 1:2].astype(np.float32),
+                                      cv2.INTER_LINEAR)[:, 0] for c in range(2)], axis=1)
+        moved = t1["xy_px"][both] - xy
+        assert np.median(np.linalg.norm(moved - sampled, axis=1)) < 0.15
+        checked += 1
+    assert checked

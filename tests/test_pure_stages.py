@@ -156,3 +156,26 @@ def test_missing_system_library_gets_an_actionable_error(tmp_path):
     assert result.returncode == 2
     assert "libXrender.so.1" in result.stderr and "install.sh" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_opencv_pytorch3d_round_trip_and_conventions():
+    from dr_render.cameras import opencv_to_pytorch3d, pytorch3d_to_opencv
+
+    intr = Intrinsics.from_hfov(128, 72, 65.0)
+    cam2world = look_at(np.array([1.0, 2.0, 1.3]), np.array([3.0, 2.5, 1.0]))
+    world2cam = invert_rigid(cam2world)
+    vp = opencv_to_pytorch3d(world2cam, intr.K, 128, 72)
+    assert vp["principal_point"] == [0.0, 0.0]  # a centred camera
+    back, K = pytorch3d_to_opencv(vp, 128, 72)
+    assert np.allclose(back, world2cam) and np.allclose(K, intr.K)
+    # Row-vector convention: X_cam = X_world @ R + T, with x left and y up.
+    point = np.array([3.0, 2.5, 1.0])
+    p3d = point @ np.array(vp["R"]) + np.array(vp["T"])
+    cv = world2cam[:3, :3] @ point + world2cam[:3, 3]
+    assert np.allclose(p3d, [-cv[0], -cv[1], cv[2]])
+    # A rectified right camera's T is the left's plus [b, 0, 0].
+    offset = np.eye(4)
+    offset[0, 3] = 0.12
+    right = opencv_to_pytorch3d(invert_rigid(cam2world @ offset), intr.K, 128, 72)
+    assert np.allclose(np.array(right["T"]) - np.array(vp["T"]), [0.12, 0, 0])
+    assert np.allclose(right["R"], vp["R"])
