@@ -10,7 +10,7 @@ from .errors import DrRenderError
 from .settings import DEVICES, PRESETS, parse_resolution, settings_for
 from .spec import known_scenes
 
-SUBCOMMANDS = ("render", "scenes", "validate", "inspect")
+SUBCOMMANDS = ("render", "scenes", "validate", "inspect", "export")
 
 
 def _render_parser() -> argparse.ArgumentParser:
@@ -105,6 +105,21 @@ def _inspect(argv: list[str]) -> int:
     return 0
 
 
+def _export(argv: list[str]) -> int:
+    from .export import FORMATS, export_dynamic_replica
+
+    p = argparse.ArgumentParser(prog="dr-render export",
+                                description="Write sequences in another dataset layout (docs/DATASET.md).")
+    p.add_argument("--format", choices=FORMATS, required=True)
+    p.add_argument("src", type=Path, help="a sequence folder, or a folder holding sequences")
+    p.add_argument("dst", type=Path, help="root of the exported dataset")
+    p.add_argument("--split", default="train", help="split folder to write (train, valid, test, ...)")
+    p.add_argument("--no-tracks", action="store_true", help="skip the point tracks (.pth files; they need torch)")
+    args = p.parse_args(argv)
+    print(export_dynamic_replica(args.src, args.dst, args.split, with_tracks=not args.no_tracks))
+    return 0
+
+
 def _scenes(argv: list[str]) -> int:
     from .spec import load_spec
 
@@ -119,7 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = argv.pop(0) if argv and argv[0] in SUBCOMMANDS else "render"
     try:
-        return {"render": _render, "scenes": _scenes, "validate": _validate, "inspect": _inspect}[command](argv)
+        return {"render": _render, "scenes": _scenes, "validate": _validate, "inspect": _inspect,
+                "export": _export}[command](argv)
     except DrRenderError as exc:
         print(f"dr-render: error: {exc}", file=sys.stderr)
         return 2
