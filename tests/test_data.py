@@ -200,6 +200,25 @@ def test_sample_windows():
 
 
 @pytest.mark.render
+def test_point_tracks_through_the_dataset_from_both_layouts(cli_sequence, exported):
+    ours = StereoVideoDataset(cli_sequence.root, sample_len=3, mode="eval", with_tracks=True)[0]
+    released = StereoVideoDataset(exported[0], sample_len=3, mode="eval", with_tracks=True)[0]
+    n = ours["traj_2d"].shape[1]
+    assert n > 0 and ours["traj_2d"].shape == (3, n, 2) and ours["traj_3d_world"].shape == (3, n, 3)
+    for key in ("traj_2d", "traj_3d_world", "traj_visible", "traj_instance"):
+        assert torch.equal(ours[key], released[key]), key
+    raw = cli_sequence.load("left", "tracks", 2)
+    assert np.array_equal(ours["traj_visible"][2].numpy(), raw["visible"])
+
+
+@pytest.mark.render
+def test_tracks_requested_from_an_export_without_them_fail_clearly(cli_sequence, tmp_path):
+    export_dynamic_replica(cli_sequence.root, tmp_path, "train", with_tracks=False)
+    with pytest.raises(DataError, match="point tracks requested but this sequence has none"):
+        StereoVideoDataset(tmp_path, sample_len=2, mode="eval", with_tracks=True)[0]
+
+
+@pytest.mark.render
 def test_dataloader_with_workers_and_mixing(cli_sequence, exported):
     ours = StereoVideoDataset(cli_sequence.root, sample_len=2, mode="eval", with_flow=True,
                               transform=paper_augmentation((48, 64)))

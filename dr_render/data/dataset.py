@@ -60,13 +60,17 @@ class StereoVideoDataset(Dataset):
     disk). Each item: ``img`` (T, 2, 3, H, W) float32 in 0..255, ``disp`` (T, 2, 1, H, W)
     positive disparity in pixels with ``disp_valid``, ``mask`` (T, 2, 1, H, W), ``K`` (T, 2, 3, 3),
     ``cam2world`` (T, 2, 4, 4) OpenCV, optionally ``flow_fwd``/``flow_bwd`` (T, 2, 2, H, W)
-    with validity, and ``sequence``, ``frames``."""
+    with validity and the left view's point tracks ``traj_2d`` (T, N, 2), ``traj_3d_world``
+    (T, N, 3), ``traj_visible`` and ``traj_instance`` (T, N), and ``sequence``, ``frames``.
+    Transforms see images and dense ground truth only; combine tracks with geometric
+    augmentations yourself."""
 
     def __init__(self, roots: str | Path | list, sample_len: int | None = 5, mode: str = "train",
-                 with_flow: bool = False, transform=None, seed: int = 0, start_every: int = 3):
+                 with_flow: bool = False, with_tracks: bool = False, transform=None, seed: int = 0,
+                 start_every: int = 3):
         roots = roots if isinstance(roots, (list, tuple)) else [roots]
         self.sequences: list[SequenceReader] = [r for root in roots for r in open_sequences(root)]
-        self.with_flow, self.transform, self.seed = with_flow, transform, seed
+        self.with_flow, self.with_tracks, self.transform, self.seed = with_flow, with_tracks, transform, seed
         self.index = [(i, frames) for i, seq in enumerate(self.sequences)
                       for frames in sample_windows(seq.n_frames, sample_len, mode, seed, seq.name, start_every)]
 
@@ -76,7 +80,7 @@ class StereoVideoDataset(Dataset):
     def __getitem__(self, item: int) -> dict:
         seq_idx, frames = self.index[item]
         seq = self.sequences[seq_idx]
-        per_frame = [seq.frame(f, with_flow=self.with_flow) for f in frames]
+        per_frame = [seq.frame(f, with_flow=self.with_flow, with_tracks=self.with_tracks) for f in frames]
         sample = {key: np.stack([fr[key] for fr in per_frame]) for key in per_frame[0]}
         sample["img"] = sample["img"].astype(np.float32)
         if self.transform is not None:

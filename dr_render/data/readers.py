@@ -5,7 +5,9 @@ per-frame dict of numpy arrays (both views stacked on axis 0):
 (left matches right at x - d, right matches left at x + d), ``disp_valid`` (2, H, W) bool,
 ``mask`` (2, H, W) bool foreground (all False where a layout has none), ``K`` (2, 3, 3),
 ``cam2world`` (2, 4, 4) OpenCV (identity where a layout has none), and on request
-``flow_fwd``/``flow_bwd`` (2, H, W, 2) with ``flow_fwd_valid``/``flow_bwd_valid`` (2, H, W).
+``flow_fwd``/``flow_bwd`` (2, H, W, 2) with ``flow_fwd_valid``/``flow_bwd_valid`` (2, H, W),
+and the left view's point tracks ``traj_2d`` (N, 2) pixels, ``traj_3d_world`` (N, 3),
+``traj_visible`` (N,) and ``traj_instance`` (N,) (the same N points in every frame).
 """
 
 from __future__ import annotations
@@ -58,8 +60,12 @@ class SequenceReader:
     n_frames: int
     has_flow: bool
 
-    def frame(self, index: int, with_flow: bool = False) -> dict[str, np.ndarray]:
+    def frame(self, index: int, with_flow: bool = False, with_tracks: bool = False) -> dict[str, np.ndarray]:
         raise NotImplementedError
+
+
+def _no_tracks_error(name: str) -> DataError:
+    return DataError(f"sequence {name}: point tracks requested but this sequence has none")
 
 
 class DrRenderReader(SequenceReader):
@@ -68,7 +74,7 @@ class DrRenderReader(SequenceReader):
         self.name, self.n_frames, self.has_flow = self.seq.root.name, self.seq.n_frames, True
         self.fg = sorted(r["id"] for r in self.seq.metadata["instances"] if r["foreground"])
 
-    def frame(self, index: int, with_flow: bool = False) -> dict[str, np.ndarray]:
+    def frame(self, index: int, with_flow: bool = False, with_tracks: bool = False) -> dict[str, np.ndarray]:
         seq = self.seq
         try:
             out = {"img": np.stack([seq.load(v, "rgb_png", index) for v in VIEWS]),
@@ -88,6 +94,10 @@ class DrRenderReader(SequenceReader):
                             flows.append(flow)
                             valid.append(ok)
                     out[kind], out[f"{kind}_valid"] = np.stack(flows), np.stack(valid)
+            if with_tracks:
+                tracks = seq.load("left", "tracks", index)
+                out.update(traj_2d=tracks["xy_px"], traj_3d_world=tracks["xyz_world"], traj_visible=tracks["visible"],
+                           traj_instance=tracks["instance"])
         except SequenceError as exc:
             raise DataError(f"sequence {self.name}: {exc}") from exc
         return out
@@ -103,7 +113,7 @@ class DynamicReplicaReader(SequenceReader):
         self.n_frames = len(records["left"])
         self.has_flow = True
 
-    def frame(self, index: int, with_flow: bool = False) -> dict[str, np.ndarray]:
+    def frame(self, index: int, with_flow: bool = False, with_tracks: bool = False) -> dict[str, np.ndarray]:
         recs = [self.records[v][index] for v in VIEWS]
         imgs, depths, masks, Ks, c2ws = [], [], [], [], []
         for rec in recs:
@@ -138,7 +148,26 @@ class DynamicReplicaReader(SequenceReader):
                     flows.append(flow)
                     valid.append(ok)
                 out[kind], out[f"{kind}_valid"] = np.stack(flows), np.stack(valid)
+        if with_tracks:
+            out.update(self._tracks(recs[0]))
         return out
+
+    def _tracks(self, record: dict) -> dict[str, np.ndarray]:
+        path = (record.get("trajectories") or {}).get("path")
+        if path is None:
+            raise _no_tracks_error(self.name)
+        if not (self.split_dir / path).is_file():
+            raise DataError(f"sequence {self.name}: missing file {self.split_dir / path}")
+        import torch  # the released layout stores tracks with torch.save
+
+        try:
+            data = torch.load(self.split_dir / path, weights_only=True)
+        except Exception as exc:  # torch raises many kinds of errors on a damaged file
+            raise DataError(f"sequence {self.name}: corrupt or unreadable file {self.split_dir / path} ({exc})") from exc
+        return {"traj_2d": data["traj_2d"][:, :2].numpy().astype(np.float32),
+                "traj_3d_world": data["traj_3d_world"].numpy().astype(np.float32),
+                "traj_visible": data["verts_inds_vis"].numpy().astype(bool),
+                "traj_instance": data["instances"].numpy().astype(np.int32)}
 
 
 def read_pfm(path: Path, sequence: str = "") -> np.ndarray:
@@ -174,7 +203,9 @@ class SceneFlowReader(SequenceReader):
             raise DataError(f"sequence {name}: views have different numbers of frames or disparities")
         self.has_flow = all(len(flows[v][d]) == self.n_frames for v in VIEWS for d in ("into_future", "into_past"))
 
-    def frame(self, index: int, with_flow: bool = False) -> dict[str, np.ndarray]:
+    def frame(self, index: int, with_flow: bool = False, with_tracks: bool = False) -> dict[str, np.ndarray]:
+        if with_tracks:
+            raise _no_tracks_error(self.name)
         imgs = [cv2.cvtColor(_imread(self.images[v][index], cv2.IMREAD_COLOR, self.name), cv2.COLOR_BGR2RGB)
                 for v in VIEWS]
         disp = np.stack([read_pfm(self.disparities[v][index], self.name) for v in VIEWS])

@@ -137,8 +137,8 @@ class RandomCrop:
         if ch > h or cw > w:
             raise ValueError(f"crop {ch}x{cw} is larger than the {h}x{w} sample; scale it up first")
         y0, x0 = int(rng.integers(0, h - ch + 1)), int(rng.integers(0, w - cw + 1))
-        return {k: (v[:, :, y0:y0 + ch, x0:x0 + cw] if isinstance(v, np.ndarray) and v.ndim >= 4 else v)
-                for k, v in sample.items()}
+        return {k: (v[:, :, y0:y0 + ch, x0:x0 + cw] if isinstance(v, np.ndarray) and v.ndim >= 4 and v.shape[1] == 2
+                    else v) for k, v in sample.items()}
 
 
 class RightVerticalJitter:
