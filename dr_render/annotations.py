@@ -12,6 +12,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .cameras import unproject
+from .geometry import occlusion_mask
+
+# Semantic classes: stable ids across sequences (metadata "semantic_classes"); categories
+# not listed map to "other".
+SEMANTIC_CLASSES = (
+    "background", "wall", "floor", "ceiling", "window", "door", "person",
+    "dog", "cat", "horse", "sheep", "cow", "pig", "goat", "deer", "chimp", "bear", "fox", "rabbit", "bird",
+    "sofa", "table", "chair", "shelf", "cabinet", "bed", "desk", "lamp", "plant", "prop", "other",
+)
+
+
+def semantic_lut(instance_table: list[dict]) -> np.ndarray:
+    """Instance id -> semantic class id (index into SEMANTIC_CLASSES)."""
+    ids = {name: i for i, name in enumerate(SEMANTIC_CLASSES)}
+    lut = np.zeros(max([r["id"] for r in instance_table], default=0) + 1, np.uint16)
+    for row in instance_table:
+        lut[row["id"]] = ids.get(row["category"], ids["other"])
+    return lut
+
 
 @dataclass(frozen=True, eq=False)
 class RenderedView:
@@ -22,6 +42,9 @@ class RenderedView:
     flow_fwd_px: np.ndarray  # (H, W, 2) float32, t -> t+1
     flow_bwd_px: np.ndarray  # (H, W, 2) float32, t -> t-1
     instance_id: np.ndarray  # (H, W) uint16, 0 = background
+    next_position_world: np.ndarray  # (H, W, 3) world position of each pixel's surface point at t+1
+    prev_position_world: np.ndarray  # (H, W, 3) ... and at t-1
+    normal_world: np.ndarray  # (H, W, 3) geometric (unbumped) surface normal, world space
     render_seconds: float = 0.0
 
 
@@ -38,6 +61,25 @@ class ViewFrame:
     instance_id: np.ndarray
     foreground_mask: np.ndarray  # (H, W) bool: pixel shows an actor
     tracks: dict[str, np.ndarray]  # point tracks of this view and frame, see ``track_annotations``
+    semantic: np.ndarray  # (H, W) uint16 class ids (SEMANTIC_CLASSES)
+    normal_cam: np.ndarray  # (H, W, 3) float32 unit normal in camera coordinates, 0 = no surface
+    scene_flow_fwd_m: np.ndarray  # (H, W, 3) float32: P_{t+1} - P_t (see ``scene_flow``)
+    scene_flow_bwd_m: np.ndarray  # (H, W, 3) float32: P_{t-1} - P_t
+    disparity_change_fwd_px: np.ndarray  # (H, W) float32: disparity of the point at t+1 minus at t
+    disparity_change_bwd_px: np.ndarray  # (H, W) float32: ... at t-1 minus at t
+    occlusion_stereo: np.ndarray  # (H, W) bool: hidden in, or outside, the other view
+
+
+@dataclass(frozen=True, eq=False)
+class ViewGeometry:
+    """The cameras a view's derived annotations need (OpenCV, 4x4)."""
+
+    K: np.ndarray
+    baseline_m: float
+    cam2world: np.ndarray
+    world2cam_prev: np.ndarray  # this view at t-1
+    world2cam_next: np.ndarray  # this view at t+1
+    world2cam_other: np.ndarray  # the other view at t
 
 
 def disparity_from_depth(depth_m: np.ndarray, fx_px: float, baseline_m: float) -> np.ndarray:
@@ -83,19 +125,61 @@ def track_annotations(points_world: np.ndarray, point_instance: np.ndarray, K: n
             "instance": np.asarray(point_instance, np.int32), "visible": visible}
 
 
-def complete_view(rendered: RenderedView, fx_px: float, baseline_m: float, foreground_ids: set[int],
-                  tracks: dict[str, np.ndarray]) -> ViewFrame:
-    """Derive the remaining annotations of a view from what the renderer produced."""
+def _to_camera(points_world: np.ndarray, world2cam: np.ndarray) -> np.ndarray:
+    return points_world @ world2cam[:3, :3].T + world2cam[:3, 3]
+
+
+def scene_flow(points_now_cam: np.ndarray, points_then_world: np.ndarray, world2cam_then: np.ndarray,
+               valid: np.ndarray) -> np.ndarray:
+    """Scene flow P_then - P_now: each pixel's surface point in the camera coordinates of frame t
+    (P_now) and the same point at the neighbouring time in that frame's camera coordinates
+    (P_then). So flow = project(P_then) - project(P_now), and disparity change follows from z."""
+    out = _to_camera(points_then_world, world2cam_then) - points_now_cam
+    return np.where(valid[..., None], out, 0.0).astype(np.float32)
+
+
+def disparity_change(points_now_cam: np.ndarray, flow3d: np.ndarray, fx_px: float, baseline_m: float,
+                     valid: np.ndarray) -> np.ndarray:
+    """Disparity of the point at the neighbouring time minus its disparity now (SceneFlow's
+    disparity change), 0 where invalid."""
+    z_now, z_then = points_now_cam[..., 2], points_now_cam[..., 2] + flow3d[..., 2]
+    ok = valid & (z_then > 0)
+    out = np.zeros(z_now.shape, np.float32)
+    out[ok] = fx_px * baseline_m / z_then[ok] - fx_px * baseline_m / z_now[ok]
+    return out
+
+
+def complete_view(rendered: RenderedView, geometry: ViewGeometry, foreground_ids: set[int], lut: np.ndarray,
+                  tracks: dict[str, np.ndarray], other_depth_m: np.ndarray) -> ViewFrame:
+    """Derive the remaining annotations of a view from what the renderer produced (and the
+    other view's depth, for stereo occlusion)."""
     valid = rendered.depth_m > 0
     mask = np.isin(rendered.instance_id, sorted(foreground_ids)) if foreground_ids else np.zeros(valid.shape, bool)
+    fx = float(geometry.K[0, 0])
+    world2cam = np.linalg.inv(geometry.cam2world)
+    points_world = unproject(rendered.depth_m, geometry.K, geometry.cam2world)
+    points_cam = _to_camera(points_world, world2cam)
+    normal = rendered.normal_world @ world2cam[:3, :3].T
+    norm = np.linalg.norm(normal, axis=-1, keepdims=True)
+    normal = np.where(valid[..., None] & (norm > 0), normal / np.maximum(norm, 1e-12), 0.0).astype(np.float32)
+    sf_fwd = scene_flow(points_cam, rendered.next_position_world, geometry.world2cam_next, valid)
+    sf_bwd = scene_flow(points_cam, rendered.prev_position_world, geometry.world2cam_prev, valid)
+    stereo = occlusion_mask(_to_camera(points_world, geometry.world2cam_other), geometry.K, other_depth_m, valid)
     return ViewFrame(
         rgb_linear=rendered.rgb_linear,
         rgb_srgb8=linear_to_srgb8(rendered.rgb_linear),
         depth_m=rendered.depth_m,
-        disparity_px=disparity_from_depth(rendered.depth_m, fx_px, baseline_m),
+        disparity_px=disparity_from_depth(rendered.depth_m, fx, geometry.baseline_m),
         flow_fwd_px=np.where(valid[..., None], rendered.flow_fwd_px, 0.0).astype(np.float32),
         flow_bwd_px=np.where(valid[..., None], rendered.flow_bwd_px, 0.0).astype(np.float32),
         instance_id=rendered.instance_id,
         foreground_mask=mask,
         tracks=tracks,
+        semantic=lut[np.minimum(rendered.instance_id, len(lut) - 1)],
+        normal_cam=normal,
+        scene_flow_fwd_m=sf_fwd,
+        scene_flow_bwd_m=sf_bwd,
+        disparity_change_fwd_px=disparity_change(points_cam, sf_fwd, fx, geometry.baseline_m, valid),
+        disparity_change_bwd_px=disparity_change(points_cam, sf_bwd, fx, geometry.baseline_m, valid),
+        occlusion_stereo=stereo,
     )

@@ -35,7 +35,7 @@ def write_exr(path: str | os.PathLike, channels: dict[str, np.ndarray], half: bo
 
 def read_exr(path: str | os.PathLike) -> np.ndarray:
     """The image of a file written by ``write_exr``: (H, W) for one channel, else (H, W, C)
-    with channels in the order they were written (RGB, or u then v)."""
+    with channels in their conventional order (R, G, B; u, v; x, y, z)."""
     channels = read_exr_channels(path)
     if len(channels) == 1:
         return next(iter(channels.values())).astype(np.float32)
@@ -43,5 +43,5 @@ def read_exr(path: str | os.PathLike) -> np.ndarray:
 
 
 def _channel_order(name: str) -> tuple[int, str]:
-    order = {"R": 0, "G": 1, "B": 2, "A": 3, "u": 0, "v": 1}
+    order = {"R": 0, "G": 1, "B": 2, "A": 3, "u": 0, "v": 1, "x": 0, "y": 1, "z": 2}
     return order.get(name, 99), name

@@ -76,3 +76,46 @@ def visible_in_target(depth_src_in_dst: np.ndarray, flow: np.ndarray, depth_dst:
     sampled = warp(depth_dst, flow, cv2.INTER_NEAREST)
     with np.errstate(invalid="ignore"):
         return np.isfinite(sampled) & (np.abs(sampled - depth_src_in_dst) <= rel_tol * depth_src_in_dst)
+
+
+def occlusion_mask(points_target_cam: np.ndarray, K: np.ndarray, depth_target: np.ndarray,
+                   valid_source: np.ndarray) -> np.ndarray:
+    """Source pixels whose surface point is not seen by the target view: it projects outside
+    the target image (or behind the camera), or the target's depth there shows a surface
+    clearly in front of it (z-buffer test against the 2x2 pixel centres around the landing
+    spot: visible if any of them shows the point's depth within 1 cm or 1%, hidden if none
+    does and one is more than 3% + 1 cm closer). Pixels without a surface are not flagged."""
+    height, width = depth_target.shape
+    z = points_target_cam[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = K[0, 0] * points_target_cam[..., 0] / z + K[0, 2]
+        v = K[1, 1] * points_target_cam[..., 1] / z + K[1, 2]
+    inside = (z > 0) & (u >= -0.5) & (u <= width - 0.5) & (v >= -0.5) & (v <= height - 0.5)
+    u0, v0 = np.floor(np.nan_to_num(u)), np.floor(np.nan_to_num(v))
+    match = np.zeros(z.shape, bool)
+    in_front = np.zeros(z.shape, bool)
+    for dx in (0, 1):
+        for dy in (0, 1):
+            c = np.clip(u0 + dx, 0, width - 1).astype(int)
+            r = np.clip(v0 + dy, 0, height - 1).astype(int)
+            d = depth_target[r, c]
+            match |= (d > 0) & (np.abs(d - z) <= np.maximum(0.01, 0.01 * z))
+            in_front |= (d > 0) & (d < z * 0.97 - 0.01)
+    return valid_source & (~inside | (~match & in_front))
+
+
+def splat_visibility(points_target_cam: np.ndarray, K: np.ndarray, shape: tuple[int, int],
+                     valid_source: np.ndarray) -> np.ndarray:
+    """Forward z-buffer: every source pixel's point lands on its nearest target pixel; it is
+    visible when it lands inside and is (within 1 cm or 1%) the nearest point landing there.
+    An independent counterpart of ``occlusion_mask``, which reads the target's depth instead."""
+    height, width = shape
+    z = points_target_cam[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.rint(K[0, 0] * points_target_cam[..., 0] / z + K[0, 2])
+        v = np.rint(K[1, 1] * points_target_cam[..., 1] / z + K[1, 2])
+    inside = valid_source & (z > 0) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
+    flat = np.where(inside, v * width + u, 0).astype(np.int64)
+    zbuf = np.full(height * width, np.inf)
+    np.minimum.at(zbuf, flat[inside], z[inside])
+    return inside & (z <= zbuf[flat] + np.maximum(0.01, 0.01 * z))

@@ -20,7 +20,18 @@ FILE_KINDS: dict[str, tuple[str, str]] = {
     "instance": ("instance", "png"),
     "mask": ("mask", "png"),
     "tracks": ("tracks", "npz"),
+    "semantic": ("semantic", "png"),
+    "normal": ("normal", "exr"),
+    "scene_flow_fwd": ("scene_flow_fwd", "exr"),
+    "scene_flow_bwd": ("scene_flow_bwd", "exr"),
+    "disparity_change_fwd": ("disparity_change_fwd", "exr"),
+    "disparity_change_bwd": ("disparity_change_bwd", "exr"),
+    "occlusion_stereo": ("occlusion_stereo", "png"),
+    "occlusion_fwd": ("occlusion_fwd", "png"),
+    "occlusion_bwd": ("occlusion_bwd", "png"),
 }
+# Written after the frames they compare are rendered (flow occlusion needs the neighbour's depth).
+DERIVED_KINDS = ("occlusion_fwd", "occlusion_bwd")
 
 
 class SequenceLayout:
@@ -48,21 +59,20 @@ class SequenceLayout:
         return self.root / view / folder / f"{frame:0{FRAME_DIGITS}d}.{ext}"
 
     @staticmethod
-    def kinds_for_frame(frame: int, n_frames: int) -> list[str]:
-        """Files a frame has: forward flow stops one frame before the end, backward flow
-        starts one frame after the beginning (they would point at frames not in the sequence)."""
-        kinds = list(FILE_KINDS)
-        if frame == n_frames - 1:
-            kinds.remove("flow_fwd")
-        if frame == 0:
-            kinds.remove("flow_bwd")
-        return kinds
+    def kinds_for_frame(frame: int, n_frames: int, derived: bool = True) -> list[str]:
+        """Files a frame has: forward kinds (``*_fwd``) stop one frame before the end, backward
+        kinds start one frame after the beginning (they would point at frames not in the
+        sequence); ``derived=False`` leaves out the kinds written after rendering."""
+        return [kind for kind in FILE_KINDS
+                if not (kind.endswith("_fwd") and frame == n_frames - 1)
+                and not (kind.endswith("_bwd") and frame == 0)
+                and (derived or kind not in DERIVED_KINDS)]
 
-    def frame_files(self, frame: int, n_frames: int) -> list[Path]:
-        return [self.path(view, kind, frame) for view in VIEWS for kind in self.kinds_for_frame(frame, n_frames)]
+    def frame_files(self, frame: int, n_frames: int, derived: bool = True) -> list[Path]:
+        return [self.path(view, kind, frame) for view in VIEWS for kind in self.kinds_for_frame(frame, n_frames, derived)]
 
-    def frame_complete(self, frame: int, n_frames: int) -> bool:
-        return all(p.is_file() for p in self.frame_files(frame, n_frames))
+    def frame_complete(self, frame: int, n_frames: int, derived: bool = True) -> bool:
+        return all(p.is_file() for p in self.frame_files(frame, n_frames, derived))
 
     @staticmethod
     def relative_pattern(kind: str) -> str:

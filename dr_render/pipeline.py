@@ -19,10 +19,11 @@ import numpy as np
 from tqdm import tqdm
 
 from . import __version__
-from .annotations import complete_view, track_annotations
+from .annotations import SEMANTIC_CLASSES, ViewGeometry, complete_view, semantic_lut, track_annotations
+from .geometry import occlusion_mask
 from .assembly import assemble, scene_digest
 from .assembly.types import AssembledScene
-from .cameras import VIEWS, StereoCameraPath, invert_rigid
+from .cameras import VIEWS, StereoCameraPath, invert_rigid, unproject
 from .errors import DrRenderError
 from .layout import FILE_KINDS, FORMAT_VERSION, SequenceLayout
 from .paths import REPO_ROOT
@@ -30,7 +31,7 @@ from .settings import RenderSettings
 from .spec import load_spec
 from .trajectory import sample_rig_path
 from .topdown import write_topdown
-from .writer import cameras_record, remove_partial_files, write_json, write_view_frame
+from .writer import cameras_record, remove_partial_files, write_json, write_mask, write_view_frame
 
 
 class OutputConflict(DrRenderError):
@@ -80,6 +81,38 @@ def plan_from_metadata(root: str | Path) -> SequencePlan:
 def _identity(plan: SequencePlan, settings: RenderSettings) -> dict:
     return {"scene": plan.scene.name, "seed": plan.scene.seed, "settings": settings.identity(),
             "scene_digest": scene_digest(plan.scene), "camera_digest": _path_digest(plan.path)}
+
+
+def _view_geometry(path: StereoCameraPath, view: str, frame: int) -> ViewGeometry:
+    other = VIEWS[1 - VIEWS.index(view)]
+    return ViewGeometry(K=path.intrinsics.K, baseline_m=path.baseline_m, cam2world=path.cam2world(view, frame),
+                        world2cam_prev=invert_rigid(path.cam2world(view, frame - 1)),
+                        world2cam_next=invert_rigid(path.cam2world(view, frame + 1)),
+                        world2cam_other=invert_rigid(path.cam2world(other, frame)))
+
+
+def write_flow_occlusions(layout: SequenceLayout, n_frames: int, K: np.ndarray) -> None:
+    """Flow occlusion masks of every frame that lacks them: the surface point of each pixel,
+    moved by its scene flow into the neighbouring frame's camera, tested against that frame's
+    depth. Runs after rendering because it needs the neighbour's depth."""
+    from .sequence import Sequence
+
+    seq = Sequence(layout.root)
+    for frame in range(n_frames):
+        for view in VIEWS:
+            for kind, step in (("occlusion_fwd", 1), ("occlusion_bwd", -1)):
+                target = layout.path(view, kind, frame)
+                other = frame + step
+                if target.is_file() or not 0 <= other < n_frames:
+                    continue
+                depth = seq.load(view, "depth", frame)
+                points = unproject_cam(depth, K) + seq.load(view, f"scene_flow_{kind[-3:]}", frame)
+                write_mask(target, occlusion_mask(points, K, seq.load(view, "depth", other), depth > 0))
+
+
+def unproject_cam(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Camera-coordinate points (H, W, 3) of every pixel centre at planar depth ``depth``."""
+    return unproject(depth, K, np.eye(4))
 
 
 TRACK_POINTS_PER_ACTOR = 256
@@ -143,6 +176,7 @@ def _metadata(plan: SequencePlan, settings: RenderSettings, identity: dict, stat
         "settings": settings.to_dict(),
         "sampled": plan.sampled,
         "instances": scene.instance_table(),
+        "semantic_classes": [{"id": i, "name": name} for i, name in enumerate(SEMANTIC_CLASSES)],
         "reference_planes": [{"id": p.instance_id, "normal": list(p.normal), "offset_m": p.offset_m}
                              for p in scene.reference_planes],
         "assets": [vars(a) for a in scene.assets],
@@ -189,7 +223,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     layout.root.mkdir(parents=True, exist_ok=True)
     remove_partial_files(layout)
     n = settings.n_frames
-    todo = [f for f in range(n) if not layout.frame_complete(f, n)]
+    todo = [f for f in range(n) if not layout.frame_complete(f, n, derived=False)]
     write_json(layout.cameras_path, cameras_record(plan.path))
     write_topdown(plan, layout.topdown_path)
     write_json(layout.metadata_path, _metadata(plan, settings, identity, {"complete": not todo}))
@@ -198,6 +232,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
         from .backends.blender.renderer import BlenderRenderer  # the only route to bpy
 
         foreground = {a.instance_id for a in plan.scene.actors}
+        lut = semantic_lut(plan.scene.instance_table())
         track_vertices = track_point_indices(plan.scene)
         renderer = BlenderRenderer(plan.scene, plan.path, settings, layout.log_path)
         try:
@@ -207,13 +242,16 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
                 points, point_ids = track_points(plan.scene, track_vertices, frame)
                 for view, rendered in views.items():
                     render_seconds += rendered.render_seconds
+                    other = VIEWS[1 - VIEWS.index(view)]
                     tracks = track_annotations(points, point_ids, plan.path.intrinsics.K,
                                                invert_rigid(plan.path.cam2world(view, frame)), rendered.depth_m,
                                                rendered.instance_id)
-                    data = complete_view(rendered, plan.path.intrinsics.fx, plan.path.baseline_m, foreground, tracks)
+                    data = complete_view(rendered, _view_geometry(plan.path, view, frame), foreground, lut, tracks,
+                                         views[other].depth_m)
                     write_view_frame(layout, view, frame, n, data)
         finally:
             renderer.close()
+    write_flow_occlusions(layout, n, plan.path.intrinsics.K)
     wall = time.perf_counter() - started
     status = {"complete": True, "frames_rendered_last_run": len(todo), "render_seconds_last_run": render_seconds,
               "wall_seconds_last_run": wall}

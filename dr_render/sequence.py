@@ -57,7 +57,9 @@ class Sequence:
     def load(self, view: str, kind: str, frame: int) -> np.ndarray:
         """One file as an array: rgb_png (H, W, 3) uint8 RGB, rgb_exr (H, W, 3), depth and
         disparity (H, W) float32, flow_* (H, W, 2) float32, instance (H, W) uint16, mask (H, W) bool,
-        tracks: dict of arrays (see ``annotations.track_annotations``)."""
+        tracks: dict of arrays (see ``annotations.track_annotations``), semantic (H, W) uint16,
+        normal and scene_flow_* (H, W, 3) float32, disparity_change_* (H, W) float32,
+        occlusion_* (H, W) bool."""
         path = self.layout.path(view, kind, frame)
         if not path.is_file():
             raise SequenceError(f"{self.root.name}: missing {path.relative_to(self.root)}")
@@ -71,6 +73,6 @@ class Sequence:
             raise SequenceError(f"{self.root.name}: unreadable {path.relative_to(self.root)}")
         if kind == "rgb_png":
             return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
-        if kind == "mask":
+        if kind == "mask" or kind.startswith("occlusion"):
             return image > 127
         return image

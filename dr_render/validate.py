@@ -15,7 +15,9 @@ import numpy as np
 
 from .cameras import VIEWS, pixel_grid, project, unproject
 from .errors import DrRenderError
-from .geometry import depth_edges, disparity_as_flow, reprojection_flow, silhouette_edges, visible_in_target, warp
+from .annotations import semantic_lut
+from .geometry import (depth_edges, disparity_as_flow, reprojection_flow, silhouette_edges, splat_visibility,
+                       visible_in_target, warp)
 from .layout import SequenceLayout
 from .sequence import Sequence, SequenceError
 
@@ -33,10 +35,19 @@ PLANE_DEPTH_REL_ERR = 1e-3
 SGBM_WITHIN_1PX_MIN = 0.5
 SGBM_MIN_PIXELS = 500  # fewer textured pixels (tiny renders) say nothing about a matcher
 MIN_PIXELS = 20
+SCENE_FLOW_VS_FLOW_PX = 0.01
+DISPARITY_CHANGE_ABS_PX = 1e-3
+OCCLUSION_AGREEMENT_MIN = 0.97
+NORMAL_UNIT_TOL = 1e-3
+NORMAL_FACING_MIN = 0.98
+NORMAL_PLANE_DEG = 0.5
 
 SHAPES = {"rgb_png": (3, np.uint8), "rgb_exr": (3, np.float32), "depth": (0, np.float32),
           "disparity": (0, np.float32), "flow_fwd": (2, np.float32), "flow_bwd": (2, np.float32),
-          "instance": (0, np.uint16), "mask": (0, np.bool_)}
+          "instance": (0, np.uint16), "mask": (0, np.bool_), "semantic": (0, np.uint16), "normal": (3, np.float32),
+          "scene_flow_fwd": (3, np.float32), "scene_flow_bwd": (3, np.float32), "disparity_change_fwd": (0, np.float32),
+          "disparity_change_bwd": (0, np.float32), "occlusion_stereo": (0, np.bool_), "occlusion_fwd": (0, np.bool_),
+          "occlusion_bwd": (0, np.bool_)}
 TRACK_KEYS = {"xy_px": 2, "depth_m": 0, "xyz_world": 3, "instance": 0, "visible": 0}
 
 
@@ -351,6 +362,109 @@ def check_sgbm(seq: Sequence) -> list[CheckResult]:
     return [_result(seq, "sgbm", "share within 1 px", within / total, ">=", SGBM_WITHIN_1PX_MIN, f"{total} pixels")]
 
 
+def _cam_points(seq: Sequence, view: str, frame: int) -> np.ndarray:
+    depth = seq.load(view, "depth", frame)
+    return unproject(depth, seq.K, np.eye(4))
+
+
+def check_scene_flow(seq: Sequence) -> list[CheckResult]:
+    """Scene flow agrees with optical flow (project P_t + scene flow) and with disparity change."""
+    out = []
+    fx_b = seq.K[0, 0] * seq.baseline_m
+    for direction, step in (("fwd", 1), ("bwd", -1)):
+        flow_err, dchange_err = [], []
+        for view in VIEWS:
+            for frame in range(seq.n_frames):
+                if not 0 <= frame + step < seq.n_frames:
+                    continue
+                depth = seq.load(view, "depth", frame)
+                valid = depth > 0
+                points = _cam_points(seq, view, frame)
+                moved = points + seq.load(view, f"scene_flow_{direction}", frame)
+                uv, z = project(moved, seq.K, np.eye(4))
+                grid = pixel_grid(depth.shape[1], depth.shape[0])
+                keep = valid & (z > 0)
+                flow = seq.load(view, f"flow_{direction}", frame)
+                flow_err.append(np.linalg.norm(uv - grid - flow, axis=-1)[keep])
+                expected = fx_b / np.where(keep, z, 1.0) - fx_b / np.where(keep, depth, 1.0)
+                dchange_err.append(np.abs(seq.load(view, f"disparity_change_{direction}", frame) - expected)[keep])
+        if flow_err:
+            err = np.concatenate(flow_err)
+            out.append(_result(seq, f"scene_flow_{direction}", "projected scene flow vs flow mean px", err.mean(), "<=",
+                               SCENE_FLOW_VS_FLOW_PX))
+            out.append(_result(seq, f"scene_flow_{direction}", "disparity change vs scene flow max px",
+                               np.concatenate(dchange_err).max(), "<=", DISPARITY_CHANGE_ABS_PX))
+    return out
+
+
+def check_occlusion(seq: Sequence) -> list[CheckResult]:
+    """Occlusion masks against an independent z-buffer: every pixel's surface point is splatted
+    into the target view, and a pixel is visible when it is the nearest to land on its pixel."""
+    out = []
+    cases = [("occlusion_stereo", 0, None)] + [(f"occlusion_{d}", s, d) for d, s in (("fwd", 1), ("bwd", -1))]
+    for kind, step, direction in cases:
+        agree, total = 0, 0
+        for view in VIEWS:
+            other_view = VIEWS[1 - VIEWS.index(view)] if direction is None else view
+            for frame in range(seq.n_frames):
+                if not 0 <= frame + step < seq.n_frames:
+                    continue
+                depth = seq.load(view, "depth", frame)
+                if direction is None:
+                    world = unproject(depth, seq.K, seq.cam2world(view, frame))
+                    target = world @ seq.world2cam(other_view, frame)[:3, :3].T + seq.world2cam(other_view, frame)[:3, 3]
+                else:
+                    target = _cam_points(seq, view, frame) + seq.load(view, f"scene_flow_{direction}", frame)
+                visible = splat_visibility(target, seq.K, depth.shape, depth > 0)
+                keep = (depth > 0) & ~depth_edges(depth)
+                agree += int((seq.load(view, kind, frame) == ~visible)[keep].sum())
+                total += int(keep.sum())
+        if total:
+            out.append(_result(seq, kind, "agreement with z-buffer splatting", agree / total, ">=",
+                               OCCLUSION_AGREEMENT_MIN))
+    return out
+
+
+def check_normals(seq: Sequence) -> list[CheckResult]:
+    unit_err, facing, plane_angles = 0.0, [], []
+    planes = seq.metadata.get("reference_planes", [])
+    for view in VIEWS:
+        for frame in range(seq.n_frames):
+            depth, normal = seq.load(view, "depth", frame), seq.load(view, "normal", frame)
+            valid = depth > 0
+            unit_err = max(unit_err, float(np.abs(np.linalg.norm(normal[valid], axis=-1) - 1.0).max(initial=0.0)))
+            points = _cam_points(seq, view, frame)
+            facing.append(((normal * points).sum(axis=-1) < 0)[valid])
+            ids = seq.load(view, "instance", frame)
+            rot = seq.world2cam(view, frame)[:3, :3]
+            smooth = ~depth_edges(depth)
+            for plane in planes:
+                keep = (ids == plane["id"]) & smooth
+                if keep.sum() < MIN_PIXELS:
+                    continue
+                n = rot @ np.array(plane["normal"], float)
+                n = n if (points[keep] @ n).mean() < 0 else -n  # the side that faces the camera
+                cos = np.clip(normal[keep] @ n, -1.0, 1.0)
+                plane_angles.append(np.degrees(np.arccos(cos)))
+    out = [_result(seq, "normals", "max | |n| - 1 |", unit_err, "<=", NORMAL_UNIT_TOL),
+           _result(seq, "normals", "share facing the camera", float(np.concatenate(facing).mean()), ">=",
+                   NORMAL_FACING_MIN)]
+    if plane_angles:
+        out.append(_result(seq, "normals", "angle to known planes mean deg", float(np.concatenate(plane_angles).mean()),
+                           "<=", NORMAL_PLANE_DEG))
+    return out
+
+
+def check_semantic(seq: Sequence) -> list[CheckResult]:
+    lut = semantic_lut(seq.metadata["instances"])
+    wrong = 0
+    for view in VIEWS:
+        for frame in range(seq.n_frames):
+            ids = seq.load(view, "instance", frame)
+            wrong += int((seq.load(view, "semantic", frame) != lut[np.minimum(ids, len(lut) - 1)]).sum())
+    return [_result(seq, "semantic", "pixels whose class differs from their instance's category", wrong, "<=", 0)]
+
+
 CHECKS = {
     "completeness": check_completeness,
     "static_flow": check_static_flow,
@@ -359,6 +473,10 @@ CHECKS = {
     "cameras": check_cameras,
     "ids": check_ids,
     "sgbm": check_sgbm,
+    "scene_flow": check_scene_flow,
+    "occlusion": check_occlusion,
+    "normals": check_normals,
+    "semantic": check_semantic,
 }
 
 

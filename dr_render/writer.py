@@ -53,9 +53,25 @@ def write_view_frame(layout: SequenceLayout, view: str, frame: int, n_frames: in
         "instance": lambda p: _write_png(p, data.instance_id.astype(np.uint16)),
         "mask": lambda p: _write_png(p, data.foreground_mask.astype(np.uint8) * 255),
         "tracks": lambda p: np.savez(p, **data.tracks),
+        "semantic": lambda p: _write_png(p, data.semantic.astype(np.uint16)),
+        "normal": lambda p: write_exr(p, _xyz(data.normal_cam)),
+        "scene_flow_fwd": lambda p: write_exr(p, _xyz(data.scene_flow_fwd_m)),
+        "scene_flow_bwd": lambda p: write_exr(p, _xyz(data.scene_flow_bwd_m)),
+        "disparity_change_fwd": lambda p: write_exr(p, {"D": data.disparity_change_fwd_px}),
+        "disparity_change_bwd": lambda p: write_exr(p, {"D": data.disparity_change_bwd_px}),
+        "occlusion_stereo": lambda p: _write_png(p, data.occlusion_stereo.astype(np.uint8) * 255),
     }
-    for kind in layout.kinds_for_frame(frame, n_frames):
+    for kind in layout.kinds_for_frame(frame, n_frames, derived=False):
         _atomic(layout.path(view, kind, frame), writers[kind])
+
+
+def write_mask(path: Path, mask: np.ndarray) -> None:
+    """A boolean image as uint8 PNG (0 or 255), atomically."""
+    _atomic(path, lambda p: _write_png(p, mask.astype(np.uint8) * 255))
+
+
+def _xyz(vectors: np.ndarray) -> dict[str, np.ndarray]:
+    return {"x": vectors[..., 0], "y": vectors[..., 1], "z": vectors[..., 2]}
 
 
 def cameras_record(path: StereoCameraPath) -> dict:

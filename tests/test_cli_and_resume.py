@@ -18,7 +18,11 @@ H, W = 72, 96
 SHAPES = {
     "rgb_png": ((H, W, 3), np.uint8), "rgb_exr": ((H, W, 3), np.float32), "depth": ((H, W), np.float32),
     "disparity": ((H, W), np.float32), "flow_fwd": ((H, W, 2), np.float32), "flow_bwd": ((H, W, 2), np.float32),
-    "instance": ((H, W), np.uint16), "mask": ((H, W), np.bool_),
+    "instance": ((H, W), np.uint16), "mask": ((H, W), np.bool_), "semantic": ((H, W), np.uint16),
+    "normal": ((H, W, 3), np.float32), "scene_flow_fwd": ((H, W, 3), np.float32),
+    "scene_flow_bwd": ((H, W, 3), np.float32), "disparity_change_fwd": ((H, W), np.float32),
+    "disparity_change_bwd": ((H, W), np.float32), "occlusion_stereo": ((H, W), np.bool_),
+    "occlusion_fwd": ((H, W), np.bool_), "occlusion_bwd": ((H, W), np.bool_),
 }
 
 

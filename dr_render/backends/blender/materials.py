@@ -9,6 +9,27 @@ from __future__ import annotations
 from ...assembly.types import Material
 
 REST_ATTRIBUTE = "rest_position"
+# Per-vertex world positions of the same surface point one frame later / earlier, written
+# into AOVs of the single-sample ground-truth layer (scene flow and occlusion come from them).
+NEXT_ATTRIBUTE, PREV_ATTRIBUTE = "next_position", "prev_position"
+NORMAL_AOV = "normal_world"
+GROUND_TRUTH_AOVS = (NEXT_ATTRIBUTE, PREV_ATTRIBUTE, NORMAL_AOV)
+
+
+def _ground_truth_aovs(nodes, links) -> None:
+    """AOV outputs every material carries: neighbouring-frame positions of the surface point
+    and its geometric (unbumped, smooth-interpolated) world normal."""
+    for name in (NEXT_ATTRIBUTE, PREV_ATTRIBUTE):
+        attr = nodes.new("ShaderNodeAttribute")
+        attr.attribute_type = "GEOMETRY"
+        attr.attribute_name = name
+        out = nodes.new("ShaderNodeOutputAOV")
+        out.aov_name = name
+        links.new(attr.outputs["Vector"], out.inputs["Color"])
+    geometry = nodes.new("ShaderNodeNewGeometry")
+    out = nodes.new("ShaderNodeOutputAOV")
+    out.aov_name = NORMAL_AOV
+    links.new(geometry.outputs["Normal"], out.inputs["Color"])
 
 
 def _ramp(nodes, links, fac_socket, low, high, lo_pos=0.0, hi_pos=1.0):
@@ -62,6 +83,7 @@ def build_material(bpy, material: Material):
     tree = mat.node_tree
     nodes, links = tree.nodes, tree.links
     bsdf = nodes["Principled BSDF"]
+    _ground_truth_aovs(nodes, links)
     if material.kind == "emissive":
         bsdf.inputs["Emission Color"].default_value = (*material.base_color, 1.0)
         bsdf.inputs["Emission Strength"].default_value = material.emission_strength

@@ -42,20 +42,29 @@ def decode_instance_ids(index: np.ndarray) -> np.ndarray:
     return ids.astype(np.uint16)
 
 
-def read_cycles_exr(path) -> dict[str, np.ndarray]:
-    """Passes of one view layer of a Cycles multilayer EXR, keyed by pass name:
-    'Combined' (H, W, 4), 'Depth' (H, W), 'Vector' (H, W, 4), 'Object Index' (H, W)."""
+def decode_aov_vector(aov: np.ndarray) -> np.ndarray:
+    """A colour AOV (H, W, 4) carrying a 3-vector (positions, normals) to (H, W, 3) float32."""
+    if aov.ndim != 3 or aov.shape[2] < 3:
+        raise ValueError(f"colour AOV must be (H, W, 3+), got {aov.shape}")
+    return np.ascontiguousarray(aov[..., :3], dtype=np.float32)
+
+
+def read_cycles_exr(path) -> dict[str, dict[str, np.ndarray]]:
+    """Passes of a Cycles multilayer EXR per view layer and pass name, e.g.
+    ``out["ViewLayer"]["Combined"]`` (H, W, 4), ``out[layer]["Depth"]`` (H, W),
+    ``out[layer]["Vector"]`` (H, W, 4), ``out[layer]["Object Index"]`` (H, W), colour AOVs (H, W, 4)."""
     channels = read_exr_channels(path)
-    passes: dict[str, dict[str, np.ndarray]] = {}
+    passes: dict[tuple[str, str], dict[str, np.ndarray]] = {}
     for name, pixels in channels.items():
-        _layer, pass_name, *component = name.split(".")
-        passes.setdefault(pass_name, {})[component[0] if component else ""] = pixels
-    out = {}
-    for pass_name, comps in passes.items():
+        layer, pass_name, *component = name.split(".")
+        passes.setdefault((layer, pass_name), {})[component[0] if component else ""] = pixels
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for (layer, pass_name), comps in passes.items():
         if "" in comps:  # interleaved (H, W, C) as the OpenEXR bindings return RGBA
-            out[pass_name] = comps[""]
+            value = comps[""]
         elif set(comps) <= {"X", "Y", "Z", "W"} and len(comps) > 1:
-            out[pass_name] = np.stack([comps[c] for c in "XYZW" if c in comps], axis=-1)
+            value = np.stack([comps[c] for c in "XYZW" if c in comps], axis=-1)
         else:
-            out[pass_name] = next(iter(comps.values()))
+            value = next(iter(comps.values()))
+        out.setdefault(layer, {})[pass_name] = value
     return out

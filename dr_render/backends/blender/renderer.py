@@ -17,8 +17,9 @@ from ...errors import DrRenderError
 from ...exr import read_exr_header
 from ...settings import RenderSettings
 from . import import_bpy
-from .passes import decode_depth, decode_flow, decode_instance_ids, read_cycles_exr
-from .scene_builder import FRAME_OFFSET, build_scene
+from .materials import GROUND_TRUTH_AOVS, NEXT_ATTRIBUTE, NORMAL_AOV, PREV_ATTRIBUTE
+from .passes import decode_aov_vector, decode_depth, decode_flow, decode_instance_ids, read_cycles_exr
+from .scene_builder import FRAME_OFFSET, build_scene, set_neighbour_positions
 
 GPU_BACKENDS = ("OPTIX", "CUDA", "HIP", "ONEAPI", "METAL")
 
@@ -84,14 +85,33 @@ def configure_cycles(bpy, scene, settings: RenderSettings) -> str:
     else:
         render.threads_mode = "AUTO"
     scene.view_settings.view_transform = "Standard"
-    layer = scene.view_layers[0]
-    layer.use_pass_z = layer.use_pass_vector = layer.use_pass_object_index = True
+    _configure_layers(scene, settings)
     fmt = render.image_settings
     fmt.media_type = "MULTI_LAYER_IMAGE"  # Blender 5.0: choose the media type before the format
     fmt.file_format = "OPEN_EXR_MULTILAYER"
     fmt.color_depth = "32"
     fmt.exr_codec = "ZIP"
     return device
+
+
+BEAUTY_LAYER, TRUTH_LAYER = "ViewLayer", "GroundTruth"
+
+
+def _configure_layers(scene, settings: RenderSettings) -> None:
+    """Two view layers rendered by one call: the beauty image with all samples, and the
+    ground truth from a single sample. Cycles' first sample passes through the pixel centre,
+    so depth, ids, vectors and AOVs there are exact at the pixel centre, silhouettes included
+    (vectors averaged over many samples would blend foreground and background motion)."""
+    beauty = scene.view_layers[0]
+    beauty.name = BEAUTY_LAYER
+    beauty.use_pass_z = beauty.use_pass_vector = beauty.use_pass_object_index = False
+    truth = scene.view_layers.new(TRUTH_LAYER)
+    truth.samples = 1
+    truth.cycles.use_denoising = False
+    truth.use_pass_z = truth.use_pass_vector = truth.use_pass_object_index = True
+    for name in GROUND_TRUTH_AOVS:
+        aov = truth.aovs.add()
+        aov.name, aov.type = name, "COLOR"
 
 
 class BlenderRenderer:
@@ -105,11 +125,14 @@ class BlenderRenderer:
             bpy.ops.wm.read_factory_settings(use_empty=True)
             self._scene = bpy.context.scene
             self.device = configure_cycles(bpy, self._scene, settings)
-            self._cameras = build_scene(bpy, scene_data, path, Path(self._tmp.name))
+            self._cameras, self._actor_objects = build_scene(bpy, scene_data, path, Path(self._tmp.name))
+        self._actors = scene_data.actors
         self.blender_version = bpy.app.version_string
 
     def render_frame(self, frame: int) -> dict[str, RenderedView]:
         bpy, scene = self._bpy, self._scene
+        for obj, actor in zip(self._actor_objects, self._actors):
+            set_neighbour_positions(obj, actor, frame)
         scene.frame_set(frame + FRAME_OFFSET)
         out = {}
         for view in VIEWS:
@@ -126,16 +149,21 @@ class BlenderRenderer:
 
 
 def _decode(exr_path: Path) -> RenderedView:
-    passes = read_cycles_exr(exr_path)
-    flow_fwd, flow_bwd = decode_flow(passes["Vector"])
+    layers = read_cycles_exr(exr_path)
+    beauty, truth = layers[BEAUTY_LAYER], layers[TRUTH_LAYER]
+    flow_fwd, flow_bwd = decode_flow(truth["Vector"])
     header = read_exr_header(exr_path)
+    seconds = sum(_seconds(header.get(f"cycles.{layer}.total_time", "0")) for layer in (BEAUTY_LAYER, TRUTH_LAYER))
     return RenderedView(
-        rgb_linear=np.ascontiguousarray(passes["Combined"][..., :3], dtype=np.float32),
-        depth_m=decode_depth(passes["Depth"]),
+        rgb_linear=np.ascontiguousarray(beauty["Combined"][..., :3], dtype=np.float32),
+        depth_m=decode_depth(truth["Depth"]),
         flow_fwd_px=flow_fwd,
         flow_bwd_px=flow_bwd,
-        instance_id=decode_instance_ids(passes["Object Index"]),
-        render_seconds=_seconds(header.get("cycles.ViewLayer.total_time", "0")),
+        instance_id=decode_instance_ids(truth["Object Index"]),
+        next_position_world=decode_aov_vector(truth[NEXT_ATTRIBUTE]),
+        prev_position_world=decode_aov_vector(truth[PREV_ATTRIBUTE]),
+        normal_world=decode_aov_vector(truth[NORMAL_AOV]),
+        render_seconds=seconds,
     )
 
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from ...assembly.types import Actor, AssembledScene, Light, Mesh
 from ...cameras import VIEWS, StereoCameraPath, opencv_to_blender
-from .materials import REST_ATTRIBUTE, build_material
+from .materials import NEXT_ATTRIBUTE, PREV_ATTRIBUTE, REST_ATTRIBUTE, build_material
 
 FRAME_OFFSET = 1
 SENSOR_WIDTH_MM = 36.0
@@ -25,8 +25,9 @@ def _mesh_data(bpy, name: str, mesh: Mesh, rest: np.ndarray, positions: np.ndarr
     data.polygons.foreach_set("material_index", mesh.face_material.astype(np.int32))
     for mat in materials:
         data.materials.append(mat)
-    attr = data.attributes.new(REST_ATTRIBUTE, "FLOAT_VECTOR", "POINT")
-    attr.data.foreach_set("vector", rest.astype(np.float32).ravel())
+    for name, values in ((REST_ATTRIBUTE, rest), (NEXT_ATTRIBUTE, positions), (PREV_ATTRIBUTE, positions)):
+        attr = data.attributes.new(name, "FLOAT_VECTOR", "POINT")
+        attr.data.foreach_set("vector", values.astype(np.float32).ravel())
     if mesh.smooth:
         data.shade_smooth()
     data.update()
@@ -110,8 +111,21 @@ def _matrix(array: np.ndarray):
     return Matrix(array.tolist())
 
 
-def build_scene(bpy, scene_data: AssembledScene, path: StereoCameraPath, cache_dir: Path) -> dict[str, object]:
-    """Fill the current (empty) Blender scene; returns the camera object per view."""
+def set_neighbour_positions(obj, actor: Actor, frame: int) -> None:
+    """Point the actor's next/previous-position attributes at frames ``frame`` +- 1 (the mesh
+    cache moves the vertices; the attributes ride along on the base mesh)."""
+    data = obj.data
+    data.attributes[NEXT_ATTRIBUTE].data.foreach_set(
+        "vector", actor.vertex_frames[frame + 1 + FRAME_OFFSET].astype(np.float32).ravel())
+    data.attributes[PREV_ATTRIBUTE].data.foreach_set(
+        "vector", actor.vertex_frames[frame - 1 + FRAME_OFFSET].astype(np.float32).ravel())
+    data.update()
+
+
+def build_scene(bpy, scene_data: AssembledScene, path: StereoCameraPath,
+                cache_dir: Path) -> tuple[dict[str, object], list]:
+    """Fill the current (empty) Blender scene; returns the camera object per view and the
+    actor objects (in ``scene_data.actors`` order)."""
     scene = bpy.context.scene
     materials = {name: build_material(bpy, m) for name, m in scene_data.materials.items()}
     collection = scene.collection
@@ -121,12 +135,11 @@ def build_scene(bpy, scene_data: AssembledScene, path: StereoCameraPath, cache_d
         obj = bpy.data.objects.new(item.name, data)
         obj.pass_index = item.instance_id
         collection.objects.link(obj)
-    for actor in scene_data.actors:
-        _add_actor(bpy, collection, actor, materials, cache_dir)
+    actor_objects = [_add_actor(bpy, collection, actor, materials, cache_dir) for actor in scene_data.actors]
     for light in scene_data.lights:
         _add_light(bpy, collection, light)
     _add_world(bpy, scene, scene_data.world_color, scene_data.world_strength)
     scene.frame_start = FRAME_OFFSET
     scene.frame_end = path.n_frames - 1 + FRAME_OFFSET
     scene.render.fps = int(round(path.fps))
-    return _add_cameras(bpy, scene, path)
+    return _add_cameras(bpy, scene, path), actor_objects
