@@ -51,3 +51,18 @@ def moving_camera(start_cam2world: np.ndarray, intrinsics: Intrinsics, n_frames:
         cam[:3, 3] = start_cam2world[:3, 3] + (k - 1) * np.asarray(step_m)
         cams.append(cam)
     return StereoCameraPath(intrinsics, baseline_m, 30.0, np.stack(cams))
+
+
+def moving_ball_scene(centre, velocity_per_frame, radius_m: float = 0.3, distance_m: float = 4.0,
+                      n_frames: int = 3) -> AssembledScene:
+    """The wall scene with a ball (an actor, constant topology) translating by
+    ``velocity_per_frame`` each frame; frame f has the ball at centre + f * velocity."""
+    from dr_render.assembly.types import Actor
+
+    base = wall_scene(distance_m, n_frames=n_frames)
+    ball = meshes.uv_sphere([0.0, 0.0, 0.0], [radius_m] * 3, n_rings=24, n_sides=32)
+    offsets = np.array([np.asarray(centre) + (k - 1) * np.asarray(velocity_per_frame) for k in range(n_frames + 2)])
+    frames = ball.vertices[None] + offsets[:, None, :]
+    roots = offsets * [1.0, 1.0, 0.0]
+    actor = Actor("ball", "prop", 2, ball, ("red",), frames, roots, focus_height_m=float(centre[2]))
+    return AssembledScene(**{**{f: getattr(base, f) for f in base.__dataclass_fields__}, "actors": (actor,)})

@@ -161,3 +161,23 @@ def test_half_pixel_principal_point_error_is_caught_by_known_planes(broken):
     for view in ("left", "right"):
         shift = next(r for r in results if r.metric == f"{view} view shift vs known planes px")
         assert not shift.passed and 0.4 < shift.value < 0.6, shift
+
+
+def test_broken_complete_ground_truth_fails_its_checks(broken):
+    import cv2
+
+    from dr_render.exr import write_exr
+
+    for frame in range(broken.n_frames):
+        occ = broken.load("left", "occlusion_stereo", frame)
+        cv2.imwrite(str(broken.layout.path("left", "occlusion_stereo", frame)), (~occ).astype(np.uint8) * 255)
+        normal = -broken.load("right", "normal", frame)
+        write_exr(broken.layout.path("right", "normal", frame), {"x": normal[..., 0], "y": normal[..., 1], "z": normal[..., 2]})
+        sem = broken.load("left", "semantic", frame)
+        cv2.imwrite(str(broken.layout.path("left", "semantic", frame)), (sem + 1).astype(np.uint16))
+        if frame < broken.n_frames - 1:
+            sf = broken.load("left", "scene_flow_fwd", frame) * 1.5
+            write_exr(broken.layout.path("left", "scene_flow_fwd", frame), {"x": sf[..., 0], "y": sf[..., 1], "z": sf[..., 2]})
+    failed = _failed(validate_sequence(broken.root))
+    assert {"occlusion_stereo", "normals", "semantic", "scene_flow_fwd"} <= set(failed)
+    assert "scene_flow_bwd" not in failed and "occlusion_fwd" not in failed
