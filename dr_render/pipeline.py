@@ -103,8 +103,9 @@ def write_flow_occlusions(layout: SequenceLayout, n_frames: int, K: np.ndarray) 
             for kind, step in (("occlusion_fwd", 1), ("occlusion_bwd", -1)):
                 target = layout.path(view, kind, frame)
                 other = frame + step
-                if target.is_file() or not 0 <= other < n_frames:
-                    continue
+                if (target.is_file() or not 0 <= other < n_frames or not layout.frame_complete(frame, n_frames, False)
+                        or not layout.frame_complete(other, n_frames, False)):
+                    continue  # done, or this frame or its neighbour is not rendered yet
                 depth = seq.load(view, "depth", frame)
                 points = unproject_cam(depth, K) + seq.load(view, f"scene_flow_{kind[-3:]}", frame)
                 write_mask(target, occlusion_mask(points, K, seq.load(view, "depth", other), depth > 0))
@@ -200,7 +201,7 @@ def _metadata(plan: SequencePlan, settings: RenderSettings, identity: dict, stat
 
 def _check_output(layout: SequenceLayout, identity: dict) -> None:
     if not layout.metadata_path.exists():
-        if layout.root.exists() and any(layout.root.iterdir()):
+        if layout.root.exists() and any(p != layout.log_path for p in layout.root.iterdir()):
             raise OutputConflict(f"{layout.root} is not empty and holds no dr-render sequence: choose another --out")
         return
     try:
@@ -214,8 +215,11 @@ def _check_output(layout: SequenceLayout, identity: dict) -> None:
         )
 
 
-def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str | Path, progress: bool = True) -> RenderReport:
-    """Render the frames of ``plan`` that are not yet complete in ``out_dir``."""
+def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str | Path, progress: bool = True,
+                    frames: list[int] | None = None, renderer=None) -> RenderReport:
+    """Render the frames of ``plan`` (all, or just ``frames``) that are not yet complete in
+    ``out_dir``; with ``renderer`` (a BlenderRenderer of this plan, e.g. the add-on's) it
+    renders with that one and leaves it open."""
     started = time.perf_counter()
     layout = SequenceLayout(out_dir)
     identity = _identity(plan, settings)
@@ -223,10 +227,11 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     layout.root.mkdir(parents=True, exist_ok=True)
     remove_partial_files(layout)
     n = settings.n_frames
-    todo = [f for f in range(n) if not layout.frame_complete(f, n, derived=False)]
+    wanted = range(n) if frames is None else sorted(set(frames))
+    todo = [f for f in wanted if not layout.frame_complete(f, n, derived=False)]
     write_json(layout.cameras_path, cameras_record(plan.path))
     write_topdown(plan, layout.topdown_path)
-    write_json(layout.metadata_path, _metadata(plan, settings, identity, {"complete": not todo}))
+    write_json(layout.metadata_path, _metadata(plan, settings, identity, {"complete": False}))
     render_seconds = 0.0
     if todo:
         from .backends.blender.renderer import BlenderRenderer  # the only route to bpy
@@ -234,7 +239,9 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
         foreground = {a.instance_id for a in plan.scene.actors}
         lut = semantic_lut(plan.scene.instance_table())
         track_vertices = track_point_indices(plan.scene)
-        renderer = BlenderRenderer(plan.scene, plan.path, settings, layout.log_path)
+        own_renderer = renderer is None
+        if own_renderer:
+            renderer = BlenderRenderer(plan.scene, plan.path, settings, layout.log_path)
         try:
             bar = tqdm(todo, desc=f"{plan.scene.name} seed {plan.scene.seed}", unit="frame", disable=not progress)
             for frame in bar:
@@ -250,10 +257,12 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
                                          views[other].depth_m)
                     write_view_frame(layout, view, frame, n, data)
         finally:
-            renderer.close()
+            if own_renderer:
+                renderer.close()
     write_flow_occlusions(layout, n, plan.path.intrinsics.K)
     wall = time.perf_counter() - started
-    status = {"complete": True, "frames_rendered_last_run": len(todo), "render_seconds_last_run": render_seconds,
+    complete = all(layout.frame_complete(f, n) for f in range(n))
+    status = {"complete": complete, "frames_rendered_last_run": len(todo), "render_seconds_last_run": render_seconds,
               "wall_seconds_last_run": wall}
     write_json(layout.metadata_path, _metadata(plan, settings, identity, status))
-    return RenderReport(layout.root, len(todo), n - len(todo), render_seconds, wall)
+    return RenderReport(layout.root, len(todo), len(wanted) - len(todo), render_seconds, wall)

@@ -19,7 +19,7 @@ from ...settings import RenderSettings
 from . import import_bpy
 from .materials import GROUND_TRUTH_AOVS, NEXT_ATTRIBUTE, NORMAL_AOV, PREV_ATTRIBUTE
 from .passes import decode_aov_vector, decode_depth, decode_flow, decode_instance_ids, read_cycles_exr
-from .scene_builder import FRAME_OFFSET, build_scene, set_neighbour_positions
+from .scene_builder import FRAME_OFFSET, build_scene, draw_paths, set_neighbour_positions
 
 GPU_BACKENDS = ("OPTIX", "CUDA", "HIP", "ONEAPI", "METAL")
 
@@ -115,22 +115,34 @@ def _configure_layers(scene, settings: RenderSettings) -> None:
 
 
 class BlenderRenderer:
-    """Holds the Blender scene of one sequence; ``render_frame`` renders both views of a frame."""
+    """Holds the Blender scene of one sequence; ``render_frame`` renders both views of a frame.
 
-    def __init__(self, scene_data: AssembledScene, path: StereoCameraPath, settings: RenderSettings, log_path: Path):
+    By default it starts from Blender's empty factory file (the CLI's own process); with
+    ``scene_name`` it adds a new scene of that name to the file that is open (the add-on),
+    leaving everything else in it alone."""
+
+    def __init__(self, scene_data: AssembledScene, path: StereoCameraPath, settings: RenderSettings, log_path: Path,
+                 scene_name: str | None = None):
         self._bpy = bpy = import_bpy()
         self._log_path = log_path
         self._tmp = tempfile.TemporaryDirectory(prefix="dr-render-")
         with _output_to(log_path):
-            bpy.ops.wm.read_factory_settings(use_empty=True)
-            self._scene = bpy.context.scene
-            self.device = configure_cycles(bpy, self._scene, settings)
-            self._cameras, self._actor_objects = build_scene(bpy, scene_data, path, Path(self._tmp.name))
+            if scene_name is None:
+                bpy.ops.wm.read_factory_settings(use_empty=True)
+                self.scene = bpy.context.scene
+            else:
+                self.scene = bpy.data.scenes.new(scene_name)
+            self.device = configure_cycles(bpy, self.scene, settings)
+            self._cameras, self._actor_objects = build_scene(bpy, self.scene, scene_data, path, Path(self._tmp.name))
         self._actors = scene_data.actors
         self.blender_version = bpy.app.version_string
 
+    def draw_paths(self, scene_data: AssembledScene, path: StereoCameraPath) -> None:
+        """Camera and actor paths as curves in the viewport (never rendered)."""
+        draw_paths(self._bpy, self.scene, scene_data, path)
+
     def render_frame(self, frame: int) -> dict[str, RenderedView]:
-        bpy, scene = self._bpy, self._scene
+        bpy, scene = self._bpy, self.scene
         for obj, actor in zip(self._actor_objects, self._actors):
             set_neighbour_positions(obj, actor, frame)
         scene.frame_set(frame + FRAME_OFFSET)
@@ -140,7 +152,7 @@ class BlenderRenderer:
             exr_path = Path(self._tmp.name) / f"{view}.exr"
             scene.render.filepath = str(exr_path)
             with _output_to(self._log_path):
-                bpy.ops.render.render(write_still=True)
+                bpy.ops.render.render(write_still=True, scene=scene.name)
             out[view] = _decode(exr_path)
         return out
 

@@ -76,11 +76,27 @@ def _add_light(bpy, collection, light: Light):
 
 
 def _add_world(bpy, scene, color, strength: float) -> None:
-    world = bpy.data.worlds.new("world")
+    world = bpy.data.worlds.new(f"world_{scene.name}")
     background = world.node_tree.nodes["Background"]
     background.inputs["Color"].default_value = (*color, 1.0)
     background.inputs["Strength"].default_value = strength
     scene.world = world
+
+
+def draw_paths(bpy, scene, scene_data: AssembledScene, path: StereoCameraPath) -> None:
+    """Poly-line curves of the left camera's centre and of every actor's floor position, for
+    the viewport only (hidden from rendering, so no pass sees them)."""
+    tracks = {"path_camera": path.left_cam2world[:, :3, 3]}
+    tracks.update({f"path_{a.name}": a.root_path + [0.0, 0.0, 0.02] for a in scene_data.actors})
+    for name, points in tracks.items():
+        curve = bpy.data.curves.new(name, "CURVE")
+        curve.dimensions = "3D"
+        spline = curve.splines.new("POLY")
+        spline.points.add(len(points) - 1)
+        spline.points.foreach_set("co", np.column_stack([points, np.ones(len(points))]).astype(np.float32).ravel())
+        obj = bpy.data.objects.new(name, curve)
+        obj.hide_render = True
+        scene.collection.objects.link(obj)
 
 
 def _add_cameras(bpy, scene, path: StereoCameraPath) -> dict[str, object]:
@@ -122,11 +138,10 @@ def set_neighbour_positions(obj, actor: Actor, frame: int) -> None:
     data.update()
 
 
-def build_scene(bpy, scene_data: AssembledScene, path: StereoCameraPath,
+def build_scene(bpy, scene, scene_data: AssembledScene, path: StereoCameraPath,
                 cache_dir: Path) -> tuple[dict[str, object], list]:
-    """Fill the current (empty) Blender scene; returns the camera object per view and the
-    actor objects (in ``scene_data.actors`` order)."""
-    scene = bpy.context.scene
+    """Fill ``scene`` (empty); returns the camera object per view and the actor objects (in
+    ``scene_data.actors`` order)."""
     materials = {name: build_material(bpy, m) for name, m in scene_data.materials.items()}
     collection = scene.collection
     for item in scene_data.objects:
