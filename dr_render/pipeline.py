@@ -216,10 +216,11 @@ def _check_output(layout: SequenceLayout, identity: dict) -> None:
 
 
 def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str | Path, progress: bool = True,
-                    frames: list[int] | None = None, renderer=None) -> RenderReport:
+                    frames: list[int] | None = None, renderer=None, on_frame=None) -> RenderReport:
     """Render the frames of ``plan`` (all, or just ``frames``) that are not yet complete in
     ``out_dir``; with ``renderer`` (a BlenderRenderer of this plan, e.g. the add-on's) it
-    renders with that one and leaves it open."""
+    renders with that one and leaves it open. ``on_frame(frame)`` is called after each frame
+    is written (progress reporting, memory probes)."""
     started = time.perf_counter()
     layout = SequenceLayout(out_dir)
     identity = _identity(plan, settings)
@@ -256,6 +257,8 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
                     data = complete_view(rendered, _view_geometry(plan.path, view, frame), foreground, lut, tracks,
                                          views[other].depth_m)
                     write_view_frame(layout, view, frame, n, data)
+                if on_frame is not None:
+                    on_frame(frame)
         finally:
             if own_renderer:
                 renderer.close()

@@ -29,6 +29,8 @@ class RenderSettings:
     filter_width_px: float = 1.5
     adaptive_threshold: float = 0.05  # 0 disables adaptive sampling
     trajectory: str = "auto"  # a preset in trajectories/, or "auto": chosen by seed
+    # How the frames are rendered, not what: tested to give identical ground truth.
+    multiview: bool = False  # both views from one render call (Blender's multiview)
 
     def __post_init__(self) -> None:
         if not (16 <= self.width <= 8192 and 16 <= self.height <= 8192):
@@ -48,7 +50,7 @@ class RenderSettings:
     def identity(self) -> dict:
         """The settings that decide what the sequence is (not how fast it is made)."""
         d = self.to_dict()
-        for key in ("device", "threads"):
+        for key in ("device", "threads", "multiview"):
             d.pop(key)
         return d
 

@@ -111,3 +111,15 @@ def test_same_seed_gives_identical_ground_truth(static_plan, static_sequence, tm
     for view in ("left", "right"):
         for kind, frame in (("depth", 1), ("disparity", 1), ("flow_fwd", 1), ("flow_bwd", 1), ("instance", 2), ("mask", 0)):
             assert np.array_equal(static_sequence.load(view, kind, frame), again.load(view, kind, frame)), (view, kind)
+
+
+def test_multiview_and_separate_renders_give_the_same_ground_truth(static_plan, static_sequence, tmp_path):
+    from dataclasses import replace
+
+    render_sequence(static_plan, replace(TINY, multiview=True), tmp_path, progress=False)
+    multiview = Sequence(tmp_path)
+    assert multiview.metadata["identity"] == static_sequence.metadata["identity"]
+    for view in ("left", "right"):
+        for kind in ("depth", "flow_fwd", "flow_bwd", "instance", "scene_flow_fwd", "normal", "occlusion_stereo"):
+            assert np.array_equal(multiview.load(view, kind, 1), static_sequence.load(view, kind, 1)), (view, kind)
+        assert np.array_equal(multiview.load(view, "rgb_exr", 1), static_sequence.load(view, "rgb_exr", 1))

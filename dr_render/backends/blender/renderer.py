@@ -19,7 +19,7 @@ from ...settings import RenderSettings
 from . import import_bpy
 from .materials import GROUND_TRUTH_AOVS, NEXT_ATTRIBUTE, NORMAL_AOV, PREV_ATTRIBUTE
 from .passes import decode_aov_vector, decode_depth, decode_flow, decode_instance_ids, read_cycles_exr
-from .scene_builder import FRAME_OFFSET, build_scene, draw_paths, set_neighbour_positions
+from .scene_builder import FRAME_OFFSET, MULTIVIEW_SUFFIX, build_scene, draw_paths, set_neighbour_positions
 
 GPU_BACKENDS = ("OPTIX", "CUDA", "HIP", "ONEAPI", "METAL")
 
@@ -85,6 +85,14 @@ def configure_cycles(bpy, scene, settings: RenderSettings) -> str:
     else:
         render.threads_mode = "AUTO"
     scene.view_settings.view_transform = "Standard"
+    # Persistent data stays off: in bpy 5.0.1 it leaves the ground-truth layer's AOVs (scene
+    # flow, normals) empty, and it saves nothing when meshes deform and vectors are rendered.
+    render.use_persistent_data = False
+    render.use_multiview = settings.multiview
+    if settings.multiview:  # one call renders a view per camera, found by name suffix
+        render.views_format = "MULTIVIEW"
+        for view in VIEWS:
+            render.views[view].camera_suffix = MULTIVIEW_SUFFIX[view]
     _configure_layers(scene, settings)
     fmt = render.image_settings
     fmt.media_type = "MULTI_LAYER_IMAGE"  # Blender 5.0: choose the media type before the format
@@ -135,6 +143,7 @@ class BlenderRenderer:
             self.device = configure_cycles(bpy, self.scene, settings)
             self._cameras, self._actor_objects = build_scene(bpy, self.scene, scene_data, path, Path(self._tmp.name))
         self._actors = scene_data.actors
+        self._multiview = settings.multiview
         self.blender_version = bpy.app.version_string
 
     def draw_paths(self, scene_data: AssembledScene, path: StereoCameraPath) -> None:
@@ -146,10 +155,17 @@ class BlenderRenderer:
         for obj, actor in zip(self._actor_objects, self._actors):
             set_neighbour_positions(obj, actor, frame)
         scene.frame_set(frame + FRAME_OFFSET)
+        tmp = Path(self._tmp.name)
+        if self._multiview:  # Blender writes <name>_<view>.exr for each view
+            scene.camera = self._cameras["left"]
+            scene.render.filepath = str(tmp / "frame.exr")
+            with _output_to(self._log_path):
+                bpy.ops.render.render(write_still=True, scene=scene.name)
+            return {view: _decode(tmp / f"frame_{view}.exr") for view in VIEWS}
         out = {}
         for view in VIEWS:
             scene.camera = self._cameras[view]
-            exr_path = Path(self._tmp.name) / f"{view}.exr"
+            exr_path = tmp / f"{view}.exr"
             scene.render.filepath = str(exr_path)
             with _output_to(self._log_path):
                 bpy.ops.render.render(write_still=True, scene=scene.name)

@@ -99,18 +99,29 @@ def draw_paths(bpy, scene, scene_data: AssembledScene, path: StereoCameraPath) -
         scene.collection.objects.link(obj)
 
 
+def camera_name(scene, view: str) -> str:
+    """Camera object names unique to the scene and ending in the view's multiview suffix."""
+    return f"{scene.name}_cam{MULTIVIEW_SUFFIX[view]}"
+
+
+MULTIVIEW_SUFFIX = {"left": "_left", "right": "_right"}
+
+
 def _add_cameras(bpy, scene, path: StereoCameraPath) -> dict[str, object]:
     intr = path.intrinsics
     if abs(intr.cx - (intr.width - 1) / 2) > 1e-9 or abs(intr.cy - (intr.height - 1) / 2) > 1e-9 or intr.fx != intr.fy:
         raise ValueError("the Blender backend renders centred, square-pixel pinholes only")
     cams = {}
     for view in VIEWS:
-        data = bpy.data.cameras.new(f"cam_{view}")
+        name = camera_name(scene, view)
+        data = bpy.data.cameras.new(name)
         data.sensor_fit = "HORIZONTAL"
         data.sensor_width = SENSOR_WIDTH_MM
         data.lens = intr.fx * SENSOR_WIDTH_MM / intr.width
         data.clip_start, data.clip_end = 0.01, 1000.0
-        obj = bpy.data.objects.new(f"cam_{view}", data)
+        obj = bpy.data.objects.new(name, data)
+        if obj.name != name:
+            raise RuntimeError(f"an object named {name!r} already exists; multiview needs exact camera names")
         obj.rotation_mode = "QUATERNION"
         scene.collection.objects.link(obj)
         for frame in range(-1, path.n_frames + 1):
