@@ -22,7 +22,6 @@ import resource
 import tempfile
 from dataclasses import replace
 
-import cv2
 import numpy as np
 
 from dr_render.pipeline import plan_sequence, render_sequence
@@ -65,7 +64,6 @@ def psnr(args) -> float:
     _, preview = run(base, args.scene, args.seed, keep_left0=True)
     _, reference = run(replace(base, samples=1024, adaptive_threshold=0.0), args.scene, args.seed, keep_left0=True)
     mse = np.mean((preview.astype(np.float64) - reference.astype(np.float64)) ** 2)
-    cv2.imwrite("bench_psnr_reference.png", cv2.cvtColor(reference, cv2.COLOR_RGB2BGR))
     return float(10 * np.log10(255.0**2 / max(mse, 1e-12)))
 
 

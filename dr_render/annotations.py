@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cameras import unproject
+from .cameras import invert_rigid, unproject
 from .geometry import occlusion_mask
 
 # Semantic classes: stable ids across sequences (metadata "semantic_classes"); categories
@@ -156,7 +156,7 @@ def complete_view(rendered: RenderedView, geometry: ViewGeometry, foreground_ids
     valid = rendered.depth_m > 0
     mask = np.isin(rendered.instance_id, sorted(foreground_ids)) if foreground_ids else np.zeros(valid.shape, bool)
     fx = float(geometry.K[0, 0])
-    world2cam = np.linalg.inv(geometry.cam2world)
+    world2cam = invert_rigid(geometry.cam2world)
     points_world = unproject(rendered.depth_m, geometry.K, geometry.cam2world)
     points_cam = _to_camera(points_world, world2cam)
     normal = rendered.normal_world @ world2cam[:3, :3].T

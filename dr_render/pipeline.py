@@ -107,13 +107,8 @@ def write_flow_occlusions(layout: SequenceLayout, n_frames: int, K: np.ndarray) 
                         or not layout.frame_complete(other, n_frames, False)):
                     continue  # done, or this frame or its neighbour is not rendered yet
                 depth = seq.load(view, "depth", frame)
-                points = unproject_cam(depth, K) + seq.load(view, f"scene_flow_{kind[-3:]}", frame)
+                points = unproject(depth, K, np.eye(4)) + seq.load(view, f"scene_flow_{kind[-3:]}", frame)
                 write_mask(target, occlusion_mask(points, K, seq.load(view, "depth", other), depth > 0))
-
-
-def unproject_cam(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """Camera-coordinate points (H, W, 3) of every pixel centre at planar depth ``depth``."""
-    return unproject(depth, K, np.eye(4))
 
 
 TRACK_POINTS_PER_ACTOR = 256

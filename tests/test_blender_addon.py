@@ -75,3 +75,8 @@ def test_operators_assemble_and_render_a_frame_like_the_cli(addon, cli_sequence,
         for kind in ("depth", "instance", "flow_fwd", "flow_bwd", "disparity", "mask", "semantic", "scene_flow_fwd"):
             assert np.array_equal(ours.load(view, kind, 1), cli_sequence.load(view, kind, 1)), (view, kind)
         assert not ours.layout.path(view, "depth", 0).exists()
+    # Render sequence: the CLI in a separate process completes the same folder.
+    assert bpy.ops.dr_render.render_sequence() == {"FINISHED"}
+    done = Sequence(tmp_path / "apartment_0_seed3")
+    assert done.metadata["status"]["complete"] and done.metadata["status"]["frames_rendered_last_run"] == 2
+    assert np.array_equal(done.load("right", "flow_fwd", 0), cli_sequence.load("right", "flow_fwd", 0))

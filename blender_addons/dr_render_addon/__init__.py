@@ -70,6 +70,8 @@ def assemble(props: DRRenderSettings):
     out.mkdir(parents=True, exist_ok=True)
     renderer = BlenderRenderer(plan.scene, plan.path, settings, out / "render.log", scene_name=name)
     renderer.draw_paths(plan.scene, plan.path)
+    for key in DRRenderSettings.__annotations__:  # the new scene's panel shows what built it
+        setattr(renderer.scene.dr_render, key, getattr(props, key))
     _SESSIONS[renderer.scene.name] = (plan, settings, renderer, out)
     return renderer.scene
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+from dataclasses import replace
 import sys
 import tempfile
 from pathlib import Path
@@ -161,7 +162,10 @@ class BlenderRenderer:
             scene.render.filepath = str(tmp / "frame.exr")
             with _output_to(self._log_path):
                 bpy.ops.render.render(write_still=True, scene=scene.name)
-            return {view: _decode(tmp / f"frame_{view}.exr") for view in VIEWS}
+            views = {view: _decode(tmp / f"frame_{view}.exr") for view in VIEWS}
+            # Each view's header carries the time of the whole call: count it once.
+            views["right"] = replace(views["right"], render_seconds=0.0)
+            return views
         out = {}
         for view in VIEWS:
             scene.camera = self._cameras[view]
