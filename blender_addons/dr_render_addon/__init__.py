@@ -54,8 +54,9 @@ def _settings(props: DRRenderSettings):
                         height=props.height or None, samples=props.samples or None, trajectory=props.trajectory)
 
 
-def _output_dir(props: DRRenderSettings, plan) -> Path:
-    return Path(bpy.path.abspath(props.output)) / f"{plan.scene.name}_seed{plan.scene.seed}"
+def _output_dir(props: DRRenderSettings) -> Path:
+    """Where the sequence of the chosen scene and seed is written (the CLI's layout)."""
+    return Path(bpy.path.abspath(props.output)) / f"{props.scene_name}_seed{props.seed}"
 
 
 def assemble(props: DRRenderSettings):
@@ -66,7 +67,7 @@ def assemble(props: DRRenderSettings):
     settings = _settings(props)
     plan = plan_sequence(props.scene_name, props.seed, settings)
     name = f"dr_{plan.scene.name}_seed{plan.scene.seed}"
-    out = _output_dir(props, plan)
+    out = _output_dir(props)
     out.mkdir(parents=True, exist_ok=True)
     renderer = BlenderRenderer(plan.scene, plan.path, settings, out / "render.log", scene_name=name)
     renderer.draw_paths(plan.scene, plan.path)
@@ -117,7 +118,7 @@ class DRRENDER_OT_render_sequence(bpy.types.Operator):
     def execute(self, context):
         props = context.scene.dr_render
         settings = _settings(props)
-        out = Path(bpy.path.abspath(props.output)) / f"{props.scene_name}_seed{props.seed}"
+        out = _output_dir(props)
         cmd = [sys.executable, "-m", "dr_render.cli", "--scene", props.scene_name, "--seed", str(props.seed),
                "--preset", props.preset, "--frames", str(settings.n_frames), "--resolution",
                f"{settings.width}x{settings.height}", "--samples", str(settings.samples), "--trajectory",
