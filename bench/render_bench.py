@@ -1,7 +1,7 @@
 """Render speed, pipeline overhead and memory on this machine.
 
 Usage: .venv/bin/python bench/render_bench.py [--scene apartment_0] [--seed 3]
-       [--preview-frames 12] [--paper-frames 1] [--memory-frames 300] [--psnr] [--device cpu|gpu]
+       [--preview-frames 12] [--paper-frames 1] [--memory-frames 300] [--psnr] [--device auto|cpu|gpu]
 
 Prints, in one run:
 - per preset (preview, paper) and per mode (two single-view render calls per frame, the
@@ -26,7 +26,7 @@ import numpy as np
 
 from dr_render.pipeline import plan_sequence, render_sequence
 from dr_render.sequence import Sequence
-from dr_render.settings import settings_for
+from dr_render.settings import DEVICES, settings_for
 
 
 def _rss_gb() -> float:
@@ -75,7 +75,7 @@ def main() -> None:
     parser.add_argument("--paper-frames", type=int, default=1)
     parser.add_argument("--memory-frames", type=int, default=300)
     parser.add_argument("--psnr", action="store_true")
-    parser.add_argument("--device", default="cpu", choices=("cpu", "gpu"))
+    parser.add_argument("--device", default="auto", choices=DEVICES)
     args = parser.parse_args()
     rows = []
     for preset, frames in (("preview", args.preview_frames), ("paper", args.paper_frames)):

@@ -27,7 +27,8 @@ def _render_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", type=int, help="number of frames (overrides the preset)")
     p.add_argument("--resolution", help="WIDTHxHEIGHT (overrides the preset)")
     p.add_argument("--samples", type=int, help="Cycles samples per pixel (overrides the preset)")
-    p.add_argument("--device", choices=DEVICES, default="cpu", help="render on CPU or GPU (CUDA/OptiX/HIP)")
+    p.add_argument("--device", choices=DEVICES, default=None,
+                   help="auto (default): a GPU (OptiX, CUDA, HIP, oneAPI, Metal) when present, else the CPU")
     p.add_argument("--threads", type=int, default=0, help="CPU threads (0: all cores)")
     p.add_argument("--trajectory", help="camera path preset in trajectories/ (default: auto, chosen by seed)")
     p.add_argument("--actors", type=int, help="number of actors (default: sampled from the scene spec)")

@@ -228,7 +228,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     write_json(layout.cameras_path, cameras_record(plan.path))
     write_topdown(plan, layout.topdown_path)
     write_json(layout.metadata_path, _metadata(plan, settings, identity, {"complete": False}))
-    render_seconds = 0.0
+    render_seconds, device = 0.0, None
     if todo:
         from .backends.blender.renderer import BlenderRenderer  # the only route to bpy
 
@@ -238,6 +238,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
         own_renderer = renderer is None
         if own_renderer:
             renderer = BlenderRenderer(plan.scene, plan.path, settings, layout.log_path)
+        device = renderer.device
         try:
             bar = tqdm(todo, desc=f"{plan.scene.name} seed {plan.scene.seed}", unit="frame", disable=not progress)
             for frame in bar:
@@ -261,6 +262,6 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     wall = time.perf_counter() - started
     complete = all(layout.frame_complete(f, n) for f in range(n))
     status = {"complete": complete, "frames_rendered_last_run": len(todo), "render_seconds_last_run": render_seconds,
-              "wall_seconds_last_run": wall}
+              "wall_seconds_last_run": wall, "device_last_run": device}
     write_json(layout.metadata_path, _metadata(plan, settings, identity, status))
     return RenderReport(layout.root, len(todo), len(wanted) - len(todo), render_seconds, wall)

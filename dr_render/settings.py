@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass, replace
 
 from .errors import DrRenderError
 
-DEVICES = ("cpu", "gpu")
+DEVICES = ("auto", "cpu", "gpu")  # auto: a GPU when Cycles finds one, else the CPU
 
 
 class SettingsError(DrRenderError):
@@ -22,7 +22,7 @@ class RenderSettings:
     fps: float
     samples: int
     denoise: bool = True
-    device: str = "cpu"
+    device: str = "auto"
     threads: int = 0  # 0: all cores
     # Blackman-Harris width in pixels. Smaller gives flow closer to exact at the pixel centre
     # (0.01: <= 2e-4 px) but aliased RGB; 1.5 is Cycles' default anti-aliasing.

@@ -35,6 +35,7 @@ def test_cli_writes_every_documented_file(cli_sequence):
     assert meta["sampled"]["n_actors"] >= 1
     assert meta["assets"] and all(a["licence"] for a in meta["assets"])
     assert meta["software"]["bpy"] == "5.0.1"
+    assert meta["status"]["device_last_run"] in ("CPU", "OPTIX", "CUDA", "HIP", "ONEAPI", "METAL")  # --device auto
     table = {row["id"]: row for row in meta["instances"]}
     actor_ids = {i for i, row in table.items() if row["foreground"]}
     assert actor_ids and all(table[i]["category"] == "person" for i in actor_ids)

@@ -43,7 +43,8 @@ def _output_to(log_path: Path):
             os.close(saved[1])
 
 
-def _select_gpu(bpy, scene) -> str:
+def _select_gpu(bpy, scene) -> str | None:
+    """The first GPU backend Cycles has a device for (enabled on ``scene``), or None."""
     prefs = bpy.context.preferences.addons["cycles"].preferences
     for backend in GPU_BACKENDS:
         try:
@@ -57,15 +58,17 @@ def _select_gpu(bpy, scene) -> str:
                 d.use = d.type == backend
             scene.cycles.device = "GPU"
             return backend
-    raise DrRenderError("--device gpu: Cycles found no CUDA, OptiX, HIP, oneAPI or Metal device; use --device cpu")
+    return None
 
 
 def configure_cycles(bpy, scene, settings: RenderSettings) -> str:
     """Apply render settings; returns the compute device used ('CPU' or the GPU backend)."""
     scene.render.engine = "CYCLES"
-    device = _select_gpu(bpy, scene) if settings.device == "gpu" else "CPU"
-    if device == "CPU":
-        scene.cycles.device = "CPU"
+    device = _select_gpu(bpy, scene) if settings.device in ("auto", "gpu") else None
+    if device is None and settings.device == "gpu":
+        raise DrRenderError("--device gpu: Cycles found no CUDA, OptiX, HIP, oneAPI or Metal device; use --device cpu")
+    if device is None:
+        device = scene.cycles.device = "CPU"
     cyc = scene.cycles
     cyc.samples = settings.samples
     cyc.use_adaptive_sampling = settings.adaptive_threshold > 0
