@@ -72,10 +72,15 @@ def silhouette_edges(instance_id: np.ndarray, depth_m: np.ndarray, rel_jump: flo
 def visible_in_target(depth_src_in_dst: np.ndarray, flow: np.ndarray, depth_dst: np.ndarray,
                       rel_tol: float = 0.01) -> np.ndarray:
     """Pixels whose surface point lands inside the target image and is not hidden there:
-    the target's depth at the landing spot equals the point's depth in the target camera."""
-    sampled = warp(depth_dst, flow, cv2.INTER_NEAREST)
-    with np.errstate(invalid="ignore"):
-        return np.isfinite(sampled) & (np.abs(sampled - depth_src_in_dst) <= rel_tol * depth_src_in_dst)
+    the target's depth at the landing spot equals the point's depth in the target camera.
+    Inverse depth is sampled bilinearly (exact on planes, however slanted); where the landing
+    spot straddles a depth edge the mix matches neither surface, so it counts as hidden."""
+    valid = depth_dst > 0
+    inverse = np.where(valid, 1.0 / np.where(valid, depth_dst, 1.0), 0.0).astype(np.float32)
+    sampled = warp(inverse, flow, cv2.INTER_LINEAR)
+    all_valid = warp(valid.astype(np.float32), flow, cv2.INTER_LINEAR) > 0.999
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return all_valid & (np.abs(1.0 / sampled - depth_src_in_dst) <= rel_tol * depth_src_in_dst)
 
 
 def occlusion_mask(points_target_cam: np.ndarray, K: np.ndarray, depth_target: np.ndarray,

@@ -416,7 +416,7 @@ def check_occlusion(seq: Sequence) -> list[CheckResult]:
                 else:
                     target = _cam_points(seq, view, frame) + seq.load(view, f"scene_flow_{direction}", frame)
                 visible = splat_visibility(target, seq.K, depth.shape, depth > 0)
-                keep = (depth > 0) & ~depth_edges(depth)
+                keep = (depth > 0) & ~depth_edges(depth, radius_px=2)  # the two methods may differ at edges
                 agree += int((seq.load(view, kind, frame) == ~visible)[keep].sum())
                 total += int(keep.sum())
         if total:
