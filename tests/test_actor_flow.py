@@ -8,7 +8,6 @@ import pytest
 from helpers import TINY
 
 from dr_render.cameras import pixel_grid, project, unproject
-from dr_render.geometry import depth_edges
 from dr_render.pipeline import plan_sequence, render_sequence
 from dr_render.sequence import Sequence
 
@@ -45,7 +44,7 @@ def test_deforming_actor_flow_matches_projected_vertex_motion(tmp_path):
     checked = 0
     for view in ("left", "right"):
         for frame, kind, other in ((1, "flow_fwd", 2), (1, "flow_bwd", 0)):
-            mask = seq.load(view, "mask", frame) & ~depth_edges(seq.load(view, "depth", frame))
+            mask = seq.load(view, "mask", frame)  # silhouettes included: ground truth is single-sample
             if mask.sum() < 20:
                 continue
             depth = seq.load(view, "depth", frame)
@@ -63,6 +62,7 @@ def test_deforming_actor_flow_matches_projected_vertex_motion(tmp_path):
             own_motion = np.linalg.norm(uv - static_uv, axis=1)
             assert own_motion.mean() > 0.2
             good = dist < 1e-3
-            assert err[good].mean() < 0.05, f"{view} {kind}: mean {err[good].mean():.4f} px"
+            assert err[good].mean() < 0.01, f"{view} {kind}: mean {err[good].mean():.4f} px"
+            assert err[good].max() < 0.05
             checked += 1
     assert checked >= 2
