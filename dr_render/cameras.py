@@ -60,11 +60,11 @@ def invert_rigid(transform: np.ndarray) -> np.ndarray:
     return out
 
 
-def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     """OpenCV cam2world at ``eye`` whose optical axis points at ``target``, image y towards -up."""
     z = np.asarray(target, float) - np.asarray(eye, float)
     z /= np.linalg.norm(z)
-    x = np.cross(z, up)
+    x = np.cross(z, np.asarray(up, float))
     norm = np.linalg.norm(x)
     if norm < 1e-9:
         raise ValueError("look_at: viewing direction is parallel to the up vector")

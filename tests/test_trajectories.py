@@ -72,7 +72,7 @@ def test_baselines_cover_the_range_uniformly():
 def test_auto_finds_a_path_for_every_scene_and_seed(scenes):
     from dr_render.trajectory import sample_rig_path
 
-    for (name, seed), scene in scenes.items():
+    for (_name, seed), scene in scenes.items():
         path, params = sample_rig_path(scene, seed, 160, 90, "auto")
         assert params["preset"] in known_presets() and path.n_frames == N_FRAMES
 
