@@ -178,3 +178,37 @@ def test_point_tracks_follow_the_flow(cli_sequence):
         assert np.median(np.linalg.norm(moved - sampled, axis=1)) < 0.15
         checked += 1
     assert checked
+
+
+def test_killed_render_resumes_to_the_same_files(tmp_path):
+    """SIGKILL the CLI after its first frame, rerun it: only the missing frames are rendered and
+    every file equals an uninterrupted run's."""
+    import signal
+    import time
+
+    args = ["--scene", "room_2", "--seed", "4", "--frames", "4", "--resolution", "64x48", "--samples", "4",
+            "--threads", "2", "--quiet"]
+    run = [sys.executable, "-m", "dr_render.cli", *args]
+    reference, resumed = tmp_path / "reference", tmp_path / "resumed"
+    subprocess.run(run + ["--out", str(reference)], check=True, capture_output=True, timeout=300)
+    proc = subprocess.Popen(run + ["--out", str(resumed)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    layout = SequenceLayout(resumed)
+    deadline = time.time() + 120
+    while not (resumed / "metadata.json").exists() or not layout.frame_complete(0, 4, derived=False):
+        assert time.time() < deadline and proc.poll() is None, "the render ended before it could be killed"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done_before = sum(layout.frame_complete(f, 4, derived=False) for f in range(4))
+    assert done_before < 4, "killed too late to test resuming"
+    out = subprocess.run(run + ["--out", str(resumed)], check=True, capture_output=True, text=True, timeout=300).stdout
+    assert f"{4 - done_before} rendered, {done_before} already done" in out
+    ref, res = Sequence(reference), Sequence(resumed)
+    for frame in range(4):
+        for view in ("left", "right"):
+            for kind in SequenceLayout.kinds_for_frame(frame, 4):
+                if kind == "tracks":
+                    continue
+                a, b = ref.load(view, kind, frame), res.load(view, kind, frame)
+                assert np.array_equal(a, b), (frame, view, kind)
+    assert not list(resumed.glob("*/*/.*.tmp.*")), "no temporary files left behind"
