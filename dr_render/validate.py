@@ -212,8 +212,8 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
                            STEREO_DEPTH_AGREEMENT_MIN))
         err = np.concatenate(photo)
         if len(err) >= MIN_PIXELS:
-            out.append(_result(seq, f"stereo_{view}", "photometric error", float(np.nanmean(err)), "<=",
-                               STEREO_PHOTOMETRIC_MAX))
+            out.append(_result(seq, f"stereo_{view}", "photometric error on textured pixels", float(np.nanmean(err)),
+                               "<=", STEREO_PHOTOMETRIC_MAX, f"{len(err)} pixels"))
     return out
 
 
