@@ -1,4 +1,4 @@
-"""Render docs/contact_sheet.png: one frame of every named scene at two seeds.
+"""Render docs/contact_sheet.jpg: one frame of every named scene at two seeds.
 
 Usage: .venv/bin/python docs/make_contact_sheet.py [--seeds 0 1] [--size 240x135]
 """
@@ -22,7 +22,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--size", default="240x135")
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "contact_sheet.png")
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "contact_sheet.jpg")
     args = parser.parse_args()
     width, height = parse_resolution(args.size)
     settings = settings_for("preview", width=width, height=height, n_frames=1)
@@ -39,7 +39,7 @@ def main() -> None:
         rows.append(np.concatenate(tiles, axis=1))
     pairs = [np.concatenate(rows[i:i + 2], axis=1) if i + 1 < len(rows) else
              np.concatenate([rows[i], np.zeros_like(rows[i])], axis=1) for i in range(0, len(rows), 2)]
-    cv2.imwrite(str(args.out), np.concatenate(pairs, axis=0))
+    cv2.imwrite(str(args.out), np.concatenate(pairs, axis=0), [cv2.IMWRITE_JPEG_QUALITY, 90])
     print(args.out)
 
 
