@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cameras import invert_rigid, unproject
-from .geometry import occlusion_mask
+from .cameras import invert_rigid, project, to_camera, unproject
+from .geometry import occlusion_mask, pixel_neighbours
 
 # Semantic classes: stable ids across sequences (metadata "semantic_classes"); categories
 # not listed map to "other".
@@ -106,27 +106,16 @@ def track_annotations(points_world: np.ndarray, point_instance: np.ndarray, K: n
     the image, in front of the camera, and a pixel next to it shows its instance at its depth
     (within 2 cm or 1%), i.e. it is not hidden by another surface or by its own body."""
     points_world = np.asarray(points_world, np.float64).reshape(-1, 3)
-    cam = points_world @ world2cam[:3, :3].T + world2cam[:3, 3]
-    z = cam[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xy = (cam @ K.T)[:, :2] / z[:, None]
+    xy, z = project(points_world, K, world2cam)
     height, width = depth_m.shape
     visible = np.zeros(len(points_world), bool)
     if len(points_world):
-        x0, y0 = np.floor(xy[:, 0]), np.floor(xy[:, 1])
         inside = (z > 0) & (xy[:, 0] >= -0.5) & (xy[:, 0] <= width - 0.5) & (xy[:, 1] >= -0.5) & (xy[:, 1] <= height - 0.5)
         tol = np.maximum(0.02, 0.01 * z)
-        for dx in (0, 1):
-            for dy in (0, 1):
-                c = np.clip(x0 + dx, 0, width - 1).astype(int)
-                r = np.clip(y0 + dy, 0, height - 1).astype(int)
-                visible |= inside & (instance_id[r, c] == point_instance) & (np.abs(depth_m[r, c] - z) <= tol)
+        for r, c in pixel_neighbours(xy[:, 0], xy[:, 1], depth_m.shape):
+            visible |= inside & (instance_id[r, c] == point_instance) & (np.abs(depth_m[r, c] - z) <= tol)
     return {"xy_px": xy.astype(np.float32), "depth_m": z.astype(np.float32), "xyz_world": points_world.astype(np.float32),
             "instance": np.asarray(point_instance, np.int32), "visible": visible}
-
-
-def _to_camera(points_world: np.ndarray, world2cam: np.ndarray) -> np.ndarray:
-    return points_world @ world2cam[:3, :3].T + world2cam[:3, 3]
 
 
 def scene_flow(points_now_cam: np.ndarray, points_then_world: np.ndarray, world2cam_then: np.ndarray,
@@ -134,7 +123,7 @@ def scene_flow(points_now_cam: np.ndarray, points_then_world: np.ndarray, world2
     """Scene flow P_then - P_now: each pixel's surface point in the camera coordinates of frame t
     (P_now) and the same point at the neighbouring time in that frame's camera coordinates
     (P_then). So flow = project(P_then) - project(P_now), and disparity change follows from z."""
-    out = _to_camera(points_then_world, world2cam_then) - points_now_cam
+    out = to_camera(points_then_world, world2cam_then) - points_now_cam
     return np.where(valid[..., None], out, 0.0).astype(np.float32)
 
 
@@ -158,13 +147,13 @@ def complete_view(rendered: RenderedView, geometry: ViewGeometry, foreground_ids
     fx = float(geometry.K[0, 0])
     world2cam = invert_rigid(geometry.cam2world)
     points_world = unproject(rendered.depth_m, geometry.K, geometry.cam2world)
-    points_cam = _to_camera(points_world, world2cam)
+    points_cam = to_camera(points_world, world2cam)
     normal = rendered.normal_world @ world2cam[:3, :3].T
     norm = np.linalg.norm(normal, axis=-1, keepdims=True)
     normal = np.where(valid[..., None] & (norm > 0), normal / np.maximum(norm, 1e-12), 0.0).astype(np.float32)
     sf_fwd = scene_flow(points_cam, rendered.next_position_world, geometry.world2cam_next, valid)
     sf_bwd = scene_flow(points_cam, rendered.prev_position_world, geometry.world2cam_prev, valid)
-    stereo = occlusion_mask(_to_camera(points_world, geometry.world2cam_other), geometry.K, other_depth_m, valid)
+    stereo = occlusion_mask(to_camera(points_world, geometry.world2cam_other), geometry.K, other_depth_m, valid)
     return ViewFrame(
         rgb_linear=rendered.rgb_linear,
         rgb_srgb8=linear_to_srgb8(rendered.rgb_linear),

@@ -80,9 +80,14 @@ def opencv_to_blender(cam2world: np.ndarray) -> np.ndarray:
     return np.asarray(cam2world) @ _OPENCV_TO_BLENDER_AXES
 
 
+def to_camera(points_world: np.ndarray, world2cam: np.ndarray) -> np.ndarray:
+    """Camera coordinates (..., 3) of world points (..., 3)."""
+    return points_world @ world2cam[:3, :3].T + world2cam[:3, 3]
+
+
 def project(points_world: np.ndarray, K: np.ndarray, world2cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pixel coordinates (..., 2) and camera z (...) of world points (..., 3)."""
-    pts_cam = points_world @ world2cam[:3, :3].T + world2cam[:3, 3]
+    pts_cam = to_camera(points_world, world2cam)
     z = pts_cam[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         uv = (pts_cam @ K.T)[..., :2] / z[..., None]
@@ -143,6 +148,11 @@ class StereoCameraPath:
 
 
 VIEWS = ("left", "right")
+
+
+def other_view(view: str) -> str:
+    """The other camera of the stereo pair."""
+    return VIEWS[1 - VIEWS.index(view)]
 
 
 # PyTorch3D's camera axes are +X left, +Y up, +Z forward: OpenCV's x and y flipped.

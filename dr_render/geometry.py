@@ -83,6 +83,15 @@ def visible_in_target(depth_src_in_dst: np.ndarray, flow: np.ndarray, depth_dst:
         return all_valid & (np.abs(1.0 / sampled - depth_src_in_dst) <= rel_tol * depth_src_in_dst)
 
 
+def pixel_neighbours(u: np.ndarray, v: np.ndarray, shape: tuple[int, int]):
+    """(rows, cols) of the 2x2 pixel centres around sub-pixel positions (u, v), clipped to the image."""
+    height, width = shape
+    u0, v0 = np.floor(np.nan_to_num(u)), np.floor(np.nan_to_num(v))
+    for dx in (0, 1):
+        for dy in (0, 1):
+            yield np.clip(v0 + dy, 0, height - 1).astype(int), np.clip(u0 + dx, 0, width - 1).astype(int)
+
+
 def occlusion_mask(points_target_cam: np.ndarray, K: np.ndarray, depth_target: np.ndarray,
                    valid_source: np.ndarray) -> np.ndarray:
     """Source pixels whose surface point is not seen by the target view: it projects outside
@@ -96,16 +105,12 @@ def occlusion_mask(points_target_cam: np.ndarray, K: np.ndarray, depth_target: n
         u = K[0, 0] * points_target_cam[..., 0] / z + K[0, 2]
         v = K[1, 1] * points_target_cam[..., 1] / z + K[1, 2]
     inside = (z > 0) & (u >= -0.5) & (u <= width - 0.5) & (v >= -0.5) & (v <= height - 0.5)
-    u0, v0 = np.floor(np.nan_to_num(u)), np.floor(np.nan_to_num(v))
     match = np.zeros(z.shape, bool)
     in_front = np.zeros(z.shape, bool)
-    for dx in (0, 1):
-        for dy in (0, 1):
-            c = np.clip(u0 + dx, 0, width - 1).astype(int)
-            r = np.clip(v0 + dy, 0, height - 1).astype(int)
-            d = depth_target[r, c]
-            match |= (d > 0) & (np.abs(d - z) <= np.maximum(0.01, 0.01 * z))
-            in_front |= (d > 0) & (d < z * 0.97 - 0.01)
+    for r, c in pixel_neighbours(u, v, depth_target.shape):
+        d = depth_target[r, c]
+        match |= (d > 0) & (np.abs(d - z) <= np.maximum(0.01, 0.01 * z))
+        in_front |= (d > 0) & (d < z * 0.97 - 0.01)
     return valid_source & (~inside | (~match & in_front))
 
 

@@ -23,7 +23,7 @@ from .annotations import SEMANTIC_CLASSES, ViewGeometry, complete_view, semantic
 from .geometry import occlusion_mask
 from .assembly import assemble, scene_digest
 from .assembly.types import AssembledScene
-from .cameras import VIEWS, StereoCameraPath, invert_rigid, unproject
+from .cameras import VIEWS, StereoCameraPath, invert_rigid, other_view, unproject
 from .errors import DrRenderError
 from .layout import FILE_KINDS, FORMAT_VERSION, SequenceLayout
 from .paths import REPO_ROOT
@@ -84,11 +84,10 @@ def _identity(plan: SequencePlan, settings: RenderSettings) -> dict:
 
 
 def _view_geometry(path: StereoCameraPath, view: str, frame: int) -> ViewGeometry:
-    other = VIEWS[1 - VIEWS.index(view)]
     return ViewGeometry(K=path.intrinsics.K, baseline_m=path.baseline_m, cam2world=path.cam2world(view, frame),
                         world2cam_prev=invert_rigid(path.cam2world(view, frame - 1)),
                         world2cam_next=invert_rigid(path.cam2world(view, frame + 1)),
-                        world2cam_other=invert_rigid(path.cam2world(other, frame)))
+                        world2cam_other=invert_rigid(path.cam2world(other_view(view), frame)))
 
 
 def write_flow_occlusions(layout: SequenceLayout, n_frames: int, K: np.ndarray) -> None:
@@ -246,12 +245,11 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
                 points, point_ids = track_points(plan.scene, track_vertices, frame)
                 for view, rendered in views.items():
                     render_seconds += rendered.render_seconds
-                    other = VIEWS[1 - VIEWS.index(view)]
                     tracks = track_annotations(points, point_ids, plan.path.intrinsics.K,
                                                invert_rigid(plan.path.cam2world(view, frame)), rendered.depth_m,
                                                rendered.instance_id)
                     data = complete_view(rendered, _view_geometry(plan.path, view, frame), foreground, lut, tracks,
-                                         views[other].depth_m)
+                                         views[other_view(view)].depth_m)
                     write_view_frame(layout, view, frame, n, data)
                 if on_frame is not None:
                     on_frame(frame)

@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .cameras import VIEWS, pixel_grid, project, unproject
+from .cameras import VIEWS, other_view, pixel_grid, project, to_camera, unproject
 from .errors import DrRenderError
 from .annotations import semantic_lut
 from .geometry import (depth_edges, disparity_as_flow, reprojection_flow, silhouette_edges, splat_visibility,
@@ -405,14 +405,14 @@ def check_occlusion(seq: Sequence) -> list[CheckResult]:
     for kind, step, direction in cases:
         agree, total = 0, 0
         for view in VIEWS:
-            other_view = VIEWS[1 - VIEWS.index(view)] if direction is None else view
+            target_view = other_view(view) if direction is None else view
             for frame in range(seq.n_frames):
                 if not 0 <= frame + step < seq.n_frames:
                     continue
                 depth = seq.load(view, "depth", frame)
                 if direction is None:
                     world = unproject(depth, seq.K, seq.cam2world(view, frame))
-                    target = world @ seq.world2cam(other_view, frame)[:3, :3].T + seq.world2cam(other_view, frame)[:3, 3]
+                    target = to_camera(world, seq.world2cam(target_view, frame))
                 else:
                     target = _cam_points(seq, view, frame) + seq.load(view, f"scene_flow_{direction}", frame)
                 visible = splat_visibility(target, seq.K, depth.shape, depth > 0)
