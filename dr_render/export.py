@@ -14,6 +14,7 @@ import numpy as np
 from .cameras import VIEWS, opencv_to_pytorch3d
 from .errors import DrRenderError
 from .sequence import Sequence
+from .writer import save_png
 
 FORMATS = ("dynamic-replica",)
 
@@ -21,14 +22,6 @@ FORMATS = ("dynamic-replica",)
 def float16_png(array: np.ndarray) -> np.ndarray:
     """The released encoding: uint16 pixels holding the raw bits of float16 values."""
     return np.ascontiguousarray(array, dtype=np.float16).view(np.uint16)
-
-
-def _write_png(path: Path, image: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    if not cv2.imwrite(str(tmp), image):
-        raise OSError(f"could not write {path}")
-    tmp.replace(path)
 
 
 def _export_tracks(path: Path, tracks: dict, rgb: np.ndarray) -> None:
@@ -58,10 +51,10 @@ def export_sequence(seq: Sequence, split_dir: Path, name: str, with_tracks: bool
             }
             rgb = seq.load(view, "rgb_png", frame)
             mask = seq.load(view, "mask", frame)
-            _write_png(split_dir / rel["image"], cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-            _write_png(split_dir / rel["depth"], float16_png(seq.load(view, "depth", frame)))
-            _write_png(split_dir / rel["mask"], mask.astype(np.uint8) * 255)
-            _write_png(split_dir / rel["instance"], seq.load(view, "instance", frame))
+            save_png(split_dir / rel["image"], cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+            save_png(split_dir / rel["depth"], float16_png(seq.load(view, "depth", frame)))
+            save_png(split_dir / rel["mask"], mask.astype(np.uint8) * 255)
+            save_png(split_dir / rel["instance"], seq.load(view, "instance", frame))
             flows = {}
             for kind, key in (("flow_fwd", "flow_forward"), ("flow_bwd", "flow_backward")):
                 if not seq.layout.path(view, kind, frame).is_file():
@@ -71,8 +64,8 @@ def export_sequence(seq: Sequence, split_dir: Path, name: str, with_tracks: bool
                 valid = seq.load(view, "depth", frame) > 0
                 flows[key] = f"{folder}/{key}/{folder}_{frame:04d}.png"
                 flows[f"{key}_mask"] = f"{folder}/{key}_mask/{folder}_{frame:04d}.png"
-                _write_png(split_dir / flows[key], float16_png(np.concatenate([flow[..., 0], flow[..., 1]], axis=1)))
-                _write_png(split_dir / flows[f"{key}_mask"], valid.astype(np.uint8) * 255)
+                save_png(split_dir / flows[key], float16_png(np.concatenate([flow[..., 0], flow[..., 1]], axis=1)))
+                save_png(split_dir / flows[f"{key}_mask"], valid.astype(np.uint8) * 255)
             trajectories = None
             if with_tracks and view == "left":
                 trajectories = f"{folder}/trajectories/{frame:06d}.pth"

@@ -16,7 +16,7 @@ from .exr import write_exr
 from .layout import SequenceLayout
 
 
-def _atomic(path: Path, write) -> None:
+def atomic_write(path: Path, write) -> None:
     """Call ``write(tmp_path)`` and move the result into place, so readers never see half a file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
@@ -24,16 +24,21 @@ def _atomic(path: Path, write) -> None:
     os.replace(tmp, path)
 
 
-def _write_png(path: Path, image: np.ndarray) -> None:
+def write_png(path: Path, image: np.ndarray) -> None:
     if not cv2.imwrite(str(path), image):
         raise OSError(f"could not write {path}")
+
+
+def save_png(path: Path, image: np.ndarray) -> None:
+    """A PNG (8 or 16 bit) written atomically."""
+    atomic_write(path, lambda tmp: write_png(tmp, image))
 
 
 def write_json(path: Path, data) -> None:
     def write(tmp: Path) -> None:
         tmp.write_text(json.dumps(data, indent=1, sort_keys=False) + "\n")
 
-    _atomic(path, write)
+    atomic_write(path, write)
 
 
 def remove_partial_files(layout: SequenceLayout) -> None:
@@ -45,29 +50,29 @@ def remove_partial_files(layout: SequenceLayout) -> None:
 def write_view_frame(layout: SequenceLayout, view: str, frame: int, n_frames: int, data: ViewFrame) -> None:
     writers = {
         "rgb_exr": lambda p: write_exr(p, {"RGB": data.rgb_linear}, half=True),
-        "rgb_png": lambda p: _write_png(p, cv2.cvtColor(data.rgb_srgb8, cv2.COLOR_RGB2BGR)),
+        "rgb_png": lambda p: write_png(p, cv2.cvtColor(data.rgb_srgb8, cv2.COLOR_RGB2BGR)),
         "depth": lambda p: write_exr(p, {"Z": data.depth_m}),
         "disparity": lambda p: write_exr(p, {"D": data.disparity_px}),
         "flow_fwd": lambda p: write_exr(p, {"u": data.flow_fwd_px[..., 0], "v": data.flow_fwd_px[..., 1]}),
         "flow_bwd": lambda p: write_exr(p, {"u": data.flow_bwd_px[..., 0], "v": data.flow_bwd_px[..., 1]}),
-        "instance": lambda p: _write_png(p, data.instance_id.astype(np.uint16)),
-        "mask": lambda p: _write_png(p, data.foreground_mask.astype(np.uint8) * 255),
+        "instance": lambda p: write_png(p, data.instance_id.astype(np.uint16)),
+        "mask": lambda p: write_png(p, data.foreground_mask.astype(np.uint8) * 255),
         "tracks": lambda p: np.savez(p, **data.tracks),
-        "semantic": lambda p: _write_png(p, data.semantic.astype(np.uint16)),
+        "semantic": lambda p: write_png(p, data.semantic.astype(np.uint16)),
         "normal": lambda p: write_exr(p, _xyz(data.normal_cam)),
         "scene_flow_fwd": lambda p: write_exr(p, _xyz(data.scene_flow_fwd_m)),
         "scene_flow_bwd": lambda p: write_exr(p, _xyz(data.scene_flow_bwd_m)),
         "disparity_change_fwd": lambda p: write_exr(p, {"D": data.disparity_change_fwd_px}),
         "disparity_change_bwd": lambda p: write_exr(p, {"D": data.disparity_change_bwd_px}),
-        "occlusion_stereo": lambda p: _write_png(p, data.occlusion_stereo.astype(np.uint8) * 255),
+        "occlusion_stereo": lambda p: write_png(p, data.occlusion_stereo.astype(np.uint8) * 255),
     }
     for kind in layout.kinds_for_frame(frame, n_frames, derived=False):
-        _atomic(layout.path(view, kind, frame), writers[kind])
+        atomic_write(layout.path(view, kind, frame), writers[kind])
 
 
 def write_mask(path: Path, mask: np.ndarray) -> None:
     """A boolean image as uint8 PNG (0 or 255), atomically."""
-    _atomic(path, lambda p: _write_png(p, mask.astype(np.uint8) * 255))
+    save_png(path, mask.astype(np.uint8) * 255)
 
 
 def _xyz(vectors: np.ndarray) -> dict[str, np.ndarray]:
