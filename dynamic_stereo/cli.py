@@ -83,6 +83,8 @@ def _train(argv) -> int:
         p.add_argument(f"--{name}", type=kind, default=default, help=f"{text} (default {default})")
     p.add_argument("--crop", type=_size, default=(384, 512), help="training crop HxW (default 384x512)")
     p.add_argument("--no-augment", action="store_true", help="random crops only")
+    p.add_argument("--stop-at", type=int, default=None,
+                   help="stop after this step with a checkpoint (the same command resumes)")
     p.add_argument("--init", default=None, help="start from these weights, e.g. a released checkpoint")
     p.add_argument("--device", default="auto", help="auto, cpu or cuda")
     args = p.parse_args(argv)
@@ -92,7 +94,7 @@ def _train(argv) -> int:
                          weight_decay=args.weight_decay, augment=not args.no_augment, workers=args.workers,
                          save_every=args.save_every, log_every=args.log_every, seed=args.seed, device=args.device,
                          init=args.init)
-    last = train(config)
+    last = train(config, stop_at=args.stop_at)
     print(json.dumps(last))
     return 0
 

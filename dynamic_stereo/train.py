@@ -110,8 +110,10 @@ def setup_distributed() -> tuple[int, int, int]:
     return int(os.environ.get("RANK", "0")), world, int(os.environ.get("LOCAL_RANK", "0"))
 
 
-def train(config: TrainConfig, log=print) -> dict[str, float]:
-    """Run (or resume) training to ``config.steps``; returns the last step's loss and metrics."""
+def train(config: TrainConfig, log=print, stop_at: int | None = None) -> dict[str, float]:
+    """Run (or resume) training to ``config.steps``, or only up to step ``stop_at`` (a job
+    slot that ends early: a checkpoint is written there and the same call continues later).
+    Returns the last step's loss and metrics."""
     config.validate()
     rank, world, local_rank = setup_distributed()
     device = pick_device(config.device, local_rank)
@@ -142,7 +144,7 @@ def train(config: TrainConfig, log=print) -> dict[str, float]:
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[local_rank] if device.type == "cuda" else None,
                                                         find_unused_parameters=True)
     loader = DataLoader(training_set(config), batch_size=config.batch_size, num_workers=config.workers,
-                        sampler=StepSampler(step, config.steps, config.batch_size, rank, world),
+                        sampler=StepSampler(step, min(config.steps, stop_at or config.steps), config.batch_size, rank, world),
                         multiprocessing_context="spawn" if config.workers > 0 else None,
                         persistent_workers=config.workers > 0)
     log_path = out / "train_log.csv"
@@ -157,7 +159,7 @@ def train(config: TrainConfig, log=print) -> dict[str, float]:
             if step % config.log_every == 0 or step == config.steps or step == 1:
                 append_csv(log_path, last)
                 log(f"step {step}/{config.steps}  loss {last['loss']:.4f}  epe {last['epe']:.3f}  lr {last['lr']:.2e}")
-            if step % config.save_every == 0 or step == config.steps:
+            if step % config.save_every == 0 or step in (config.steps, stop_at):
                 save_checkpoint(out / "checkpoints" / f"step_{step:06d}.pth", model, optimizer=optimizer.state_dict(),
                                 scheduler=scheduler.state_dict(), step=step, train_config=asdict(config))
     if world > 1:

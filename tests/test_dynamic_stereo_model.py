@@ -1,6 +1,7 @@
 """DynamicStereo as released: checkpoint compatibility, forward-pass quirks checked against
 independent computations, window stitching, padding, metrics and the loss."""
 
+import ast
 import json
 from pathlib import Path
 
@@ -264,3 +265,18 @@ def test_sequence_loss_weights_and_mask():
     loss, metrics = sequence_loss(predictions, disparity, valid)
     assert loss.item() == pytest.approx(sum(sequence_weights(3)))
     assert metrics["epe"] == pytest.approx(1.0)
+
+
+def test_the_model_needs_no_blender_and_the_renderer_no_model():
+    import subprocess
+    import sys
+    code = "import sys, dynamic_stereo, dynamic_stereo.cli; assert 'bpy' not in sys.modules, 'bpy was imported'"
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+    code = "import sys, dr_render.cli, dr_render.pipeline; assert 'torch' not in sys.modules, 'torch was imported'"
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+    renderer = Path(__file__).resolve().parents[1] / "dr_render"
+    for path in renderer.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            assert not any(n.split(".")[0] == "dynamic_stereo" for n in names), f"{path} imports the model"

@@ -117,36 +117,47 @@ class DynamicStereo(nn.Module):
         corr04 = CorrelationPyramid1D(fmap_left, fmap_right, **levels)
         corr08 = CorrelationPyramid1D(f08_left, f08_right, **levels)
         corr16 = CorrelationPyramid1D(f16_left, f16_right, **levels)
+        # Test mode computes only what its one output needs (the same numbers): upsampling
+        # masks and full-size estimates at each stage's last step, where they carry over.
+        keep_all = not test_mode
         predictions = []
 
         # 1/16: estimates upsampled x4 convexly (to 1/4), then x4 bilinearly.
         flow16 = torch.zeros(b * t, 2, *f16_left.shape[2:], device=left.device)
-        for _ in range(iters // 2):
+        for i in range(iters // 2):
+            last = i == iters // 2 - 1
             flow16 = flow16.detach()
-            net16, mask, delta = self.update_block16(net16, inp16, corr16(flow16), flow16, t)
+            net16, mask, delta = self.update_block16(net16, inp16, corr16(flow16), flow16, t, with_mask=keep_all or last)
             flow16 = flow16 + delta
-            flow = convex_upsample(flow16, mask)
-            predictions.append(4 * resize(flow, (4 * flow.shape[2], 4 * flow.shape[3]))[:, :1])
+            if keep_all or last:
+                flow = convex_upsample(flow16, mask)
+            if keep_all:
+                predictions.append(4 * resize(flow, (4 * flow.shape[2], 4 * flow.shape[3]))[:, :1])
         # Carry-over to the next stage is sign-flipped in the released model (and trained so).
         flow08 = -(size08[0] / flow.shape[2]) * resize(flow, size08)
         net08 = (net08 + resize(net16, (2 * net16.shape[2], 2 * net16.shape[3]))) / 2
 
         # 1/8: convex x4 (to 1/2), then x2 bilinearly.
-        for _ in range(iters // 2):
+        for i in range(iters // 2):
+            last = i == iters // 2 - 1
             flow08 = flow08.detach()
-            net08, mask, delta = self.update_block08(net08, inp08, corr08(flow08), flow08, t)
+            net08, mask, delta = self.update_block08(net08, inp08, corr08(flow08), flow08, t, with_mask=keep_all or last)
             flow08 = flow08 + delta
-            flow = convex_upsample(flow08, mask)
-            predictions.append(2 * resize(flow, (2 * flow.shape[2], 2 * flow.shape[3]))[:, :1])
+            if keep_all or last:
+                flow = convex_upsample(flow08, mask)
+            if keep_all:
+                predictions.append(2 * resize(flow, (2 * flow.shape[2], 2 * flow.shape[3]))[:, :1])
         flow04 = -(fmap_left.shape[2] / flow.shape[2]) * resize(flow, fmap_left.shape[2:])
         net04 = (net04 + resize(net08, (2 * net08.shape[2], 2 * net08.shape[3]))) / 2
 
         # 1/4: convex x4 to full resolution.
-        for _ in range(iters):
+        for i in range(iters):
+            last = i == iters - 1
             flow04 = flow04.detach()
-            net04, mask, delta = self.update_block04(net04, inp04, corr04(flow04), flow04, t)
+            net04, mask, delta = self.update_block04(net04, inp04, corr04(flow04), flow04, t, with_mask=keep_all or last)
             flow04 = flow04 + delta
-            predictions.append(convex_upsample(flow04, mask)[:, :1])
+            if keep_all or last:
+                predictions.append(convex_upsample(flow04, mask)[:, :1])
 
         per_clip = lambda x: x.view(b, t, *x.shape[1:]).transpose(0, 1)  # noqa: E731  (B*T, ...) -> (T, B, ...)
         if test_mode:

@@ -74,7 +74,8 @@ def from_video(x: torch.Tensor) -> torch.Tensor:
 
 class UpdateBlock3D(nn.Module):
     """One refinement step for a whole clip: returns the new hidden state, the convex
-    upsampling mask (x0.25, as released) and the flow step, all (B*T, ., H, W).
+    upsampling mask (x0.25, as released; None unless ``with_mask``) and the flow step, all
+    (B*T, ., H, W).
     ``with_attention`` adds time then space attention on the GRU input (the 1/16 block)."""
 
     def __init__(self, hidden_dim: int = 128, corr_channels: int = 36, upsample: int = 4, with_attention: bool = False):
@@ -89,11 +90,11 @@ class UpdateBlock3D(nn.Module):
             self.time_attn = TimeAttention(hidden_dim + 128)
             self.space_attn = SpaceAttention(hidden_dim + 128)
 
-    def forward(self, net, inp, corr, flow, n_frames: int):
+    def forward(self, net, inp, corr, flow, n_frames: int, with_mask: bool = True):
         x = torch.cat([inp, self.encoder(flow, corr)], dim=1)
         if self.with_attention:
             x = self.space_attn(self.time_attn(x, n_frames))
         net = self.gru(to_video(net, n_frames), to_video(x, n_frames))
         delta = from_video(self.flow_head(net))
         net = from_video(net)
-        return net, 0.25 * self.mask(net), delta
+        return net, 0.25 * self.mask(net) if with_mask else None, delta
