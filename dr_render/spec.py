@@ -14,7 +14,8 @@ from pathlib import Path
 from .errors import DrRenderError
 from .paths import SCENES_DIR
 
-FURNITURE_KINDS = ("sofa", "table", "shelf", "cabinet", "bed", "desk", "chair")
+FURNITURE_KINDS = ("sofa", "table", "shelf", "cabinet", "bed", "desk", "chair", "armchair", "wardrobe", "nightstand",
+                   "lamp", "plant")
 FLOOR_KINDS = ("wood", "tile", "fabric")
 
 

@@ -189,7 +189,7 @@ def _walk_centres(rng, preset, times, loop, height, actors_xy: np.ndarray) -> tu
     s[0] = rng.uniform(0, arc[-1])
     for k in range(1, len(times)):
         ahead = at(s[k - 1] + np.linspace(0.0, 0.5, 6))  # the next half metre of the path
-        blocked = len(actors_xy) and np.min(np.linalg.norm(ahead[:, None] - actors_xy[k][None], axis=-1)) < keep
+        blocked = actors_xy.shape[1] > 0 and np.min(np.linalg.norm(ahead[:, None] - actors_xy[k][None], axis=-1)) < keep
         v += np.clip((0.0 if blocked else speed) - v, -WALK_ACCEL_MPS2 * dt, WALK_ACCEL_MPS2 * dt)
         s[k] = s[k - 1] + v * dt
     xy = at(s)

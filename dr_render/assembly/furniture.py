@@ -1,7 +1,8 @@
-"""Generated furniture: each builder returns parts in a local frame whose footprint is
-centred on the origin, standing on z = 0, with its front facing +y (its back against a wall).
+"""Furniture pieces in a local frame whose footprint is centred on the origin, standing on
+z = 0, with its front facing +y (its back against a wall): real models from the Sweet Home 3D
+catalogue at their catalogue sizes where it has the kind, generated ones otherwise.
 
-Sizes are typical catalogue sizes in metres, jittered per seed.
+Generated sizes are typical catalogue sizes in metres, jittered per seed.
 """
 
 from __future__ import annotations
@@ -11,10 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import meshes
-from .types import Mesh
+from .catalog import CatalogEntry, entries_for, load_model
+from .types import AssetRecord, Material, Mesh, TextureRef
 
 # Kinds whose back goes against a wall; the others stand free in the room.
-WALL_KINDS = ("sofa", "shelf", "cabinet", "bed", "desk")
+WALL_KINDS = ("sofa", "shelf", "cabinet", "bed", "desk", "armchair", "wardrobe", "nightstand", "lamp", "plant")
 
 # Material slot roles used by the builders; room.py binds each role to a scene material.
 ROLES = ("wood", "fabric", "metal", "bedding", "books")
@@ -22,10 +24,16 @@ ROLES = ("wood", "fabric", "metal", "bedding", "books")
 
 @dataclass(frozen=True, eq=False)
 class FurniturePiece:
+    """``roles`` name the piece's material slots: scene-wide roles (wood, fabric, ...) for
+    generated pieces, or the names of its own ``materials`` for catalogue models."""
+
     kind: str
     size: tuple[float, float, float]  # width (x), depth (y), height (z)
     mesh: Mesh  # local frame; face_material indexes ``roles``
     roles: tuple[str, ...]
+    materials: tuple[Material, ...] = ()
+    asset: AssetRecord | None = None
+    top_m: float | None = None  # height of the surface props can stand on, if any
 
 
 def _jitter(rng: np.random.Generator, value: float, rel: float = 0.1) -> float:
@@ -132,5 +140,31 @@ BUILDERS = {
 }
 
 
-def build_piece(kind: str, rng: np.random.Generator) -> FurniturePiece:
-    return BUILDERS[kind](rng)
+def _catalog_material(name: str, entry: CatalogEntry, mat, rng: np.random.Generator) -> Material:
+    """Our material for one OBJ material: its texture if it has one, else its colour
+    (brightness varied by seed); roughness from the Phong exponent, as Blender's importer."""
+    roughness = float(np.clip(1.0 - np.sqrt(max(mat.shininess, 0.0) / 1000.0), 0.1, 0.95))
+    if mat.texture:
+        ref = TextureRef(entry.library, mat.texture)
+        return Material(name, "image", mat.diffuse, mat.diffuse, roughness, texture=ref)
+    color = tuple(float(c) for c in np.clip(np.asarray(mat.diffuse) * rng.uniform(0.85, 1.15), 0.0, 1.0))
+    return Material(name, "plain", color, color, roughness if mat.opacity >= 1.0 else 0.05)
+
+
+def catalog_piece(kind: str, entry: CatalogEntry, name: str, rng: np.random.Generator) -> FurniturePiece:
+    """A catalogue model as a piece whose materials are named ``<name>_<k>``."""
+    model = load_model(entry)
+    materials = tuple(_catalog_material(f"{name}_{k}", entry, m, rng) for k, m in enumerate(model.materials))
+    mesh = Mesh(model.vertices, model.faces, model.face_material, smooth=True, uv=model.uv, sharp_angle_deg=35.0)
+    asset = AssetRecord(f"{entry.name} ({kind})", entry.source, entry.licence, entry.creator)
+    return FurniturePiece(kind, entry.size_m, mesh, tuple(m.name for m in materials), materials, asset,
+                          entry.drop_on_top_m if entry.drop_on_top_m is not None else entry.size_m[2])
+
+
+def build_piece(kind: str, rng: np.random.Generator, name: str) -> FurniturePiece | None:
+    """A catalogue model of ``kind`` drawn by ``rng`` where the catalogue has one, else a
+    generated piece; None for kinds only the catalogue provides when it is not installed."""
+    entries = entries_for(kind)
+    if entries:
+        return catalog_piece(kind, entries[int(rng.integers(len(entries)))], name, rng)
+    return BUILDERS[kind](rng) if kind in BUILDERS else None

@@ -14,8 +14,9 @@ import numpy as np
 
 from ..spec import SceneSpec
 from . import meshes
-from .furniture import WALL_KINDS, FurniturePiece, build_piece
-from .types import Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject
+from .catalog import entries_for
+from .furniture import WALL_KINDS, FurniturePiece, build_piece, catalog_piece
+from .types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject
 
 WALL_THICKNESS_M = 0.12
 OCCUPANCY_CELL_M = 0.05
@@ -33,6 +34,7 @@ class Room:
     size: tuple[float, float, float]
     params: dict
     planes: list[ReferencePlane]
+    assets: list[AssetRecord]
 
 
 def _color(rng: np.random.Generator, base, jitter: float = 0.06) -> tuple[float, float, float]:
@@ -154,7 +156,7 @@ def _free_fraction(occ: OccupancyGrid) -> float:
     return float(np.mean(occ.clearance_m >= WALK_CLEARANCE_M))
 
 
-def _props_on(top: np.ndarray, height: float, rng: np.random.Generator) -> list[Mesh]:
+def _generated_props(top: np.ndarray, height: float, rng: np.random.Generator) -> list[Mesh]:
     out = []
     for _ in range(int(rng.integers(1, 4))):
         size = rng.uniform(0.06, 0.2)
@@ -167,6 +169,32 @@ def _props_on(top: np.ndarray, height: float, rng: np.random.Generator) -> list[
             ring = np.array([[x, y, height], [x, y, height + h]])
             out.append(meshes.tube(ring, np.full((2, 2), size / 3), n_sides=16))
     return out
+
+
+def _catalog_props(top: np.ndarray, height: float, rng: np.random.Generator, name: str) -> list[tuple[FurniturePiece, np.ndarray]]:
+    """Up to three catalogue props that fit on the ``top`` rectangle without overlapping,
+    each with its world footprint."""
+    entries = [e for e in entries_for("prop") if max(e.size_m[:2]) < 0.6 * min(top[2] - top[0], top[3] - top[1])]
+    out: list[tuple[FurniturePiece, np.ndarray]] = []
+    for k in range(int(rng.integers(1, 4)) if entries else 0):
+        entry = entries[int(rng.integers(len(entries)))]
+        piece = catalog_piece("prop", entry, f"{name}_{k + 1}", rng)
+        turns = int(rng.integers(4))
+        w, d = piece.size[:2] if turns % 2 == 0 else piece.size[1::-1]
+        centre = (rng.uniform(top[0] + w / 2, top[2] - w / 2), rng.uniform(top[1] + d / 2, top[3] - d / 2))
+        box = np.array([centre[0] - w / 2, centre[1] - d / 2, centre[0] + w / 2, centre[1] + d / 2])
+        if _overlaps(box, [b for _, b in out]):
+            continue
+        mesh = piece.mesh
+        lifted = Mesh(_place(mesh.vertices, turns, centre) + [0.0, 0.0, height], mesh.faces, mesh.face_material,
+                      mesh.smooth, mesh.uv, mesh.sharp_angle_deg)
+        out.append((FurniturePiece("prop", piece.size, lifted, piece.roles, piece.materials, piece.asset), box))
+    return out
+
+
+def _lamp_light(name: str, centre, height: float) -> Light:
+    """A warm bulb inside a floor lamp's shade."""
+    return Light(f"{name}_bulb", "POINT", (float(centre[0]), float(centre[1]), 0.85 * height), 0.04, 30.0, (1.0, 0.85, 0.65))
 
 
 def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
@@ -192,10 +220,22 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
     footprints: list[np.ndarray] = []
     tables: list[np.ndarray] = []
     placed: dict[str, int] = {}
+    assets: list[AssetRecord] = []
+    lamp_lights: list[Light] = []
+
+    def add_piece(name: str, piece: FurniturePiece, mesh: Mesh) -> None:
+        materials.update({m.name: m for m in piece.materials})
+        add(name, piece.kind, mesh, piece.roles)
+        if piece.asset is not None:
+            assets.append(piece.asset)
+
     for kind in order:
         lo, hi = spec.furniture[kind]
         for _ in range(int(rng.integers(lo, hi + 1))):
-            piece = build_piece(kind, rng)
+            name = f"{kind}_{placed.get(kind, 0) + 1}"
+            piece = build_piece(kind, rng, name)
+            if piece is None:
+                continue
             for _attempt in range(30):
                 turns, centre = _candidate(piece, width, depth, rng, tables)
                 box = _footprint(piece, turns, centre)
@@ -210,11 +250,18 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
             if kind == "table":
                 tables.append(box)
             placed[kind] = placed.get(kind, 0) + 1
-            mesh = Mesh(_place(piece.mesh.vertices, turns, centre), piece.mesh.faces, piece.mesh.face_material)
-            add(f"{kind}_{placed[kind]}", kind, mesh, piece.roles)
-            if kind in ("table", "desk", "cabinet"):
-                props = _props_on(box, piece.size[2], rng)
-                add(f"props_on_{kind}_{placed[kind]}", "prop", meshes.merge(props), ("props",))
+            m = piece.mesh
+            add_piece(name, piece, Mesh(_place(m.vertices, turns, centre), m.faces, m.face_material, m.smooth, m.uv,
+                                        m.sharp_angle_deg))
+            if kind == "lamp":
+                lamp_lights.append(_lamp_light(name, centre, piece.size[2]))
+            if kind in ("table", "desk", "cabinet", "nightstand"):
+                top_height = piece.top_m if piece.top_m is not None else piece.size[2]
+                props = _catalog_props(box, top_height, rng, f"prop_on_{name}")
+                for k, (prop, _) in enumerate(props):
+                    add_piece(f"prop_on_{name}_{k + 1}", prop, prop.mesh)
+                if not props and not entries_for("prop"):
+                    add(f"props_on_{name}", "prop", meshes.merge(_generated_props(box, top_height, rng)), ("props",))
 
     n_lights = int(rng.integers(spec.lights[0], spec.lights[1] + 1)) or 1
     lights = []
@@ -226,7 +273,8 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
         warmth = rng.uniform(0.0, 0.15)
         lights.append(Light(f"ceiling_light_{i + 1}", "AREA", (float(x), float(y), height - 0.01), size, power,
                             (1.0, 1.0 - 0.3 * warmth, 1.0 - warmth)))
+    lights += lamp_lights
     occupancy = _occupancy(width, depth, footprints)
     params = {"width_m": width, "depth_m": depth, "height_m": height, "furniture": placed,
               "floor": materials["floor"].kind, "lights": n_lights}
-    return Room(objects, materials, lights, occupancy, (width, depth, height), params, planes)
+    return Room(objects, materials, lights, occupancy, (width, depth, height), params, planes, list(dict.fromkeys(assets)))

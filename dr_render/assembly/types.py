@@ -9,7 +9,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MATERIAL_KINDS = ("paint", "wood", "tile", "fabric", "metal", "plastic", "skin", "emissive")
+MATERIAL_KINDS = ("paint", "wood", "tile", "fabric", "metal", "plastic", "skin", "emissive", "plain", "image")
+
+
+@dataclass(frozen=True)
+class TextureRef:
+    """An image file, or a member of a zip archive (a Sweet Home 3D library) when ``member`` is set."""
+
+    archive: str
+    member: str = ""
 
 
 @dataclass(frozen=True)
@@ -17,7 +25,8 @@ class Material:
     """A procedural material. ``pattern_scale_m`` is the size of one pattern repeat
     (plank width, tile size, weave or mottling size); textures are pinned to each
     surface's rest position, so they move with the surface and flow can be checked
-    photometrically."""
+    photometrically. ``plain`` is one flat colour and ``image`` an image texture mapped
+    through the mesh's UVs (both for catalogue models, which come with their own)."""
 
     name: str
     kind: str
@@ -27,8 +36,11 @@ class Material:
     pattern_scale_m: float = 0.2
     metallic: float = 0.0
     emission_strength: float = 0.0
+    texture: TextureRef | None = None  # kind "image": the colour comes from it, through the mesh's UVs
 
     def __post_init__(self) -> None:
+        if (self.kind == "image") != (self.texture is not None):
+            raise ValueError(f"material {self.name!r}: kind 'image' needs a texture, and only it takes one")
         if self.kind not in MATERIAL_KINDS:
             raise ValueError(f"material {self.name!r}: unknown kind {self.kind!r}; known: {', '.join(MATERIAL_KINDS)}")
         for c in (*self.base_color, *self.secondary_color):
@@ -40,12 +52,15 @@ class Material:
 
 @dataclass(frozen=True, eq=False)
 class Mesh:
-    """Triangle mesh. ``face_material`` indexes the owning object's ``materials``."""
+    """Triangle mesh. ``face_material`` indexes the owning object's ``materials``; ``uv``
+    holds texture coordinates per vertex, for image materials."""
 
     vertices: np.ndarray  # (V, 3) float64, metres
     faces: np.ndarray  # (F, 3) int64
     face_material: np.ndarray  # (F,) int64
     smooth: bool = False
+    uv: np.ndarray | None = None  # (V, 2)
+    sharp_angle_deg: float | None = None  # smooth shading, but edges sharper than this stay crisp
 
     def __post_init__(self) -> None:
         if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
@@ -56,6 +71,8 @@ class Mesh:
             raise ValueError("faces index vertices that do not exist")
         if self.face_material.shape != (len(self.faces),):
             raise ValueError("face_material needs one entry per face")
+        if self.uv is not None and self.uv.shape != (len(self.vertices), 2):
+            raise ValueError(f"uv must be (V, 2) with V = {len(self.vertices)}, got {self.uv.shape}")
 
 
 @dataclass(frozen=True, eq=False)

@@ -6,7 +6,12 @@ to deforming surfaces (flow can be checked photometrically) and need no UV maps.
 
 from __future__ import annotations
 
-from ...assembly.types import Material
+import hashlib
+import tempfile
+import zipfile
+from pathlib import Path
+
+from ...assembly.types import Material, TextureRef
 
 REST_ATTRIBUTE = "rest_position"
 # Per-vertex world positions of the same surface point one frame later / earlier, written
@@ -78,6 +83,23 @@ def _pattern(nodes, links, material: Material, coords):
     return _ramp(nodes, links, noise.outputs["Factor"], low, high, lo_pos, hi_pos), noise.outputs["Factor"]
 
 
+def _load_image(bpy, ref: TextureRef):
+    """A packed Blender image of the texture (read out of its zip archive when it is in one)."""
+    name = "texture_" + hashlib.sha1(f"{ref.archive}:{ref.member}".encode()).hexdigest()[:16]
+    image = bpy.data.images.get(name)
+    if image is None:
+        if not ref.member:
+            image = bpy.data.images.load(ref.archive)
+        else:
+            with zipfile.ZipFile(ref.archive) as z, tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / Path(ref.member).name
+                path.write_bytes(z.read(ref.member))
+                image = bpy.data.images.load(str(path))
+                image.pack()
+        image.name = name
+    return image
+
+
 def build_material(bpy, material: Material):
     mat = bpy.data.materials.new(material.name)
     tree = mat.node_tree
@@ -89,6 +111,16 @@ def build_material(bpy, material: Material):
         bsdf.inputs["Emission Strength"].default_value = material.emission_strength
         bsdf.inputs["Base Color"].default_value = (*material.base_color, 1.0)
         return mat
+    bsdf.inputs["Roughness"].default_value = material.roughness
+    bsdf.inputs["Metallic"].default_value = material.metallic
+    if material.kind == "plain":
+        bsdf.inputs["Base Color"].default_value = (*material.base_color, 1.0)
+        return mat
+    if material.kind == "image":
+        texture = nodes.new("ShaderNodeTexImage")
+        texture.image = _load_image(bpy, material.texture)
+        links.new(texture.outputs["Color"], bsdf.inputs["Base Color"])
+        return mat
     attr = nodes.new("ShaderNodeAttribute")
     attr.attribute_type = "GEOMETRY"
     attr.attribute_name = REST_ATTRIBUTE
@@ -99,6 +131,4 @@ def build_material(bpy, material: Material):
     bump.inputs["Distance"].default_value = 0.002
     links.new(height, bump.inputs["Height"])
     links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
-    bsdf.inputs["Roughness"].default_value = material.roughness
-    bsdf.inputs["Metallic"].default_value = material.metallic
     return mat

@@ -28,8 +28,15 @@ def _mesh_data(bpy, name: str, mesh: Mesh, rest: np.ndarray, positions: np.ndarr
     for name, values in ((REST_ATTRIBUTE, rest), (NEXT_ATTRIBUTE, positions), (PREV_ATTRIBUTE, positions)):
         attr = data.attributes.new(name, "FLOAT_VECTOR", "POINT")
         attr.data.foreach_set("vector", values.astype(np.float32).ravel())
+    if mesh.uv is not None:
+        layer = data.uv_layers.new(name="UVMap")
+        loop_vertices = np.empty(len(data.loops), np.int32)
+        data.loops.foreach_get("vertex_index", loop_vertices)
+        layer.data.foreach_set("uv", mesh.uv[loop_vertices].astype(np.float32).ravel())
     if mesh.smooth:
         data.shade_smooth()
+        if mesh.sharp_angle_deg is not None:
+            data.set_sharp_from_angle(angle=float(np.radians(mesh.sharp_angle_deg)))
     data.update()
     return data
 

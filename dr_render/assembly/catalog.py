@@ -1,0 +1,174 @@
+"""Sweet Home 3D furniture libraries (Debian's ``sweethome3d-furniture``) as a catalogue of
+real models at their catalogue sizes, matched to the furniture kinds of the scene specs.
+
+A library (``*.sh3f``) is a zip of OBJ + MTL models with textures and a
+``PluginFurnitureCatalog.properties`` that gives each model its name, category, real width /
+depth / height (cm), creator and the library's licence. Models are fitted to those sizes as
+Sweet Home 3D does (bounding box scaled per axis) and turned into our local furniture frame:
+footprint centred on the origin, standing on z = 0, front facing +y. Nothing is downloaded;
+without the package the catalogue is empty and assembly falls back to generated pieces.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import zipfile
+from dataclasses import dataclass, replace
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from .obj import ObjMaterial, parse_mtl, parse_obj
+
+LIBRARY_DIRS = tuple(p for p in os.environ.get("DR_RENDER_SH3D_DIRS", "/usr/share/sweethome3d/furniture").split(os.pathsep) if p)
+MAX_MODEL_BYTES = 2_600_000  # OBJ text; larger models (plants with 100k+ faces) slow every render for little gain
+
+
+@dataclass(frozen=True)
+class CatalogEntry:
+    library: str  # path of the .sh3f file
+    name: str
+    category: str
+    tags: tuple[str, ...]
+    size_m: tuple[float, float, float]  # width (x), depth (y), height (z)
+    model: str  # OBJ member inside the library
+    model_rotation: tuple[float, ...] | None  # 3x3 row-major, applied to OBJ coordinates first
+    elevation_m: float  # height above the floor it is meant to hang at (wall units, lamps)
+    drop_on_top_m: float | None  # height of the surface things are put on, if any
+    creator: str
+    licence: str
+
+    @property
+    def source(self) -> str:
+        return f"sweethome3d-furniture {Path(self.library).name}:{self.model}"
+
+
+@dataclass(frozen=True, eq=False)
+class CatalogModel:
+    entry: CatalogEntry
+    vertices: np.ndarray  # (V, 3) local frame, metres
+    faces: np.ndarray
+    face_material: np.ndarray
+    uv: np.ndarray | None
+    materials: tuple[ObjMaterial, ...]
+
+
+def _properties(text: str) -> tuple[dict[str, str], dict[int, dict[str, str]]]:
+    head: dict[str, str] = {}
+    entries: dict[int, dict[str, str]] = {}
+    for line in text.splitlines():
+        if line.startswith("#") or "=" not in line:
+            continue
+        key, value = line.split("=", 1)
+        value = value.strip().encode("latin-1", "replace").decode("unicode_escape", "replace")
+        m = re.fullmatch(r"(\w+)#(\d+)", key.strip())
+        if m:
+            entries.setdefault(int(m.group(2)), {})[m.group(1)] = value
+        else:
+            head[key.strip()] = value
+    return head, entries
+
+
+def read_library(path: str | Path) -> list[CatalogEntry]:
+    """Every usable piece of one ``.sh3f`` library (doors and windows and pieces without a
+    model are left out)."""
+    path = Path(path)
+    with zipfile.ZipFile(path) as z:
+        head, entries = _properties(z.read("PluginFurnitureCatalog.properties").decode("latin-1"))
+        sizes = {i.filename: i.file_size for i in z.infolist()}
+    licence = head.get("license", "unknown")
+    out = []
+    for _, e in sorted(entries.items()):
+        model = e.get("model", "").lstrip("/")
+        if not model.lower().endswith(".obj") or e.get("doorOrWindow") == "true" or sizes.get(model, 0) > MAX_MODEL_BYTES:
+            continue
+        rotation = tuple(float(v) for v in e["modelRotation"].split()) if "modelRotation" in e else None
+        drop = float(e["dropOnTopElevation"]) / 100 if "dropOnTopElevation" in e else None
+        out.append(CatalogEntry(
+            library=str(path), name=e.get("name", model), category=e.get("category", ""),
+            tags=tuple(t.strip().lower() for t in e.get("tags", "").split(",") if t.strip()),
+            size_m=(float(e["width"]) / 100, float(e["depth"]) / 100, float(e["height"]) / 100), model=model,
+            model_rotation=rotation, elevation_m=float(e.get("elevation", 0)) / 100, drop_on_top_m=drop,
+            creator=e.get("creator", ""), licence=e.get("license", licence)))
+    return out
+
+
+@lru_cache(maxsize=4)
+def load_catalog(dirs: tuple[str, ...] = LIBRARY_DIRS) -> tuple[CatalogEntry, ...]:
+    """All entries of all libraries found in ``dirs`` (sorted by file name: deterministic)."""
+    files = sorted(p for d in dirs if Path(d).is_dir() for p in Path(d).glob("*.sh3f"))
+    return tuple(entry for f in files for entry in read_library(f))
+
+
+# Which catalogue names fit each furniture kind of the specs: a name pattern and the
+# categories it may come from. Pieces hung on walls (elevation > 0) are never matched.
+KIND_PATTERNS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "sofa": (r"^(sofa|couch|futon couch|winchester sofa|burlap sofa|clear sofa|sofa \d seats|corner sofa)$", ("Living room",)),
+    "armchair": (r"^(armchair|winchester armchair|modern armchair)$", ("Living room", "Office")),
+    "table": (r"^(table|oak table|round table|glass table|black table|table with tablecloth|coffee table|wooden (alder |teak )?table)$",
+              ("Living room", "Office", "Kitchen")),
+    "desk": (r"^(desk|wooden desk|desk table)$", ("Office",)),
+    "chair": (r"^(chair|oak chair|chair with cushion|osaka chair|plastic chair|ryokan chair)$", ("Living room", "Office", "Kitchen")),
+    "shelf": (r"^(bookcase|full bookcase|shelves|vertical shelves)$", ("Living room", "Office", "Bedroom")),
+    "cabinet": (r"^(television cabinet|tv stand|dresser with drawers|drawers cabinet|chest|cupboard|lower cabinet)$",
+                ("Living room", "Bedroom", "Kitchen")),
+    "bed": (r"^(bed|iron bed|day bed)$", ("Bedroom",)),
+    "wardrobe": (r"^wardrobe$", ("Bedroom",)),
+    "nightstand": (r"^bedside table$", ("Bedroom",)),
+    "lamp": (r"^(lamp|pedestal vase lamp)$", ("Lights",)),
+    "plant": (r"^(plant|decorative plant|indoor plant|ficus|yucca|bamboo|spathiphyllum|spider plant)$", ("Living room",)),
+    "prop": (r"^(coffee cup|coffee mug|cup|bowl|bowl with fruits|plate|teapot|vase|book|laptop|apple ibook|desk lamp|"
+             r"little lamp|little plant|succulent plant|cactus|orchids|flowers|tulips|white lily|bonsai tree|"
+             r"wine bottle|glass|milk|bread box|mini stereo|radio|clock|wireless phone|phone|tablet|box|candle)$",
+             ("Living room", "Kitchen", "Office", "Bedroom", "Lights", "Miscellaneous")),
+}
+
+
+@lru_cache(maxsize=64)
+def entries_for(kind: str, dirs: tuple[str, ...] = LIBRARY_DIRS) -> tuple[CatalogEntry, ...]:
+    pattern, categories = KIND_PATTERNS[kind]
+    rx = re.compile(pattern)
+    return tuple(e for e in load_catalog(dirs) if e.category in categories and rx.match(e.name.lower())
+                 and e.elevation_m == 0.0)
+
+
+def _to_local(vertices_obj: np.ndarray, entry: CatalogEntry) -> np.ndarray:
+    """OBJ (x right, y up, z towards the front) -> local (front +y, z up), fitted to the
+    catalogue's width, depth and height, footprint centred, standing on z = 0."""
+    v = vertices_obj
+    if entry.model_rotation is not None:
+        v = v @ np.asarray(entry.model_rotation, float).reshape(3, 3).T
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    extent = np.where(hi - lo > 1e-9, hi - lo, 1.0)
+    w, d, h = entry.size_m
+    unit = (v - (lo + hi) / 2) / extent  # each axis in [-0.5, 0.5]
+    # A proper rotation: x_local = -x_obj keeps the model's left and right (no mirroring).
+    return np.column_stack([-unit[:, 0] * w, unit[:, 2] * d, (unit[:, 1] + 0.5) * h])
+
+
+@lru_cache(maxsize=256)
+def load_model(entry: CatalogEntry) -> CatalogModel:
+    """The entry's mesh in the local furniture frame, with only the materials its faces use;
+    their ``texture`` is the archive member."""
+    folder = entry.model.rsplit("/", 1)[0] + "/" if "/" in entry.model else ""
+    with zipfile.ZipFile(entry.library) as z:
+        obj_text = z.read(entry.model).decode("latin-1")
+        mtl_names = re.findall(r"^mtllib\s+(.+?)\s*$", obj_text, flags=re.M)
+        materials: dict[str, ObjMaterial] = {}
+        for name in mtl_names:
+            try:
+                materials.update(parse_mtl(z.read(folder + name).decode("latin-1")))
+            except KeyError:
+                continue
+        members = {n.lower(): n for n in z.namelist()}
+    # Texture names as the archive spells them; a texture the archive lacks leaves the colour.
+    materials = {k: replace(m, texture=members.get((folder + m.texture).lower())) if m.texture else m
+                 for k, m in materials.items()}
+    mesh = parse_obj(obj_text, materials)
+    used = np.unique(mesh.face_material)
+    remap = np.full(len(mesh.materials), -1, np.int64)
+    remap[used] = np.arange(len(used))
+    return CatalogModel(entry, _to_local(mesh.vertices, entry), mesh.faces, remap[mesh.face_material], mesh.uv,
+                        tuple(mesh.materials[i] for i in used))
