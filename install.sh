@@ -5,8 +5,9 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-# Shared libraries that the bpy wheel links against (X11, GL, xkbcommon).
-SYSTEM_PACKAGES="libx11-6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 libxext6 libgl1 libegl1"
+# Shared libraries that the bpy wheel links against (X11, GL, xkbcommon), and the Sweet Home 3D
+# furniture libraries (CC0 and CC-BY models) that furnish the scenes.
+SYSTEM_PACKAGES="libx11-6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 libxext6 libgl1 libegl1 sweethome3d-furniture"
 missing=""
 for p in $SYSTEM_PACKAGES; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
