@@ -96,29 +96,43 @@ def occlusion_mask(points_target_cam: np.ndarray, K: np.ndarray, depth_target: n
                    valid_source: np.ndarray) -> np.ndarray:
     """Source pixels whose surface point is not seen by the target view: it projects outside
     the target image (or behind the camera), or the target's depth there shows a surface
-    clearly in front of it (z-buffer test against the 2x2 pixel centres around the landing
-    spot: visible if any of them shows the point's depth within 1 cm or 1%, hidden if none
-    does and one is more than 3% + 1 cm closer). Pixels without a surface are not flagged."""
+    clearly in front of it. z-buffer test at the landing spot: visible if the bilinear
+    interpolation of the target's inverse depth over the 2x2 pixel centres around it (exact
+    on planes, however slanted), or any one of them, shows the point's depth within 1 cm or
+    1%; hidden if none does and one is more than 3% + 1 cm closer. Pixels without a surface
+    are not flagged."""
     height, width = depth_target.shape
     z = points_target_cam[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         u = K[0, 0] * points_target_cam[..., 0] / z + K[0, 2]
         v = K[1, 1] * points_target_cam[..., 1] / z + K[1, 2]
     inside = (z > 0) & (u >= -0.5) & (u <= width - 0.5) & (v >= -0.5) & (v <= height - 0.5)
+    tol = np.maximum(0.01, 0.01 * z)
     match = np.zeros(z.shape, bool)
     in_front = np.zeros(z.shape, bool)
-    for r, c in pixel_neighbours(u, v, depth_target.shape):
+    inverse = np.zeros(z.shape)
+    all_valid = np.ones(z.shape, bool)
+    with np.errstate(invalid="ignore"):
+        fu, fv = np.nan_to_num(u - np.floor(u)), np.nan_to_num(v - np.floor(v))
+    for (r, c), weight in zip(pixel_neighbours(u, v, depth_target.shape),
+                              ((1 - fu) * (1 - fv), (1 - fu) * fv, fu * (1 - fv), fu * fv)):
         d = depth_target[r, c]
-        match |= (d > 0) & (np.abs(d - z) <= np.maximum(0.01, 0.01 * z))
+        match |= (d > 0) & (np.abs(d - z) <= tol)
         in_front |= (d > 0) & (d < z * 0.97 - 0.01)
+        all_valid &= d > 0
+        inverse += weight / np.where(d > 0, d, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        match |= all_valid & (np.abs(1.0 / inverse - z) <= tol)
     return valid_source & (~inside | (~match & in_front))
 
 
 def splat_visibility(points_target_cam: np.ndarray, K: np.ndarray, shape: tuple[int, int],
                      valid_source: np.ndarray) -> np.ndarray:
     """Forward z-buffer: every source pixel's point lands on its nearest target pixel; it is
-    visible when it lands inside and is (within 1 cm or 1%) the nearest point landing there.
-    An independent counterpart of ``occlusion_mask``, which reads the target's depth instead."""
+    visible when it lands inside and is the nearest point landing there, within 1 cm, 1%, or
+    the depth step to its own neighbours in the source image (a surface seen at a grazing
+    angle lands several of its pixels on one target pixel; they are one surface, not an
+    occlusion). An independent counterpart of ``occlusion_mask``, which reads the target's depth."""
     height, width = shape
     z = points_target_cam[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -128,4 +142,10 @@ def splat_visibility(points_target_cam: np.ndarray, K: np.ndarray, shape: tuple[
     flat = np.where(inside, v * width + u, 0).astype(np.int64)
     zbuf = np.full(height * width, np.inf)
     np.minimum.at(zbuf, flat[inside], z[inside])
-    return inside & (z <= zbuf[flat] + np.maximum(0.01, 0.01 * z))
+    step = np.zeros(z.shape)
+    padded = np.pad(np.where(valid_source, z, np.nan), 1, constant_values=np.nan)
+    for dr, dc in ((0, 1), (1, 0), (1, 2), (2, 1)):
+        neighbour = padded[dr:dr + z.shape[0], dc:dc + z.shape[1]]
+        step = np.fmax(step, np.abs(neighbour - z))
+    tol = np.maximum(np.maximum(0.01, 0.01 * z), 1.5 * np.nan_to_num(step))
+    return inside & (z <= zbuf[flat] + tol)

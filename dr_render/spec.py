@@ -17,6 +17,8 @@ from .paths import SCENES_DIR
 FURNITURE_KINDS = ("sofa", "table", "shelf", "cabinet", "bed", "desk", "chair", "armchair", "wardrobe", "nightstand",
                    "lamp", "plant")
 FLOOR_KINDS = ("wood", "tile", "fabric")
+# Blender's bundled CC0 environment maps (Poly Haven) seen through the windows.
+HDRIS = ("city", "courtyard", "forest", "sunrise", "sunset")
 
 
 class UnknownSceneError(DrRenderError):
@@ -43,6 +45,9 @@ class SceneSpec:
     furniture: dict[str, tuple[int, int]]  # kind -> (min count, max count)
     lights: tuple[int, int]
     actors: tuple[int, int]
+    windows: tuple[int, int] = (1, 2)
+    doors: tuple[int, int] = (1, 1)
+    hdris: tuple[str, ...] = HDRIS
 
 
 def _range(table: dict, key: str, where: str) -> Range:
@@ -62,10 +67,14 @@ def _check_keys(table: dict, allowed: set[str], where: str) -> None:
 
 
 def parse_spec(data: dict, where: str) -> SceneSpec:
-    _check_keys(data, {"name", "kind", "description", "room", "style", "furniture", "lights", "actors"}, where)
+    _check_keys(data, {"name", "kind", "description", "room", "style", "furniture", "lights", "actors", "windows",
+                       "doors"}, where)
     room, style, furniture = data.get("room", {}), data.get("style", {}), data.get("furniture", {})
     _check_keys(room, {"width_m", "depth_m", "height_m"}, f"{where} [room]")
-    _check_keys(style, {"wall_colors", "floor"}, f"{where} [style]")
+    _check_keys(style, {"wall_colors", "floor", "hdri"}, f"{where} [style]")
+    hdris = tuple(style.get("hdri", HDRIS))
+    if not hdris or any(h not in HDRIS for h in hdris):
+        raise SpecError(f"{where}: [style] hdri must list some of {HDRIS}, got {list(hdris)}")
     _check_keys(furniture, set(FURNITURE_KINDS), f"{where} [furniture]")
     floors = tuple(style.get("floor", ["wood"]))
     bad_floors = [f for f in floors if f not in FLOOR_KINDS]
@@ -81,7 +90,9 @@ def parse_spec(data: dict, where: str) -> SceneSpec:
         counts[kind] = (int(value[0]), int(value[1]))
     lights = data.get("lights", [1, 2])
     actors = data.get("actors", [1, 2])
-    for key, value in (("lights", lights), ("actors", actors)):
+    windows = data.get("windows", [1, 2])
+    doors = data.get("doors", [1, 1])
+    for key, value in (("lights", lights), ("actors", actors), ("windows", windows), ("doors", doors)):
         if not (isinstance(value, list) and len(value) == 2 and 0 <= value[0] <= value[1]):
             raise SpecError(f"{where}: '{key}' must be a [min, max] count")
     return SceneSpec(
@@ -96,6 +107,9 @@ def parse_spec(data: dict, where: str) -> SceneSpec:
         furniture=counts,
         lights=(int(lights[0]), int(lights[1])),
         actors=(int(actors[0]), int(actors[1])),
+        windows=(int(windows[0]), int(windows[1])),
+        doors=(int(doors[0]), int(doors[1])),
+        hdris=hdris,
     )
 
 

@@ -129,7 +129,7 @@ def _bbox(obj):
 def test_scenes_are_furnished_without_overlaps_and_credit_their_models(seed):
     for name in known_scenes():
         scene = assemble(load_spec(name), seed, 2, 30.0)
-        furniture = [o for o in scene.objects if o.category not in ("floor", "ceiling", "wall", "prop")]
+        furniture = [o for o in scene.objects if o.category not in ("floor", "ceiling", "wall", "window", "door", "prop")]
         assert furniture, name
         for i, a in enumerate(furniture):
             lo_a, hi_a = _bbox(a)

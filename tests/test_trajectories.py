@@ -56,7 +56,10 @@ def test_paths_obey_the_preset_over_a_seed_sweep(preset_name, scenes):
         assert params["hfov_deg"] == pytest.approx(path.intrinsics.hfov_deg)
         baselines.append(path.baseline_m)
         fovs.append(params["hfov_deg"])
-    assert len(misses) <= len(scenes) // 10, misses
+    # An orbit needs a free arc around the action, which furnished rooms often lack (auto then
+    # falls back to another preset); the other presets fit almost every room.
+    allowed = len(scenes) // 5 if preset_name == "orbit" else len(scenes) // 10
+    assert len(misses) <= allowed, misses
     assert 0.04 <= min(baselines) and max(baselines) <= 0.30
     assert max(fovs) - min(fovs) > 0.1 * (preset.hfov_deg[1] - preset.hfov_deg[0])
 

@@ -19,6 +19,11 @@ GENERATED_ASSET = AssetRecord(
 )
 
 
+def hdri_asset(name: str) -> AssetRecord:
+    return AssetRecord(f"environment map {name}", f"bpy datafiles/studiolights/world/{name}.exr", "CC0-1.0",
+                       "Greg Zaal, Poly Haven")
+
+
 def frame_times(n_frames: int, fps: float) -> np.ndarray:
     """Times (s) of frames -1 .. n_frames: one frame past each end of the sequence."""
     return np.arange(-1, n_frames + 1) / fps
@@ -43,12 +48,14 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
         actors=tuple(actors),
         lights=tuple(room.lights),
         world_color=(0.5, 0.5, 0.5),
-        world_strength=0.1,
+        world_strength=0.6,
         occupancy=room.occupancy,
         room_bounds=((0.0, 0.0, 0.0), (width, depth, height)),
-        assets=(GENERATED_ASSET, *room.assets),
+        assets=(GENERATED_ASSET, *room.assets, hdri_asset(room.params["hdri"])),
         params={"room": room.params, "actors": actor_params},
         reference_planes=tuple(room.planes),
+        world_hdri=room.params["hdri"],
+        world_rotation_deg=room.params["hdri_rotation_deg"],
     )
 
 

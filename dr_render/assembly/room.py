@@ -16,6 +16,7 @@ from ..spec import SceneSpec
 from . import meshes
 from .catalog import entries_for
 from .furniture import WALL_KINDS, FurniturePiece, build_piece, catalog_piece
+from .openings import Opening, door, keep_clear, sample_openings, wall_with_windows, window_frame
 from .types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject
 
 WALL_THICKNESS_M = 0.12
@@ -58,10 +59,13 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> dict[str, Material]
     wood = _color(rng, (0.35, 0.2, 0.1), 0.3)
     fabric = tuple(float(c) for c in rng.uniform(0.05, 0.5, 3))
     bedding = _color(rng, (0.7, 0.7, 0.68), 0.15)
+    door_color = _color(rng, [(0.8, 0.79, 0.76), (0.45, 0.3, 0.18), (0.6, 0.62, 0.63)][int(rng.integers(3))], 0.05)
     return {
         "wall_paint": Material("wall_paint", "paint", wall, _scaled(wall, 0.9), 0.8, 0.5),
         "ceiling_paint": Material("ceiling_paint", "paint", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.9, 0.6),
         "skirting": Material("skirting", "paint", (0.8, 0.8, 0.78), (0.75, 0.75, 0.73), 0.4, 0.3),
+        "window_frame": Material("window_frame", "paint", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.35, 0.3),
+        "door_paint": Material("door_paint", "paint", door_color, _scaled(door_color, 0.92), 0.45, 0.4),
         "floor": Material("floor", floor_kind, floor_base, _scaled(floor_base, 0.6 if floor_kind != "tile" else 0.4),
                           0.35 if floor_kind != "fabric" else 0.9, float(floor_scale)),
         "wood": Material("wood", "wood", wood, _scaled(wood, 0.6), 0.45, float(rng.uniform(0.05, 0.12))),
@@ -73,22 +77,27 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> dict[str, Material]
     }
 
 
-def _shell(width: float, depth: float, height: float) -> list[tuple[str, str, Mesh, str]]:
+WALL_NAMES = ("wall_south", "wall_east", "wall_north", "wall_west")  # openings.py's wall numbers
+
+
+def _shell(width: float, depth: float, height: float, holes: list[Opening]) -> list[tuple[str, str, Mesh, tuple[str, ...]]]:
     t = WALL_THICKNESS_M
     parts = [
-        ("floor", "floor", meshes.box([-t, -t, -t], [width + t, depth + t, 0.0]), "floor"),
-        ("ceiling", "ceiling", meshes.box([-t, -t, height], [width + t, depth + t, height + t]), "ceiling_paint"),
-        ("wall_south", "wall", meshes.box([-t, -t, 0.0], [width + t, 0.0, height]), "wall_paint"),
-        ("wall_north", "wall", meshes.box([-t, depth, 0.0], [width + t, depth + t, height]), "wall_paint"),
-        ("wall_west", "wall", meshes.box([-t, 0.0, 0.0], [0.0, depth, height]), "wall_paint"),
-        ("wall_east", "wall", meshes.box([width, 0.0, 0.0], [width + t, depth, height]), "wall_paint"),
+        ("floor", "floor", meshes.box([-t, -t, -t], [width + t, depth + t, 0.0]), ("floor",)),
+        ("ceiling", "ceiling", meshes.box([-t, -t, height], [width + t, depth + t, height + t]), ("ceiling_paint",)),
     ]
+    parts += [(name, "wall", wall_with_windows(wall, width, depth, height, t, holes), ("wall_paint",))
+              for wall, name in enumerate(WALL_NAMES)]
     s, k = 0.08, 0.015  # skirting height and depth
     skirting = meshes.merge([
         meshes.box([0, 0, 0], [width, k, s]), meshes.box([0, depth - k, 0], [width, depth, s]),
         meshes.box([0, k, 0], [k, depth - k, s]), meshes.box([width - k, k, 0], [width, depth - k, s]),
     ])
-    parts.append(("skirting", "wall", skirting, "skirting"))
+    parts.append(("skirting", "wall", skirting, ("skirting",)))
+    for k, o in enumerate(x for x in holes if x.kind == "window"):
+        parts.append((f"window_{k + 1}", "window", window_frame(o, width, depth, t), ("window_frame",)))
+    for k, o in enumerate(x for x in holes if x.kind == "door"):
+        parts.append((f"door_{k + 1}", "door", door(o, width, depth), ("door_paint", "metal")))
     return parts
 
 
@@ -192,6 +201,20 @@ def _catalog_props(top: np.ndarray, height: float, rng: np.random.Generator, nam
     return out
 
 
+# Inward normals of the walls (openings.py's numbering): sunlight through a window travels along them.
+INWARD = {0: (0.0, 1.0), 1: (-1.0, 0.0), 2: (0.0, -1.0), 3: (1.0, 0.0)}
+
+
+def _sunlight(window: Opening, rng: np.random.Generator) -> Light:
+    """Sun shining in through ``window``: 20-45 degrees high, up to 35 degrees off its normal."""
+    elevation, azimuth = np.radians(rng.uniform(20, 45)), np.radians(rng.uniform(-35, 35))
+    nx, ny = INWARD[window.wall]
+    c, s = np.cos(azimuth), np.sin(azimuth)
+    horizontal = np.array([c * nx - s * ny, s * nx + c * ny]) * np.cos(elevation)
+    direction = tuple(float(v) for v in (*horizontal, -np.sin(elevation)))
+    return Light("sun", "SUN", (0.0, 0.0, 0.0), 1.0, float(rng.uniform(2.0, 4.0)), (1.0, 0.96, 0.9), direction)
+
+
 def _lamp_light(name: str, centre, height: float) -> Light:
     """A warm bulb inside a floor lamp's shade."""
     return Light(f"{name}_bulb", "POINT", (float(centre[0]), float(centre[1]), 0.85 * height), 0.04, 30.0, (1.0, 0.85, 0.65))
@@ -207,8 +230,10 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
     def add(name: str, category: str, mesh: Mesh, mats: tuple[str, ...]) -> None:
         objects.append(StaticObject(name, category, len(objects) + 1, mesh, mats))
 
-    for name, category, mesh, material in _shell(width, depth, height):
-        add(name, category, mesh, (material,))
+    holes = sample_openings(rng, width, depth, height, int(rng.integers(spec.windows[0], spec.windows[1] + 1)),
+                            int(rng.integers(spec.doors[0], spec.doors[1] + 1)))
+    for name, category, mesh, mats in _shell(width, depth, height, holes):
+        add(name, category, mesh, mats)
     # The interior faces of the shell, as planes n . X = offset.
     faces = {"floor": ((0, 0, 1), 0.0), "ceiling": ((0, 0, 1), height), "wall_south": ((0, 1, 0), 0.0),
              "wall_north": ((0, 1, 0), depth), "wall_west": ((1, 0, 0), 0.0), "wall_east": ((1, 0, 0), width)}
@@ -218,6 +243,7 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
     # Tables first so that chairs can be placed around them; then wall pieces, big before small.
     order = sorted(spec.furniture, key=lambda k: (k != "table", k == "chair"))
     footprints: list[np.ndarray] = []
+    keep_out = [keep_clear(o, width, depth) for o in holes]
     tables: list[np.ndarray] = []
     placed: dict[str, int] = {}
     assets: list[AssetRecord] = []
@@ -239,7 +265,7 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
             for _attempt in range(30):
                 turns, centre = _candidate(piece, width, depth, rng, tables)
                 box = _footprint(piece, turns, centre)
-                if box[0] < 0 or box[1] < 0 or box[2] > width or box[3] > depth or _overlaps(box, footprints):
+                if box[0] < 0 or box[1] < 0 or box[2] > width or box[3] > depth or _overlaps(box, footprints + keep_out):
                     continue
                 if _free_fraction(_occupancy(width, depth, footprints + [box])) < MIN_FREE_FRACTION:
                     continue
@@ -274,7 +300,12 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
         lights.append(Light(f"ceiling_light_{i + 1}", "AREA", (float(x), float(y), height - 0.01), size, power,
                             (1.0, 1.0 - 0.3 * warmth, 1.0 - warmth)))
     lights += lamp_lights
+    windows = [o for o in holes if o.kind == "window"]
+    if windows:
+        lights.append(_sunlight(windows[int(rng.integers(len(windows)))], rng))
     occupancy = _occupancy(width, depth, footprints)
     params = {"width_m": width, "depth_m": depth, "height_m": height, "furniture": placed,
-              "floor": materials["floor"].kind, "lights": n_lights}
+              "floor": materials["floor"].kind, "lights": n_lights, "windows": len(windows),
+              "doors": len(holes) - len(windows), "hdri": spec.hdris[int(rng.integers(len(spec.hdris)))],
+              "hdri_rotation_deg": float(rng.uniform(0, 360))}
     return Room(objects, materials, lights, occupancy, (width, depth, height), params, planes, list(dict.fromkeys(assets)))

@@ -117,7 +117,8 @@ class Actor:
 @dataclass(frozen=True)
 class Light:
     """``AREA`` lights are squares of side ``size_m`` facing straight down; ``POINT`` lights
-    are spheres of radius ``size_m``."""
+    are spheres of radius ``size_m``; ``SUN`` is sunlight travelling along ``direction``, with
+    ``power_w`` its irradiance in W/m^2 and ``size_m`` its angular diameter in degrees."""
 
     name: str
     kind: str
@@ -125,10 +126,13 @@ class Light:
     size_m: float
     power_w: float
     color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    direction: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in ("AREA", "POINT"):
-            raise ValueError(f"light {self.name!r}: kind must be AREA or POINT, got {self.kind!r}")
+        if self.kind not in ("AREA", "POINT", "SUN"):
+            raise ValueError(f"light {self.name!r}: kind must be AREA, POINT or SUN, got {self.kind!r}")
+        if (self.kind == "SUN") != (self.direction is not None):
+            raise ValueError(f"light {self.name!r}: a SUN needs a direction, and only a SUN takes one")
         if self.power_w <= 0 or self.size_m <= 0:
             raise ValueError(f"light {self.name!r}: power and size must be positive")
 
@@ -199,6 +203,8 @@ class AssembledScene:
     assets: tuple[AssetRecord, ...]
     params: dict = field(default_factory=dict)
     reference_planes: tuple[ReferencePlane, ...] = ()
+    world_hdri: str | None = None  # one of Blender's bundled environment maps (studiolights/world/<name>.exr)
+    world_rotation_deg: float = 0.0  # about Z
 
     def __post_init__(self) -> None:
         ids = [o.instance_id for o in self.objects] + [a.instance_id for a in self.actors]

@@ -75,18 +75,39 @@ def _add_light(bpy, collection, light: Light):
     if light.kind == "AREA":
         data.shape = "SQUARE"
         data.size = light.size_m
+    elif light.kind == "SUN":
+        data.angle = float(np.radians(light.size_m))
     else:
         data.shadow_soft_size = light.size_m
     obj = bpy.data.objects.new(light.name, data)
     obj.location = light.position  # area lights emit along their local -Z: straight down
+    if light.direction is not None:  # turn the local -Z onto the direction of travel
+        from mathutils import Vector
+
+        obj.rotation_mode = "QUATERNION"
+        obj.rotation_quaternion = Vector((0.0, 0.0, -1.0)).rotation_difference(Vector(light.direction))
     collection.objects.link(obj)
 
 
-def _add_world(bpy, scene, color, strength: float) -> None:
+def _add_world(bpy, scene, scene_data: AssembledScene) -> None:
+    """A flat colour, or one of Blender's bundled environment maps turned about Z."""
     world = bpy.data.worlds.new(f"world_{scene.name}")
-    background = world.node_tree.nodes["Background"]
-    background.inputs["Color"].default_value = (*color, 1.0)
-    background.inputs["Strength"].default_value = strength
+    nodes, links = world.node_tree.nodes, world.node_tree.links
+    background = nodes["Background"]
+    background.inputs["Color"].default_value = (*scene_data.world_color, 1.0)
+    background.inputs["Strength"].default_value = scene_data.world_strength
+    if scene_data.world_hdri:
+        path = Path(bpy.utils.system_resource("DATAFILES", path="studiolights/world")) / f"{scene_data.world_hdri}.exr"
+        if not path.is_file():
+            raise FileNotFoundError(f"environment map {path} is not in this Blender's data files")
+        texture = nodes.new("ShaderNodeTexEnvironment")
+        texture.image = bpy.data.images.load(str(path), check_existing=True)
+        mapping = nodes.new("ShaderNodeMapping")
+        mapping.inputs["Rotation"].default_value = (0.0, 0.0, float(np.radians(scene_data.world_rotation_deg)))
+        coords = nodes.new("ShaderNodeTexCoord")
+        links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+        links.new(mapping.outputs["Vector"], texture.inputs["Vector"])
+        links.new(texture.outputs["Color"], background.inputs["Color"])
     scene.world = world
 
 
@@ -171,7 +192,7 @@ def build_scene(bpy, scene, scene_data: AssembledScene, path: StereoCameraPath,
     actor_objects = [_add_actor(bpy, collection, actor, materials, cache_dir) for actor in scene_data.actors]
     for light in scene_data.lights:
         _add_light(bpy, collection, light)
-    _add_world(bpy, scene, scene_data.world_color, scene_data.world_strength)
+    _add_world(bpy, scene, scene_data)
     scene.frame_start = FRAME_OFFSET
     scene.frame_end = path.n_frames - 1 + FRAME_OFFSET
     scene.render.fps = int(round(path.fps))
