@@ -10,14 +10,15 @@ from .errors import DrRenderError
 from .settings import DEVICES, PRESETS, parse_resolution, settings_for
 from .spec import known_scenes
 
-SUBCOMMANDS = ("render", "scenes", "validate", "inspect", "export")
+SUBCOMMANDS = ("render", "scenes", "validate", "inspect", "export", "usd")
 
 
 def _render_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="dr-render",
         description="Render one stereo video with ground truth. "
-                    "Other commands: `dr-render scenes`, `dr-render validate DIR`, `dr-render inspect`.",
+                    "Other commands: `dr-render scenes`, `dr-render validate DIR`, `dr-render inspect`, "
+                    "`dr-render export`, `dr-render usd`.",
     )
     p.add_argument("--scene", required=True, help="scene name (see `dr-render scenes`)")
     p.add_argument("--seed", type=int, required=True, help="sequence seed: layout, cast, motion, camera path")
@@ -78,10 +79,9 @@ def _validate(argv: list[str]) -> int:
     return 1 if failed else 0
 
 
-def _inspect(argv: list[str]) -> int:
-    p = argparse.ArgumentParser(prog="dr-render inspect",
-                                description="Draw the top-down plan (floor, actor paths, camera path) of a sequence, "
-                                            "rendered or not.")
+def _plan_parser(prog: str, description: str) -> argparse.ArgumentParser:
+    """Options naming a sequence to plan: a rendered folder, or a scene and seed."""
+    p = argparse.ArgumentParser(prog=prog, description=description)
     p.add_argument("path", nargs="?", type=Path, help="a rendered sequence folder (re-plans it from its metadata)")
     p.add_argument("--scene", help="plan this scene instead of reading a folder")
     p.add_argument("--seed", type=int)
@@ -89,21 +89,43 @@ def _inspect(argv: list[str]) -> int:
     p.add_argument("--frames", type=int)
     p.add_argument("--trajectory", help="camera path preset (default: auto)")
     p.add_argument("--actors", type=int)
-    p.add_argument("--out", type=Path, help="PNG to write (default: PATH/topdown.png or topdown_<scene>_seed<seed>.png)")
-    args = p.parse_args(argv)
+    return p
+
+
+def _plan_from(args, command: str):
     from .pipeline import plan_from_metadata, plan_sequence
-    from .topdown import write_topdown
 
     if args.path is not None:
-        plan = plan_from_metadata(args.path)
-        out = args.out or args.path / "topdown.png"
-    elif args.scene is not None and args.seed is not None:
+        return plan_from_metadata(args.path)
+    if args.scene is not None and args.seed is not None:
         settings = settings_for(args.preset, n_frames=args.frames, trajectory=args.trajectory)
-        plan = plan_sequence(args.scene, args.seed, settings, n_actors=args.actors)
-        out = args.out or Path(f"topdown_{args.scene}_seed{args.seed}.png")
-    else:
-        raise DrRenderError("inspect needs a sequence folder, or --scene and --seed")
+        return plan_sequence(args.scene, args.seed, settings, n_actors=args.actors)
+    raise DrRenderError(f"{command} needs a sequence folder, or --scene and --seed")
+
+
+def _inspect(argv: list[str]) -> int:
+    p = _plan_parser("dr-render inspect", "Draw the top-down plan (floor, actor paths, camera path) of a sequence, "
+                                          "rendered or not.")
+    p.add_argument("--out", type=Path, help="PNG to write (default: PATH/topdown.png or topdown_<scene>_seed<seed>.png)")
+    args = p.parse_args(argv)
+    from .topdown import write_topdown
+
+    plan = _plan_from(args, "inspect")
+    out = args.out or (args.path / "topdown.png" if args.path else Path(f"topdown_{args.scene}_seed{args.seed}.png"))
     print(write_topdown(plan, out))
+    return 0
+
+
+def _usd(argv: list[str]) -> int:
+    p = _plan_parser("dr-render usd", "Write the assembled scene, its actors' motion, lights and both cameras "
+                                      "as a USD stage (.usda text, .usd/.usdc binary) for other tools.")
+    p.add_argument("--out", type=Path, help="file to write (default: PATH/scene.usdc or <scene>_seed<seed>.usdc)")
+    args = p.parse_args(argv)
+    from .usd import export_usd
+
+    plan = _plan_from(args, "usd")
+    out = args.out or (args.path / "scene.usdc" if args.path else Path(f"{args.scene}_seed{args.seed}.usdc"))
+    print(export_usd(plan.scene, plan.path, out))
     return 0
 
 
@@ -137,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     command = argv.pop(0) if argv and argv[0] in SUBCOMMANDS else "render"
     try:
         return {"render": _render, "scenes": _scenes, "validate": _validate, "inspect": _inspect,
-                "export": _export}[command](argv)
+                "export": _export, "usd": _usd}[command](argv)
     except DrRenderError as exc:
         print(f"dr-render: error: {exc}", file=sys.stderr)
         return 2
