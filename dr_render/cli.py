@@ -20,7 +20,7 @@ def _render_parser() -> argparse.ArgumentParser:
                     "Other commands: `dr-render scenes`, `dr-render validate DIR`, `dr-render inspect`, "
                     "`dr-render export`, `dr-render usd`.",
     )
-    p.add_argument("--scene", required=True, help="scene name (see `dr-render scenes`)")
+    p.add_argument("--scene", required=True, help="scene name (see `dr-render scenes`); with --replica-root, any name")
     p.add_argument("--seed", type=int, required=True, help="sequence seed: layout, cast, motion, camera path")
     p.add_argument("--out", type=Path, help="output folder (default: out/<scene>_seed<seed>_<preset>)")
     p.add_argument("--preset", choices=sorted(PRESETS), default="preview",
@@ -33,6 +33,8 @@ def _render_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=0, help="CPU threads (0: all cores)")
     p.add_argument("--trajectory", help="camera path preset in trajectories/ (default: auto, chosen by seed)")
     p.add_argument("--actors", type=int, help="number of actors (default: sampled from the scene spec)")
+    p.add_argument("--replica-root", type=Path, help="film inside your own Replica scan: the folder holding its "
+                   "mesh.ply (and habitat/mesh_semantic.ply for instance ids)")
     p.add_argument("--no-denoise", action="store_true", help="keep the raw path-traced RGB")
     p.add_argument("--multiview", action="store_true", help="render both views in one call (same ground truth)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -51,7 +53,7 @@ def _render(argv: list[str]) -> int:
     from .pipeline import plan_sequence, render_sequence
 
     out = args.out or Path("out") / f"{args.scene}_seed{args.seed}_{args.preset}"
-    plan = plan_sequence(args.scene, args.seed, settings, n_actors=args.actors)
+    plan = plan_sequence(args.scene, args.seed, settings, n_actors=args.actors, replica_root=args.replica_root)
     report = render_sequence(plan, settings, out, progress=not args.quiet)
     total = report.frames_rendered + report.frames_skipped
     per_frame = report.wall_seconds / report.frames_rendered if report.frames_rendered else 0.0
@@ -89,6 +91,7 @@ def _plan_parser(prog: str, description: str) -> argparse.ArgumentParser:
     p.add_argument("--frames", type=int)
     p.add_argument("--trajectory", help="camera path preset (default: auto)")
     p.add_argument("--actors", type=int)
+    p.add_argument("--replica-root", type=Path, help="plan inside your own Replica scan (see dr-render --help)")
     return p
 
 
@@ -99,7 +102,7 @@ def _plan_from(args, command: str):
         return plan_from_metadata(args.path)
     if args.scene is not None and args.seed is not None:
         settings = settings_for(args.preset, n_frames=args.frames, trajectory=args.trajectory)
-        return plan_sequence(args.scene, args.seed, settings, n_actors=args.actors)
+        return plan_sequence(args.scene, args.seed, settings, n_actors=args.actors, replica_root=args.replica_root)
     raise DrRenderError(f"{command} needs a sequence folder, or --scene and --seed")
 
 

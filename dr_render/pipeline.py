@@ -21,7 +21,7 @@ from tqdm import tqdm
 from . import __version__
 from .annotations import SEMANTIC_CLASSES, ViewGeometry, complete_view, semantic_lut, track_annotations
 from .geometry import occlusion_mask
-from .assembly import assemble, scene_digest
+from .assembly import assemble, assemble_replica, scene_digest
 from .assembly.types import AssembledScene
 from .cameras import VIEWS, StereoCameraPath, invert_rigid, other_view, unproject
 from .errors import DrRenderError
@@ -56,11 +56,19 @@ class RenderReport:
     wall_seconds: float
 
 
-def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors: int | None = None) -> SequencePlan:
-    spec = load_spec(scene_name)
-    scene = assemble(spec, seed, settings.n_frames, settings.fps, n_actors=n_actors)
+def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors: int | None = None,
+                  replica_root: str | Path | None = None) -> SequencePlan:
+    """The scene ``scene_name`` assembled for ``seed`` (or, with ``replica_root``, the user's
+    Replica scan in that folder), its actors and camera path."""
+    if replica_root is not None:
+        scene = assemble_replica(Path(replica_root).resolve(), scene_name, seed, settings.n_frames, settings.fps, n_actors)
+    else:
+        scene = assemble(load_spec(scene_name), seed, settings.n_frames, settings.fps, n_actors=n_actors)
     path, camera_params = sample_rig_path(scene, seed, settings.width, settings.height, settings.trajectory)
-    return SequencePlan(scene, path, {"scene": scene.params, "camera": camera_params, "n_actors": len(scene.actors)})
+    sampled = {"scene": scene.params, "camera": camera_params, "n_actors": len(scene.actors)}
+    if replica_root is not None:
+        sampled["replica_root"] = str(Path(replica_root).resolve())
+    return SequencePlan(scene, path, sampled)
 
 
 def plan_from_metadata(root: str | Path) -> SequencePlan:
@@ -71,7 +79,8 @@ def plan_from_metadata(root: str | Path) -> SequencePlan:
         raise DrRenderError(f"{root} holds no dr-render sequence (no metadata.json)")
     meta = json.loads(meta_path.read_text())
     settings = RenderSettings(**meta["settings"])
-    plan = plan_sequence(meta["scene"], meta["seed"], settings, n_actors=meta["sampled"]["n_actors"])
+    plan = plan_sequence(meta["scene"], meta["seed"], settings, n_actors=meta["sampled"]["n_actors"],
+                         replica_root=meta["sampled"].get("replica_root"))
     if _identity(plan, settings) != meta["identity"]:
         raise DrRenderError(f"{root} was rendered by another version of dr-render: its scene or camera path can no "
                             "longer be re-planned from the metadata")

@@ -59,6 +59,25 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
     )
 
 
+def assemble_replica(root, name: str, seed: int, n_frames: int, fps: float, n_actors: int | None = None) -> AssembledScene:
+    """A scene from the user's Replica scan at ``root`` with our actors (assembly/replica.py)."""
+    from .replica import read_replica
+
+    objects, materials, occupancy, (width, depth, height), asset = read_replica(root)
+    cast_rng = rng_for(seed, "cast")
+    sampled_count = int(cast_rng.integers(1, 3))
+    count = sampled_count if n_actors is None else n_actors
+    actors, actor_materials, actor_params = place_people(occupancy, count, frame_times(n_frames, fps), len(objects) + 1,
+                                                         cast_rng)
+    return AssembledScene(
+        name=name, seed=seed, n_frames=n_frames, fps=fps, materials={**materials, **actor_materials},
+        objects=tuple(objects), actors=tuple(actors), lights=(), world_color=(0.0, 0.0, 0.0), world_strength=0.0,
+        occupancy=occupancy, room_bounds=((0.0, 0.0, 0.0), (width, depth, height)), assets=(asset, GENERATED_ASSET),
+        params={"room": {"replica_root": str(root), "width_m": width, "depth_m": depth, "height_m": height},
+                "actors": actor_params},
+    )
+
+
 def scene_digest(scene: AssembledScene) -> str:
     """Content hash of everything that reaches the renderer, to prove determinism."""
     h = hashlib.sha256()

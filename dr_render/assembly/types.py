@@ -9,7 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MATERIAL_KINDS = ("paint", "wood", "tile", "fabric", "metal", "plastic", "skin", "emissive", "plain", "image")
+MATERIAL_KINDS = ("paint", "wood", "tile", "fabric", "metal", "plastic", "skin", "emissive", "plain", "image",
+                  "vertex_color")
 
 
 @dataclass(frozen=True)
@@ -26,7 +27,9 @@ class Material:
     (plank width, tile size, weave or mottling size); textures are pinned to each
     surface's rest position, so they move with the surface and flow can be checked
     photometrically. ``plain`` is one flat colour and ``image`` an image texture mapped
-    through the mesh's UVs (both for catalogue models, which come with their own)."""
+    through the mesh's UVs (both for catalogue models, which come with their own);
+    ``vertex_color`` shows the mesh's per-vertex colours as emission (scans, whose colours
+    already hold their lighting)."""
 
     name: str
     kind: str
@@ -61,6 +64,7 @@ class Mesh:
     smooth: bool = False
     uv: np.ndarray | None = None  # (V, 2)
     sharp_angle_deg: float | None = None  # smooth shading, but edges sharper than this stay crisp
+    colors: np.ndarray | None = None  # (V, 3) linear RGB per vertex, for vertex_color materials
 
     def __post_init__(self) -> None:
         if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
@@ -71,6 +75,8 @@ class Mesh:
             raise ValueError("faces index vertices that do not exist")
         if self.face_material.shape != (len(self.faces),):
             raise ValueError("face_material needs one entry per face")
+        if self.colors is not None and self.colors.shape != (len(self.vertices), 3):
+            raise ValueError(f"colors must be (V, 3) with V = {len(self.vertices)}, got {self.colors.shape}")
         if self.uv is not None and self.uv.shape != (len(self.vertices), 2):
             raise ValueError(f"uv must be (V, 2) with V = {len(self.vertices)}, got {self.uv.shape}")
 

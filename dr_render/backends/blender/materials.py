@@ -14,6 +14,7 @@ from pathlib import Path
 from ...assembly.types import Material, TextureRef
 
 REST_ATTRIBUTE = "rest_position"
+COLOR_ATTRIBUTE = "vertex_color"
 # Per-vertex world positions of the same surface point one frame later / earlier, written
 # into AOVs of the single-sample ground-truth layer (scene flow and occlusion come from them).
 NEXT_ATTRIBUTE, PREV_ATTRIBUTE = "next_position", "prev_position"
@@ -115,6 +116,14 @@ def build_material(bpy, material: Material):
     bsdf.inputs["Metallic"].default_value = material.metallic
     if material.kind == "plain":
         bsdf.inputs["Base Color"].default_value = (*material.base_color, 1.0)
+        return mat
+    if material.kind == "vertex_color":
+        attr = nodes.new("ShaderNodeAttribute")
+        attr.attribute_type = "GEOMETRY"
+        attr.attribute_name = COLOR_ATTRIBUTE
+        bsdf.inputs["Base Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+        links.new(attr.outputs["Color"], bsdf.inputs["Emission Color"])
+        bsdf.inputs["Emission Strength"].default_value = 1.0
         return mat
     if material.kind == "image":
         texture = nodes.new("ShaderNodeTexImage")

@@ -13,7 +13,7 @@ import numpy as np
 
 from ...assembly.types import Actor, AssembledScene, Light, Mesh
 from ...cameras import VIEWS, StereoCameraPath, opencv_to_blender
-from .materials import NEXT_ATTRIBUTE, PREV_ATTRIBUTE, REST_ATTRIBUTE, build_material
+from .materials import COLOR_ATTRIBUTE, NEXT_ATTRIBUTE, PREV_ATTRIBUTE, REST_ATTRIBUTE, build_material
 
 FRAME_OFFSET = 1
 SENSOR_WIDTH_MM = 36.0
@@ -28,6 +28,9 @@ def _mesh_data(bpy, name: str, mesh: Mesh, rest: np.ndarray, positions: np.ndarr
     for name, values in ((REST_ATTRIBUTE, rest), (NEXT_ATTRIBUTE, positions), (PREV_ATTRIBUTE, positions)):
         attr = data.attributes.new(name, "FLOAT_VECTOR", "POINT")
         attr.data.foreach_set("vector", values.astype(np.float32).ravel())
+    if mesh.colors is not None:
+        colors = data.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
+        colors.data.foreach_set("color", np.column_stack([mesh.colors, np.ones(len(mesh.colors))]).astype(np.float32).ravel())
     if mesh.uv is not None:
         layer = data.uv_layers.new(name="UVMap")
         loop_vertices = np.empty(len(data.loops), np.int32)

@@ -1,0 +1,134 @@
+"""Bring your own Replica: a scene from the user's copy of a Replica scan, with our actors,
+camera paths and outputs (never redistributed, never a default).
+
+Read: ``mesh.ply`` (binary little-endian quads, Z up, metres, 8-bit sRGB vertex colours);
+when present ``habitat/mesh_semantic.ply`` (per-face ``object_id``; matched to the faces of
+``mesh.ply`` by their centroids) and ``habitat/info_semantic.json`` (class of each object).
+The scan is moved so its floor is z = 0 and its footprint starts at the origin; every object
+becomes an instance (named <class>_<object id>; ids counted from 1, 0 stays "no surface"); the colours, which carry the
+captured lighting, are shown as emission, so the room lights the actors as it was lit.
+The free floor is where the scan has floor and nothing between 0.1 and 1.9 m above it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..errors import DrRenderError
+from .types import AssetRecord, Material, Mesh, OccupancyGrid, StaticObject
+
+OCCUPANCY_CELL_M = 0.05
+CATEGORY_OF_CLASS = {"wall": "wall", "floor": "floor", "rug": "floor", "ceiling": "ceiling", "window": "window",
+                     "door": "door", "sofa": "sofa", "couch": "sofa", "table": "table", "chair": "chair",
+                     "shelf": "shelf", "cabinet": "cabinet", "bed": "bed", "desk": "desk", "lamp": "lamp",
+                     "plant": "plant"}
+SCAN_MATERIAL = "replica_scan"
+
+
+class ReplicaError(DrRenderError):
+    pass
+
+
+def _read_ply(path: Path):
+    from plyfile import PlyData
+
+    try:
+        return PlyData.read(str(path))
+    except Exception as exc:  # plyfile raises several types for malformed files
+        raise ReplicaError(f"{path}: not a readable PLY file ({exc})") from exc
+
+
+def _faces(ply, path: Path) -> np.ndarray:
+    """Triangles (F, 3) of a PLY's polygon faces (Replica's quads are split along 0-2)."""
+    faces = ply["face"]
+    name = next((n for n in ("vertex_indices", "vertex_index") if n in faces.data.dtype.names), None)
+    if name is None:
+        raise ReplicaError(f"{path}: faces have no vertex_indices")
+    polygons = faces.data[name]
+    tris = [(p[0], p[k], p[k + 1]) for p in polygons for k in range(1, len(p) - 1)]
+    owner = np.array([i for i, p in enumerate(polygons) for _ in range(len(p) - 2)], np.int64)
+    return np.asarray(tris, np.int64).reshape(-1, 3), owner
+
+
+def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _semantics(root: Path, vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+    """Object id per triangle (-1 where unknown) and the class name of each object id."""
+    sem_path = root / "habitat" / "mesh_semantic.ply"
+    if not sem_path.is_file():
+        return np.full(len(faces), -1, np.int64), {}
+    ply = _read_ply(sem_path)
+    v = ply["vertex"].data
+    sem_vertices = np.column_stack([v["x"], v["y"], v["z"]]).astype(float)
+    sem_faces, owner = _faces(ply, sem_path)
+    if "object_id" not in ply["face"].data.dtype.names:
+        raise ReplicaError(f"{sem_path}: faces have no object_id")
+    object_id = np.asarray(ply["face"].data["object_id"], np.int64)[owner]
+    key = lambda verts, tris: [tuple(k) for k in np.round(verts[tris].mean(axis=1) * 1000).astype(np.int64)]  # noqa: E731
+    lookup = dict(zip(key(sem_vertices, sem_faces), object_id))
+    ids = np.array([lookup.get(k, -1) for k in key(vertices, faces)], np.int64)
+    classes: dict[int, str] = {}
+    info = root / "habitat" / "info_semantic.json"
+    if info.is_file():
+        data = json.loads(info.read_text())
+        classes = {int(o["id"]): str(o.get("class_name", "other")) for o in data.get("objects", [])}
+    return ids, classes
+
+
+def _occupancy(vertices: np.ndarray, width: float, depth: float) -> OccupancyGrid:
+    cols, rows = int(np.ceil(width / OCCUPANCY_CELL_M)) + 1, int(np.ceil(depth / OCCUPANCY_CELL_M)) + 1
+    c = np.clip((vertices[:, 0] / OCCUPANCY_CELL_M).astype(int), 0, cols - 1)
+    r = np.clip((vertices[:, 1] / OCCUPANCY_CELL_M).astype(int), 0, rows - 1)
+    floor, blocked = np.zeros((rows, cols), bool), np.zeros((rows, cols), bool)
+    z = vertices[:, 2]
+    floor[r[z < 0.05], c[z < 0.05]] = True
+    obstacle = (z > 0.1) & (z < 1.9)
+    blocked[r[obstacle], c[obstacle]] = True
+    floor = cv2.morphologyEx(floor.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)) > 0  # scan holes
+    free = (floor & ~blocked).astype(np.uint8)
+    free[0, :] = free[-1, :] = free[:, 0] = free[:, -1] = 0
+    clearance = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * OCCUPANCY_CELL_M
+    clearance = np.maximum(clearance - OCCUPANCY_CELL_M / 2, 0.0) * (free > 0)
+    return OccupancyGrid((0.0, 0.0), OCCUPANCY_CELL_M, clearance.astype(np.float32))
+
+
+def read_replica(root: str | Path):
+    """(objects, materials, occupancy, size (w, d, h), assets) of the Replica scan at ``root``."""
+    root = Path(root)
+    mesh_path = root / "mesh.ply"
+    if not mesh_path.is_file():
+        raise ReplicaError(f"{root} is not a Replica scene folder: it has no mesh.ply (expected <replica>/<scene>/mesh.ply)")
+    ply = _read_ply(mesh_path)
+    v = ply["vertex"].data
+    names = v.dtype.names
+    if not {"x", "y", "z"} <= set(names):
+        raise ReplicaError(f"{mesh_path}: vertices have no x, y, z")
+    vertices = np.column_stack([v["x"], v["y"], v["z"]]).astype(float)
+    if {"red", "green", "blue"} <= set(names):
+        colors = _srgb_to_linear(np.column_stack([v["red"], v["green"], v["blue"]]).astype(float) / 255.0)
+    else:
+        colors = np.full((len(vertices), 3), 0.5)
+    faces, _ = _faces(ply, mesh_path)
+    ids, classes = _semantics(root, vertices, faces)
+    floor_z = float(np.percentile(vertices[:, 2], 1.0))
+    vertices = vertices - [vertices[:, 0].min(), vertices[:, 1].min(), floor_z]
+    size = tuple(float(s) for s in vertices.max(axis=0))
+    objects = []
+    for k, object_id in enumerate(np.unique(ids)):
+        tris = faces[ids == object_id]
+        used, local = np.unique(tris, return_inverse=True)
+        class_name = classes.get(int(object_id), "scan" if object_id < 0 else "other")
+        category = CATEGORY_OF_CLASS.get(class_name, "other")
+        mesh = Mesh(vertices[used], local.reshape(-1, 3), np.zeros(len(tris), np.int64), colors=colors[used])
+        objects.append(StaticObject(f"{class_name}_{object_id}" if object_id >= 0 else "scan", category, k + 1, mesh,
+                                    (SCAN_MATERIAL,)))
+    material = Material(SCAN_MATERIAL, "vertex_color", (1.0, 1.0, 1.0), (1.0, 1.0, 1.0), 1.0)
+    asset = AssetRecord(f"Replica scene {root.name}", str(root), "Replica research licence (the user's own copy; "
+                        "not redistributable)", "Straub et al., The Replica Dataset, 2019")
+    return objects, {SCAN_MATERIAL: material}, _occupancy(vertices, size[0], size[1]), size, asset
