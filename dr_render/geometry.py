@@ -138,8 +138,9 @@ def splat_visibility(points_target_cam: np.ndarray, K: np.ndarray, shape: tuple[
     with np.errstate(divide="ignore", invalid="ignore"):
         u = np.rint(K[0, 0] * points_target_cam[..., 0] / z + K[0, 2])
         v = np.rint(K[1, 1] * points_target_cam[..., 1] / z + K[1, 2])
-    inside = valid_source & (z > 0) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
-    flat = np.where(inside, v * width + u, 0).astype(np.int64)
+    with np.errstate(invalid="ignore"):
+        inside = valid_source & (z > 0) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
+        flat = np.where(inside, v * width + u, 0).astype(np.int64)
     zbuf = np.full(height * width, np.inf)
     np.minimum.at(zbuf, flat[inside], z[inside])
     step = np.zeros(z.shape)

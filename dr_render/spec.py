@@ -33,6 +33,16 @@ Range = tuple[float, float]
 
 
 @dataclass(frozen=True)
+class AnnexSpec:
+    """A second room beside the main one, through a doorway in the main room's east wall."""
+
+    probability: float
+    width_m: Range
+    depth_m: Range
+    furniture: dict[str, tuple[int, int]]
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     name: str
     kind: str
@@ -48,6 +58,7 @@ class SceneSpec:
     windows: tuple[int, int] = (1, 2)
     doors: tuple[int, int] = (1, 1)
     hdris: tuple[str, ...] = HDRIS
+    annex: AnnexSpec | None = None
 
 
 def _range(table: dict, key: str, where: str) -> Range:
@@ -68,7 +79,7 @@ def _check_keys(table: dict, allowed: set[str], where: str) -> None:
 
 def parse_spec(data: dict, where: str) -> SceneSpec:
     _check_keys(data, {"name", "kind", "description", "room", "style", "furniture", "lights", "actors", "windows",
-                       "doors"}, where)
+                       "doors", "annex"}, where)
     room, style, furniture = data.get("room", {}), data.get("style", {}), data.get("furniture", {})
     _check_keys(room, {"width_m", "depth_m", "height_m"}, f"{where} [room]")
     _check_keys(style, {"wall_colors", "floor", "hdri"}, f"{where} [style]")
@@ -83,11 +94,18 @@ def parse_spec(data: dict, where: str) -> SceneSpec:
     colors = tuple(tuple(float(c) for c in rgb) for rgb in style.get("wall_colors", [[0.8, 0.8, 0.78]]))
     if not colors or any(len(rgb) != 3 or not all(0 <= c <= 1 for c in rgb) for rgb in colors):
         raise SpecError(f"{where}: [style] wall_colors must be a list of linear RGB triples in [0, 1]")
-    counts = {}
-    for kind, value in furniture.items():
-        if not (isinstance(value, list) and len(value) == 2 and 0 <= value[0] <= value[1]):
-            raise SpecError(f"{where}: [furniture] {kind} must be a [min, max] count")
-        counts[kind] = (int(value[0]), int(value[1]))
+    counts = _counts(furniture, f"{where} [furniture]")
+    annex = None
+    if "annex" in data:
+        table = data["annex"]
+        _check_keys(table, {"probability", "width_m", "depth_m", "furniture"}, f"{where} [annex]")
+        probability = table.get("probability", 1.0)
+        if not isinstance(probability, (int, float)) or not 0 <= probability <= 1:
+            raise SpecError(f"{where}: [annex] probability must be in [0, 1]")
+        _check_keys(table.get("furniture", {}), set(FURNITURE_KINDS), f"{where} [annex.furniture]")
+        annex = AnnexSpec(float(probability), _range(table, "width_m", f"{where} [annex]"),
+                          _range(table, "depth_m", f"{where} [annex]"),
+                          _counts(table.get("furniture", {}), f"{where} [annex.furniture]"))
     lights = data.get("lights", [1, 2])
     actors = data.get("actors", [1, 2])
     windows = data.get("windows", [1, 2])
@@ -110,7 +128,17 @@ def parse_spec(data: dict, where: str) -> SceneSpec:
         windows=(int(windows[0]), int(windows[1])),
         doors=(int(doors[0]), int(doors[1])),
         hdris=hdris,
+        annex=annex,
     )
+
+
+def _counts(table: dict, where: str) -> dict[str, tuple[int, int]]:
+    counts = {}
+    for kind, value in table.items():
+        if not (isinstance(value, list) and len(value) == 2 and 0 <= value[0] <= value[1]):
+            raise SpecError(f"{where}: {kind} must be a [min, max] count")
+        counts[kind] = (int(value[0]), int(value[1]))
+    return counts
 
 
 def known_scenes(scenes_dir: Path = SCENES_DIR) -> list[str]:

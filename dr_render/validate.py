@@ -220,7 +220,8 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
 def _depth_shift(depth_dst: np.ndarray, uv: np.ndarray, z_pred: np.ndarray, keep: np.ndarray) -> tuple[float, int]:
     """Least-squares horizontal shift s (px) such that the destination view shows the
     projected points at ``uv + (s, 0)``, from inverse depth (affine on planes, so bilinear
-    sampling is exact there); also the number of pixels that constrain it."""
+    sampling is exact there), refined by three Gauss-Newton steps so that curved surfaces
+    do not bias it; also the number of pixels that constrain it."""
     inv = np.where(depth_dst > 0, 1.0 / np.where(depth_dst > 0, depth_dst, 1.0), 0.0).astype(np.float32)
     grad_x = cv2.Sobel(inv, cv2.CV_32F, 1, 0, ksize=1) / 2.0  # central difference
     map_x, map_y = uv[..., 0].astype(np.float32), uv[..., 1].astype(np.float32)
@@ -229,11 +230,17 @@ def _depth_shift(depth_dst: np.ndarray, uv: np.ndarray, z_pred: np.ndarray, keep
     smooth_dst = ~depth_edges(depth_dst, radius_px=2)
     keep = keep & (cv2.remap(smooth_dst.astype(np.uint8), map_x, map_y, cv2.INTER_NEAREST) > 0)
     keep &= np.abs(g) > 1e-4 * np.abs(sampled)  # slanted surfaces only: fronto-parallel ones carry no shift
-    residual = sampled - 1.0 / z_pred
-    keep &= np.abs(residual) < 0.01 * sampled  # occluded in the destination view: another surface
+    with np.errstate(divide="ignore", invalid="ignore"):
+        target = 1.0 / z_pred
+    keep &= np.abs(sampled - target) < 0.01 * sampled  # occluded in the destination view: another surface
     if keep.sum() < MIN_PIXELS:
         return 0.0, 0
-    return float(-np.sum(residual[keep] * g[keep]) / np.sum(g[keep] ** 2)), int(keep.sum())
+    shift = 0.0
+    for _ in range(3):
+        sampled = cv2.remap(inv, map_x + np.float32(shift), map_y, cv2.INTER_LINEAR)[keep]
+        g = cv2.remap(grad_x, map_x + np.float32(shift), map_y, cv2.INTER_LINEAR)[keep]
+        shift -= float(np.sum((sampled - target[keep]) * g) / np.sum(g**2))
+    return shift, int(keep.sum())
 
 
 def _plane_shift(seq: Sequence, view: str, frame: int) -> tuple[np.ndarray, float, int]:

@@ -54,10 +54,13 @@ def test_cli_writes_every_documented_file(cli_sequence):
                 if array.dtype.kind == "f":
                     assert np.isfinite(array).all(), kind
             depth = seq.load(view, "depth", frame)
-            assert (depth > 0).all(), "a closed room leaves no pixel without a surface"
-            assert np.allclose(seq.load(view, "disparity", frame), seq.K[0, 0] * seq.baseline_m / depth, rtol=1e-5)
             ids = seq.load(view, "instance", frame)
-            assert set(np.unique(ids)) <= set(table)
+            # Only the sky through a window has no surface: depth 0 exactly where the id is 0.
+            assert np.array_equal(depth > 0, ids > 0), "depth and ids disagree on where a surface is"
+            disparity = seq.load(view, "disparity", frame)
+            assert np.allclose(disparity[depth > 0], seq.K[0, 0] * seq.baseline_m / depth[depth > 0], rtol=1e-5)
+            assert (disparity[depth == 0] == 0).all()
+            assert set(np.unique(ids)) <= set(table) | {0}  # 0: the sky through a window
             assert np.array_equal(seq.load(view, "mask", frame), np.isin(ids, sorted(actor_ids)))
     assert any(seq.load(v, "mask", f).any() for v in ("left", "right") for f in range(3)), "the actor is never seen"
     cams = seq.cameras

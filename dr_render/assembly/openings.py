@@ -4,7 +4,8 @@ Walls are numbered 0: y = 0 (south), 1: x = width (east), 2: y = depth (north), 
 (west). A position on a wall is (u along it, n inward from its interior face, z up); the
 interior faces stay planes, so validation can keep using them. Windows are open (frame and
 mullions, no pane: glass would make depth and flow ambiguous) and show the environment map;
-doors are closed leaves in a frame, standing 2 cm proud of the wall.
+doors are closed leaves in a frame, standing 2 cm proud of the wall; doorways are open
+holes down to the floor into a neighbouring room.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ MARGIN_M = 0.3  # from the corners and between openings
 @dataclass(frozen=True)
 class Opening:
     wall: int
-    kind: str  # "window" or "door"
+    kind: str  # "window", "door" or "doorway"
     u0: float
     u1: float
     z0: float
@@ -55,13 +56,14 @@ def footprint(wall: int, u, n, width: float, depth: float) -> np.ndarray:
 
 
 def sample_openings(rng: np.random.Generator, width: float, depth: float, height: float,
-                    n_windows: int, n_doors: int) -> list[Opening]:
+                    n_windows: int, n_doors: int, walls: tuple[int, ...] = (0, 1, 2, 3),
+                    taken: tuple[Opening, ...] = ()) -> list[Opening]:
     """Doors first (so a window never takes the only free stretch of wall), each on a random
-    wall where it fits beside the openings already there."""
-    out: list[Opening] = []
+    one of ``walls`` where it fits beside the openings already there (``taken`` included)."""
+    out: list[Opening] = list(taken)
     for kind in ["door"] * n_doors + ["window"] * n_windows:
         for _ in range(20):
-            wall = int(rng.integers(4))
+            wall = int(walls[int(rng.integers(len(walls)))])
             length = wall_length(wall, width, depth)
             if kind == "door":
                 w, z0, z1 = rng.uniform(0.8, 0.9), 0.0, min(rng.uniform(2.0, 2.1), height - 0.2)
@@ -74,23 +76,23 @@ def sample_openings(rng: np.random.Generator, width: float, depth: float, height
             if all(o.wall != wall or u0 + w + MARGIN_M < o.u0 or o.u1 + MARGIN_M < u0 for o in out):
                 out.append(Opening(wall, kind, float(u0), float(u0 + w), float(z0), float(z1)))
                 break
-    return out
+    return out[len(taken):]
 
 
 def wall_with_windows(wall: int, width: float, depth: float, height: float, thickness: float,
-                      openings: list[Opening]) -> Mesh:
-    """The wall slab with a hole for each of its windows (doors are closed: no hole)."""
+                      openings: list[Opening], u_span: tuple[float, float] | None = None) -> Mesh:
+    """The wall slab (over ``u_span``; by default the wall's length, corners included for the
+    south and north walls) with a hole for each window and doorway (doors are closed: no hole)."""
     t = thickness
-    u_lo, u_hi = (-t, width + t) if wall in (0, 2) else (0.0, depth)
-    holes = sorted((o for o in openings if o.wall == wall and o.kind == "window"), key=lambda o: o.u0)
-    parts, u = [], u_lo
+    u_lo, u_hi = u_span or ((-t, width + t) if wall in (0, 2) else (0.0, depth))
+    holes = sorted((o for o in openings if o.wall == wall and o.kind in ("window", "doorway")), key=lambda o: o.u0)
+    pieces, u = [], u_lo
     for o in holes:
-        parts.append(wall_box(wall, (u, o.u0), (-t, 0.0), (0.0, height), width, depth))
-        parts.append(wall_box(wall, (o.u0, o.u1), (-t, 0.0), (0.0, o.z0), width, depth))
-        parts.append(wall_box(wall, (o.u0, o.u1), (-t, 0.0), (o.z1, height), width, depth))
+        pieces += [((u, o.u0), (0.0, height)), ((o.u0, o.u1), (0.0, o.z0)), ((o.u0, o.u1), (o.z1, height))]
         u = o.u1
-    parts.append(wall_box(wall, (u, u_hi), (-t, 0.0), (0.0, height), width, depth))
-    return meshes.merge(parts)
+    pieces.append(((u, u_hi), (0.0, height)))
+    return meshes.merge([wall_box(wall, us, (-t, 0.0), zs, width, depth) for us, zs in pieces
+                         if us[1] - us[0] > 1e-6 and zs[1] - zs[0] > 1e-6])
 
 
 def window_frame(o: Opening, width: float, depth: float, thickness: float) -> Mesh:
@@ -117,5 +119,19 @@ def door(o: Opening, width: float, depth: float) -> Mesh:
 
 def keep_clear(o: Opening, width: float, depth: float) -> np.ndarray:
     """Floor in front of an opening where no furniture may stand (doors need a way through)."""
-    reach = 0.9 if o.kind == "door" else 0.45
+    reach = 0.45 if o.kind == "window" else 0.9
     return footprint(o.wall, (o.u0 - 0.1, o.u1 + 0.1), (0.0, reach), width, depth)
+
+
+def skirting(width: float, depth: float, openings: list[Opening], walls: tuple[int, ...] = (0, 1, 2, 3),
+             height: float = 0.08, thickness: float = 0.015) -> Mesh:
+    """Skirting boards along ``walls``, broken where a doorway reaches the floor."""
+    parts = []
+    for wall in walls:
+        length = wall_length(wall, width, depth)
+        lo, hi = (0.0, length) if wall in (0, 2) else (thickness, length - thickness)
+        cuts = sorted((o.u0, o.u1) for o in openings if o.wall == wall and o.kind == "doorway")
+        for start, end in zip([lo] + [c[1] for c in cuts], [c[0] for c in cuts] + [hi]):
+            if end - start > 1e-3:
+                parts.append(wall_box(wall, (start, end), (0.0, thickness), (0.0, height), width, depth))
+    return meshes.merge(parts)

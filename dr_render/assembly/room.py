@@ -1,8 +1,9 @@
-"""A furnished, lit room from a spec and a random stream.
+"""A furnished, lit floor plan from a spec and a random stream.
 
-The interior spans x in [0, width], y in [0, depth], z in [0, height]; walls, floor and
-ceiling are slabs outside it. Furniture stands on the floor, wall pieces with their back
-to a wall, with no two footprints overlapping.
+The main room's interior spans x in [0, width], y in [0, depth], z in [0, height]; an annex
+(when the spec has one and the seed draws it) lies east of it, beyond the shared wall, joined
+by a doorway. Walls, floors and ceilings are slabs outside the interiors. Furniture stands on
+the floor, wall pieces with their back to a wall, with no two footprints overlapping.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from ..spec import SceneSpec
 from . import meshes
 from .catalog import entries_for
 from .furniture import WALL_KINDS, FurniturePiece, build_piece, catalog_piece
-from .openings import Opening, door, keep_clear, sample_openings, wall_with_windows, window_frame
+from .openings import MARGIN_M, Opening, door, keep_clear, sample_openings, skirting, wall_with_windows, window_frame
 from .types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject
 
 WALL_THICKNESS_M = 0.12
@@ -80,25 +81,66 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> dict[str, Material]
 WALL_NAMES = ("wall_south", "wall_east", "wall_north", "wall_west")  # openings.py's wall numbers
 
 
-def _shell(width: float, depth: float, height: float, holes: list[Opening]) -> list[tuple[str, str, Mesh, tuple[str, ...]]]:
-    t = WALL_THICKNESS_M
+@dataclass(frozen=True)
+class RoomBox:
+    """One room of the floor plan: interior x in [x0, x0 + width], y in [0, depth]."""
+
+    prefix: str  # "" for the main room, "annex_" for the second
+    x0: float
+    width: float
+    depth: float
+    walls: tuple[int, ...]  # the walls it builds (the annex shares the main room's east wall)
+    holes: tuple[Opening, ...]
+
+
+def _shift(mesh: Mesh, dx: float) -> Mesh:
+    return Mesh(mesh.vertices + [dx, 0.0, 0.0], mesh.faces, mesh.face_material, mesh.smooth, mesh.uv, mesh.sharp_angle_deg)
+
+
+def _shell(room: RoomBox, height: float) -> list[tuple[str, str, Mesh, tuple[str, ...]]]:
+    """Floor, ceiling, walls with their openings, skirting, window frames and doors of one room."""
+    t, w, d, p = WALL_THICKNESS_M, room.width, room.depth, room.prefix
+    x_lo = -t if 3 in room.walls else 0.0  # an annex's slabs start where the shared wall ends
     parts = [
-        ("floor", "floor", meshes.box([-t, -t, -t], [width + t, depth + t, 0.0]), ("floor",)),
-        ("ceiling", "ceiling", meshes.box([-t, -t, height], [width + t, depth + t, height + t]), ("ceiling_paint",)),
+        (f"{p}floor", "floor", meshes.box([x_lo, -t, -t], [w + t, d + t, 0.0]), ("floor",)),
+        (f"{p}ceiling", "ceiling", meshes.box([x_lo, -t, height], [w + t, d + t, height + t]), ("ceiling_paint",)),
     ]
-    parts += [(name, "wall", wall_with_windows(wall, width, depth, height, t, holes), ("wall_paint",))
-              for wall, name in enumerate(WALL_NAMES)]
-    s, k = 0.08, 0.015  # skirting height and depth
-    skirting = meshes.merge([
-        meshes.box([0, 0, 0], [width, k, s]), meshes.box([0, depth - k, 0], [width, depth, s]),
-        meshes.box([0, k, 0], [k, depth - k, s]), meshes.box([width - k, k, 0], [width, depth - k, s]),
-    ])
-    parts.append(("skirting", "wall", skirting, ("skirting",)))
+    span = None if 3 in room.walls else (0.0, w + t)
+    holes = list(room.holes)
+    for wall in room.walls:
+        slab = wall_with_windows(wall, w, d, height, t, holes, span if wall in (0, 2) else None)
+        face, rest = _split_interior_face(slab, wall, w, d)
+        parts.append((f"{p}{WALL_NAMES[wall]}", "wall", face, ("wall_paint",)))
+        if len(rest.faces):  # reveals of openings, ends and outer face: not on the wall's plane
+            parts.append((f"{p}{WALL_NAMES[wall]}_reveals", "wall", rest, ("wall_paint",)))
+    parts.append((f"{p}skirting", "wall", skirting(w, d, holes, (0, 1, 2, 3)), ("skirting",)))
     for k, o in enumerate(x for x in holes if x.kind == "window"):
-        parts.append((f"window_{k + 1}", "window", window_frame(o, width, depth, t), ("window_frame",)))
+        parts.append((f"{p}window_{k + 1}", "window", window_frame(o, w, d, t), ("window_frame",)))
     for k, o in enumerate(x for x in holes if x.kind == "door"):
-        parts.append((f"door_{k + 1}", "door", door(o, width, depth), ("door_paint", "metal")))
-    return parts
+        parts.append((f"{p}door_{k + 1}", "door", door(o, w, d), ("door_paint", "metal")))
+    return [(name, category, _shift(mesh, room.x0), mats) for name, category, mesh, mats in parts]
+
+
+def _split_interior_face(mesh: Mesh, wall: int, width: float, depth: float) -> tuple[Mesh, Mesh]:
+    """(the triangles on the wall's interior plane, the others), so that every pixel of the
+    wall object lies on its reference plane."""
+    axis, value = {0: (1, 0.0), 1: (0, width), 2: (1, depth), 3: (0, 0.0)}[wall]
+    on_plane = np.all(np.abs(mesh.vertices[mesh.faces][:, :, axis] - value) < 1e-9, axis=1)
+
+    def part(mask):
+        used, local = np.unique(mesh.faces[mask], return_inverse=True)
+        return Mesh(mesh.vertices[used], local.reshape(-1, 3), mesh.face_material[mask])
+
+    return part(on_plane), part(~on_plane)
+
+
+def _planes(room: RoomBox, height: float, ids: dict[str, int]) -> list[ReferencePlane]:
+    """The interior faces of a room's shell, as planes n . X = offset."""
+    p, x0 = room.prefix, room.x0
+    faces = {f"{p}floor": ((0, 0, 1), 0.0), f"{p}ceiling": ((0, 0, 1), height), f"{p}wall_south": ((0, 1, 0), 0.0),
+             f"{p}wall_north": ((0, 1, 0), room.depth), f"{p}wall_west": ((1, 0, 0), x0),
+             f"{p}wall_east": ((1, 0, 0), x0 + room.width)}
+    return [ReferencePlane(ids[name], tuple(float(c) for c in n), float(o)) for name, (n, o) in faces.items() if name in ids]
 
 
 def _place(vertices: np.ndarray, quarter_turns: int, centre_xy) -> np.ndarray:
@@ -147,10 +189,20 @@ def _candidate(piece: FurniturePiece, width: float, depth: float, rng: np.random
     return int(rng.integers(4)), (rng.uniform(margin, width - margin), rng.uniform(margin, depth - margin))
 
 
-def _occupancy(width: float, depth: float, footprints: list[np.ndarray]) -> OccupancyGrid:
+def _occupancy(width: float, depth: float, footprints: list[np.ndarray],
+               free_rects: list[tuple[float, float, float, float]] | None = None) -> OccupancyGrid:
+    """Clearance map over [0, width] x [0, depth]: free inside ``free_rects`` (x0, y0, x1, y1;
+    by default the whole rectangle) and outside every footprint."""
     cols, rows = int(np.ceil(width / OCCUPANCY_CELL_M)), int(np.ceil(depth / OCCUPANCY_CELL_M))
-    free = np.ones((rows + 2, cols + 2), np.uint8)  # one-cell border of wall around the floor
-    free[0, :] = free[-1, :] = free[:, 0] = free[:, -1] = 0
+    free = np.zeros((rows + 2, cols + 2), np.uint8)  # one-cell border of wall around the floor
+
+    def cells(box):
+        c0, r0 = int(np.floor(box[0] / OCCUPANCY_CELL_M + 1e-9)) + 1, int(np.floor(box[1] / OCCUPANCY_CELL_M + 1e-9)) + 1
+        c1, r1 = int(np.ceil(box[2] / OCCUPANCY_CELL_M - 1e-9)) + 1, int(np.ceil(box[3] / OCCUPANCY_CELL_M - 1e-9)) + 1
+        return slice(max(r0, 1), min(r1, rows + 1)), slice(max(c0, 1), min(c1, cols + 1))
+
+    for rect in free_rects or [(0.0, 0.0, width, depth)]:
+        free[cells(rect)] = 1
     for box in footprints:
         c0, r0 = int(np.floor(box[0] / OCCUPANCY_CELL_M)) + 1, int(np.floor(box[1] / OCCUPANCY_CELL_M)) + 1
         c1, r1 = int(np.ceil(box[2] / OCCUPANCY_CELL_M)) + 1, int(np.ceil(box[3] / OCCUPANCY_CELL_M)) + 1
@@ -220,43 +272,19 @@ def _lamp_light(name: str, centre, height: float) -> Light:
     return Light(f"{name}_bulb", "POINT", (float(centre[0]), float(centre[1]), 0.85 * height), 0.04, 30.0, (1.0, 0.85, 0.65))
 
 
-def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
-    width = float(rng.uniform(*spec.width_m))
-    depth = float(rng.uniform(*spec.depth_m))
-    height = float(rng.uniform(*spec.height_m))
-    materials = _materials(spec, rng)
-    objects: list[StaticObject] = []
-
-    def add(name: str, category: str, mesh: Mesh, mats: tuple[str, ...]) -> None:
-        objects.append(StaticObject(name, category, len(objects) + 1, mesh, mats))
-
-    holes = sample_openings(rng, width, depth, height, int(rng.integers(spec.windows[0], spec.windows[1] + 1)),
-                            int(rng.integers(spec.doors[0], spec.doors[1] + 1)))
-    for name, category, mesh, mats in _shell(width, depth, height, holes):
-        add(name, category, mesh, mats)
-    # The interior faces of the shell, as planes n . X = offset.
-    faces = {"floor": ((0, 0, 1), 0.0), "ceiling": ((0, 0, 1), height), "wall_south": ((0, 1, 0), 0.0),
-             "wall_north": ((0, 1, 0), depth), "wall_west": ((1, 0, 0), 0.0), "wall_east": ((1, 0, 0), width)}
-    planes = [ReferencePlane(o.instance_id, tuple(float(c) for c in faces[o.name][0]), float(faces[o.name][1]))
-              for o in objects if o.name in faces]
-
-    # Tables first so that chairs can be placed around them; then wall pieces, big before small.
-    order = sorted(spec.furniture, key=lambda k: (k != "table", k == "chair"))
+def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.Generator, placed: dict[str, int]):
+    """Furniture of one room: [(name, piece, world mesh)], world footprints, lamp bulbs.
+    Placement works in the room's own frame; tables first so that chairs can go around them,
+    then the rest; doors, doorways and windows are kept clear."""
+    width, depth = room.width, room.depth
+    order = sorted(counts, key=lambda k: (k != "table", k == "chair"))
     footprints: list[np.ndarray] = []
-    keep_out = [keep_clear(o, width, depth) for o in holes]
+    keep_out = [keep_clear(o, width, depth) for o in room.holes]
     tables: list[np.ndarray] = []
-    placed: dict[str, int] = {}
-    assets: list[AssetRecord] = []
-    lamp_lights: list[Light] = []
-
-    def add_piece(name: str, piece: FurniturePiece, mesh: Mesh) -> None:
-        materials.update({m.name: m for m in piece.materials})
-        add(name, piece.kind, mesh, piece.roles)
-        if piece.asset is not None:
-            assets.append(piece.asset)
-
+    pieces, lamps = [], []
+    shift = np.array([room.x0, 0.0, room.x0, 0.0])
     for kind in order:
-        lo, hi = spec.furniture[kind]
+        lo, hi = counts[kind]
         for _ in range(int(rng.integers(lo, hi + 1))):
             name = f"{kind}_{placed.get(kind, 0) + 1}"
             piece = build_piece(kind, rng, name)
@@ -277,35 +305,105 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
                 tables.append(box)
             placed[kind] = placed.get(kind, 0) + 1
             m = piece.mesh
-            add_piece(name, piece, Mesh(_place(m.vertices, turns, centre), m.faces, m.face_material, m.smooth, m.uv,
-                                        m.sharp_angle_deg))
+            pieces.append((name, piece, _shift(Mesh(_place(m.vertices, turns, centre), m.faces, m.face_material, m.smooth,
+                                                    m.uv, m.sharp_angle_deg), room.x0)))
             if kind == "lamp":
-                lamp_lights.append(_lamp_light(name, centre, piece.size[2]))
+                lamps.append(_lamp_light(name, (centre[0] + room.x0, centre[1]), piece.size[2]))
             if kind in ("table", "desk", "cabinet", "nightstand"):
                 top_height = piece.top_m if piece.top_m is not None else piece.size[2]
                 props = _catalog_props(box, top_height, rng, f"prop_on_{name}")
                 for k, (prop, _) in enumerate(props):
-                    add_piece(f"prop_on_{name}_{k + 1}", prop, prop.mesh)
+                    pieces.append((f"prop_on_{name}_{k + 1}", prop, _shift(prop.mesh, room.x0)))
                 if not props and not entries_for("prop"):
-                    add(f"props_on_{name}", "prop", meshes.merge(_generated_props(box, top_height, rng)), ("props",))
+                    generated = FurniturePiece("prop", (0.0, 0.0, 0.0), meshes.merge(_generated_props(box, top_height, rng)),
+                                               ("props",))
+                    pieces.append((f"props_on_{name}", generated, _shift(generated.mesh, room.x0)))
+    return pieces, [b + shift for b in footprints], lamps
 
-    n_lights = int(rng.integers(spec.lights[0], spec.lights[1] + 1)) or 1
+
+def _ceiling_lights(room: RoomBox, height: float, count: int, rng: np.random.Generator, first: int) -> list[Light]:
     lights = []
-    for i in range(n_lights):
-        x = width * (i + 0.5) / n_lights + rng.uniform(-0.3, 0.3)
-        y = depth * rng.uniform(0.35, 0.65)
+    for i in range(count):
+        x = room.x0 + room.width * (i + 0.5) / count + rng.uniform(-0.3, 0.3)
+        y = room.depth * rng.uniform(0.35, 0.65)
         size = float(rng.uniform(0.6, 1.2))
-        power = float(4.0 * width * depth / n_lights * rng.uniform(0.8, 1.2))
+        power = float(4.0 * room.width * room.depth / count * rng.uniform(0.8, 1.2))
         warmth = rng.uniform(0.0, 0.15)
-        lights.append(Light(f"ceiling_light_{i + 1}", "AREA", (float(x), float(y), height - 0.01), size, power,
+        lights.append(Light(f"ceiling_light_{first + i}", "AREA", (float(x), float(y), height - 0.01), size, power,
                             (1.0, 1.0 - 0.3 * warmth, 1.0 - warmth)))
-    lights += lamp_lights
-    windows = [o for o in holes if o.kind == "window"]
+    return lights
+
+
+def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
+    width = float(rng.uniform(*spec.width_m))
+    depth = float(rng.uniform(*spec.depth_m))
+    height = float(rng.uniform(*spec.height_m))
+    materials = _materials(spec, rng)
+    t = WALL_THICKNESS_M
+
+    # The floor plan: the main room and, as the spec allows, an annex east of it through a doorway.
+    rooms: list[RoomBox] = []
+    annex = spec.annex
+    doorway = None
+    if annex is not None and rng.random() < annex.probability:
+        a_width = float(rng.uniform(*annex.width_m))
+        a_depth = float(min(rng.uniform(*annex.depth_m), depth))
+        w = float(rng.uniform(0.9, 1.3))
+        if a_depth >= w + 2 * MARGIN_M:
+            u0 = float(rng.uniform(MARGIN_M, a_depth - MARGIN_M - w))
+            doorway = (u0, u0 + w, min(2.1, height - 0.3))
+            main_taken = (Opening(1, "doorway", u0, u0 + w, 0.0, doorway[2]),)
+            annex_holes = sample_openings(rng, a_width, a_depth, height, int(rng.integers(0, 2)), 0, walls=(0, 1, 2),
+                                          taken=(Opening(3, "doorway", u0, u0 + w, 0.0, doorway[2]),))
+            rooms.append(RoomBox("annex_", width + t, a_width, a_depth, (0, 1, 2),
+                                 (Opening(3, "doorway", u0, u0 + w, 0.0, doorway[2]), *annex_holes)))
+    main_walls = (0, 2, 3) if doorway else (0, 1, 2, 3)
+    main_holes = sample_openings(rng, width, depth, height, int(rng.integers(spec.windows[0], spec.windows[1] + 1)),
+                                 int(rng.integers(spec.doors[0], spec.doors[1] + 1)), walls=main_walls,
+                                 taken=main_taken if doorway else ())
+    rooms.insert(0, RoomBox("", 0.0, width, depth, (0, 1, 2, 3), (*(main_taken if doorway else ()), *main_holes)))
+
+    objects: list[StaticObject] = []
+
+    def add(name: str, category: str, mesh: Mesh, mats: tuple[str, ...]) -> None:
+        objects.append(StaticObject(name, category, len(objects) + 1, mesh, mats))
+
+    for room in rooms:
+        for name, category, mesh, mats in _shell(room, height):
+            add(name, category, mesh, mats)
+    ids = {o.name: o.instance_id for o in objects}
+    planes = [plane for room in rooms for plane in _planes(room, height, ids)]
+
+    placed: dict[str, int] = {}
+    assets: list[AssetRecord] = []
+    footprints: list[np.ndarray] = []
+    lights: list[Light] = []
+    n_lights = int(rng.integers(spec.lights[0], spec.lights[1] + 1)) or 1
+    for room in rooms:
+        counts = spec.furniture if not room.prefix else annex.furniture
+        pieces, boxes, lamps = _furnish(room, counts, rng, placed)
+        for name, piece, mesh in pieces:
+            materials.update({m.name: m for m in piece.materials})
+            add(name, piece.kind, mesh, piece.roles)
+            if piece.asset is not None:
+                assets.append(piece.asset)
+        footprints += boxes
+        count = n_lights if not room.prefix else 1
+        lights += _ceiling_lights(room, height, count, rng, len([x for x in lights if x.kind == "AREA"]) + 1) + lamps
+    windows = [o for room in rooms for o in room.holes if o.kind == "window"]
     if windows:
         lights.append(_sunlight(windows[int(rng.integers(len(windows)))], rng))
-    occupancy = _occupancy(width, depth, footprints)
+
+    total_width = rooms[-1].x0 + rooms[-1].width if doorway else width
+    free = [(r.x0, 0.0, r.x0 + r.width, r.depth) for r in rooms]
+    if doorway:
+        free.append((width, doorway[0], width + t, doorway[1]))
+    occupancy = _occupancy(total_width, depth, footprints, free)
     params = {"width_m": width, "depth_m": depth, "height_m": height, "furniture": placed,
               "floor": materials["floor"].kind, "lights": n_lights, "windows": len(windows),
-              "doors": len(holes) - len(windows), "hdri": spec.hdris[int(rng.integers(len(spec.hdris)))],
-              "hdri_rotation_deg": float(rng.uniform(0, 360))}
-    return Room(objects, materials, lights, occupancy, (width, depth, height), params, planes, list(dict.fromkeys(assets)))
+              "doors": sum(o.kind == "door" for r in rooms for o in r.holes),
+              "annex": {"width_m": rooms[-1].width, "depth_m": rooms[-1].depth, "doorway_y_m": list(doorway[:2])}
+              if doorway else None,
+              "hdri": spec.hdris[int(rng.integers(len(spec.hdris)))], "hdri_rotation_deg": float(rng.uniform(0, 360))}
+    return Room(objects, materials, lights, occupancy, (total_width, depth, height), params, planes,
+                list(dict.fromkeys(assets)))
