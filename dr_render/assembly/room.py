@@ -62,7 +62,9 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> dict[str, Material]
     bedding = _color(rng, (0.7, 0.7, 0.68), 0.15)
     door_color = _color(rng, [(0.8, 0.79, 0.76), (0.45, 0.3, 0.18), (0.6, 0.62, 0.63)][int(rng.integers(3))], 0.05)
     return {
-        "wall_paint": Material("wall_paint", "paint", wall, _scaled(wall, 0.9), 0.8, 0.5),
+        "wall_paint": (Material("wall_paint", "wallpaper", wall, _scaled(wall, float(rng.uniform(0.75, 0.9))), 0.85,
+                                float(rng.uniform(0.05, 0.15))) if rng.random() < 0.3 else
+                       Material("wall_paint", "paint", wall, _scaled(wall, 0.9), 0.8, 0.5)),
         "ceiling_paint": Material("ceiling_paint", "paint", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.9, 0.6),
         "skirting": Material("skirting", "paint", (0.8, 0.8, 0.78), (0.75, 0.75, 0.73), 0.4, 0.3),
         "window_frame": Material("window_frame", "paint", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.35, 0.3),

@@ -9,8 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MATERIAL_KINDS = ("paint", "wood", "tile", "fabric", "metal", "plastic", "skin", "emissive", "plain", "image",
-                  "vertex_color")
+MATERIAL_KINDS = ("paint", "wallpaper", "wood", "tile", "fabric", "metal", "plastic", "skin", "emissive", "plain",
+                  "image", "vertex_color")
 
 
 @dataclass(frozen=True)

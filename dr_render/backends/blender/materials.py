@@ -62,6 +62,20 @@ def _pattern(nodes, links, material: Material, coords):
         wave.inputs["Detail"].default_value = 3.0
         links.new(coords, wave.inputs["Vector"])
         return _ramp(nodes, links, wave.outputs["Factor"], low, high), wave.outputs["Factor"]
+    if kind == "wallpaper":  # vertical stripes on every wall: bands across x + y, none along z
+        flat = nodes.new("ShaderNodeVectorMath")
+        flat.operation = "MULTIPLY"
+        flat.inputs[1].default_value = (1.0, 1.0, 0.0)
+        links.new(coords, flat.inputs[0])
+        wave = nodes.new("ShaderNodeTexWave")
+        wave.wave_type = "BANDS"
+        wave.bands_direction = "DIAGONAL"
+        wave.wave_profile = "SIN"
+        wave.inputs["Scale"].default_value = scale / 4.0
+        wave.inputs["Distortion"].default_value = 0.3
+        wave.inputs["Detail"].default_value = 1.0
+        links.new(flat.outputs["Vector"], wave.inputs["Vector"])
+        return _ramp(nodes, links, wave.outputs["Factor"], low, high, 0.45, 0.55), wave.outputs["Factor"]
     if kind == "tile":
         brick = nodes.new("ShaderNodeTexBrick")
         brick.offset = 0.0
