@@ -1,0 +1,38 @@
+"""How often each camera path preset finds a path, and its peak dynamics, over every named
+scene (the figures in docs/TRAJECTORIES.md).
+
+Usage: .venv/bin/python bench/trajectory_sweep.py [--seeds 0 1] [--frames 300]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from dr_render.assembly import assemble
+from dr_render.spec import known_scenes, load_spec
+from dr_render.trajectory import TrajectoryError, load_preset, sample_camera_path
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    p.add_argument("--frames", type=int, default=300)
+    args = p.parse_args()
+    scenes = [(name, seed, assemble(load_spec(name), seed, args.frames, 30.0)) for name in known_scenes() for seed in args.seeds]
+    for preset_name in ("handheld", "static", "ar_glasses", "orbit"):
+        preset = load_preset(preset_name)
+        found, peaks, visibility = 0, {"speed": 0.0, "accel": 0.0, "jerk": 0.0}, 1.0
+        for name, seed, scene in scenes:
+            try:
+                _, params = sample_camera_path(scene, seed, 320, 180, preset)
+            except TrajectoryError:
+                continue
+            found += 1
+            peaks = {k: max(v, params["peak_dynamics"][k]) for k, v in peaks.items()}
+            visibility = min([visibility, *params["actor_visibility"].values()])
+        print(f"{preset_name:10s} found {found}/{len(scenes)}  peak speed {peaks['speed']:.2f} m/s  "
+              f"accel {peaks['accel']:.1f} m/s^2  jerk {peaks['jerk']:.0f} m/s^3  lowest actor visibility {visibility:.2f}")
+
+
+if __name__ == "__main__":
+    main()
