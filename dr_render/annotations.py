@@ -90,9 +90,25 @@ def disparity_from_depth(depth_m: np.ndarray, fx_px: float, baseline_m: float) -
     return disparity
 
 
-def linear_to_srgb8(rgb_linear: np.ndarray) -> np.ndarray:
-    """Scene-linear Rec.709 to 8-bit sRGB (IEC 61966-2-1 transfer function, clipped, rounded)."""
-    x = np.clip(rgb_linear, 0.0, 1.0)
+EXPOSURE_KEY = 0.35  # log-average luminance of a well-exposed, light-walled interior
+EXPOSURE_RANGE_EV = (-2.0, 3.0)
+
+
+def exposure_ev(rgb_linear: list[np.ndarray], valid: list[np.ndarray]) -> float:
+    """Exposure (stops) that brings the log-average luminance of the pixels with a surface to
+    ``EXPOSURE_KEY`` (Reinhard's key: 0.18 for average scenes, more for light ones), clipped to
+    a few stops so a deliberately dark or bright room stays so; windows (no surface) do not count."""
+    luminance = np.concatenate([(rgb @ np.array([0.2126, 0.7152, 0.0722]))[ok] for rgb, ok in zip(rgb_linear, valid)])
+    if luminance.size == 0:
+        return 0.0
+    key = float(np.exp(np.mean(np.log(np.maximum(luminance, 1e-4)))))
+    return float(np.clip(np.log2(EXPOSURE_KEY / key), *EXPOSURE_RANGE_EV))
+
+
+def linear_to_srgb8(rgb_linear: np.ndarray, ev: float = 0.0) -> np.ndarray:
+    """Scene-linear Rec.709, exposed by ``ev`` stops, to 8-bit sRGB (IEC 61966-2-1 transfer
+    function, clipped, rounded)."""
+    x = np.clip(rgb_linear * np.float32(2.0**ev), 0.0, 1.0)
     encoded = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
     return np.rint(encoded * 255.0).astype(np.uint8)
 
@@ -139,9 +155,9 @@ def disparity_change(points_now_cam: np.ndarray, flow3d: np.ndarray, fx_px: floa
 
 
 def complete_view(rendered: RenderedView, geometry: ViewGeometry, foreground_ids: set[int], lut: np.ndarray,
-                  tracks: dict[str, np.ndarray], other_depth_m: np.ndarray) -> ViewFrame:
+                  tracks: dict[str, np.ndarray], other_depth_m: np.ndarray, ev: float = 0.0) -> ViewFrame:
     """Derive the remaining annotations of a view from what the renderer produced (and the
-    other view's depth, for stereo occlusion)."""
+    other view's depth, for stereo occlusion); the sRGB image is exposed by ``ev`` stops."""
     valid = rendered.depth_m > 0
     mask = np.isin(rendered.instance_id, sorted(foreground_ids)) if foreground_ids else np.zeros(valid.shape, bool)
     fx = float(geometry.K[0, 0])
@@ -156,7 +172,7 @@ def complete_view(rendered: RenderedView, geometry: ViewGeometry, foreground_ids
     stereo = occlusion_mask(to_camera(points_world, geometry.world2cam_other), geometry.K, other_depth_m, valid)
     return ViewFrame(
         rgb_linear=rendered.rgb_linear,
-        rgb_srgb8=linear_to_srgb8(rendered.rgb_linear),
+        rgb_srgb8=linear_to_srgb8(rendered.rgb_linear, ev),
         depth_m=rendered.depth_m,
         disparity_px=disparity_from_depth(rendered.depth_m, fx, geometry.baseline_m),
         flow_fwd_px=np.where(valid[..., None], rendered.flow_fwd_px, 0.0).astype(np.float32),

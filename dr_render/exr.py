@@ -27,7 +27,8 @@ def read_exr_header(path: str | os.PathLike) -> dict:
 def write_exr(path: str | os.PathLike, channels: dict[str, np.ndarray], half: bool = False) -> None:
     """Write named (H, W) channels, or an (H, W, 3/4) array under 'RGB'/'RGBA', ZIP-compressed."""
     dtype = np.float16 if half else np.float32
-    data = {name: np.ascontiguousarray(arr, dtype=dtype) for name, arr in channels.items()}
+    limit = np.finfo(dtype).max  # half floats overflow at 65504 (a sun disc seen through a window)
+    data = {name: np.ascontiguousarray(np.clip(arr, -limit, limit), dtype=dtype) for name, arr in channels.items()}
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     with OpenEXR.File(header, data) as exr:
         exr.write(str(Path(path)))

@@ -19,7 +19,7 @@ import numpy as np
 from tqdm import tqdm
 
 from . import __version__
-from .annotations import SEMANTIC_CLASSES, ViewGeometry, complete_view, semantic_lut, track_annotations
+from .annotations import SEMANTIC_CLASSES, ViewGeometry, complete_view, exposure_ev, semantic_lut, track_annotations
 from .geometry import occlusion_mask
 from .assembly import assemble, assemble_replica, scene_digest
 from .assembly.types import AssembledScene
@@ -218,6 +218,12 @@ def _check_output(layout: SequenceLayout, identity: dict) -> None:
         )
 
 
+def _stored_exposure(layout: SequenceLayout) -> float | None:
+    if not layout.metadata_path.is_file():
+        return None
+    return json.loads(layout.metadata_path.read_text()).get("status", {}).get("exposure_ev")
+
+
 def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str | Path, progress: bool = True,
                     frames: list[int] | None = None, renderer=None, on_frame=None) -> RenderReport:
     """Render the frames of ``plan`` (all, or just ``frames``) that are not yet complete in
@@ -235,7 +241,9 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     todo = [f for f in wanted if not layout.frame_complete(f, n, derived=False)]
     write_json(layout.cameras_path, cameras_record(plan.path))
     write_topdown(plan, layout.topdown_path)
-    write_json(layout.metadata_path, _metadata(plan, settings, identity, {"complete": False}))
+    # One exposure for the whole sequence, fixed by the first frame rendered and kept on resume.
+    ev = _stored_exposure(layout)
+    write_json(layout.metadata_path, _metadata(plan, settings, identity, {"complete": False, "exposure_ev": ev}))
     render_seconds, device = 0.0, None
     if todo:
         from .backends.blender.renderer import BlenderRenderer  # the only route to bpy
@@ -251,6 +259,9 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
             bar = tqdm(todo, desc=f"{plan.scene.name} seed {plan.scene.seed}", unit="frame", disable=not progress)
             for frame in bar:
                 views = renderer.render_frame(frame)
+                if ev is None:
+                    ev = exposure_ev([v.rgb_linear for v in views.values()], [v.depth_m > 0 for v in views.values()])
+                    write_json(layout.metadata_path, _metadata(plan, settings, identity, {"complete": False, "exposure_ev": ev}))
                 points, point_ids = track_points(plan.scene, track_vertices, frame)
                 for view, rendered in views.items():
                     render_seconds += rendered.render_seconds
@@ -258,7 +269,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
                                                invert_rigid(plan.path.cam2world(view, frame)), rendered.depth_m,
                                                rendered.instance_id)
                     data = complete_view(rendered, _view_geometry(plan.path, view, frame), foreground, lut, tracks,
-                                         views[other_view(view)].depth_m)
+                                         views[other_view(view)].depth_m, ev)
                     write_view_frame(layout, view, frame, n, data)
                 if on_frame is not None:
                     on_frame(frame)
@@ -268,7 +279,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     write_flow_occlusions(layout, n, plan.path.intrinsics.K)
     wall = time.perf_counter() - started
     complete = all(layout.frame_complete(f, n) for f in range(n))
-    status = {"complete": complete, "frames_rendered_last_run": len(todo), "render_seconds_last_run": render_seconds,
-              "wall_seconds_last_run": wall, "device_last_run": device}
+    status = {"complete": complete, "exposure_ev": ev, "frames_rendered_last_run": len(todo),
+              "render_seconds_last_run": render_seconds, "wall_seconds_last_run": wall, "device_last_run": device}
     write_json(layout.metadata_path, _metadata(plan, settings, identity, status))
     return RenderReport(layout.root, len(todo), len(wanted) - len(todo), render_seconds, wall)

@@ -198,7 +198,11 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
             expected = np.where(valid, seq.K[0, 0] * seq.baseline_m / np.where(valid, depth, 1.0), 0.0)
             rel_errs.append(np.abs(disparity - expected)[valid] / expected[valid])
             flow = disparity_as_flow(disparity, view)
-            inside = np.isfinite(warp(depth, flow, cv2.INTER_NEAREST)) & valid & ~depth_edges(depth)
+            # Pixels the other camera can see by an independent z-buffer (a near occluder may
+            # legitimately hide much of one view from the other): there the matches must agree.
+            world = unproject(depth, seq.K, seq.cam2world(view, frame))
+            seen = splat_visibility(to_camera(world, seq.world2cam(other, frame)), seq.K, depth.shape, valid)
+            inside = np.isfinite(warp(depth, flow, cv2.INTER_NEAREST)) & valid & ~depth_edges(depth) & seen
             visible = visible_in_target(depth, flow, seq.load(other, "depth", frame)) & inside
             agree.append((visible.sum(), inside.sum()))
             rgb = _rgb01(seq, view, frame)

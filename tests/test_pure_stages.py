@@ -179,3 +179,16 @@ def test_opencv_pytorch3d_round_trip_and_conventions():
     right = opencv_to_pytorch3d(invert_rigid(cam2world @ offset), intr.K, 128, 72)
     assert np.allclose(np.array(right["T"]) - np.array(vp["T"]), [0.12, 0, 0])
     assert np.allclose(right["R"], vp["R"])
+
+
+def test_exposure_brings_the_log_average_to_the_key_within_its_range():
+    from dr_render.annotations import EXPOSURE_KEY, EXPOSURE_RANGE_EV, exposure_ev
+
+    grey = np.full((4, 4, 3), 0.05)
+    ok = np.ones((4, 4), bool)
+    assert exposure_ev([grey], [ok]) == pytest.approx(np.log2(EXPOSURE_KEY / 0.05))
+    sky = grey.copy()
+    sky[:2] = 50.0  # bright pixels without a surface (a window) do not count
+    assert exposure_ev([sky], [np.arange(16).reshape(4, 4) >= 8]) == pytest.approx(np.log2(EXPOSURE_KEY / 0.05))
+    assert exposure_ev([np.full((2, 2, 3), 1e-6)], [np.ones((2, 2), bool)]) == EXPOSURE_RANGE_EV[1]
+    assert linear_to_srgb8(np.array([0.09]), ev=1.0)[0] == linear_to_srgb8(np.array([0.18]))[0]
