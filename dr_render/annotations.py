@@ -113,6 +113,12 @@ def linear_to_srgb8(rgb_linear: np.ndarray, ev: float = 0.0) -> np.ndarray:
     return np.rint(encoded * 255.0).astype(np.uint8)
 
 
+def srgb8_to_linear(srgb8: np.ndarray) -> np.ndarray:
+    """Inverse of ``linear_to_srgb8`` at exposure 0 (up to rounding and clipping)."""
+    x = srgb8.astype(np.float32) / 255.0
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
 def track_annotations(points_world: np.ndarray, point_instance: np.ndarray, K: np.ndarray, world2cam: np.ndarray,
                       depth_m: np.ndarray, instance_id: np.ndarray) -> dict[str, np.ndarray]:
     """Point tracks for one view and frame: the same N surface points in every frame.

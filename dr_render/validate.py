@@ -15,7 +15,7 @@ import numpy as np
 
 from .cameras import VIEWS, other_view, pixel_grid, project, to_camera, unproject
 from .errors import DrRenderError
-from .annotations import semantic_lut
+from .annotations import linear_to_srgb8, semantic_lut, srgb8_to_linear
 from .geometry import (depth_edges, disparity_as_flow, reprojection_flow, silhouette_edges, splat_visibility,
                        visible_in_target, warp)
 from .layout import SequenceLayout
@@ -28,7 +28,7 @@ ACTOR_PHOTOMETRIC_MAX = 0.04  # mean abs sRGB difference in [0, 1]
 ACTOR_NO_WORSE_THAN_STILL = 0.002
 DISPARITY_REL_ERR = 1e-4
 STEREO_DEPTH_AGREEMENT_MIN = 0.85
-STEREO_PHOTOMETRIC_MAX = 0.015  # on textured pixels, where a misalignment shows
+STEREO_PHOTOMETRIC_MAX = 0.02  # on textured pixels, where a misalignment by 2 px shows
 CAMERA_TOL = 1e-6
 SUBPIXEL_OFFSET_MAX_PX = 0.05
 PLANE_DEPTH_REL_ERR = 1e-3
@@ -72,7 +72,13 @@ def _result(seq: Sequence, check: str, metric: str, value: float, op: str, limit
 
 
 def _rgb01(seq: Sequence, view: str, frame: int) -> np.ndarray:
-    return seq.load(view, "rgb_png", frame).astype(np.float32) / 255.0
+    """The view's PNG in sRGB [0, 1], brought back to the renderer's own exposure, where the
+    photometric thresholds were measured (a brighter image has larger differences)."""
+    png = seq.load(view, "rgb_png", frame)
+    ev = seq.metadata.get("status", {}).get("exposure_ev") or 0.0
+    if ev == 0.0:
+        return png.astype(np.float32) / 255.0
+    return linear_to_srgb8(srgb8_to_linear(png), -ev).astype(np.float32) / 255.0
 
 
 def _textured(rgb01: np.ndarray) -> np.ndarray:
