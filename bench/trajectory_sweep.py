@@ -10,7 +10,7 @@ import argparse
 
 from dr_render.assembly import assemble
 from dr_render.spec import known_scenes, load_spec
-from dr_render.trajectory import TrajectoryError, load_preset, sample_camera_path
+from dr_render.trajectory import TrajectoryError, load_preset, sample_camera_path, sample_rig_path
 
 
 def main() -> None:
@@ -32,6 +32,13 @@ def main() -> None:
             visibility = min([visibility, *params["actor_visibility"].values()])
         print(f"{preset_name:10s} found {found}/{len(scenes)}  peak speed {peaks['speed']:.2f} m/s  "
               f"accel {peaks['accel']:.1f} m/s^2  jerk {peaks['jerk']:.0f} m/s^3  lowest actor visibility {visibility:.2f}")
+    missed = 0
+    for name, seed, scene in scenes:
+        try:
+            sample_rig_path(scene, seed, 320, 180, "auto")
+        except TrajectoryError:
+            missed += 1
+    print(f"auto       found {len(scenes) - missed}/{len(scenes)} (falling back to the next preset where one fails)")
 
 
 if __name__ == "__main__":
