@@ -18,7 +18,9 @@ from dynamic_stereo.model.attention import TimeAttention, linear_attention
 from dynamic_stereo.model.correlation import CorrelationPyramid1D
 from dynamic_stereo.model.dynamic_stereo import convex_upsample
 
-REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference" / "dynamic_stereo_state_dict.json"
+# The released state_dict's keys and shapes (a copy of shared/reference/dynamic_stereo_state_dict.json,
+# so a clone tests on its own).
+REFERENCE = Path(__file__).parent / "data" / "dynamic_stereo_state_dict.json"
 
 
 @pytest.fixture(scope="module")
