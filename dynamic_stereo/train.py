@@ -9,7 +9,7 @@ import json
 import os
 import re
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
@@ -47,7 +47,6 @@ class TrainConfig:
     seed: int = 0
     device: str = "auto"
     init: str | None = None                   # start from these weights (e.g. a released checkpoint)
-    extra: dict = field(default_factory=dict)
 
     def validate(self) -> None:
         if not self.data:
