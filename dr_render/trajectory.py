@@ -218,7 +218,7 @@ def _without_actor_paths(scene: AssembledScene, keep_m: float) -> OccupancyGrid:
     for chunk in np.array_split(np.arange(len(centres)), max(1, len(centres) // 4096)):
         near[chunk] = np.min(np.linalg.norm(centres[chunk, None] - walked[None], axis=-1), axis=1) < keep_m
     clearance = np.where(near.reshape(rows, cols), 0.0, occ.clearance_m).astype(np.float32)
-    return OccupancyGrid(occ.origin_xy, occ.cell_m, clearance)
+    return OccupancyGrid(occ.origin_xy, occ.cell_m, clearance, occ.see_through)
 
 
 def _free_arcs(scene: AssembledScene, centre: np.ndarray, radius: float, arc: float, clearance: float) -> np.ndarray:
@@ -354,7 +354,8 @@ def _anchor_candidates(scene: AssembledScene, focus_xy: np.ndarray, preset: Traj
 
 
 def actor_visibility(scene: AssembledScene, left_cam2world: np.ndarray, intrinsics: Intrinsics) -> dict[str, float]:
-    """Per actor, the share of frames whose left image contains its focus point (chest)."""
+    """Per actor, the share of frames whose left image contains its focus point (chest) with
+    no wall between (an actor in the next room is not in view through the wall)."""
     world2cam = np.linalg.inv(left_cam2world[1:-1])  # (T, 4, 4)
     out = {}
     for actor in scene.actors:
@@ -364,5 +365,6 @@ def actor_visibility(scene: AssembledScene, left_cam2world: np.ndarray, intrinsi
             u = intrinsics.fx * cam[:, 0] / cam[:, 2] + intrinsics.cx
             v = intrinsics.fy * cam[:, 1] / cam[:, 2] + intrinsics.cy
         inside = (cam[:, 2] > 0) & (u >= -0.5) & (u < intrinsics.width - 0.5) & (v >= -0.5) & (v < intrinsics.height - 0.5)
+        inside &= scene.occupancy.sees(left_cam2world[1:-1, :2, 3], pts[:, :2])
         out[actor.name] = float(inside.mean())
     return out

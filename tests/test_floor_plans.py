@@ -87,3 +87,14 @@ def test_an_annex_spec_is_validated():
         parse_spec({**base, "annex": {"widht_m": [2, 3]}}, "x.toml")
     with pytest.raises(SpecError, match=r"annex.furniture"):
         parse_spec({**base, "annex": {"width_m": [2, 3], "depth_m": [2, 3], "furniture": {"sofaa": [1, 1]}}}, "x.toml")
+
+
+def test_walls_block_the_line_of_sight_and_doorways_let_it_through():
+    scene = scenes_with_annex(1)[0]
+    room, occ = scene.params["room"], scene.occupancy
+    w, (y0, y1) = room["width_m"], room["annex"]["doorway_y_m"]
+    annex_x = w + 0.12 + room["annex"]["width_m"] / 2
+    through_door = occ.sees(np.array([w - 1.0, (y0 + y1) / 2]), np.array([annex_x, (y0 + y1) / 2]))
+    behind_wall = occ.sees(np.array([w - 1.0, y1 + 0.5]), np.array([annex_x, y1 + 0.3]))
+    assert through_door and not behind_wall
+    assert occ.sees(np.array([0.5, 0.5]), np.array([w - 0.5, room["depth_m"] - 0.5]))  # across the main room

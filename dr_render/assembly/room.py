@@ -205,6 +205,7 @@ def _occupancy(width: float, depth: float, footprints: list[np.ndarray],
 
     for rect in free_rects or [(0.0, 0.0, width, depth)]:
         free[cells(rect)] = 1
+    see_through = free[1:-1, 1:-1] > 0  # the rooms and doorways, before furniture
     for box in footprints:
         c0, r0 = int(np.floor(box[0] / OCCUPANCY_CELL_M)) + 1, int(np.floor(box[1] / OCCUPANCY_CELL_M)) + 1
         c1, r1 = int(np.ceil(box[2] / OCCUPANCY_CELL_M)) + 1, int(np.ceil(box[3] / OCCUPANCY_CELL_M)) + 1
@@ -212,7 +213,7 @@ def _occupancy(width: float, depth: float, footprints: list[np.ndarray],
     dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * OCCUPANCY_CELL_M
     # Distances are between cell centres; the wall border cell's centre sits half a cell outside.
     clearance = np.maximum(dist[1:-1, 1:-1] - OCCUPANCY_CELL_M / 2, 0.0) * (free[1:-1, 1:-1] > 0)
-    return OccupancyGrid((0.0, 0.0), OCCUPANCY_CELL_M, clearance.astype(np.float32))
+    return OccupancyGrid((0.0, 0.0), OCCUPANCY_CELL_M, clearance.astype(np.float32), see_through)
 
 
 def _free_fraction(occ: OccupancyGrid) -> float:

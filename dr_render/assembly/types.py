@@ -152,6 +152,24 @@ class OccupancyGrid:
     origin_xy: tuple[float, float]
     cell_m: float
     clearance_m: np.ndarray  # (rows, cols) float32
+    see_through: np.ndarray | None = None  # (rows, cols) bool: inside a room or doorway (walls block sight)
+
+    def sees(self, a_xy: np.ndarray, b_xy: np.ndarray) -> np.ndarray:
+        """Whether the straight floor-plan line from each a (..., 2) to b (..., 2) stays inside
+        the rooms and doorways (furniture is below eye height and ignored); all True without a map."""
+        a_xy, b_xy = np.asarray(a_xy, float), np.asarray(b_xy, float)
+        if self.see_through is None:
+            return np.ones(np.broadcast_shapes(a_xy.shape, b_xy.shape)[:-1], bool)
+        steps = max(int(np.ceil(np.max(np.linalg.norm(b_xy - a_xy, axis=-1), initial=0.0) / (self.cell_m / 2))), 1)
+        ok = np.ones(np.broadcast_shapes(a_xy.shape, b_xy.shape)[:-1], bool)
+        n_rows, n_cols = self.see_through.shape
+        for t in np.linspace(0.0, 1.0, steps + 1):
+            xy = a_xy + t * (b_xy - a_xy)
+            cols = np.floor((xy[..., 0] - self.origin_xy[0]) / self.cell_m).astype(int)
+            rows = np.floor((xy[..., 1] - self.origin_xy[1]) / self.cell_m).astype(int)
+            inside = (rows >= 0) & (rows < n_rows) & (cols >= 0) & (cols < n_cols)
+            ok &= inside & self.see_through[np.clip(rows, 0, n_rows - 1), np.clip(cols, 0, n_cols - 1)]
+        return ok
 
     def clearance_at(self, xy: np.ndarray) -> np.ndarray:
         """Clearance at points (..., 2); points outside the map have clearance 0."""
