@@ -245,10 +245,11 @@ def _depth_shift(depth_dst: np.ndarray, uv: np.ndarray, z_pred: np.ndarray, keep
     keep &= np.abs(sampled - target) < 0.01 * sampled  # occluded in the destination view: another surface
     if keep.sum() < MIN_PIXELS:
         return 0.0, 0
-    shift = 0.0
-    for _ in range(3):
-        sampled = cv2.remap(inv, map_x + np.float32(shift), map_y, cv2.INTER_LINEAR)[keep]
-        g = cv2.remap(grad_x, map_x + np.float32(shift), map_y, cv2.INTER_LINEAR)[keep]
+    shift, sampled, g = 0.0, sampled[keep], g[keep]
+    for step in range(3):
+        if step:  # resample where the last estimate puts the points
+            sampled = cv2.remap(inv, map_x + np.float32(shift), map_y, cv2.INTER_LINEAR)[keep]
+            g = cv2.remap(grad_x, map_x + np.float32(shift), map_y, cv2.INTER_LINEAR)[keep]
         shift -= float(np.sum((sampled - target[keep]) * g) / np.sum(g**2))
     return shift, int(keep.sum())
 

@@ -94,6 +94,22 @@ class DynamicStereo(nn.Module):
             left, right = time_attn(left, n_frames), time_attn(right, n_frames)
         return left, right
 
+    @staticmethod
+    def _refine(block, net, inp, corr, flow, n_frames: int, steps: int, keep_all: bool):
+        """``steps`` updates of one stage: the hidden state, the last estimate convex-upsampled
+        x4, and (when ``keep_all``) every upsampled estimate; masks only where they are used."""
+        upsampled = []
+        for i in range(steps):
+            needed = keep_all or i == steps - 1
+            flow = flow.detach()
+            net, mask, delta = block(net, inp, corr(flow), flow, n_frames, with_mask=needed)
+            flow = flow + delta
+            if needed:
+                up = convex_upsample(flow, mask)
+                if keep_all:
+                    upsampled.append(up)
+        return net, up, upsampled
+
     def forward(self, left: torch.Tensor, right: torch.Tensor, iters: int = 10, test_mode: bool = False):
         b, t, _, h, w = left.shape
         if h % 16 or w % 16 or w < 256:
@@ -120,46 +136,25 @@ class DynamicStereo(nn.Module):
         # Test mode computes only what its one output needs (the same numbers): upsampling
         # masks and full-size estimates at each stage's last step, where they carry over.
         keep_all = not test_mode
-        predictions = []
 
         # 1/16: estimates upsampled x4 convexly (to 1/4), then x4 bilinearly.
         flow16 = torch.zeros(b * t, 2, *f16_left.shape[2:], device=left.device)
-        for i in range(iters // 2):
-            last = i == iters // 2 - 1
-            flow16 = flow16.detach()
-            net16, mask, delta = self.update_block16(net16, inp16, corr16(flow16), flow16, t, with_mask=keep_all or last)
-            flow16 = flow16 + delta
-            if keep_all or last:
-                flow = convex_upsample(flow16, mask)
-            if keep_all:
-                predictions.append(4 * resize(flow, (4 * flow.shape[2], 4 * flow.shape[3]))[:, :1])
+        net16, flow, ups16 = self._refine(self.update_block16, net16, inp16, corr16, flow16, t, iters // 2, keep_all)
         # Carry-over to the next stage is sign-flipped in the released model (and trained so).
         flow08 = -(size08[0] / flow.shape[2]) * resize(flow, size08)
         net08 = (net08 + resize(net16, (2 * net16.shape[2], 2 * net16.shape[3]))) / 2
 
         # 1/8: convex x4 (to 1/2), then x2 bilinearly.
-        for i in range(iters // 2):
-            last = i == iters // 2 - 1
-            flow08 = flow08.detach()
-            net08, mask, delta = self.update_block08(net08, inp08, corr08(flow08), flow08, t, with_mask=keep_all or last)
-            flow08 = flow08 + delta
-            if keep_all or last:
-                flow = convex_upsample(flow08, mask)
-            if keep_all:
-                predictions.append(2 * resize(flow, (2 * flow.shape[2], 2 * flow.shape[3]))[:, :1])
+        net08, flow, ups08 = self._refine(self.update_block08, net08, inp08, corr08, flow08, t, iters // 2, keep_all)
         flow04 = -(fmap_left.shape[2] / flow.shape[2]) * resize(flow, fmap_left.shape[2:])
         net04 = (net04 + resize(net08, (2 * net08.shape[2], 2 * net08.shape[3]))) / 2
 
         # 1/4: convex x4 to full resolution.
-        for i in range(iters):
-            last = i == iters - 1
-            flow04 = flow04.detach()
-            net04, mask, delta = self.update_block04(net04, inp04, corr04(flow04), flow04, t, with_mask=keep_all or last)
-            flow04 = flow04 + delta
-            if keep_all or last:
-                predictions.append(convex_upsample(flow04, mask)[:, :1])
+        _, flow, ups04 = self._refine(self.update_block04, net04, inp04, corr04, flow04, t, iters, keep_all)
 
         per_clip = lambda x: x.view(b, t, *x.shape[1:]).transpose(0, 1)  # noqa: E731  (B*T, ...) -> (T, B, ...)
         if test_mode:
-            return per_clip(predictions[-1])
-        return torch.stack([per_clip(p) for p in predictions])
+            return per_clip(flow[:, :1])
+        predictions = ([4 * resize(f, (4 * f.shape[2], 4 * f.shape[3])) for f in ups16]
+                       + [2 * resize(f, (2 * f.shape[2], 2 * f.shape[3])) for f in ups08] + ups04)
+        return torch.stack([per_clip(p[:, :1]) for p in predictions])
