@@ -206,8 +206,7 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
             flow = disparity_as_flow(disparity, view)
             # Pixels the other camera can see by an independent z-buffer (a near occluder may
             # legitimately hide much of one view from the other): there the matches must agree.
-            world = unproject(depth, seq.K, seq.cam2world(view, frame))
-            seen = splat_visibility(to_camera(world, seq.world2cam(other, frame)), seq.K, depth.shape, valid)
+            seen = splat_visibility(_points_in(seq, view, other, frame, depth), seq.K, depth.shape, valid)
             inside = np.isfinite(warp(depth, flow, cv2.INTER_NEAREST)) & valid & ~depth_edges(depth) & seen
             visible = visible_in_target(depth, flow, seq.load(other, "depth", frame)) & inside
             agree.append((visible.sum(), inside.sum()))
@@ -380,6 +379,11 @@ def check_sgbm(seq: Sequence) -> list[CheckResult]:
     return [_result(seq, "sgbm", "share within 1 px", within / total, ">=", SGBM_WITHIN_1PX_MIN, f"{total} pixels")]
 
 
+def _points_in(seq: Sequence, view: str, target_view: str, frame: int, depth: np.ndarray) -> np.ndarray:
+    """The surface points of ``view``'s pixels in ``target_view``'s camera coordinates."""
+    return to_camera(unproject(depth, seq.K, seq.cam2world(view, frame)), seq.world2cam(target_view, frame))
+
+
 def _cam_points(seq: Sequence, view: str, frame: int) -> np.ndarray:
     depth = seq.load(view, "depth", frame)
     return unproject(depth, seq.K, np.eye(4))
@@ -429,8 +433,7 @@ def check_occlusion(seq: Sequence) -> list[CheckResult]:
                     continue
                 depth = seq.load(view, "depth", frame)
                 if direction is None:
-                    world = unproject(depth, seq.K, seq.cam2world(view, frame))
-                    target = to_camera(world, seq.world2cam(target_view, frame))
+                    target = _points_in(seq, view, target_view, frame, depth)
                 else:
                     target = _cam_points(seq, view, frame) + seq.load(view, f"scene_flow_{direction}", frame)
                 visible = splat_visibility(target, seq.K, depth.shape, depth > 0)
