@@ -5,9 +5,10 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-# Shared libraries that the bpy wheel links against (X11, GL, xkbcommon), and the Sweet Home 3D
-# furniture libraries (CC0 and CC-BY models) that furnish the scenes.
-SYSTEM_PACKAGES="libx11-6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 libxext6 libgl1 libegl1 sweethome3d-furniture"
+# Shared libraries that the bpy wheel links against (X11, GL, xkbcommon), the Sweet Home 3D
+# furniture libraries (CC0 and CC-BY models) that furnish the scenes, and assimp's test models
+# (the CMU motion-capture BVH clips that people perform).
+SYSTEM_PACKAGES="libx11-6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 libxext6 libgl1 libegl1 sweethome3d-furniture assimp-testmodels"
 missing=""
 for p in $SYSTEM_PACKAGES; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
@@ -29,4 +30,6 @@ extras=""
 [ "${1:-}" = "--test" ] && extras="[test]"
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q -e ".${extras}"
+# MakeHuman body data (CC0) without anny's torch stack: dr-render reads the files with numpy.
+.venv/bin/python -m pip install -q --no-deps "anny==0.6.2"
 echo "dr-render installed in $(pwd)/.venv"

@@ -35,11 +35,29 @@ def _render_parser() -> argparse.ArgumentParser:
     p.add_argument("--actors", type=int, help="number of actors (default: sampled from the scene spec)")
     p.add_argument("--replica-root", type=Path, help="film inside your own Replica scan: the folder holding its "
                    "mesh.ply (and habitat/mesh_semantic.ply for instance ids)")
+    _people_options(p)
     p.add_argument("--no-denoise", action="store_true", help="keep the raw path-traced RGB")
     p.add_argument("--multiview", action="store_true", help="render both views in one call (same ground truth)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--validate", action="store_true", help="run `dr-render validate` on the sequence afterwards")
     return p
+
+
+def _people_options(p: argparse.ArgumentParser) -> None:
+    """Bring-your-own people (instead of the spec's [people] files or the stock cast)."""
+    p.add_argument("--motion", action="append", default=[], metavar="FILE.bvh",
+                   help="a BVH clip (CMU or Mixamo bone names) people perform at their stops; repeatable")
+    p.add_argument("--character", action="append", default=[], metavar="FILE",
+                   help="a rigged character (.glb, .gltf or .fbx, Mixamo bone names) to cast; repeatable")
+    p.add_argument("--smplx-model", metavar="FILE.npz", help="a SMPL-X body model (.npz); needs --amass")
+    p.add_argument("--amass", action="append", default=[], metavar="FILE.npz",
+                   help="an AMASS SMPL-X motion (.npz) performed by a SMPL-X person; repeatable")
+
+
+def _people(args):
+    from .spec import PeopleSources
+
+    return PeopleSources(tuple(args.motion), tuple(args.character), args.smplx_model, tuple(args.amass))
 
 
 def _render(argv: list[str]) -> int:
@@ -53,7 +71,8 @@ def _render(argv: list[str]) -> int:
     from .pipeline import plan_sequence, render_sequence
 
     out = args.out or Path("out") / f"{args.scene}_seed{args.seed}_{args.preset}"
-    plan = plan_sequence(args.scene, args.seed, settings, n_actors=args.actors, replica_root=args.replica_root)
+    plan = plan_sequence(args.scene, args.seed, settings, n_actors=args.actors, replica_root=args.replica_root,
+                         people=_people(args))
     report = render_sequence(plan, settings, out, progress=not args.quiet)
     total = report.frames_rendered + report.frames_skipped
     per_frame = report.wall_seconds / report.frames_rendered if report.frames_rendered else 0.0
@@ -92,6 +111,7 @@ def _plan_parser(prog: str, description: str) -> argparse.ArgumentParser:
     p.add_argument("--trajectory", help="camera path preset (default: auto)")
     p.add_argument("--actors", type=int)
     p.add_argument("--replica-root", type=Path, help="plan inside your own Replica scan (see dr-render --help)")
+    _people_options(p)
     return p
 
 
@@ -102,7 +122,8 @@ def _plan_from(args, command: str):
         return plan_from_metadata(args.path)
     if args.scene is not None and args.seed is not None:
         settings = settings_for(args.preset, n_frames=args.frames, trajectory=args.trajectory)
-        return plan_sequence(args.scene, args.seed, settings, n_actors=args.actors, replica_root=args.replica_root)
+        return plan_sequence(args.scene, args.seed, settings, n_actors=args.actors, replica_root=args.replica_root,
+                             people=_people(args))
     raise DrRenderError(f"{command} needs a sequence folder, or --scene and --seed")
 
 

@@ -43,6 +43,44 @@ class AnnexSpec:
 
 
 @dataclass(frozen=True)
+class PeopleSources:
+    """The user's own files for the cast (all empty: stock MakeHuman bodies and captured clips)."""
+
+    motions: tuple[str, ...] = ()  # BVH files: the acts people perform at their stops
+    characters: tuple[str, ...] = ()  # rigged .glb / .gltf / .fbx characters: the bodies
+    smplx_model: str | None = None  # SMPL-X model .npz ...
+    amass: tuple[str, ...] = ()  # ... and the AMASS motion .npz files its people perform
+
+    def __post_init__(self) -> None:
+        for path in (*self.motions, *self.characters, *self.amass, *([self.smplx_model] if self.smplx_model else [])):
+            if not Path(path).is_file():
+                raise SpecError(f"{path}: no such file")
+        if bool(self.smplx_model) != bool(self.amass):
+            raise SpecError("SMPL-X people need both a body model (--smplx-model, a SMPL-X .npz) "
+                            "and motion (--amass, AMASS .npz files)")
+        for path in self.characters:
+            if Path(path).suffix.lower() not in (".glb", ".gltf", ".fbx"):
+                raise SpecError(f"{path}: characters must be .glb, .gltf or .fbx files")
+        for path in self.motions:
+            if Path(path).suffix.lower() != ".bvh":
+                raise SpecError(f"{path}: motion files must be .bvh (AMASS .npz goes with --amass)")
+
+    def as_dict(self) -> dict:
+        return {"motions": list(self.motions), "characters": list(self.characters),
+                "smplx_model": self.smplx_model, "amass": list(self.amass)}
+
+    @classmethod
+    def from_dict(cls, data: dict, base: Path = Path(".")) -> "PeopleSources":
+        """From a spec's ``[people]`` table or stored metadata; relative paths are taken from ``base``."""
+        def resolve(value: str) -> str:
+            return str((base / value).resolve()) if not Path(value).is_absolute() else value
+
+        model = data.get("smplx_model")
+        return cls(tuple(resolve(p) for p in data.get("motions", ())), tuple(resolve(p) for p in data.get("characters", ())),
+                   resolve(model) if model else None, tuple(resolve(p) for p in data.get("amass", ())))
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     name: str
     kind: str
@@ -59,6 +97,7 @@ class SceneSpec:
     doors: tuple[int, int] = (1, 1)
     hdris: tuple[str, ...] = HDRIS
     annex: AnnexSpec | None = None
+    people: PeopleSources = PeopleSources()
 
 
 def _range(table: dict, key: str, where: str) -> Range:
@@ -79,7 +118,9 @@ def _check_keys(table: dict, allowed: set[str], where: str) -> None:
 
 def parse_spec(data: dict, where: str) -> SceneSpec:
     _check_keys(data, {"name", "kind", "description", "room", "style", "furniture", "lights", "actors", "windows",
-                       "doors", "annex"}, where)
+                       "doors", "annex", "people"}, where)
+    people_table = data.get("people", {})
+    _check_keys(people_table, {"motions", "characters", "smplx_model", "amass"}, f"{where} [people]")
     room, style, furniture = data.get("room", {}), data.get("style", {}), data.get("furniture", {})
     _check_keys(room, {"width_m", "depth_m", "height_m"}, f"{where} [room]")
     _check_keys(style, {"wall_colors", "floor", "hdri"}, f"{where} [style]")
@@ -129,6 +170,7 @@ def parse_spec(data: dict, where: str) -> SceneSpec:
         doors=(int(doors[0]), int(doors[1])),
         hdris=hdris,
         annex=annex,
+        people=PeopleSources.from_dict(people_table, Path(where).parent),
     )
 
 

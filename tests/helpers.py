@@ -66,3 +66,23 @@ def moving_ball_scene(centre, velocity_per_frame, radius_m: float = 0.3, distanc
     roots = offsets * [1.0, 1.0, 0.0]
     actor = Actor("ball", "prop", 2, ball, ("red",), frames, roots, focus_height_m=float(centre[2]))
     return AssembledScene(**{**{f: getattr(base, f) for f in base.__dataclass_fields__}, "actors": (actor,)})
+
+
+def locate_on_triangles(points: np.ndarray, tri: np.ndarray):
+    """For each point on a surface of triangles (F, 3, 3): the triangle it lies on, its
+    barycentric weights and its distance from that triangle's plane (inf: on none)."""
+    a, e0, e1 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    normal = np.cross(e0, e1)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True) + 1e-20
+    rel = points[:, None, :] - a[None]  # (P, F, 3)
+    plane_dist = np.abs(np.einsum("pfk,fk->pf", rel, normal))
+    d00, d01, d11 = (e0 * e0).sum(1), (e0 * e1).sum(1), (e1 * e1).sum(1)
+    d20, d21 = np.einsum("pfk,fk->pf", rel, e0), np.einsum("pfk,fk->pf", rel, e1)
+    denom = d00 * d11 - d01 * d01 + 1e-30
+    v = (d11 * d20 - d01 * d21) / denom
+    w = (d00 * d21 - d01 * d20) / denom
+    u = 1.0 - v - w
+    score = np.where((u >= -1e-4) & (v >= -1e-4) & (w >= -1e-4), plane_dist, np.inf)
+    face = np.argmin(score, axis=1)
+    rows = np.arange(len(points))
+    return face, np.stack([u[rows, face], v[rows, face], w[rows, face]], axis=1), score[rows, face]

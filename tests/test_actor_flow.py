@@ -5,34 +5,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from helpers import TINY
+from helpers import TINY, locate_on_triangles
 
 from dr_render.cameras import pixel_grid, project, unproject
 from dr_render.pipeline import plan_sequence, render_sequence
 from dr_render.sequence import Sequence
 
 pytestmark = pytest.mark.render
-
-
-def _locate_on_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray):
-    """For each point on the mesh surface: the face it lies on and its barycentric weights."""
-    a, b, c = (vertices[faces[:, i]] for i in range(3))
-    e0, e1 = b - a, c - a
-    normal = np.cross(e0, e1)
-    normal /= np.linalg.norm(normal, axis=1, keepdims=True) + 1e-20
-    rel = points[:, None, :] - a[None]  # (P, F, 3)
-    plane_dist = np.abs(np.einsum("pfk,fk->pf", rel, normal))
-    d00, d01, d11 = (e0 * e0).sum(1), (e0 * e1).sum(1), (e1 * e1).sum(1)
-    d20, d21 = np.einsum("pfk,fk->pf", rel, e0), np.einsum("pfk,fk->pf", rel, e1)
-    denom = d00 * d11 - d01 * d01 + 1e-30
-    v = (d11 * d20 - d01 * d21) / denom
-    w = (d00 * d21 - d01 * d20) / denom
-    u = 1.0 - v - w
-    inside = (u >= -1e-4) & (v >= -1e-4) & (w >= -1e-4)
-    score = np.where(inside, plane_dist, np.inf)
-    face = np.argmin(score, axis=1)
-    rows = np.arange(len(points))
-    return face, np.stack([u[rows, face], v[rows, face], w[rows, face]], axis=1), score[rows, face]
 
 
 def test_deforming_actor_flow_matches_projected_vertex_motion(tmp_path):
@@ -49,7 +28,7 @@ def test_deforming_actor_flow_matches_projected_vertex_motion(tmp_path):
                 continue
             depth = seq.load(view, "depth", frame)
             points = unproject(depth, seq.K, seq.cam2world(view, frame))[mask]
-            face, bary, dist = _locate_on_mesh(points, actor.vertex_frames[frame + 1], actor.rest.faces)
+            face, bary, dist = locate_on_triangles(points, actor.vertex_frames[frame + 1][actor.rest.faces])
             assert np.percentile(dist, 95) < 1e-3, "depth must put actor pixels on the actor's surface"
             tri_other = actor.vertex_frames[other + 1][actor.rest.faces[face]]  # (P, 3, 3)
             moved = np.einsum("pk,pkj->pj", bary, tri_other)

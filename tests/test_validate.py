@@ -113,7 +113,9 @@ def test_right_camera_turned_by_half_a_pixel_fails_cameras(broken):
     failed = _failed(results)
     assert "cameras" in failed
     shift = next(r for r in results if r.metric == "right view shift vs cameras px")
-    assert not shift.passed and 0.35 < shift.value < 0.65, shift
+    # The estimate compares inverse depths, and turning the camera also changes each point's
+    # depth a little, which reads as a smaller shift on gently slanted surfaces: hence the margin.
+    assert not shift.passed and 0.3 < shift.value < 0.7, shift
 
 
 def test_deleted_frame_fails_completeness(broken):

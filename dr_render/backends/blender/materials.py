@@ -76,6 +76,15 @@ def _pattern(nodes, links, material: Material, coords):
         wave.inputs["Detail"].default_value = 1.0
         links.new(flat.outputs["Vector"], wave.inputs["Vector"])
         return _ramp(nodes, links, wave.outputs["Factor"], low, high, 0.45, 0.55), wave.outputs["Factor"]
+    if kind == "hair":  # fine strands running down the head
+        wave = nodes.new("ShaderNodeTexWave")
+        wave.wave_type = "BANDS"
+        wave.bands_direction = "Y"
+        wave.inputs["Scale"].default_value = scale
+        wave.inputs["Distortion"].default_value = 2.0
+        wave.inputs["Detail"].default_value = 4.0
+        links.new(coords, wave.inputs["Vector"])
+        return _ramp(nodes, links, wave.outputs["Factor"], low, high), wave.outputs["Factor"]
     if kind == "tile":
         brick = nodes.new("ShaderNodeTexBrick")
         brick.offset = 0.0
@@ -128,6 +137,10 @@ def build_material(bpy, material: Material):
         return mat
     bsdf.inputs["Roughness"].default_value = material.roughness
     bsdf.inputs["Metallic"].default_value = material.metallic
+    if material.kind == "skin":  # light scattering under the skin: no plastic look
+        bsdf.inputs["Subsurface Weight"].default_value = 0.25
+        bsdf.inputs["Subsurface Radius"].default_value = (0.012, 0.005, 0.003)
+        bsdf.inputs["Subsurface Scale"].default_value = 0.3
     if material.kind == "plain":
         bsdf.inputs["Base Color"].default_value = (*material.base_color, 1.0)
         return mat

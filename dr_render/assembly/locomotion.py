@@ -1,0 +1,389 @@
+"""A person's whole performance: walking a path through free space, stopping, acting, walking on.
+
+Walking replays a captured walk cycle in place while the root follows the path; the cycle's
+phase advances with the distance covered (one cycle per captured stride), so a foot on the
+ground stays put instead of sliding. At each stop the walk blends into an in-place window of
+another captured clip (dancing, boxing, gesturing, kicking, ...) and back; where the act itself
+steps forward, the path takes over that advance (acts are turned to advance along it and may
+stray only a little sideways, so they stay in the path's free corridor). Finally every frame
+is lifted or lowered so that the lowest sole point touches the floor whenever the person is
+on the ground (flight phases of jumps keep their height).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation
+
+from . import motion_capture as mc
+from .human_body import Skeleton
+from .retarget import Motion, joint_heads, retarget
+
+WALK_CLIP = ("deepmimic", "walk")
+ACT_CLIPS = (("deepmimic", "dance_a"), ("deepmimic", "dance_b"), ("deepmimic", "punch"), ("deepmimic", "kick"),
+             ("deepmimic", "spin"), ("cmu", "01_01"), ("cmu", "01_03"))
+BLEND_S = 0.6  # walk <-> act transitions
+TURN_SLOWDOWN_M = 0.6  # walking speed / (1 + this * curvature): half speed on a 0.6 m radius
+ACT_MAX_END_M = 2.5  # an act may advance this far along the path (kicks and punches step forward)
+ACT_MAX_SIDEWAYS_M = 0.25  # ... and stray this far sideways of it
+ACT_IN_PLACE_M = 0.2  # acts where the path's corridor is narrow stay this close to their start
+ACT_CLEARANCE_M = 0.3  # free floor an acting body's centre needs around it
+ACT_MAX_RISE_M = 0.25
+LEGS = (("LeftUpLeg", "LeftLeg", "LeftFoot"), ("RightUpLeg", "RightLeg", "RightFoot"))
+TOES = {"LeftFoot": "LeftToeBase", "RightFoot": "RightToeBase"}
+CONTACT_HEIGHT_M = 0.03
+CONTACT_SPEED_MPS = 1.0
+PLANT_RAMP = 3  # frames
+GROUNDED_M = 0.06  # lowest sole point below this: the person is standing on the floor
+SKIP_START_S = 1.5  # CMU takes begin in the calibration T-pose
+
+
+def load_clip(kind: str, name: str) -> mc.Clip:
+    """A stock clip (``deepmimic`` / ``cmu`` and its name) or a user's BVH file (``bvh`` and its path)."""
+    if kind == "bvh":
+        return mc.read_bvh(name, "supplied by the user (licence not recorded by dr-render)")
+    return mc.deepmimic_clip(name) if kind == "deepmimic" else mc.cmu_clip(name)
+
+
+def yaw(angle: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotations about +z."""
+    return Rotation.from_rotvec(np.multiply.outer(np.asarray(angle), [0.0, 0.0, 1.0])).as_matrix()
+
+
+def facing(rotations: np.ndarray) -> np.ndarray:
+    """Heading (radians from +x) of the root bone's forward direction."""
+    fwd = rotations[..., :, 0]
+    return np.arctan2(fwd[..., 1], fwd[..., 0])
+
+
+def mix(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Rotations between ``a`` (w = 0) and ``b`` (w = 1), normalised quaternion interpolation."""
+    shape = a.shape
+    qa = Rotation.from_matrix(a.reshape(-1, 3, 3)).as_quat().reshape(shape[:-2] + (4,))
+    qb = Rotation.from_matrix(b.reshape(-1, 3, 3)).as_quat().reshape(shape[:-2] + (4,))
+    qb = np.where((qa * qb).sum(-1, keepdims=True) < 0, -qb, qb)
+    w = np.asarray(w, float).reshape(np.shape(w) + (1,) * (qa.ndim - np.ndim(w)))
+    q = (1 - w) * qa + w * qb
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    return Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(shape)
+
+
+@dataclass(frozen=True, eq=False)
+class WalkCycle:
+    """One captured stride in place: the root's forward progression removed, facing +x."""
+
+    motion: Motion  # one period, frames 0..P-1
+    stride_m: float  # distance covered by one period
+
+    def at(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rotations (T, B, 3, 3) and root offsets (T, 3) at cycle phases in [0, 1)."""
+        P = self.motion.frames
+        x = (np.asarray(phase) % 1.0) * P
+        i0 = np.floor(x).astype(int) % P
+        i1 = (i0 + 1) % P
+        w = x - np.floor(x)
+        rot = mix(self.motion.rotations[i0], self.motion.rotations[i1], w[:, None])
+        root = (1 - w)[:, None] * self.motion.root[i0] + w[:, None] * self.motion.root[i1]
+        return rot, root
+
+
+def walk_cycle(skeleton: Skeleton, fps: float) -> WalkCycle:
+    m = retarget(load_clip(*WALK_CLIP), skeleton, fps)
+    period = m.frames - 1  # the clip's last frame repeats its first
+    travel = m.root[period] - m.root[0]
+    heading = float(np.arctan2(travel[1], travel[0]))
+    undo = yaw(-heading)
+    t = np.arange(period) / period
+    root = (m.root[:period] - m.root[0] - np.outer(t, travel)) @ undo.T
+    rotations = undo @ m.rotations[:period]
+    return WalkCycle(Motion(rotations, root, fps, m.sources), float(np.hypot(travel[0], travel[1])))
+
+
+def act_windows(motion: Motion, length: int, max_end_m: float, max_sideways_m: float) -> list[int]:
+    """Start frames of windows that end within ``max_end_m`` of where they start, never stray
+    more than ``max_sideways_m`` sideways of that line, and never rise ``ACT_MAX_RISE_M``
+    above the clip's usual height (the CMU playground takes climb onto bars and platforms
+    that a room does not have)."""
+    skip = int(SKIP_START_S * motion.fps) if motion.frames > 3 * length else 0
+    usual = np.median(motion.root[:, 2])
+    starts = []
+    for s in range(skip, motion.frames - length + 1, max(1, length // 4)):
+        xy = motion.root[s:s + length, :2] - motion.root[s, :2]
+        along = xy[-1] / max(np.linalg.norm(xy[-1]), 1e-9)
+        sideways = np.abs(xy @ [-along[1], along[0]])
+        if (np.linalg.norm(xy[-1]) <= max_end_m and sideways.max() <= max_sideways_m
+                and motion.root[s:s + length, 2].max() <= usual + ACT_MAX_RISE_M):
+            starts.append(s)
+    return starts
+
+
+@dataclass(frozen=True, eq=False)
+class Act:
+    """A window of a captured clip turned so that it advances along +x (or faces +x when it
+    stays put): ``root[:, 0]`` is its progress, which the path absorbs."""
+
+    motion: Motion
+    name: str
+
+
+class ActLibrary:
+    """The act clips retargeted onto one skeleton (once each), cut into acts on request."""
+
+    def __init__(self, skeleton: Skeleton, fps: float, clips: tuple[tuple[str, str], ...] = ACT_CLIPS):
+        self.skeleton, self.fps, self.clips, self._motions = skeleton, fps, clips, {}
+
+    def _motion(self, k: int) -> Motion:
+        if k not in self._motions:
+            self._motions[k] = retarget(load_clip(*self.clips[k]), self.skeleton, self.fps)
+        return self._motions[k]
+
+    def choose(self, rng: np.random.Generator, longest: int, in_place: bool = False) -> Act | None:
+        """A random clip cut to 2.5-5 s (shorter clips whole); ``in_place``: only windows that
+        stay within ``ACT_IN_PLACE_M`` of where they start. None when no clip has such a window."""
+        limits = (ACT_IN_PLACE_M, ACT_IN_PLACE_M) if in_place else (ACT_MAX_END_M, ACT_MAX_SIDEWAYS_M)
+        for k in rng.permutation(len(self.clips)):
+            m = self._motion(int(k))
+            for length in (min(m.frames, int(rng.uniform(2.5, 5.0) * self.fps), longest), int(1.5 * self.fps)):
+                starts = act_windows(m, length, *limits) if length <= m.frames else []
+                if starts:
+                    return self._cut(m, int(starts[rng.integers(len(starts))]), length,
+                                     Path(self.clips[k][1]).stem)
+        return None
+
+    def _cut(self, m: Motion, start: int, length: int, name: str) -> Act:
+        w = m.window(start, start + length)
+        travel = w.root[-1, :2] - w.root[0, :2]
+        heading = np.arctan2(travel[1], travel[0]) if np.linalg.norm(travel) > 0.1 else facing(w.rotations[0, 0])
+        undo = yaw(-heading)
+        root = (w.root - [w.root[0, 0], w.root[0, 1], 0.0]) @ undo.T
+        return Act(Motion(undo @ w.rotations, root, self.fps, w.sources), name)
+
+
+@dataclass(frozen=True, eq=False)
+class Performance:
+    rotations: np.ndarray  # (T, B, 3, 3) in the world
+    root: np.ndarray  # (T, 3) root head in the world
+    floor_xy: np.ndarray  # (T, 2) the point on the path the person is at
+    acts: tuple[tuple[float, float, str], ...]  # (start s, end s, clip) of every stop
+    sources: tuple[tuple[str, str], ...]
+
+
+def _path_point(closed: np.ndarray, arc: np.ndarray, s: np.ndarray) -> np.ndarray:
+    s = s % arc[-1]
+    return np.stack([np.interp(s, arc, closed[:, 0]), np.interp(s, arc, closed[:, 1])], axis=-1)
+
+
+def _curvature(closed: np.ndarray, arc: np.ndarray) -> np.ndarray:
+    """|d heading / d arc length| (1/m) at the points of a closed path, smoothed over 0.3 m."""
+    d = np.diff(closed, axis=0)
+    heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    rate = np.abs(np.gradient(heading, arc[:-1]))
+    step = np.mean(np.diff(arc))
+    rate = gaussian_filter1d(rate, max(0.3 / step, 1.0), mode="wrap")
+    return np.concatenate([rate, rate[:1]])
+
+
+def _blend_weight(times: np.ndarray, a: float, b: float) -> np.ndarray:
+    """0 outside [a, b], 1 inside, smooth ramps of ``BLEND_S`` at both ends."""
+    inside = np.clip(np.minimum((times - a) / BLEND_S, (b - times) / BLEND_S), 0.0, 1.0)
+    return inside * inside * (3 - 2 * inside)
+
+
+def perform(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.ndarray, speed_mps: float,
+            start_m: float, rng: np.random.Generator, fps: float,
+            clearance: Callable[[np.ndarray], np.ndarray] | None = None,
+            acts: tuple[tuple[str, str], ...] = ACT_CLIPS) -> Performance:
+    """Walk the closed ``path`` (K, 2) at ``speed_mps`` at ``times`` (seconds), stopping every
+    3-8 s for an act; an act's own progress moves the person along the path. With
+    ``clearance`` (free distance at floor points), an act that would bring the body within
+    ``ACT_CLEARANCE_M`` of an obstacle is replaced by one that stays in place."""
+    library = ActLibrary(skeleton, fps, acts)
+    plan: list[tuple[float, Act]] = []
+    t = times[0] + rng.uniform(1.0, 6.0)
+    while t < times[-1]:
+        chosen = library.choose(rng, longest=int(6 * fps))
+        if chosen is None:
+            break
+        plan.append((t, chosen))
+        t += (chosen.motion.frames - 1) / fps + rng.uniform(3.0, 8.0)
+    show, act_id = _compose(skeleton, cycle, path, times, speed_mps, start_m, fps, plan)
+    if clearance is not None:
+        free = clearance(show.root[:, :2])
+        crowded = {int(k) for k in np.unique(act_id[(act_id >= 0) & (free < ACT_CLEARANCE_M)])}
+        if crowded:
+            replaced = [(t, library.choose(rng, int(6 * fps), in_place=True)) if k in crowded else (t, a)
+                        for k, (t, a) in enumerate(plan)]
+            plan = [(t, a) for t, a in replaced if a is not None]
+            show, _ = _compose(skeleton, cycle, path, times, speed_mps, start_m, fps, plan)
+    return show
+
+
+def _compose(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.ndarray, speed_mps: float,
+             start_m: float, fps: float, plan: list[tuple[float, Act]]) -> tuple[Performance, np.ndarray]:
+    """The performance of walking with the planned acts, and the act index of every frame (-1: walking)."""
+    closed = np.vstack([path, path[:1]])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))])
+    n = len(times)
+    weight = np.zeros(n)  # how much of an act shows
+    act_rot = np.tile(np.eye(3), (n, len(skeleton.names), 1, 1))
+    act_root = np.zeros((n, 3))
+    act_id = np.full(n, -1)
+    stops, sources = [], list(cycle.motion.sources)
+    for index, (t, chosen) in enumerate(plan):
+        frames = np.flatnonzero((times >= t) & (times < t + chosen.motion.frames / fps))
+        k = np.minimum(np.round((times[frames] - t) * fps).astype(int), chosen.motion.frames - 1)
+        end = t + (chosen.motion.frames - 1) / fps
+        weight[frames] = _blend_weight(times[frames], t, end)
+        act_rot[frames], act_root[frames] = chosen.motion.rotations[k], chosen.motion.root[k]
+        act_id[frames] = index
+        stops.append((float(t), float(end), chosen.name))
+        sources += [src for src in chosen.motion.sources if src not in sources]
+    dt = np.diff(times, prepend=times[0])
+    step = np.diff(act_root[:, 0], prepend=0.0)
+    step[np.diff(act_id, prepend=-1) != 0] = 0.0  # no step into an act's first frame
+    absorbed_step = weight * step  # the part of the act's advance the path takes over
+    bend = _curvature(closed, arc)
+    s = np.empty(n)
+    here = start_m
+    for i in range(n):  # people slow down in tight turns
+        slow = 1.0 / (1.0 + TURN_SLOWDOWN_M * np.interp(here % arc[-1], arc, bend))
+        here += speed_mps * slow * (1 - weight[i]) * dt[i] + absorbed_step[i]
+        s[i] = here
+    absorbed = np.zeros(n)  # per act, how much of its advance the path has taken so far
+    for k in range(len(stops)):
+        inside = act_id == k
+        absorbed[inside] = np.cumsum(absorbed_step[inside])
+    xy = _path_point(closed, arc, s)
+    ahead, behind = _path_point(closed, arc, s + 0.3), _path_point(closed, arc, s - 0.3)
+    heading = np.unwrap(np.arctan2(ahead[:, 1] - behind[:, 1], ahead[:, 0] - behind[:, 0]))
+    rot, root = cycle.at(s / cycle.stride_m)
+    residual = act_root.copy()
+    residual[:, 0] -= absorbed
+    rot = mix(rot, act_rot, weight)
+    root = (1 - weight)[:, None] * root + weight[:, None] * residual
+    turn = yaw(heading)
+    world_rot = turn[:, None] @ rot
+    world_root = np.einsum("tij,tj->ti", turn, root) + np.column_stack([xy, np.zeros(n)])
+    world_rot = plant_feet(skeleton, world_rot, world_root, fps)
+    return Performance(world_rot, world_root, xy, tuple(stops), tuple(sources)), act_id
+
+
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) minimal rotations turning directions ``a`` onto ``b`` (T, 3)."""
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    axis = np.cross(a, b)
+    sin = np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = np.arctan2(sin, (a * b).sum(-1, keepdims=True))
+    return Rotation.from_rotvec(np.where(sin > 1e-12, axis / np.maximum(sin, 1e-12), 0.0) * angle).as_matrix()
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+
+
+def _pins(points: np.ndarray, contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weight (T,) and pinned xy (T, 2) for a point held where it is on the first frame of each
+    contact run of 3+ frames, easing in and out over ``PLANT_RAMP`` frames."""
+    n = len(points)
+    weight, pin = np.zeros(n), points[:, :2].copy()
+    for a, b in _runs(contact):
+        if b - a < 3:
+            continue
+        lo, hi = max(a - PLANT_RAMP, 0), min(b + PLANT_RAMP, n)
+        idx = np.arange(lo, hi)
+        ramp = np.clip(np.minimum(idx - (a - PLANT_RAMP - 1), (b + PLANT_RAMP) - idx) / (PLANT_RAMP + 1), 0.0, 1.0)
+        take = ramp > weight[lo:hi]
+        weight[lo:hi][take], pin[lo:hi][take] = ramp[take], points[a, :2]
+    return weight, pin
+
+
+def _on_floor(points: np.ndarray, lowest: np.ndarray, fps: float) -> np.ndarray:
+    speed = np.linalg.norm(np.gradient(points[:, :2], axis=0), axis=1) * fps
+    return (points[:, 2] <= lowest + CONTACT_HEIGHT_M) & (speed < CONTACT_SPEED_MPS)
+
+
+def plant_feet(skeleton: Skeleton, rotations: np.ndarray, root: np.ndarray, fps: float) -> np.ndarray:
+    """Rotations with each foot pinned while it stands. The ankle is pinned from heel strike
+    while it is the lowest ankle (within ``CONTACT_HEIGHT_M``) and slower than
+    ``CONTACT_SPEED_MPS``, the ball of the foot likewise until toe-off, each where it first
+    touched; two-bone IK of the leg puts the ankle there (the knee stays in its bend plane) and
+    the foot keeps the heading it landed with while the body turns above it. Turning on a
+    curve and a retargeted stride that is not quite the captured one otherwise make feet skate."""
+    rotations = rotations.copy()
+    heads = joint_heads(skeleton, rotations, root)
+    ankle_ids = [skeleton.index(chain[2]) for chain in LEGS]
+    ball_ids = [skeleton.index(TOES[chain[2]]) for chain in LEGS]
+    lowest_ankle, lowest_ball = heads[:, ankle_ids, 2].min(axis=1), heads[:, ball_ids, 2].min(axis=1)
+    for (hip, knee, _), a_id, b_id in zip(LEGS, ankle_ids, ball_ids):
+        A, ball = heads[:, a_id], heads[:, b_id]
+        heel_down, ball_down = _on_floor(A, lowest_ankle, fps), _on_floor(ball, lowest_ball, fps)
+        w_turn, _ = _pins(A, heel_down | ball_down)
+        heading = np.unwrap(facing(rotations[:, a_id]))
+        landed = heading.copy()
+        for a, b in _runs(heel_down | ball_down):
+            landed[max(a - PLANT_RAMP, 0):b + PLANT_RAMP] = heading[a]
+        frames = np.flatnonzero(w_turn > 0)
+        if not len(frames):
+            continue
+        hold = yaw(w_turn[frames] * (landed[frames] - heading[frames]))
+        for bone in (a_id, b_id):
+            rotations[frames, bone] = hold @ rotations[frames, bone]
+        ball = A + np.einsum("tij,j->ti", rotations[:, a_id], skeleton.heads[b_id] - skeleton.heads[a_id])
+        w_heel, pin_heel = _pins(A, heel_down)
+        w_ball, pin_ball = _pins(ball, ball_down)
+        shift = (w_heel[:, None] * (pin_heel - A[:, :2]) + w_ball[:, None] * (pin_ball - ball[:, :2])) \
+            / np.maximum(w_heel + w_ball, 1.0)[:, None]
+        h_id, k_id = skeleton.index(hip), skeleton.index(knee)
+        H, K, A = heads[frames, h_id], heads[frames, k_id], A[frames]
+        target = A + np.column_stack([shift[frames], np.zeros(len(frames))])
+        l1, l2 = np.linalg.norm(K - H, axis=1), np.linalg.norm(A - K, axis=1)
+        reach = target - H
+        d = np.clip(np.linalg.norm(reach, axis=1), np.abs(l1 - l2) + 1e-4, l1 + l2 - 1e-4)
+        u = reach / np.linalg.norm(reach, axis=1, keepdims=True)
+        pole = (K - H) - ((K - H) * u).sum(1, keepdims=True) * u
+        forward = rotations[frames, h_id][:, :, 0]  # a straight leg bends the way the thigh faces
+        pole = np.where(np.linalg.norm(pole, axis=1, keepdims=True) > 1e-6, pole, forward)
+        pole /= np.linalg.norm(pole, axis=1, keepdims=True)
+        cos_hip = np.clip((l1 ** 2 + d ** 2 - l2 ** 2) / (2 * l1 * d), -1.0, 1.0)
+        new_knee = H + l1[:, None] * (cos_hip[:, None] * u + np.sqrt(1 - cos_hip ** 2)[:, None] * pole)
+        new_ankle = H + d[:, None] * u
+        rotations[frames, h_id] = _rotation_between(K - H, new_knee - H) @ rotations[frames, h_id]
+        rotations[frames, k_id] = _rotation_between(A - K, new_ankle - new_knee) @ rotations[frames, k_id]
+    return rotations
+
+
+def place_clip(motion: Motion, n_frames: int, clearance: Callable[[np.ndarray], np.ndarray],
+               free_cells: np.ndarray, rng: np.random.Generator, attempts: int = 200) -> Motion:
+    """A captured performance (AMASS) put down in the room as it is: turned and moved so that
+    its root keeps ``ACT_CLEARANCE_M`` of free floor all along, held on its last pose when it
+    ends before the sequence does."""
+    pad = max(n_frames - motion.frames, 0)
+    rotations = np.concatenate([motion.rotations[:n_frames], np.repeat(motion.rotations[-1:], pad, axis=0)])
+    root = np.concatenate([motion.root[:n_frames], np.repeat(motion.root[-1:], pad, axis=0)])
+    rel = root[:, :2] - root[0, :2]
+    for _ in range(attempts):
+        turn = yaw(rng.uniform(0.0, 2 * np.pi))
+        centre = free_cells[rng.integers(len(free_cells))]
+        xy = rel @ turn[:2, :2].T + centre
+        if clearance(xy).min() >= ACT_CLEARANCE_M:
+            placed = np.column_stack([xy, root[:, 2]])
+            return Motion(turn @ rotations, placed, motion.fps, motion.sources)
+    raise ValueError("the captured performance does not fit into the room's free floor space")
+
+
+def floor_correction(lowest_sole_z: np.ndarray) -> np.ndarray:
+    """Vertical shift per frame that puts the lowest sole point on the floor while the person
+    stands on it; airborne frames (both feet above ``GROUNDED_M``) take the shift of the
+    grounded frames around them, so a jump keeps its height."""
+    grounded = lowest_sole_z < GROUNDED_M
+    if not grounded.any():
+        return -np.full_like(lowest_sole_z, lowest_sole_z.min())
+    idx = np.arange(len(lowest_sole_z))
+    return np.interp(idx, idx[grounded], -lowest_sole_z[grounded])

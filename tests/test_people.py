@@ -1,0 +1,239 @@
+"""People (issue 5): MakeHuman bodies, captured motion retargeted onto them, locomotion
+through free space, and their ground truth in a real render."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from helpers import TINY, locate_on_triangles
+from scipy.spatial.transform import Rotation
+
+from dr_render.assembly import assemble, clothing, frame_times, human_body, locomotion, motion_capture, retarget
+from dr_render.cameras import pixel_grid, project, unproject
+from dr_render.spec import load_spec
+
+
+@pytest.fixture(scope="module")
+def body():
+    rng = np.random.default_rng(4)
+    params = human_body.sample_shape_params(rng)
+    return clothing.dress(human_body.build_shape(params), clothing.sample_outfit(rng, params))
+
+
+def test_shape_sampling_is_deterministic_and_varied():
+    shapes = [human_body.build_shape(human_body.sample_shape_params(np.random.default_rng(s))) for s in (1, 1, 2, 3)]
+    assert np.array_equal(shapes[0].vertices, shapes[1].vertices)
+    assert not np.allclose(shapes[0].vertices, shapes[2].vertices)
+    for shape in shapes:
+        body = shape.vertices[human_body.load_base_mesh().vertex_groups["body"]]
+        assert body[:, 2].min() == pytest.approx(0.0, abs=1e-9)  # soles on the floor
+        assert body[:, 2].max() == pytest.approx(shape.params["stature_m"], rel=1e-9)
+        assert np.allclose(shape.weights.sum(axis=1), 1.0)
+        lo, hi = body.min(axis=0), body.max(axis=0)  # the refitted skeleton lies inside its body
+        assert np.all((shape.skeleton.heads >= lo - 0.02) & (shape.skeleton.heads <= hi + 0.02))
+    statures = [human_body.sample_shape_params(np.random.default_rng(s))["stature_m"] for s in range(200)]
+    assert 1.45 <= min(statures) and max(statures) <= 2.0 and np.std(statures) > 0.06
+
+
+def test_skeleton_follows_the_shape():
+    """Refitted joints sit inside the limbs of the shaped mesh: each knee and elbow is near the
+    centre of its limb's cross-section at that height, for a short and a tall body."""
+    for height in (0.1, 0.9):
+        shape = human_body.build_shape({"height": height, "gender": 1.0, "age": 0.5, "weight": 0.8})
+        body = shape.vertices[human_body.load_base_mesh().vertex_groups["body"]]
+        for joint in ("LeftLeg", "RightLeg", "LeftForeArm"):
+            centre = shape.skeleton.heads[shape.skeleton.index(joint)]
+            near = body[(np.abs(body[:, 2] - centre[2]) < 0.01) & (np.linalg.norm(body[:, :2] - centre[:2], axis=1) < 0.15)]
+            assert len(near) > 10
+            assert np.linalg.norm(near[:, :2].mean(axis=0) - centre[:2]) < 0.03, (height, joint)
+    short = human_body.build_shape({"height": 0.1, "gender": 1.0, "age": 0.5})
+    tall = human_body.build_shape({"height": 0.9, "gender": 1.0, "age": 0.5})
+    knee = short.skeleton.index("LeftLeg")
+    assert tall.skeleton.heads[knee, 2] > short.skeleton.heads[knee, 2] * 1.15
+
+
+def _bone_lengths(skeleton, heads):
+    child = np.flatnonzero(skeleton.parents >= 0)
+    return np.linalg.norm(heads[..., child, :] - heads[..., skeleton.parents[child], :], axis=-1)
+
+
+@pytest.mark.parametrize("clip", [("deepmimic", "walk"), ("deepmimic", "kick"), ("cmu", "01_01")])
+def test_retargeted_motion_keeps_bone_lengths(body, clip):
+    motion = retarget.retarget(locomotion.load_clip(*clip), body.skeleton, 30.0)
+    heads = retarget.joint_heads(body.skeleton, motion.rotations, motion.root)
+    rest = _bone_lengths(body.skeleton, body.skeleton.heads)
+    assert np.allclose(_bone_lengths(body.skeleton, heads), rest, atol=1e-9)
+    assert np.allclose(np.linalg.det(motion.rotations), 1.0)
+
+
+def test_rest_pose_alignment_turns_target_bones_onto_the_source_rest_pose(body):
+    """A CMU clip held in its own rest pose (splayed legs) puts the target's thighs along the
+    CMU thighs, not along the target's own rest thighs: the alignment the assets note asks for."""
+    clip = motion_capture.cmu_clip("01_01")
+    still = motion_capture.Clip(clip.name, clip.source, clip.licence, clip.joints, clip.parents, clip.offsets,
+                                clip.ends, Rotation.identity(len(clip.joints)), np.zeros((1, 3)), clip.fps, clip.up,
+                                clip.hips)
+    motion = retarget.retarget(still, body.skeleton, clip.fps)
+    heads = retarget.joint_heads(body.skeleton, motion.rotations, motion.root)[0]
+    axes = retarget.source_axes(clip)
+    rest = clip.rest_positions()
+    for thigh, knee in (("LeftUpLeg", "LeftLeg"), ("RightUpLeg", "RightLeg")):
+        source = axes @ (rest[clip.joints.index(knee)] - rest[clip.joints.index(thigh)])
+        target = heads[body.skeleton.index(knee)] - heads[body.skeleton.index(thigh)]
+        cos = source @ target / np.linalg.norm(source) / np.linalg.norm(target)
+        assert cos > 0.9999
+    own = body.skeleton.tails[body.skeleton.index("LeftUpLeg")] - body.skeleton.heads[body.skeleton.index("LeftUpLeg")]
+    splay = np.degrees(np.arccos(abs(own @ target) / np.linalg.norm(own) / np.linalg.norm(target)))
+    assert splay > 5.0  # the CMU rest pose really differs from the body's
+
+
+def test_bvh_reader_against_hand_computed_pose(tmp_path):
+    """A two-bone BVH: the knee bent 90 degrees about X puts the foot where trigonometry says."""
+    text = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation
+  JOINT LeftUpLeg
+  {
+    OFFSET 1 0 0
+    CHANNELS 3 Zrotation Yrotation Xrotation
+    JOINT LeftLeg
+    {
+      OFFSET 0 -4 0
+      CHANNELS 3 Zrotation Yrotation Xrotation
+      End Site
+      {
+        OFFSET 0 -4 0
+      }
+    }
+  }
+  JOINT RightUpLeg
+  {
+    OFFSET -1 0 0
+    CHANNELS 3 Zrotation Yrotation Xrotation
+    End Site
+    {
+      OFFSET 0 -8 0
+    }
+  }
+}
+MOTION
+Frames: 1
+Frame Time: 0.5
+0 8 0 0 0 0 0 0 0 0 0 90 0 0 0
+"""
+    path = tmp_path / "legs.bvh"
+    path.write_text(text)
+    clip = motion_capture.read_bvh(path, "test")
+    assert clip.fps == 2.0 and clip.hips == ("LeftUpLeg", "RightUpLeg")
+    world = clip.world_rotations().as_matrix().reshape(1, -1, 3, 3)[0]
+    knee = clip.rest_positions()[2] + np.array([0.0, 8.0, 0.0])
+    foot = knee + world[2] @ clip.ends["LeftLeg"]
+    assert np.allclose(foot, [1.0, 4.0, -4.0])  # +90 about X turns (0, -4, 0) into (0, 0, -4)
+    assert np.allclose(retarget.source_axes(clip), [[0, 0, 1], [1, 0, 0], [0, 1, 0]])  # faces +z, left +x
+
+
+def _slide_per_step(actor, record, times):
+    """Horizontal travel of the sole vertices touching the floor, summed over each stance."""
+    walking = np.ones(len(times), bool)
+    for act in record["acts"]:
+        walking &= ~((times > act["start_s"] - 1.0) & (times < act["end_s"] + 1.0))
+    rest, frames = actor.rest.vertices, actor.vertex_frames
+    out = []
+    for side in (1, -1):
+        soles = np.flatnonzero((rest[:, 2] < 0.02) & (np.sign(rest[:, 1]) == side))
+        down = frames[:, soles, 2] < 0.005
+        both = down[1:] & down[:-1]
+        moved = np.linalg.norm(frames[1:, soles, :2] - frames[:-1, soles, :2], axis=2)
+        per_frame = (moved * both).sum(axis=1) / np.maximum(both.sum(axis=1), 1)
+        out += [per_frame[a:b].sum() for a, b in locomotion._runs(both.any(axis=1) & walking[1:]) if b - a >= 5]
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def long_scenes():
+    return [assemble(load_spec("apartment_0"), seed, 300, 30.0, n_actors=2) for seed in (7, 11)]
+
+
+def test_people_stand_on_the_floor_with_planted_feet(long_scenes):
+    times = frame_times(300, 30.0)
+    steps = []
+    for scene in long_scenes:
+        for actor, record in zip(scene.actors, scene.params["actors"]):
+            lowest = actor.vertex_frames[:, :, 2].min(axis=1)
+            assert lowest.min() > -0.005  # never sinks into the floor
+            assert (lowest < 0.001).mean() > 0.85  # touches it unless jumping
+            steps.append(_slide_per_step(actor, record, times))
+    steps = np.concatenate(steps)
+    assert len(steps) >= 10
+    assert np.median(steps) < 0.05, f"feet slide {np.median(steps):.3f} m per step"
+
+
+def test_walking_people_stay_in_free_space_and_apart(long_scenes):
+    for scene in long_scenes:
+        for actor in scene.actors:
+            centre = actor.vertex_frames[:, :, :2].mean(axis=1)
+            assert scene.occupancy.clearance_at(centre).min() >= 0.25
+            assert scene.occupancy.clearance_at(actor.root_path[:, :2]).min() >= 0.25
+        a, b = scene.actors
+        assert np.linalg.norm(a.root_path - b.root_path, axis=1).min() >= 0.7
+
+
+def test_cast_varies_with_the_seed_and_records_its_assets(long_scenes):
+    records = [r for scene in long_scenes for r in scene.params["actors"]]
+    assert len({round(r["shape"]["stature_m"], 3) for r in records}) == len(records)
+    assert any(r["acts"] for r in records)
+    names = " ".join(a.name + " " + a.licence for a in long_scenes[0].assets)
+    assert "MakeHuman" in names and "CC0-1.0" in names and "humanoid3d_walk" in names
+    again = assemble(load_spec("apartment_0"), 7, 300, 30.0, n_actors=2)
+    assert np.array_equal(again.actors[0].vertex_frames, long_scenes[0].actors[0].vertex_frames)
+
+
+@pytest.mark.render
+def test_deforming_arm_flow_matches_projected_skinned_vertices(tmp_path):
+    """Flow on a person's arm, rendered by Cycles, against the skinned arm surface projected
+    at t and t+1 (an independent oracle), with the arm's motion relative to the body mattering."""
+    from dr_render.pipeline import plan_sequence, render_sequence
+    from dr_render.sequence import Sequence
+
+    settings = replace(TINY, width=160, height=120, samples=4)
+    plan = plan_sequence("room_0", 5, settings, n_actors=1)
+    render_sequence(plan, settings, tmp_path, progress=False)
+    seq = Sequence(tmp_path)
+    actor = plan.scene.actors[0]
+    faces = actor.rest.faces
+    arm_vertices = _arm_vertex_mask(actor)
+    arm_faces = np.flatnonzero(arm_vertices[faces].all(axis=1))
+    checked = 0
+    for view in ("left", "right"):
+        frame = 1
+        ids = seq.load(view, "instance", frame)
+        mask = ids == actor.instance_id
+        points = unproject(seq.load(view, "depth", frame), seq.K, seq.cam2world(view, frame))[mask]
+        tri = actor.vertex_frames[frame + 1][faces[arm_faces]]
+        face, bary, dist = locate_on_triangles(points, tri)
+        on_arm = dist < 1e-3
+        if on_arm.sum() < 5:
+            continue
+        moved = np.einsum("pk,pkj->pj", bary[on_arm], actor.vertex_frames[frame + 2][faces[arm_faces[face[on_arm]]]])
+        uv, _ = project(moved, seq.K, seq.world2cam(view, frame + 1))
+        pixels = pixel_grid(settings.width, settings.height)[mask][on_arm]
+        flow = seq.load(view, "flow_fwd", frame)[mask][on_arm]
+        err = np.linalg.norm(flow - (uv - pixels), axis=1)
+        assert err.mean() < 0.01, f"{view}: arm flow off by {err.mean():.4f} px"
+        shift = actor.root_path[frame + 2] - actor.root_path[frame + 1]  # the body's own travel alone
+        rigid, _ = project(points[on_arm] + shift, seq.K, seq.world2cam(view, frame + 1))
+        assert np.linalg.norm(uv - rigid, axis=1).mean() > 0.05  # the arm swings: deformation shows in flow
+        checked += 1
+    assert checked >= 1
+    people = [row for row in seq.metadata["instances"] if row["category"] == "person"]
+    assert [(row["id"], row["foreground"]) for row in people] == [(actor.instance_id, True)]
+
+
+def _arm_vertex_mask(actor) -> np.ndarray:
+    """Vertices that sit beside the torso at arm height in the first frame's pose: found from
+    the posed mesh alone, as the outermost fifth of the body's width."""
+    rest = actor.rest.vertices
+    width = np.abs(rest[:, 1])
+    return (width > np.percentile(width, 80)) & (rest[:, 2] > 0.8) & (rest[:, 2] < 1.45)
