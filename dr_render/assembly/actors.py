@@ -14,6 +14,7 @@ import numpy as np
 
 from . import byo, clothing, human_body, locomotion
 from .retarget import skin
+from ..spec import PeopleSources
 from .types import Actor, AssetRecord, Material, OccupancyGrid
 
 PATH_CLEARANCE_M = 0.4
@@ -67,7 +68,7 @@ def _stock_body(rng: np.random.Generator, name: str):
 
 
 def build_person(rng: np.random.Generator, name: str, instance_id: int, occupancy: OccupancyGrid,
-                 times: np.ndarray, near: np.ndarray | None, sources: byo.PeopleSources = byo.PeopleSources(),
+                 times: np.ndarray, near: np.ndarray | None, sources: PeopleSources = PeopleSources(),
                  index: int = 0) -> tuple[Actor, tuple[Material, ...], dict, tuple]:
     """One person: body, clothes, materials and a performance. Stock people (or the user's
     characters) walk a loop of free floor and act at stops; SMPL-X people perform their AMASS
@@ -115,7 +116,7 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
 
 
 def place_people(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id: int, rng: np.random.Generator,
-                 sources: byo.PeopleSources = byo.PeopleSources()
+                 sources: PeopleSources = PeopleSources()
                  ) -> tuple[list[Actor], dict[str, Material], list[dict], list[AssetRecord]]:
     """``count`` people that keep their distance from each other, and the assets they use."""
     for _attempt in range(50):
