@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from ..errors import DrRenderError
 from .human_body import package_folder
 
 CMU_BVH_FOLDER = Path("/usr/share/assimp/models/BVH")
@@ -39,6 +40,10 @@ def canonical_joint_names(names: list[str]) -> list[str]:
     if "Spine2" in bare and "LeftUpLeg" in bare and "LowerBack" not in bare:
         return [MIXAMO_TO_CMU.get(n, n) for n in bare]
     return bare
+
+
+class MotionError(DrRenderError, ValueError):
+    """A motion file that cannot be read, with the reason."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,7 +98,7 @@ def read_bvh(path: Path, licence: str, name: str | None = None) -> Clip:
     """A BVH file (any joint names; the root must carry three position channels)."""
     tokens = Path(path).read_text().split()
     if not tokens or tokens[0] != "HIERARCHY":
-        raise ValueError(f"{path}: not a BVH file (no HIERARCHY header)")
+        raise MotionError(f"{path}: not a BVH file (no HIERARCHY header)")
     joints, parents, offsets, channels, ends = [], [], [], [], {}
     stack: list[int] = []
     i, pending, in_end = 1, None, False
@@ -128,7 +133,7 @@ def read_bvh(path: Path, licence: str, name: str | None = None) -> Clip:
             channels.append(tokens[i + 2:i + 2 + n])
             i += 2 + n
         else:
-            raise ValueError(f"{path}: unexpected token {tok!r} in the hierarchy")
+            raise MotionError(f"{path}: unexpected token {tok!r} in the hierarchy")
     n_frames = int(tokens[tokens.index("Frames:", i) + 1])
     frame_time = float(tokens[tokens.index("Time:", i) + 1])
     start = tokens.index("Time:", i) + 2
@@ -149,17 +154,18 @@ def read_bvh(path: Path, licence: str, name: str | None = None) -> Clip:
                 k += 1
             col += 1
     if len(set(rot_order)) != 1:
-        raise ValueError(f"{path}: joints use different rotation orders; only one order per file is supported")
+        raise MotionError(f"{path}: joints use different rotation orders; only one order per file is supported")
     local = Rotation.from_euler(rot_order[0], eulers.reshape(-1, 3), degrees=True)
+    renamed = dict(zip(joints, canonical_joint_names(joints)))
+    joints = [renamed[j] for j in joints]
     hips = tuple(next((j for j in joints if re.match(rf"(?i)^({side}).*(upleg|thigh|hip)$", j)), None)
                  for side in ("l|left", "r|right"))
     if None in hips:
-        raise ValueError(f"{path}: no left and right hip joints (names like LeftUpLeg, RightUpLeg) "
-                         "to orient the skeleton")
-    renamed = dict(zip(joints, canonical_joint_names(joints)))
-    return Clip(name or Path(path).stem, str(path), licence, tuple(renamed[j] for j in joints), np.array(parents),
-                np.array(offsets), {renamed[j]: v for j, v in ends.items()}, local, root_pos, 1.0 / frame_time,
-                np.array([0.0, 1.0, 0.0]), tuple(renamed[h] for h in hips))
+        raise MotionError(f"{path}: no left and right hip joints (names like LeftUpLeg, RightUpLeg) "
+                          "to orient the skeleton")
+    return Clip(name or Path(path).stem, str(path), licence, tuple(joints), np.array(parents), np.array(offsets),
+                {renamed[j]: v for j, v in ends.items()}, local, root_pos, 1.0 / frame_time,
+                np.array([0.0, 1.0, 0.0]), hips)
 
 
 DEEPMIMIC_LAYOUT = (("chest", 4), ("neck", 4), ("right_hip", 4), ("right_knee", 1), ("right_ankle", 4),
@@ -214,7 +220,7 @@ def deepmimic_clip(name: str) -> Clip:
     path = package_folder("pybullet_data") / "data" / "motions" / f"humanoid3d_{name}.txt"
     if not path.exists():
         known = sorted(p.stem.removeprefix("humanoid3d_") for p in path.parent.glob("humanoid3d_*.txt"))
-        raise ValueError(f"no pybullet clip {name!r}; known: {', '.join(known)}")
+        raise MotionError(f"no pybullet clip {name!r}; known: {', '.join(known)}")
     return read_deepmimic(path)
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .human_body import Skeleton
-from .motion_capture import Clip
+from .motion_capture import Clip, MotionError
 
 # Target bone -> (source joint, source joint whose rest offset points along the bone, or
 # None for the end-site offset). Target bones left out follow their parent rigidly.
@@ -56,7 +56,7 @@ def bone_map(clip: Clip, skeleton: Skeleton) -> dict[str, tuple[str, str | None]
         return DEEPMIMIC_MAP
     mapping = same_name_map(clip, skeleton)
     if "Hips" not in mapping or not all(b in mapping for b in LEG_BONES):
-        raise ValueError(f"{clip.source}: joint names match neither the CMU skeleton (Hips, LeftUpLeg, LeftLeg, ...) "
+        raise MotionError(f"{clip.source}: joint names match neither the CMU skeleton (Hips, LeftUpLeg, LeftLeg, ...) "
                          "nor the DeepMimic humanoid; rename the joints or add a bone map")
     return mapping
 
