@@ -19,6 +19,7 @@ FURNITURE_KINDS = ("sofa", "table", "shelf", "cabinet", "bed", "desk", "chair", 
 FLOOR_KINDS = ("wood", "tile", "fabric")
 # Blender's bundled CC0 environment maps (Poly Haven) seen through the windows.
 HDRIS = ("city", "courtyard", "forest", "sunrise", "sunset")
+ANIMAL_SHARE = 0.3  # of the cast, by default
 
 
 class UnknownSceneError(DrRenderError):
@@ -98,6 +99,7 @@ class SceneSpec:
     hdris: tuple[str, ...] = HDRIS
     annex: AnnexSpec | None = None
     people: PeopleSources = PeopleSources()
+    animal_share: float = ANIMAL_SHARE  # chance that an actor is an animal rather than a person
 
 
 def _range(table: dict, key: str, where: str) -> Range:
@@ -118,7 +120,10 @@ def _check_keys(table: dict, allowed: set[str], where: str) -> None:
 
 def parse_spec(data: dict, where: str) -> SceneSpec:
     _check_keys(data, {"name", "kind", "description", "room", "style", "furniture", "lights", "actors", "windows",
-                       "doors", "annex", "people"}, where)
+                       "doors", "annex", "people", "animal_share"}, where)
+    animal_share = data.get("animal_share", ANIMAL_SHARE)
+    if not isinstance(animal_share, (int, float)) or not 0 <= animal_share <= 1:
+        raise SpecError(f"{where}: 'animal_share' must be a number in [0, 1]")
     people_table = data.get("people", {})
     _check_keys(people_table, {"motions", "characters", "smplx_model", "amass"}, f"{where} [people]")
     room, style, furniture = data.get("room", {}), data.get("style", {}), data.get("furniture", {})
@@ -171,6 +176,7 @@ def parse_spec(data: dict, where: str) -> SceneSpec:
         hdris=hdris,
         annex=annex,
         people=PeopleSources.from_dict(people_table, Path(where).parent),
+        animal_share=float(animal_share),
     )
 
 

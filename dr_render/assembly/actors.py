@@ -1,5 +1,5 @@
-"""People: shaped MakeHuman bodies with clothes, performing captured motion along paths
-through the free floor space, kept apart from each other.
+"""The cast: people (shaped MakeHuman bodies with clothes, performing captured motion along
+paths through the free floor space) and animals (``animals``), kept apart from each other.
 
 Each person is one mesh of constant topology deformed by linear blend skinning, so the
 renderer's flow includes deformation. Bodies: ``human_body``; clothes: ``clothing``; motion:
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import byo, clothing, human_body, locomotion
+from . import animals, byo, clothing, human_body, locomotion
 from .retarget import skin
 from ..spec import PeopleSources
 from .types import Actor, AssetRecord, Material, OccupancyGrid
@@ -115,24 +115,34 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
     return actor, materials, record, tuple(used)
 
 
-def place_people(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id: int, rng: np.random.Generator,
-                 sources: PeopleSources = PeopleSources()
-                 ) -> tuple[list[Actor], dict[str, Material], list[dict], list[AssetRecord]]:
-    """``count`` people that keep their distance from each other, and the assets they use."""
+def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id: int, rng: np.random.Generator,
+               sources: PeopleSources = PeopleSources(), animal_share: float = 0.0
+               ) -> tuple[list[Actor], dict[str, Material], list[dict], list[AssetRecord]]:
+    """``count`` actors that keep their distance from each other, each an animal of a random
+    category with probability ``animal_share`` and a person otherwise, and the assets they use."""
     for _attempt in range(50):
         actors, materials, params, assets = [], {}, [], set()
+        people = 0
         for i in range(count):
             near = actors[0].root_path[:, :2].mean(axis=0) if actors else None
-            actor, mats, record, used = build_person(rng, f"person_{i + 1}", first_id + i, occupancy, times, near,
-                                                     sources, i)
+            if rng.random() < animal_share:
+                category = str(rng.choice(list(animals.CATEGORIES)))
+                body_length = animals.CATEGORIES[category].length_m[1]
+                loop = sample_walk_loop(occupancy, rng, near=near, clearance_m=max(PATH_CLEARANCE_M, 0.75 * body_length))
+                actor, mats, record = animals.build_animal_actor(category, rng, f"{category}_{i + 1}", first_id + i,
+                                                                 occupancy, times, loop)
+            else:
+                actor, mats, record, used = build_person(rng, f"person_{i + 1}", first_id + i, occupancy, times, near,
+                                                         sources, people)
+                people += 1
+                assets.update(used)
             actors.append(actor)
             materials.update({m.name: m for m in mats})
             params.append(record)
-            assets.update(used)
         if count < 2 or all(
             np.min(np.linalg.norm(a.root_path - b.root_path, axis=1)) >= MIN_ACTOR_GAP_M
             for k, a in enumerate(actors) for b in actors[k + 1:]
         ):
-            stock_bodies = not (sources.characters or sources.smplx_model)
-            return actors, materials, params, person_assets(assets, stock_bodies) if count else []
-    raise ValueError(f"could not place {count} people without them walking into each other")
+            stock_bodies = people > 0 and not (sources.characters or sources.smplx_model)
+            return actors, materials, params, person_assets(assets, stock_bodies)
+    raise ValueError(f"could not place {count} actors without them walking into each other")

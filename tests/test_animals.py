@@ -1,0 +1,119 @@
+"""Animals (issue 6): every category builds, walks with planted feet through free space,
+mixes into the cast, and its deformation shows in the rendered flow."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from helpers import TINY, locate_on_triangles
+
+from dr_render.assembly import animals, assemble
+from dr_render.spec import load_spec
+
+LOOP = np.stack([2 + 1.2 * np.cos(np.linspace(0, 2 * np.pi, 400, endpoint=False)),
+                 2 + 0.9 * np.sin(np.linspace(0, 2 * np.pi, 400, endpoint=False))], axis=1)
+TIMES = np.arange(-1, 301) / 30.0
+
+
+def test_the_paper_categories_are_all_there():
+    assert len(animals.CATEGORIES) >= 13
+    assert {"dog", "cat", "horse", "sheep", "cow", "pig", "goat", "deer", "chimp", "bear", "fox", "rabbit",
+            "bird"} <= set(animals.CATEGORIES)
+
+
+@pytest.mark.parametrize("name", sorted(animals.CATEGORIES))
+def test_every_category_builds_and_walks_with_planted_feet(name):
+    category = animals.CATEGORIES[name]
+    bodies = [animals.build_animal(category, np.random.default_rng(s)) for s in (0, 0, 1, 2)]
+    assert np.array_equal(bodies[0].mesh.vertices, bodies[1].mesh.vertices)  # deterministic
+    assert len({round(b.leg_length_m, 4) for b in bodies[1:]}) == 3  # sizes vary by seed
+    for seed, body in zip((1, 2), bodies[2:]):
+        assert np.allclose(body.weights.sum(axis=1), 1.0)
+        assert body.mesh.vertices[:, 2].min() == pytest.approx(0.0, abs=1e-9)
+        rng = np.random.default_rng(seed)
+        show = animals.animate(body, LOOP, TIMES, rng)
+        frames = animals.skin(body.mesh.vertices, body.weights, body.skeleton, show.rotations, show.root)
+        assert np.isfinite(frames).all()
+        assert frames[:, :, 2].min() > -0.01  # nothing sinks into the floor
+        for leg, ids in enumerate(body.foot_vertices):
+            stance = show.stance[:, leg]
+            assert 0.3 < stance.mean() < 0.95
+            lowest = frames[stance][:, ids, 2].min(axis=1)
+            assert np.percentile(np.abs(lowest), 90) < 0.02, f"{name} leg {leg}: foot off the floor"
+            assert np.abs(lowest).max() < 0.07
+            both = stance[1:] & stance[:-1]
+            centre = frames[:, ids, :2].mean(axis=1)
+            slide = np.linalg.norm(np.diff(centre, axis=0), axis=1)[both]
+            assert np.percentile(slide, 90) < 0.006, f"{name} leg {leg}: planted foot slides"
+        assert np.linalg.norm(np.diff(show.floor_xy, axis=0), axis=1).sum() > 0.5  # it gets somewhere
+
+
+def test_gaits_have_their_footfall_patterns():
+    rng = np.random.default_rng(0)
+    dog = animals.build_animal(animals.CATEGORIES["dog"], rng)
+    seen = set()
+    for seed in range(8):
+        show = animals.animate(dog, LOOP, TIMES, np.random.default_rng(seed))
+        moving = np.ones(len(TIMES), bool)
+        for a, b in show.stops:
+            moving &= ~((TIMES > a - 1) & (TIMES < b + 1))
+        st = show.stance[moving]
+        fl, fr, hl, hr = st.T
+        if show.gait == "trot":  # diagonal pairs move together
+            assert (fl == hr).mean() > 0.9 and (fr == hl).mean() > 0.9 and (fl != fr).mean() > 0.7
+        else:  # lateral-sequence walk: three or two feet down, never a diagonal pair alone in the air
+            assert st.sum(axis=1).min() >= 2 and st.mean() > 0.55
+        seen.add(show.gait)
+    assert seen == {"walk", "trot"}
+
+
+def test_the_cast_mixes_people_and_animals_in_free_space():
+    spec = replace(load_spec("apartment_0"), animal_share=0.5)
+    categories, people = set(), 0
+    for seed in range(6):
+        scene = assemble(spec, seed, 30, 30.0, n_actors=2)
+        for actor in scene.actors:
+            assert scene.occupancy.clearance_at(actor.root_path[:, :2]).min() >= 0.35
+            if actor.category == "person":
+                people += 1
+            else:
+                categories.add(actor.category)
+        ids = [a.instance_id for a in scene.actors]
+        assert len(set(ids)) == len(ids)
+    assert people and len(categories) >= 2
+    only_people = assemble(replace(spec, animal_share=0.0), 1, 10, 30.0, n_actors=3)
+    assert {a.category for a in only_people.actors} == {"person"}
+
+
+@pytest.mark.render
+def test_animal_deformation_flow_matches_projected_vertex_motion(tmp_path):
+    from dr_render.cameras import pixel_grid, project, unproject
+    from dr_render.pipeline import SequencePlan, render_sequence
+    from dr_render.sequence import Sequence
+    from dr_render.trajectory import sample_rig_path
+
+    settings = replace(TINY, width=120, height=90, samples=4)
+    scene = assemble(replace(load_spec("room_0"), animal_share=1.0), 3, settings.n_frames, settings.fps, n_actors=1)
+    path, camera = sample_rig_path(scene, 3, settings.width, settings.height, settings.trajectory)
+    render_sequence(SequencePlan(scene, path, {"scene": scene.params, "camera": camera, "n_actors": 1}), settings,
+                    tmp_path, progress=False)
+    seq = Sequence(tmp_path)
+    actor = scene.actors[0]
+    rows = [r for r in seq.metadata["instances"] if r["id"] == actor.instance_id]
+    assert rows == [{"id": actor.instance_id, "name": actor.name, "category": actor.category, "foreground": True}]
+    checked = 0
+    for view in ("left", "right"):
+        mask = seq.load(view, "instance", 1) == actor.instance_id
+        assert np.array_equal(mask, seq.load(view, "mask", 1) > 0)
+        if mask.sum() < 10:
+            continue
+        points = unproject(seq.load(view, "depth", 1), seq.K, seq.cam2world(view, 1))[mask]
+        face, bary, dist = locate_on_triangles(points, actor.vertex_frames[2][actor.rest.faces])
+        good = dist < 1e-3
+        moved = np.einsum("pk,pkj->pj", bary[good], actor.vertex_frames[3][actor.rest.faces[face[good]]])
+        uv, _ = project(moved, seq.K, seq.world2cam(view, 2))
+        flow = seq.load(view, "flow_fwd", 1)[mask][good]
+        err = np.linalg.norm(flow - (uv - pixel_grid(settings.width, settings.height)[mask][good]), axis=1)
+        assert err.mean() < 0.01, f"{view}: {err.mean():.4f} px"
+        checked += 1
+    assert checked >= 1
