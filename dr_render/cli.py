@@ -10,7 +10,7 @@ from .errors import DrRenderError
 from .settings import DEVICES, PRESETS, parse_resolution, settings_for
 from .spec import known_scenes
 
-SUBCOMMANDS = ("render", "scenes", "validate", "inspect", "export", "usd")
+SUBCOMMANDS = ("render", "scenes", "validate", "inspect", "export", "usd", "batch")
 
 
 def _render_parser() -> argparse.ArgumentParser:
@@ -168,6 +168,31 @@ def _export(argv: list[str]) -> int:
     return 0
 
 
+def _batch(argv: list[str]) -> int:
+    import os
+
+    from .batch import finish, load_job, run_local, run_ray, summarize
+
+    p = argparse.ArgumentParser(prog="dr-render batch",
+                                description="Render every sequence of a job file (splits, scenes, seeds, settings), "
+                                            "resumably; see docs/BATCH.md.")
+    p.add_argument("job", type=Path, help="the job file (TOML)")
+    p.add_argument("--workers", type=int, default=0,
+                   help="sequences rendered at once on this machine (default: cores / 2, at least 1)")
+    p.add_argument("--ray-address", help="run the sequences as tasks on this Ray cluster instead (e.g. auto, HOST:PORT)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    job = load_job(args.job)
+    if args.ray_address:
+        results = run_ray(job, args.ray_address)
+    else:
+        results = run_local(job, args.workers or max(1, (os.cpu_count() or 2) // 2), progress=not args.quiet)
+    finish(job, results)
+    print(summarize(job, results))
+    print(f"report: {job.out / 'report.md'}")
+    return 1 if any(r.get("state") == "failed" or r.get("validated") is False for r in results.values()) else 0
+
+
 def _scenes(argv: list[str]) -> int:
     from .spec import load_spec
 
@@ -183,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     command = argv.pop(0) if argv and argv[0] in SUBCOMMANDS else "render"
     try:
         return {"render": _render, "scenes": _scenes, "validate": _validate, "inspect": _inspect,
-                "export": _export, "usd": _usd}[command](argv)
+                "export": _export, "usd": _usd, "batch": _batch}[command](argv)
     except DrRenderError as exc:
         print(f"dr-render: error: {exc}", file=sys.stderr)
         return 2

@@ -138,6 +138,10 @@ def outfit_materials(rng: np.random.Generator, prefix: str, params: dict[str, fl
         return tuple(float(c) for c in rng.uniform(lo, hi, 3) * rng.uniform(0.3, 1.0))
 
     top, bottom = fabric(0.04, 0.75), fabric(0.02, 0.4)
+    for _ in range(10):  # a top of the wearer's skin colour reads as a bare chest
+        if np.linalg.norm(np.subtract(top, skin)) > 0.15:
+            break
+        top = fabric(0.04, 0.75)
     shoes = tuple(float(c) for c in np.full(3, rng.uniform(0.01, 0.5)) * [1.0, 0.9, 0.8])
     iris = tuple(float(c) for c in rng.choice([[0.05, 0.025, 0.01], [0.1, 0.07, 0.03], [0.08, 0.12, 0.16]]))
     scale = lambda c, k: tuple(float(x * k) for x in c)  # noqa: E731

@@ -48,43 +48,34 @@ def _ramp(nodes, links, fac_socket, low, high, lo_pos=0.0, hi_pos=1.0):
     return ramp.outputs["Color"]
 
 
+def _bands(nodes, links, coords, direction: str, scale: float, distortion: float, detail: float):
+    wave = nodes.new("ShaderNodeTexWave")
+    wave.wave_type = "BANDS"
+    wave.bands_direction = direction
+    wave.inputs["Scale"].default_value = scale
+    wave.inputs["Distortion"].default_value = distortion
+    wave.inputs["Detail"].default_value = detail
+    links.new(coords, wave.inputs["Vector"])
+    return wave
+
+
 def _pattern(nodes, links, material: Material, coords):
     """(colour socket, height socket) of the material's pattern."""
     scale = 1.0 / material.pattern_scale_m
     low, high = material.secondary_color, material.base_color
     kind = material.kind
-    if kind == "wood":
-        wave = nodes.new("ShaderNodeTexWave")
-        wave.wave_type = "BANDS"
-        wave.bands_direction = "X"
-        wave.inputs["Scale"].default_value = scale
-        wave.inputs["Distortion"].default_value = 6.0
-        wave.inputs["Detail"].default_value = 3.0
-        links.new(coords, wave.inputs["Vector"])
+    if kind in ("wood", "hair"):  # wood grain along x; hair: fine strands running down the head
+        wave = _bands(nodes, links, coords, "X" if kind == "wood" else "Y", scale, 6.0 if kind == "wood" else 2.0,
+                      3.0 if kind == "wood" else 4.0)
         return _ramp(nodes, links, wave.outputs["Factor"], low, high), wave.outputs["Factor"]
     if kind == "wallpaper":  # vertical stripes on every wall: bands across x + y, none along z
         flat = nodes.new("ShaderNodeVectorMath")
         flat.operation = "MULTIPLY"
         flat.inputs[1].default_value = (1.0, 1.0, 0.0)
         links.new(coords, flat.inputs[0])
-        wave = nodes.new("ShaderNodeTexWave")
-        wave.wave_type = "BANDS"
-        wave.bands_direction = "DIAGONAL"
+        wave = _bands(nodes, links, flat.outputs["Vector"], "DIAGONAL", scale / 4.0, 0.3, 1.0)
         wave.wave_profile = "SIN"
-        wave.inputs["Scale"].default_value = scale / 4.0
-        wave.inputs["Distortion"].default_value = 0.3
-        wave.inputs["Detail"].default_value = 1.0
-        links.new(flat.outputs["Vector"], wave.inputs["Vector"])
         return _ramp(nodes, links, wave.outputs["Factor"], low, high, 0.45, 0.55), wave.outputs["Factor"]
-    if kind == "hair":  # fine strands running down the head
-        wave = nodes.new("ShaderNodeTexWave")
-        wave.wave_type = "BANDS"
-        wave.bands_direction = "Y"
-        wave.inputs["Scale"].default_value = scale
-        wave.inputs["Distortion"].default_value = 2.0
-        wave.inputs["Detail"].default_value = 4.0
-        links.new(coords, wave.inputs["Vector"])
-        return _ramp(nodes, links, wave.outputs["Factor"], low, high), wave.outputs["Factor"]
     if kind == "tile":
         brick = nodes.new("ShaderNodeTexBrick")
         brick.offset = 0.0

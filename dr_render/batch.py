@@ -1,0 +1,292 @@
+"""``dr-render batch JOB.toml``: render whole datasets (train / valid / test splits) locally
+with N worker processes or on a Ray cluster, resumably.
+
+Every sequence is one ``dr-render`` process (a fresh Blender each time; an interrupted one
+resumes at its first missing frame when run again). A manifest (``manifest.json`` in the
+job's output folder) records each sequence's state, attempts and errors; per-sequence lock
+files (created exclusively, holding host and pid) make two batch commands on the same output
+share the work instead of rendering a sequence twice; a lock whose process is gone is taken
+over. Failures are retried up to ``retries`` times and then reported.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+import tomllib
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tqdm import tqdm
+
+from .errors import DrRenderError
+from .layout import SequenceLayout
+from .settings import PRESETS
+from .spec import known_scenes
+from .writer import write_json
+
+SPLITS = ("train", "valid", "test")
+
+
+class JobError(DrRenderError):
+    pass
+
+
+@dataclass(frozen=True)
+class SequenceJob:
+    split: str
+    scene: str
+    seed: int
+    frames: int
+    args: tuple[str, ...]  # render options shared by the split
+
+    @property
+    def key(self) -> str:
+        return f"{self.split}/{self.scene}_seed{self.seed}"
+
+    def command(self, out: Path, threads: int = 0) -> list[str]:
+        """The ``dr-render`` call; ``threads`` (when the job sets none) shares the cores among workers."""
+        own = ["--threads", str(threads)] if threads and "--threads" not in self.args else []
+        return [sys.executable, "-m", "dr_render.cli", "--scene", self.scene, "--seed", str(self.seed),
+                "--frames", str(self.frames), "--out", str(out), "--quiet", *self.args, *own]
+
+
+@dataclass(frozen=True)
+class Job:
+    name: str
+    out: Path
+    sequences: tuple[SequenceJob, ...]
+    retries: int = 2
+    validate: bool = False
+    export: bool = False
+    extra: dict = field(default_factory=dict)
+
+
+def _render_args(table: dict, where: str) -> tuple[str, ...]:
+    args = []
+    for key, flag in (("preset", "--preset"), ("resolution", "--resolution"), ("samples", "--samples"),
+                      ("trajectory", "--trajectory"), ("actors", "--actors"), ("threads", "--threads")):
+        if key in table:
+            if key == "preset" and table[key] not in PRESETS:
+                raise JobError(f"{where}: unknown preset {table[key]!r}; known: {', '.join(sorted(PRESETS))}")
+            args += [flag, str(table[key])]
+    for path in table.get("motions", []):
+        args += ["--motion", path]
+    for path in table.get("characters", []):
+        args += ["--character", path]
+    return tuple(args)
+
+
+def load_job(path: str | Path) -> Job:
+    """A job file: output folder, render defaults, and per split the sequence count, frames,
+    scenes, first seed and (optional) own motion / character pools. Splits must not share
+    scenes or seeds, so that they are disjoint as the paper's are."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as err:
+        raise JobError(f"{path}: {err}") from None
+    allowed = {"name", "out", "render", "splits", "retries", "validate", "export"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise JobError(f"{path}: unknown keys {unknown}; allowed: {sorted(allowed)}")
+    splits = data.get("splits", {})
+    if not splits or set(splits) - set(SPLITS):
+        raise JobError(f"{path}: [splits] needs some of {SPLITS}, got {sorted(splits)}")
+    defaults = data.get("render", {})
+    known = set(known_scenes())
+    sequences, used_scenes, used_seeds = [], {}, {}
+    for split, table in splits.items():
+        where = f"{path} [splits.{split}]"
+        scenes = table.get("scenes", [])
+        bad = [s for s in scenes if s not in known]
+        if not scenes or bad:
+            raise JobError(f"{where}: scenes must list known scenes ({', '.join(sorted(known))}); got {scenes}")
+        count, frames = int(table.get("sequences", 1)), int(table.get("frames", 300))
+        first_seed = int(table.get("first_seed", 0))
+        for other, names in used_scenes.items():
+            if set(names) & set(scenes):
+                raise JobError(f"{where}: shares scenes {sorted(set(names) & set(scenes))} with split {other}; "
+                               "splits must be disjoint in scenes")
+        seeds = range(first_seed, first_seed + count)
+        for other, (lo, hi) in used_seeds.items():
+            if seeds.start < hi and lo < seeds.stop:
+                raise JobError(f"{where}: seeds {seeds.start}..{seeds.stop - 1} overlap split {other}'s "
+                               f"{lo}..{hi - 1}; give each split its own first_seed")
+        used_scenes[split], used_seeds[split] = scenes, (seeds.start, seeds.stop)
+        args = _render_args({**defaults, **table}, where)
+        sequences += [SequenceJob(split, scenes[i % len(scenes)], seed, frames, args) for i, seed in enumerate(seeds)]
+    out = Path(data.get("out", f"out/{data.get('name', path.stem)}"))
+    if not out.is_absolute():
+        out = (path.parent / out).resolve()
+    return Job(str(data.get("name", path.stem)), out, tuple(sequences), int(data.get("retries", 2)),
+               bool(data.get("validate", False)), bool(data.get("export", False)))
+
+
+# ---- manifest and locks -------------------------------------------------------------------
+
+class Manifest:
+    """The job's record of every sequence, read-modify-written under an exclusive file lock."""
+
+    def __init__(self, root: Path):
+        self.path, self.lock_path = root / "manifest.json", root / ".manifest.lock"
+        root.mkdir(parents=True, exist_ok=True)
+
+    def update(self, key: str, **fields) -> dict:
+        import fcntl
+
+        with open(self.lock_path, "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            data = self.read()
+            entry = data.setdefault(key, {"state": "pending", "attempts": 0})
+            entry.update(fields)
+            write_json(self.path, data)
+            return dict(entry)
+
+    def read(self) -> dict:
+        return json.loads(self.path.read_text()) if self.path.is_file() else {}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def claim(lock: Path) -> bool:
+    """Take the sequence's lock; a lock left by a dead process on this host is taken over."""
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    me = f"{socket.gethostname()} {os.getpid()}"
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            try:
+                host, pid = lock.read_text().split()
+            except (OSError, ValueError):
+                return False
+            if host != socket.gethostname() or _alive(int(pid)):
+                return False
+            lock.unlink(missing_ok=True)  # stale: its owner is gone
+            continue
+        with os.fdopen(fd, "w") as f:
+            f.write(me)
+        return True
+    return False
+
+
+def is_complete(root: Path) -> bool:
+    """Quick completeness check: the metadata says complete and every frame's files exist."""
+    layout = SequenceLayout(root)
+    if not layout.metadata_path.is_file():
+        return False
+    meta = json.loads(layout.metadata_path.read_text())
+    n = int(meta["n_frames"])
+    return bool(meta.get("status", {}).get("complete")) and all(layout.frame_complete(f, n) for f in range(n))
+
+
+# ---- running ------------------------------------------------------------------------------
+
+def run_sequence(job: Job, seq: SequenceJob, manifest: Manifest, threads: int = 0) -> dict:
+    """Render one sequence (with retries) unless it is done or another batch holds it."""
+    out = job.out / seq.key
+    if is_complete(out):
+        return manifest.update(seq.key, state="done", out=str(out))
+    lock = job.out / "locks" / (seq.key.replace("/", "__") + ".lock")
+    if not claim(lock):
+        return {"state": "elsewhere"}
+    try:
+        log_path = job.out / "logs" / (seq.key.replace("/", "__") + ".log")
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        entry = manifest.read().get(seq.key, {"attempts": 0})
+        attempts = int(entry.get("attempts", 0))
+        while True:
+            attempts += 1
+            manifest.update(seq.key, state="running", attempts=attempts, host=socket.gethostname(), pid=os.getpid(),
+                            started=time.time(), log=str(log_path), out=str(out))
+            with open(log_path, "a") as log:
+                command = seq.command(out, threads)
+                log.write(f"--- attempt {attempts}: {' '.join(command)}\n")
+                log.flush()
+                result = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT)
+            if result.returncode == 0 and is_complete(out):
+                return manifest.update(seq.key, state="done", finished=time.time(), error=None)
+            error = f"exit code {result.returncode} (see {log_path})"
+            if attempts > job.retries:
+                return manifest.update(seq.key, state="failed", finished=time.time(), error=error)
+            manifest.update(seq.key, state="retrying", error=error)
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+def run_local(job: Job, workers: int, progress: bool = True) -> dict[str, dict]:
+    """Every sequence of the job, ``workers`` at a time (threads that each wait on one process)."""
+    manifest = Manifest(job.out)
+    for seq in job.sequences:
+        manifest.update(seq.key, split=seq.split, scene=seq.scene, seed=seq.seed, frames=seq.frames)
+    results = {}
+    total = sum(s.frames for s in job.sequences)
+    with ThreadPoolExecutor(max_workers=workers) as pool, \
+            tqdm(total=total, unit="frame", disable=not progress, desc=job.name) as bar:
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        futures = {pool.submit(run_sequence, job, seq, manifest, threads): seq for seq in job.sequences}
+        for future in as_completed(futures):
+            seq = futures[future]
+            results[seq.key] = future.result()
+            bar.update(seq.frames)
+    return results
+
+
+def run_ray(job: Job, address: str) -> dict[str, dict]:
+    """The same sequences as tasks on a Ray cluster (one CPU-hungry task per sequence)."""
+    try:
+        import ray
+    except ImportError:
+        raise JobError("--ray-address needs Ray: pip install 'dr-render[cluster]'") from None
+    ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+    manifest = Manifest(job.out)
+    for seq in job.sequences:
+        manifest.update(seq.key, split=seq.split, scene=seq.scene, seed=seq.seed, frames=seq.frames)
+    task = ray.remote(num_cpus=1)(run_sequence)
+    refs = {seq.key: task.remote(job, seq, manifest, 1) for seq in job.sequences}  # one core each
+    return {key: ray.get(ref) for key, ref in refs.items()}
+
+
+def finish(job: Job, results: dict[str, dict]) -> dict:
+    """After rendering: validation of each finished sequence and the Dynamic Replica export
+    (when the job asks for them), then the statistics report."""
+    manifest = Manifest(job.out)
+    done = [s for s in job.sequences if results.get(s.key, {}).get("state") == "done"]
+    if job.validate:
+        from .validate import validate_sequence
+
+        for seq in done:
+            failed = [f"{r.check}: {r.metric}" for r in validate_sequence(job.out / seq.key) if not r.passed]
+            results[seq.key] = manifest.update(seq.key, validated=not failed, validation_failures=failed)
+    if job.export:
+        from .export import export_dynamic_replica
+
+        for split in sorted({s.split for s in done}):
+            export_dynamic_replica(job.out / split, job.out / "dynamic_replica", split, with_tracks=False)
+    from .report import write_report
+
+    return write_report(job.out, [job.out / s.key for s in done])
+
+
+def summarize(job: Job, results: dict[str, dict]) -> str:
+    states = {}
+    for key, entry in results.items():
+        states.setdefault(entry.get("state", "?"), []).append(key)
+    lines = [f"{job.name}: " + ", ".join(f"{len(v)} {k}" for k, v in sorted(states.items()))]
+    for key in states.get("failed", []):
+        lines.append(f"  failed {key}: {results[key].get('error')}")
+    return "\n".join(lines)
