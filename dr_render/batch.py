@@ -31,6 +31,8 @@ from .spec import known_scenes
 from .writer import write_json
 
 SPLITS = ("train", "valid", "test")
+RENDER_KEYS = {"preset", "resolution", "samples", "trajectory", "actors", "threads", "motions", "characters"}
+SPLIT_KEYS = RENDER_KEYS | {"sequences", "frames", "scenes", "first_seed"}
 
 
 class JobError(DrRenderError):
@@ -99,6 +101,10 @@ def load_job(path: str | Path) -> Job:
     if not splits or set(splits) - set(SPLITS):
         raise JobError(f"{path}: [splits] needs some of {SPLITS}, got {sorted(splits)}")
     defaults = data.get("render", {})
+    for table, keys, where in ((defaults, RENDER_KEYS, "[render]"),
+                               *((t, SPLIT_KEYS, f"[splits.{n}]") for n, t in splits.items())):
+        if set(table) - keys:
+            raise JobError(f"{path} {where}: unknown keys {sorted(set(table) - keys)}; allowed: {sorted(keys)}")
     known = set(known_scenes())
     sequences, used_scenes, used_seeds = [], {}, {}
     for split, table in splits.items():
@@ -205,12 +211,14 @@ def run_sequence(job: Job, seq: SequenceJob, manifest: Manifest, threads: int = 
     if not claim(lock):
         return {"state": "elsewhere"}
     try:
+        if is_complete(out):  # finished by another batch between the check above and the claim
+            return manifest.update(seq.key, state="done", out=str(out))
         log_path = job.out / "logs" / (seq.key.replace("/", "__") + ".log")
         log_path.parent.mkdir(parents=True, exist_ok=True)
         entry = manifest.read().get(seq.key, {"attempts": 0})
-        attempts = int(entry.get("attempts", 0))
+        attempts, tries = int(entry.get("attempts", 0)), 0  # attempts over all runs; 1 + retries tries per run
         while True:
-            attempts += 1
+            attempts, tries = attempts + 1, tries + 1
             manifest.update(seq.key, state="running", attempts=attempts, host=socket.gethostname(), pid=os.getpid(),
                             started=time.time(), log=str(log_path), out=str(out))
             with open(log_path, "a") as log:
@@ -221,7 +229,7 @@ def run_sequence(job: Job, seq: SequenceJob, manifest: Manifest, threads: int = 
             if result.returncode == 0 and is_complete(out):
                 return manifest.update(seq.key, state="done", finished=time.time(), error=None)
             error = f"exit code {result.returncode} (see {log_path})"
-            if attempts > job.retries:
+            if tries > job.retries:
                 return manifest.update(seq.key, state="failed", finished=time.time(), error=error)
             manifest.update(seq.key, state="retrying", error=error)
     finally:
@@ -265,11 +273,15 @@ def finish(job: Job, results: dict[str, dict]) -> dict:
     """After rendering: validation of each finished sequence and the Dynamic Replica export
     (when the job asks for them), then the statistics report."""
     manifest = Manifest(job.out)
-    done = [s for s in job.sequences if results.get(s.key, {}).get("state") == "done"]
+    done = [s for s in job.sequences if is_complete(job.out / s.key)]  # this run's and other batches'
     if job.validate:
         from .validate import validate_sequence
 
+        recorded = manifest.read()
         for seq in done:
+            if "validated" in recorded.get(seq.key, {}):
+                results[seq.key] = recorded[seq.key]
+                continue
             failed = [f"{r.check}: {r.metric}" for r in validate_sequence(job.out / seq.key) if not r.passed]
             results[seq.key] = manifest.update(seq.key, validated=not failed, validation_failures=failed)
     if job.export:

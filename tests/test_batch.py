@@ -1,0 +1,165 @@
+"""`dr-render batch` (issue 10): job files, local workers, resuming after SIGKILL, two batch
+commands on one output, retries, the report, and a local Ray cluster."""
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dr_render.batch import JobError, claim, load_job
+from dr_render.layout import SequenceLayout
+from dr_render.sequence import Sequence
+
+RENDER = """[render]
+resolution = "64x48"
+samples = 4
+actors = 1
+threads = 1
+"""
+
+
+def _job(path: Path, splits: str, extra: str = "") -> Path:
+    path.write_text(f'name = "t"\nout = "out"\n{extra}\n{RENDER}\n{splits}')
+    return path
+
+
+def _batch(job: Path, *args: str, timeout: int = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "dr_render.cli", "batch", str(job), "--quiet", *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def _attempts(out: Path) -> dict[str, int]:
+    return {log.stem: log.read_text().count("--- attempt") for log in (out / "logs").glob("*.log")}
+
+
+def test_job_files_are_checked_with_the_reason(tmp_path):
+    good = '[splits.train]\nsequences = 2\nframes = 2\nscenes = ["room_0"]\n'
+    job = load_job(_job(tmp_path / "a.toml", good))
+    assert [s.key for s in job.sequences] == ["train/room_0_seed0", "train/room_0_seed1"]
+    assert job.out == (tmp_path / "out").resolve()
+    cases = [
+        (good + '[splits.valid]\nscenes = ["room_0"]\nfirst_seed = 50\n', "disjoint in scenes"),
+        (good + '[splits.valid]\nscenes = ["room_1"]\nfirst_seed = 1\n', "overlap"),
+        ('[splits.train]\nscenes = ["no_such_room"]\n', "known scenes"),
+        ('[splits.holdout]\nscenes = ["room_0"]\n', "needs some of"),
+    ]
+    for text, message in cases:
+        with pytest.raises(JobError, match=message):
+            load_job(_job(tmp_path / "b.toml", text))
+    with pytest.raises(JobError, match="unknown keys"):
+        load_job(_job(tmp_path / "c.toml", good, extra="workers = 3"))
+
+
+def test_a_stale_lock_is_taken_over_and_a_live_one_is_not(tmp_path):
+    lock = tmp_path / "x.lock"
+    assert claim(lock) and not claim(lock)  # held by this (live) process
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    lock.write_text(f"{socket.gethostname()} {dead.pid}")
+    assert claim(lock)
+
+
+@pytest.mark.render
+def test_a_small_job_completes_resumes_retries_and_reports(tmp_path):
+    splits = ('[splits.train]\nsequences = 2\nframes = 2\nscenes = ["room_0", "room_1"]\n'
+              '[splits.valid]\nsequences = 1\nframes = 2\nscenes = ["room_2"]\nfirst_seed = 100\n'
+              '[splits.test]\nsequences = 1\nframes = 2\nscenes = ["apartment_1"]\nfirst_seed = 200\n'
+              f'characters = ["{tmp_path / "missing.glb"}"]\n')
+    job = _job(tmp_path / "job.toml", splits, extra="retries = 1\nvalidate = true\nexport = true")
+    result = _batch(job, "--workers", "2")
+    assert result.returncode == 1, result.stderr  # the test split cannot render: reported, exit 1
+    out = tmp_path / "out"
+    manifest = json.loads((out / "manifest.json").read_text())
+    states = {k: (v["state"], v["attempts"]) for k, v in manifest.items()}
+    assert states == {"train/room_0_seed0": ("done", 1), "train/room_1_seed1": ("done", 1),
+                      "valid/room_2_seed100": ("done", 1), "test/apartment_1_seed200": ("failed", 2)}
+    assert "failed test/apartment_1_seed200" in result.stdout
+    assert "missing.glb: no such file" in (out / "logs" / "test__apartment_1_seed200.log").read_text()
+    assert all(manifest[k]["validated"] for k in manifest if manifest[k]["state"] == "done")
+    report = json.loads((out / "report.json").read_text())
+    assert report["splits"]["train"]["sequences"] == 2 and report["splits"]["train"]["frames"] == 4
+    assert report["splits"]["valid"]["actors"] == 1
+    assert (out / "report_train_disparity.png").is_file() and "| train | 2 | 4 |" in (out / "report.md").read_text()
+    assert (out / "dynamic_replica" / "valid" / "frame_annotations_valid.jgz").is_file()
+    before = _attempts(out)
+    again = _batch(job, "--workers", "2")
+    assert again.returncode == 1
+    after = _attempts(out)
+    assert {k: after[k] - before[k] for k in after} == {"train__room_0_seed0": 0, "train__room_1_seed1": 0,
+                                                         "valid__room_2_seed100": 0, "test__apartment_1_seed200": 2}
+
+
+def _files(root: Path, n: int) -> dict:
+    seq = Sequence(root)
+    return {(v, k, f): seq.load(v, k, f) for f in range(n) for v in ("left", "right")
+            for k in SequenceLayout.kinds_for_frame(f, n) if k != "tracks"}
+
+
+@pytest.mark.render
+def test_a_killed_batch_resumes_to_the_files_of_an_uninterrupted_one(tmp_path):
+    splits = '[splits.train]\nsequences = 1\nframes = 4\nscenes = ["room_2"]\nfirst_seed = 4\n'
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    reference, killed = _job(tmp_path / "a" / "job.toml", splits), _job(tmp_path / "b" / "job.toml", splits)
+    assert _batch(reference).returncode == 0
+    proc = subprocess.Popen([sys.executable, "-m", "dr_render.cli", "batch", str(killed), "--quiet"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    seq_dir = tmp_path / "b" / "out" / "train" / "room_2_seed4"
+    layout = SequenceLayout(seq_dir)
+    deadline = time.time() + 240
+    while not (seq_dir / "metadata.json").exists() or not layout.frame_complete(0, 4, derived=False):
+        assert time.time() < deadline and proc.poll() is None, "the batch ended before it could be killed"
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the batch and its worker, mid-sequence
+    proc.wait()
+    assert sum(layout.frame_complete(f, 4, derived=False) for f in range(4)) < 4, "killed too late"
+    assert json.loads((tmp_path / "b" / "out" / "manifest.json").read_text())["train/room_2_seed4"]["state"] == "running"
+    assert _batch(killed).returncode == 0  # the dead batch's lock is stale: taken over
+    ref, res = _files(tmp_path / "a" / "out" / "train" / "room_2_seed4", 4), _files(seq_dir, 4)
+    assert ref.keys() == res.keys() and all(np.array_equal(ref[k], res[k]) for k in ref)
+    assert not list(seq_dir.glob("*/*/.*.tmp.*")), "no truncated or temporary files left"
+
+
+@pytest.mark.render
+def test_two_batches_on_one_output_share_the_work(tmp_path):
+    splits = '[splits.train]\nsequences = 3\nframes = 1\nscenes = ["room_0", "room_1", "room_2"]\n'
+    job = _job(tmp_path / "job.toml", splits)
+    run = [sys.executable, "-m", "dr_render.cli", "batch", str(job), "--quiet", "--workers", "1"]
+    first, second = subprocess.Popen(run, stdout=subprocess.PIPE, text=True), \
+        subprocess.Popen(run, stdout=subprocess.PIPE, text=True)
+    outputs = [p.communicate(timeout=600)[0] for p in (first, second)]
+    assert first.returncode == 0 and second.returncode == 0, outputs
+    out = tmp_path / "out"
+    assert set(_attempts(out).values()) == {1}  # no sequence rendered twice
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert {v["state"] for v in manifest.values()} == {"done"} and len(manifest) == 3
+    rerun = _batch(job)  # a third run finds everything done
+    assert rerun.returncode == 0 and set(_attempts(out).values()) == {1}
+
+
+@pytest.mark.render
+def test_the_ray_path_runs_on_a_local_ray_cluster(tmp_path):
+    ray = shutil.which("ray", path=str(Path(sys.executable).parent))
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    port = "6391"
+    start = subprocess.run([ray, "start", "--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
+                            "--disable-usage-stats"], capture_output=True, text=True, timeout=180, env=env)
+    assert start.returncode == 0, start.stderr
+    try:
+        splits = '[splits.train]\nsequences = 2\nframes = 1\nscenes = ["room_0", "room_1"]\n'
+        job = _job(tmp_path / "job.toml", splits)
+        result = _batch(job, "--ray-address", f"127.0.0.1:{port}")
+        assert result.returncode == 0, result.stderr[-2000:]
+        manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+        assert {v["state"] for v in manifest.values()} == {"done"}
+        assert json.loads((tmp_path / "out" / "report.json").read_text())["splits"]["train"]["sequences"] == 2
+    finally:
+        subprocess.run([ray, "stop", "--force"], capture_output=True, timeout=120, env=env)
