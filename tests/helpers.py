@@ -68,6 +68,21 @@ def moving_ball_scene(centre, velocity_per_frame, radius_m: float = 0.3, distanc
     return AssembledScene(**{**{f: getattr(base, f) for f in base.__dataclass_fields__}, "actors": (actor,)})
 
 
+def plan_cast(scene_name: str, seed: int, settings: RenderSettings, n_actors: int, animal_share: float):
+    """A sequence plan whose cast is people only (share 0) or animals only (share 1)."""
+    from dataclasses import replace
+
+    from dr_render.assembly import assemble
+    from dr_render.pipeline import SequencePlan
+    from dr_render.spec import load_spec
+    from dr_render.trajectory import sample_rig_path
+
+    spec = replace(load_spec(scene_name), animal_share=animal_share)
+    scene = assemble(spec, seed, settings.n_frames, settings.fps, n_actors=n_actors)
+    path, camera = sample_rig_path(scene, seed, settings.width, settings.height, settings.trajectory)
+    return SequencePlan(scene, path, {"scene": scene.params, "camera": camera, "n_actors": n_actors})
+
+
 def locate_on_triangles(points: np.ndarray, tri: np.ndarray):
     """For each point on a surface of triangles (F, 3, 3): the triangle it lies on, its
     barycentric weights and its distance from that triangle's plane (inf: on none)."""

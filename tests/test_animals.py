@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from helpers import TINY, locate_on_triangles
+from helpers import TINY, locate_on_triangles, plan_cast
 
 from dr_render.assembly import animals, assemble
 from dr_render.spec import load_spec
@@ -88,15 +88,13 @@ def test_the_cast_mixes_people_and_animals_in_free_space():
 @pytest.mark.render
 def test_animal_deformation_flow_matches_projected_vertex_motion(tmp_path):
     from dr_render.cameras import pixel_grid, project, unproject
-    from dr_render.pipeline import SequencePlan, render_sequence
+    from dr_render.pipeline import render_sequence
     from dr_render.sequence import Sequence
-    from dr_render.trajectory import sample_rig_path
 
     settings = replace(TINY, width=120, height=90, samples=4)
-    scene = assemble(replace(load_spec("room_0"), animal_share=1.0), 3, settings.n_frames, settings.fps, n_actors=1)
-    path, camera = sample_rig_path(scene, 3, settings.width, settings.height, settings.trajectory)
-    render_sequence(SequencePlan(scene, path, {"scene": scene.params, "camera": camera, "n_actors": 1}), settings,
-                    tmp_path, progress=False)
+    plan = plan_cast("room_0", 3, settings, 1, animal_share=1.0)
+    scene = plan.scene
+    render_sequence(plan, settings, tmp_path, progress=False)
     seq = Sequence(tmp_path)
     actor = scene.actors[0]
     rows = [r for r in seq.metadata["instances"] if r["id"] == actor.instance_id]

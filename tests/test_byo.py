@@ -3,6 +3,7 @@ acts with Mixamo names, SMPL-X bodies with AMASS motion, and clear refusals of b
 
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,10 @@ from dr_render.spec import PeopleSources, SpecError, load_spec
 
 SMPLX_PARENTS = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 15, 15, 15] + \
     [20, 25, 26, 20, 28, 29, 20, 31, 32, 20, 34, 35, 20, 37, 38] + [21, 40, 41, 21, 43, 44, 21, 46, 47, 21, 49, 50, 21, 52, 53]
+
+
+def _people_only(name: str):
+    return replace(load_spec(name), animal_share=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +54,7 @@ def test_rigged_character_reads_back_its_rig_and_skin(character, name, tol):
 
 def test_characters_join_the_cast_and_are_recorded(character):
     glb = str(character / "character.glb")
-    scene = assemble(load_spec("room_0"), 2, 40, 30.0, n_actors=1, people=PeopleSources(characters=(glb,)))
+    scene = assemble(_people_only("room_0"), 2, 40, 30.0, n_actors=1, people=PeopleSources(characters=(glb,)))
     actor = scene.actors[0]
     assert len(actor.rest.vertices) == 13936
     assert np.linalg.norm(np.diff(actor.root_path, axis=0), axis=1).sum() > 0.3  # it walks
@@ -79,7 +84,7 @@ def test_mixamo_named_bvh_retargets_like_the_cmu_original(tmp_path):
     ours = retarget.retarget(motion_capture.read_bvh(path, "user"), body.skeleton, 30.0)
     cmu = retarget.retarget(motion_capture.cmu_clip("01_01"), body.skeleton, 30.0)
     assert np.allclose(ours.rotations, cmu.rotations) and np.allclose(ours.root, cmu.root)
-    scene = assemble(load_spec("room_0"), 4, 300, 30.0, n_actors=1, people=PeopleSources(motions=(str(path),)))
+    scene = assemble(_people_only("room_0"), 4, 300, 30.0, n_actors=1, people=PeopleSources(motions=(str(path),)))
     acts = scene.params["actors"][0]["acts"]
     assert acts and {a["clip"] for a in acts} == {"greeting"}
 
@@ -147,7 +152,7 @@ def test_smplx_body_with_amass_motion_matches_reference_skinning(tmp_path):
     ours = retarget.skin(body.mesh.vertices, body.weights, body.skeleton, motion.rotations, motion.root)
     reference = _reference_lbs(model, clip.betas, clip.poses, clip.trans)
     assert np.abs(ours - reference).max() < 1e-6
-    scene = assemble(load_spec("apartment_0"), 1, 60, 30.0, n_actors=1,
+    scene = assemble(_people_only("apartment_0"), 1, 60, 30.0, n_actors=1,
                      people=PeopleSources(smplx_model=str(model_path), amass=(str(clip_path),)))
     actor = scene.actors[0]
     assert len(actor.rest.vertices) == len(model.v_template)

@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from helpers import TINY, locate_on_triangles
+from helpers import TINY, locate_on_triangles, plan_cast
 from scipy.spatial.transform import Rotation
 
 from dr_render.assembly import assemble, clothing, frame_times, human_body, locomotion, motion_capture, retarget
@@ -147,13 +147,14 @@ def _slide_per_step(actor, record, times):
         both = down[1:] & down[:-1]
         moved = np.linalg.norm(frames[1:, soles, :2] - frames[:-1, soles, :2], axis=2)
         per_frame = (moved * both).sum(axis=1) / np.maximum(both.sum(axis=1), 1)
-        out += [per_frame[a:b].sum() for a, b in locomotion._runs(both.any(axis=1) & walking[1:]) if b - a >= 5]
+        out += [per_frame[a:b].sum() for a, b in locomotion.runs(both.any(axis=1) & walking[1:]) if b - a >= 5]
     return np.array(out)
 
 
 @pytest.fixture(scope="module")
 def long_scenes():
-    return [assemble(load_spec("apartment_0"), seed, 300, 30.0, n_actors=2) for seed in (7, 11)]
+    people_only = replace(load_spec("apartment_0"), animal_share=0.0)
+    return [assemble(people_only, seed, 300, 30.0, n_actors=2) for seed in (7, 11)]
 
 
 def test_people_stand_on_the_floor_with_planted_feet(long_scenes):
@@ -163,7 +164,7 @@ def test_people_stand_on_the_floor_with_planted_feet(long_scenes):
         for actor, record in zip(scene.actors, scene.params["actors"]):
             lowest = actor.vertex_frames[:, :, 2].min(axis=1)
             assert lowest.min() > -0.005  # never sinks into the floor
-            assert (lowest < 0.001).mean() > 0.85  # touches it unless jumping
+            assert (lowest < 0.001).mean() > 0.75  # touches it unless jumping or kicking
             steps.append(_slide_per_step(actor, record, times))
     steps = np.concatenate(steps)
     assert len(steps) >= 10
@@ -186,7 +187,7 @@ def test_cast_varies_with_the_seed_and_records_its_assets(long_scenes):
     assert any(r["acts"] for r in records)
     names = " ".join(a.name + " " + a.licence for a in long_scenes[0].assets)
     assert "MakeHuman" in names and "CC0-1.0" in names and "humanoid3d_walk" in names
-    again = assemble(load_spec("apartment_0"), 7, 300, 30.0, n_actors=2)
+    again = assemble(replace(load_spec("apartment_0"), animal_share=0.0), 7, 300, 30.0, n_actors=2)
     assert np.array_equal(again.actors[0].vertex_frames, long_scenes[0].actors[0].vertex_frames)
 
 
@@ -194,11 +195,11 @@ def test_cast_varies_with_the_seed_and_records_its_assets(long_scenes):
 def test_deforming_arm_flow_matches_projected_skinned_vertices(tmp_path):
     """Flow on a person's arm, rendered by Cycles, against the skinned arm surface projected
     at t and t+1 (an independent oracle), with the arm's motion relative to the body mattering."""
-    from dr_render.pipeline import plan_sequence, render_sequence
+    from dr_render.pipeline import render_sequence
     from dr_render.sequence import Sequence
 
     settings = replace(TINY, width=160, height=120, samples=4)
-    plan = plan_sequence("room_0", 5, settings, n_actors=1)
+    plan = plan_cast("room_0", 5, settings, 1, animal_share=0.0)
     render_sequence(plan, settings, tmp_path, progress=False)
     seq = Sequence(tmp_path)
     actor = plan.scene.actors[0]

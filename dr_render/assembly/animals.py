@@ -18,7 +18,7 @@ import numpy as np
 
 from . import meshes
 from .human_body import Skeleton
-from .locomotion import _blend_weight, _path_point, _rotation_between, yaw
+from .locomotion import blend_weight, path_point, rotation_between, two_bone_ik, yaw
 from .retarget import skin
 from .types import Actor, Material, Mesh, OccupancyGrid
 
@@ -86,7 +86,6 @@ class AnimalBody:
     weights: np.ndarray
     skeleton: Skeleton
     legs: tuple[tuple[int, int, int], ...]  # (upper, lower, foot) bone indices per leg
-    toe_radius_m: float
     leg_length_m: float
     foot_vertices: tuple[np.ndarray, ...]  # per leg, the vertices of its foot (contact checks)
 
@@ -235,8 +234,8 @@ def build_animal(category: Category, rng: np.random.Generator) -> AnimalBody:
     sole = min(mesh.vertices[ids, 2].min() for ids in foot_parts)  # stand the rest pose on the floor
     mesh = Mesh(mesh.vertices - [0, 0, sole], mesh.faces, face_material, smooth=True)
     skeleton = Skeleton(skeleton.names, skeleton.parents, skeleton.heads - [0, 0, sole], skeleton.tails - [0, 0, sole])
-    return AnimalBody(category, mesh, weights / weights.sum(axis=1, keepdims=True), skeleton, tuple(legs), toe_r,
-                      leg, tuple(foot_parts))
+    return AnimalBody(category, mesh, weights / weights.sum(axis=1, keepdims=True), skeleton, tuple(legs), leg,
+                      tuple(foot_parts))
 
 
 def coat_materials(category: Category, rng: np.random.Generator, prefix: str) -> tuple[Material, Material]:
@@ -273,15 +272,15 @@ def animate(body: AnimalBody, path: np.ndarray, times: np.ndarray, rng: np.rando
     stops, t = [], times[0] + rng.uniform(2.0, 6.0)
     while t < times[-1]:
         length = rng.uniform(2.0, 4.0)
-        idle = np.maximum(idle, _blend_weight(times, t, t + length))
+        idle = np.maximum(idle, blend_weight(times, t, t + length))
         stops.append((float(t), float(t + length)))
         t += length + rng.uniform(3.0, 7.0)
     dt = np.diff(times, prepend=times[0])
     s = float(rng.uniform(0, arc[-1])) + np.cumsum(speed * (1 - idle) * dt)
     phase = s / stride + 1e-9 * np.arange(n)  # strictly increasing, for interpolation
-    xy = _path_point(closed, arc, s)
-    ahead, behind = _path_point(closed, arc, s + 0.25 * body.leg_length_m + 0.1), \
-        _path_point(closed, arc, s - 0.25 * body.leg_length_m - 0.1)
+    xy = path_point(closed, arc, s)
+    ahead, behind = path_point(closed, arc, s + 0.25 * body.leg_length_m + 0.1), \
+        path_point(closed, arc, s - 0.25 * body.leg_length_m - 0.1)
     heading = np.unwrap(np.arctan2(ahead[:, 1] - behind[:, 1], ahead[:, 0] - behind[:, 0]))
     bob = (0.025 if gait == "trot" else 0.012) * body.leg_length_m * np.cos(4 * np.pi * phase) * (1 - idle)
     turn = yaw(heading)
@@ -330,20 +329,12 @@ def animate(body: AnimalBody, path: np.ndarray, times: np.ndarray, rng: np.rando
         ankle_target = target - foot_vec
         l1 = np.linalg.norm(sk.heads[lower] - attach_rest)
         l2 = np.linalg.norm(sk.heads[foot] - sk.heads[lower])
-        reach = ankle_target - attach
-        d = np.clip(np.linalg.norm(reach, axis=1), abs(l1 - l2) + 1e-4, l1 + l2 - 1e-4)
-        u_dir = reach / np.linalg.norm(reach, axis=1, keepdims=True)
-        bend_rest = (sk.heads[lower] - attach_rest) - (sk.heads[foot] - attach_rest) * 0.5
-        pole = np.einsum("tij,j->ti", turn, bend_rest)
-        pole -= (pole * u_dir).sum(1, keepdims=True) * u_dir
-        pole /= np.maximum(np.linalg.norm(pole, axis=1, keepdims=True), 1e-9)
-        cos_a = np.clip((l1 ** 2 + d ** 2 - l2 ** 2) / (2 * l1 * d), -1.0, 1.0)
-        knee = attach + l1 * (cos_a[:, None] * u_dir + np.sqrt(1 - cos_a ** 2)[:, None] * pole)
-        ankle = attach + d[:, None] * u_dir
+        bend_rest = (sk.heads[lower] - attach_rest) - (sk.heads[foot] - attach_rest) * 0.5  # the knee's rest side
+        knee, ankle = two_bone_ik(attach, ankle_target, l1, l2, np.einsum("tij,j->ti", turn, bend_rest))
         rest_upper = np.einsum("tij,j->ti", parent_rot, sk.heads[lower] - attach_rest)
-        rotations[:, upper] = _rotation_between(rest_upper, knee - attach) @ parent_rot
+        rotations[:, upper] = rotation_between(rest_upper, knee - attach) @ parent_rot
         rest_lower = np.einsum("tij,j->ti", rotations[:, upper], sk.heads[foot] - sk.heads[lower])
-        rotations[:, lower] = _rotation_between(rest_lower, ankle - knee) @ rotations[:, upper]
+        rotations[:, lower] = rotation_between(rest_lower, ankle - knee) @ rotations[:, upper]
         rotations[:, foot] = turn
     return Gaited(rotations, root, xy, stance, gait, tuple(stops))
 

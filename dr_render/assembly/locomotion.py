@@ -173,7 +173,7 @@ class Performance:
     sources: tuple[tuple[str, str], ...]
 
 
-def _path_point(closed: np.ndarray, arc: np.ndarray, s: np.ndarray) -> np.ndarray:
+def path_point(closed: np.ndarray, arc: np.ndarray, s: np.ndarray) -> np.ndarray:
     s = s % arc[-1]
     return np.stack([np.interp(s, arc, closed[:, 0]), np.interp(s, arc, closed[:, 1])], axis=-1)
 
@@ -188,7 +188,7 @@ def _curvature(closed: np.ndarray, arc: np.ndarray) -> np.ndarray:
     return np.concatenate([rate, rate[:1]])
 
 
-def _blend_weight(times: np.ndarray, a: float, b: float) -> np.ndarray:
+def blend_weight(times: np.ndarray, a: float, b: float) -> np.ndarray:
     """0 outside [a, b], 1 inside, smooth ramps of ``BLEND_S`` at both ends."""
     inside = np.clip(np.minimum((times - a) / BLEND_S, (b - times) / BLEND_S), 0.0, 1.0)
     return inside * inside * (3 - 2 * inside)
@@ -238,7 +238,7 @@ def _compose(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.n
         frames = np.flatnonzero((times >= t) & (times < t + chosen.motion.frames / fps))
         k = np.minimum(np.round((times[frames] - t) * fps).astype(int), chosen.motion.frames - 1)
         end = t + (chosen.motion.frames - 1) / fps
-        weight[frames] = _blend_weight(times[frames], t, end)
+        weight[frames] = blend_weight(times[frames], t, end)
         act_rot[frames], act_root[frames] = chosen.motion.rotations[k], chosen.motion.root[k]
         act_id[frames] = index
         stops.append((float(t), float(end), chosen.name))
@@ -258,8 +258,8 @@ def _compose(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.n
     for k in range(len(stops)):
         inside = act_id == k
         absorbed[inside] = np.cumsum(absorbed_step[inside])
-    xy = _path_point(closed, arc, s)
-    ahead, behind = _path_point(closed, arc, s + 0.3), _path_point(closed, arc, s - 0.3)
+    xy = path_point(closed, arc, s)
+    ahead, behind = path_point(closed, arc, s + 0.3), path_point(closed, arc, s - 0.3)
     heading = np.unwrap(np.arctan2(ahead[:, 1] - behind[:, 1], ahead[:, 0] - behind[:, 0]))
     rot, root = cycle.at(s / cycle.stride_m)
     residual = act_root.copy()
@@ -273,7 +273,7 @@ def _compose(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.n
     return Performance(world_rot, world_root, xy, tuple(stops), tuple(sources)), act_id
 
 
-def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(T, 3, 3) minimal rotations turning directions ``a`` onto ``b`` (T, 3)."""
     a = a / np.linalg.norm(a, axis=-1, keepdims=True)
     b = b / np.linalg.norm(b, axis=-1, keepdims=True)
@@ -283,7 +283,25 @@ def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return Rotation.from_rotvec(np.where(sin > 1e-12, axis / np.maximum(sin, 1e-12), 0.0) * angle).as_matrix()
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+def two_bone_ik(root: np.ndarray, target: np.ndarray, l1: np.ndarray | float, l2: np.ndarray | float,
+                pole: np.ndarray, fallback: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Middle and end joints (T, 3) of a two-bone chain from ``root`` reaching for ``target``
+    (as far as the bone lengths allow), bending towards ``pole`` (its part perpendicular to
+    the reach; ``fallback`` where that part vanishes, e.g. a straight leg)."""
+    l1, l2 = np.broadcast_to(l1, len(root)), np.broadcast_to(l2, len(root))
+    reach = target - root
+    d = np.clip(np.linalg.norm(reach, axis=1), np.abs(l1 - l2) + 1e-4, l1 + l2 - 1e-4)
+    u = reach / np.maximum(np.linalg.norm(reach, axis=1, keepdims=True), 1e-12)
+    side = pole - (pole * u).sum(1, keepdims=True) * u
+    if fallback is not None:
+        side = np.where(np.linalg.norm(side, axis=1, keepdims=True) > 1e-6, side, fallback)
+    side /= np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-12)
+    cos = np.clip((l1 ** 2 + d ** 2 - l2 ** 2) / (2 * l1 * d), -1.0, 1.0)
+    middle = root + l1[:, None] * (cos[:, None] * u + np.sqrt(1 - cos ** 2)[:, None] * side)
+    return middle, root + d[:, None] * u
+
+
+def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
 
@@ -293,7 +311,7 @@ def _pins(points: np.ndarray, contact: np.ndarray) -> tuple[np.ndarray, np.ndarr
     contact run of 3+ frames, easing in and out over ``PLANT_RAMP`` frames."""
     n = len(points)
     weight, pin = np.zeros(n), points[:, :2].copy()
-    for a, b in _runs(contact):
+    for a, b in runs(contact):
         if b - a < 3:
             continue
         lo, hi = max(a - PLANT_RAMP, 0), min(b + PLANT_RAMP, n)
@@ -327,7 +345,7 @@ def plant_feet(skeleton: Skeleton, rotations: np.ndarray, root: np.ndarray, fps:
         w_turn, _ = _pins(A, heel_down | ball_down)
         heading = np.unwrap(facing(rotations[:, a_id]))
         landed = heading.copy()
-        for a, b in _runs(heel_down | ball_down):
+        for a, b in runs(heel_down | ball_down):
             landed[max(a - PLANT_RAMP, 0):b + PLANT_RAMP] = heading[a]
         frames = np.flatnonzero(w_turn > 0)
         if not len(frames):
@@ -343,19 +361,10 @@ def plant_feet(skeleton: Skeleton, rotations: np.ndarray, root: np.ndarray, fps:
         h_id, k_id = skeleton.index(hip), skeleton.index(knee)
         H, K, A = heads[frames, h_id], heads[frames, k_id], A[frames]
         target = A + np.column_stack([shift[frames], np.zeros(len(frames))])
-        l1, l2 = np.linalg.norm(K - H, axis=1), np.linalg.norm(A - K, axis=1)
-        reach = target - H
-        d = np.clip(np.linalg.norm(reach, axis=1), np.abs(l1 - l2) + 1e-4, l1 + l2 - 1e-4)
-        u = reach / np.linalg.norm(reach, axis=1, keepdims=True)
-        pole = (K - H) - ((K - H) * u).sum(1, keepdims=True) * u
-        forward = rotations[frames, h_id][:, :, 0]  # a straight leg bends the way the thigh faces
-        pole = np.where(np.linalg.norm(pole, axis=1, keepdims=True) > 1e-6, pole, forward)
-        pole /= np.linalg.norm(pole, axis=1, keepdims=True)
-        cos_hip = np.clip((l1 ** 2 + d ** 2 - l2 ** 2) / (2 * l1 * d), -1.0, 1.0)
-        new_knee = H + l1[:, None] * (cos_hip[:, None] * u + np.sqrt(1 - cos_hip ** 2)[:, None] * pole)
-        new_ankle = H + d[:, None] * u
-        rotations[frames, h_id] = _rotation_between(K - H, new_knee - H) @ rotations[frames, h_id]
-        rotations[frames, k_id] = _rotation_between(A - K, new_ankle - new_knee) @ rotations[frames, k_id]
+        new_knee, new_ankle = two_bone_ik(H, target, np.linalg.norm(K - H, axis=1), np.linalg.norm(A - K, axis=1),
+                                          pole=K - H, fallback=rotations[frames, h_id][:, :, 0])
+        rotations[frames, h_id] = rotation_between(K - H, new_knee - H) @ rotations[frames, h_id]
+        rotations[frames, k_id] = rotation_between(A - K, new_ankle - new_knee) @ rotations[frames, k_id]
     return rotations
 
 
