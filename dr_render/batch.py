@@ -27,11 +27,12 @@ from tqdm import tqdm
 from .errors import DrRenderError
 from .layout import SequenceLayout
 from .settings import PRESETS
-from .spec import known_scenes
+from .spec import check_animals, known_scenes
 from .writer import write_json
 
 SPLITS = ("train", "valid", "test")
-RENDER_KEYS = {"preset", "resolution", "samples", "trajectory", "actors", "threads", "motions", "characters"}
+RENDER_KEYS = {"preset", "resolution", "samples", "trajectory", "actors", "threads", "motions", "characters",
+               "animal_share", "animals"}
 SPLIT_KEYS = RENDER_KEYS | {"sequences", "frames", "scenes", "first_seed"}
 
 
@@ -72,7 +73,8 @@ class Job:
 def _render_args(table: dict, where: str) -> tuple[str, ...]:
     args = []
     for key, flag in (("preset", "--preset"), ("resolution", "--resolution"), ("samples", "--samples"),
-                      ("trajectory", "--trajectory"), ("actors", "--actors"), ("threads", "--threads")):
+                      ("trajectory", "--trajectory"), ("actors", "--actors"), ("threads", "--threads"),
+                      ("animal_share", "--animal-share")):
         if key in table:
             if key == "preset" and table[key] not in PRESETS:
                 raise JobError(f"{where}: unknown preset {table[key]!r}; known: {', '.join(sorted(PRESETS))}")
@@ -81,6 +83,8 @@ def _render_args(table: dict, where: str) -> tuple[str, ...]:
         args += ["--motion", path]
     for path in table.get("characters", []):
         args += ["--character", path]
+    if "animals" in table:
+        args += ["--animals", ",".join(check_animals(table["animals"], where))]
     return tuple(args)
 
 

@@ -52,6 +52,22 @@ def _people_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--smplx-model", metavar="FILE.npz", help="a SMPL-X body model (.npz); needs --amass")
     p.add_argument("--amass", action="append", default=[], metavar="FILE.npz",
                    help="an AMASS SMPL-X motion (.npz) performed by a SMPL-X person; repeatable")
+    p.add_argument("--animal-share", type=float, help="chance that an actor is an animal (default: the spec's, 0.3)")
+    p.add_argument("--animals", metavar="CAT,CAT", help="animal categories to draw from (default: all 13)")
+
+
+def _cast(args) -> dict:
+    """--animal-share / --animals as plan_sequence keywords (only those given)."""
+    from .spec import check_animals
+
+    out = {}
+    if args.animal_share is not None:
+        if not 0 <= args.animal_share <= 1:
+            raise DrRenderError(f"--animal-share must be in [0, 1], got {args.animal_share}")
+        out["animal_share"] = args.animal_share
+    if args.animals:
+        out["animals"] = check_animals(args.animals.split(","), "--animals")
+    return out
 
 
 def _people(args):
@@ -72,7 +88,7 @@ def _render(argv: list[str]) -> int:
 
     out = args.out or Path("out") / f"{args.scene}_seed{args.seed}_{args.preset}"
     plan = plan_sequence(args.scene, args.seed, settings, n_actors=args.actors, replica_root=args.replica_root,
-                         people=_people(args))
+                         people=_people(args), **_cast(args))
     report = render_sequence(plan, settings, out, progress=not args.quiet)
     total = report.frames_rendered + report.frames_skipped
     per_frame = report.wall_seconds / report.frames_rendered if report.frames_rendered else 0.0
@@ -123,7 +139,7 @@ def _plan_from(args, command: str):
     if args.scene is not None and args.seed is not None:
         settings = settings_for(args.preset, n_frames=args.frames, trajectory=args.trajectory)
         return plan_sequence(args.scene, args.seed, settings, n_actors=args.actors, replica_root=args.replica_root,
-                             people=_people(args))
+                             people=_people(args), **_cast(args))
     raise DrRenderError(f"{command} needs a sequence folder, or --scene and --seed")
 
 

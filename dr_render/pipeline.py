@@ -11,7 +11,7 @@ import json
 import platform
 import subprocess
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
@@ -28,7 +28,7 @@ from .errors import DrRenderError
 from .layout import FILE_KINDS, FORMAT_VERSION, SequenceLayout
 from .paths import REPO_ROOT
 from .settings import RenderSettings
-from .spec import PeopleSources, load_spec
+from .spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, PeopleSources, load_spec
 from .trajectory import sample_rig_path
 from .topdown import write_topdown
 from .writer import cameras_record, remove_partial_files, write_json, write_mask, write_view_frame
@@ -57,22 +57,29 @@ class RenderReport:
 
 
 def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors: int | None = None,
-                  replica_root: str | Path | None = None, people: PeopleSources | None = None) -> SequencePlan:
+                  replica_root: str | Path | None = None, people: PeopleSources | None = None,
+                  animal_share: float | None = None, animals: tuple[str, ...] | None = None) -> SequencePlan:
     """The scene ``scene_name`` assembled for ``seed`` (or, with ``replica_root``, the user's
     Replica scan in that folder), its actors and camera path; ``people``: the user's own
-    bodies and motion files instead of the spec's (or the stock ones)."""
+    bodies and motion files instead of the spec's (or the stock ones); ``animal_share`` and
+    ``animals`` (the category pool) override the spec's."""
     people = people if people is not None and people != PeopleSources() else None
+    cast = {k: v for k, v in (("animal_share", animal_share), ("animals", animals)) if v is not None}
     if replica_root is not None:
         scene = assemble_replica(Path(replica_root).resolve(), scene_name, seed, settings.n_frames, settings.fps, n_actors,
-                                 people)
+                                 people, animal_share if animal_share is not None else ANIMAL_SHARE,
+                                 tuple(animals or ANIMAL_CATEGORIES))
     else:
-        scene = assemble(load_spec(scene_name), seed, settings.n_frames, settings.fps, n_actors=n_actors, people=people)
+        spec = replace(load_spec(scene_name), **{k: tuple(v) if k == "animals" else v for k, v in cast.items()})
+        scene = assemble(spec, seed, settings.n_frames, settings.fps, n_actors=n_actors, people=people)
     path, camera_params = sample_rig_path(scene, seed, settings.width, settings.height, settings.trajectory)
     sampled = {"scene": scene.params, "camera": camera_params, "n_actors": len(scene.actors)}
     if replica_root is not None:
         sampled["replica_root"] = str(Path(replica_root).resolve())
     if people is not None:
         sampled["people"] = people.as_dict()
+    if cast:
+        sampled["cast"] = {k: list(v) if k == "animals" else v for k, v in cast.items()}
     return SequencePlan(scene, path, sampled)
 
 
@@ -87,7 +94,8 @@ def plan_from_metadata(root: str | Path) -> SequencePlan:
     people = meta["sampled"].get("people")
     plan = plan_sequence(meta["scene"], meta["seed"], settings, n_actors=meta["sampled"]["n_actors"],
                          replica_root=meta["sampled"].get("replica_root"),
-                         people=PeopleSources.from_dict(people) if people else None)
+                         people=PeopleSources.from_dict(people) if people else None,
+                         **{k: tuple(v) if k == "animals" else v for k, v in meta["sampled"].get("cast", {}).items()})
     if _identity(plan, settings) != meta["identity"]:
         raise DrRenderError(f"{root} was rendered by another version of dr-render: its scene or camera path can no "
                             "longer be re-planned from the metadata")

@@ -20,6 +20,8 @@ FLOOR_KINDS = ("wood", "tile", "fabric")
 # Blender's bundled CC0 environment maps (Poly Haven) seen through the windows.
 HDRIS = ("city", "courtyard", "forest", "sunrise", "sunset")
 ANIMAL_SHARE = 0.3  # of the cast, by default
+ANIMAL_CATEGORIES = ("dog", "cat", "horse", "sheep", "cow", "pig", "goat", "deer", "chimp", "bear", "fox", "rabbit",
+                     "bird")
 
 
 class UnknownSceneError(DrRenderError):
@@ -100,6 +102,7 @@ class SceneSpec:
     annex: AnnexSpec | None = None
     people: PeopleSources = PeopleSources()
     animal_share: float = ANIMAL_SHARE  # chance that an actor is an animal rather than a person
+    animals: tuple[str, ...] = ANIMAL_CATEGORIES  # the categories animals are drawn from
 
 
 def _range(table: dict, key: str, where: str) -> Range:
@@ -120,10 +123,11 @@ def _check_keys(table: dict, allowed: set[str], where: str) -> None:
 
 def parse_spec(data: dict, where: str) -> SceneSpec:
     _check_keys(data, {"name", "kind", "description", "room", "style", "furniture", "lights", "actors", "windows",
-                       "doors", "annex", "people", "animal_share"}, where)
+                       "doors", "annex", "people", "animal_share", "animals"}, where)
     animal_share = data.get("animal_share", ANIMAL_SHARE)
     if not isinstance(animal_share, (int, float)) or not 0 <= animal_share <= 1:
         raise SpecError(f"{where}: 'animal_share' must be a number in [0, 1]")
+    animal_pool = check_animals(data.get("animals", list(ANIMAL_CATEGORIES)), where)
     people_table = data.get("people", {})
     _check_keys(people_table, {"motions", "characters", "smplx_model", "amass"}, f"{where} [people]")
     room, style, furniture = data.get("room", {}), data.get("style", {}), data.get("furniture", {})
@@ -177,7 +181,18 @@ def parse_spec(data: dict, where: str) -> SceneSpec:
         annex=annex,
         people=PeopleSources.from_dict(people_table, Path(where).parent),
         animal_share=float(animal_share),
+        animals=animal_pool,
     )
+
+
+def check_animals(names, where: str) -> tuple[str, ...]:
+    """A pool of animal categories, each one we can build."""
+    names = tuple(names)
+    unknown = [n for n in names if n not in ANIMAL_CATEGORIES]
+    if not names or unknown:
+        raise SpecError(f"{where}: unknown animal categories {unknown or '(none given)'}; known: "
+                        f"{', '.join(ANIMAL_CATEGORIES)}")
+    return names
 
 
 def _counts(table: dict, where: str) -> dict[str, tuple[int, int]]:

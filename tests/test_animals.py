@@ -16,6 +16,9 @@ TIMES = np.arange(-1, 301) / 30.0
 
 
 def test_the_paper_categories_are_all_there():
+    from dr_render.spec import ANIMAL_CATEGORIES
+
+    assert tuple(animals.CATEGORIES) == ANIMAL_CATEGORIES  # the spec's list is what we build
     assert len(animals.CATEGORIES) >= 13
     assert {"dog", "cat", "horse", "sheep", "cow", "pig", "goat", "deer", "chimp", "bear", "fox", "rabbit",
             "bird"} <= set(animals.CATEGORIES)
@@ -83,6 +86,8 @@ def test_the_cast_mixes_people_and_animals_in_free_space():
     assert people and len(categories) >= 2
     only_people = assemble(replace(spec, animal_share=0.0), 1, 10, 30.0, n_actors=3)
     assert {a.category for a in only_people.actors} == {"person"}
+    pool = assemble(replace(spec, animal_share=1.0, animals=("cat", "fox")), 2, 10, 30.0, n_actors=3)
+    assert {a.category for a in pool.actors} <= {"cat", "fox"}
 
 
 @pytest.mark.render
@@ -115,3 +120,41 @@ def test_animal_deformation_flow_matches_projected_vertex_motion(tmp_path):
         assert err.mean() < 0.01, f"{view}: {err.mean():.4f} px"
         checked += 1
     assert checked >= 1
+
+
+@pytest.mark.render
+def test_every_category_renders_at_tiny_resolution(tmp_path):
+    """All 13 categories in one room, one tiny frame seen from above a corner: each is drawn
+    with its own instance id and category, in the foreground mask."""
+    from dr_render.assembly import frame_times
+    from dr_render.assembly.actors import sample_walk_loop
+    from dr_render.cameras import Intrinsics, StereoCameraPath, look_at
+    from dr_render.pipeline import SequencePlan, render_sequence
+    from dr_render.sequence import Sequence
+
+    settings = replace(TINY, width=96, height=72, n_frames=1, samples=2)
+    room = assemble(load_spec("apartment_0"), 1, 1, 30.0, n_actors=0)
+    actors, materials = [], dict(room.materials)
+    for k, category in enumerate(animals.CATEGORIES):
+        rng = np.random.default_rng(k)
+        loop = sample_walk_loop(room.occupancy, rng, clearance_m=0.4)
+        actor, mats, _ = animals.build_animal_actor(category, rng, category, len(room.objects) + 1 + k, room.occupancy,
+                                                    frame_times(1, 30.0), loop)
+        actors.append(actor)
+        materials.update({m.name: m for m in mats})
+    scene = replace(room, actors=tuple(actors), materials=materials)
+    (x0, y0, _), (x1, y1, z1) = scene.room_bounds
+    eye, centre = np.array([x0 + 0.2, y0 + 0.2, z1 - 0.2]), np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
+    fx = 96 / 2 / np.tan(np.radians(50))
+    path = StereoCameraPath(Intrinsics(96, 72, fx, fx, 47.5, 35.5), 0.1, 30.0, np.repeat(look_at(eye, centre)[None], 3, 0))
+    render_sequence(SequencePlan(scene, path, {"scene": scene.params, "camera": {}, "n_actors": 13}), settings,
+                    tmp_path, progress=False)
+    seq = Sequence(tmp_path)
+    rows = {r["id"]: r for r in seq.metadata["instances"]}
+    assert {rows[a.instance_id]["category"] for a in actors} == set(animals.CATEGORIES)
+    assert all(rows[a.instance_id]["foreground"] for a in actors)
+    seen = np.unique(seq.load("left", "instance", 0))
+    visible = [a.category for a in actors if a.instance_id in seen]
+    assert len(visible) >= 8, f"only {visible} in view"
+    mask = seq.load("left", "mask", 0) > 0
+    assert np.array_equal(mask, np.isin(seq.load("left", "instance", 0), [a.instance_id for a in actors]))

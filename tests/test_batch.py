@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from dr_render.batch import JobError, claim, load_job
+from dr_render.errors import DrRenderError
 from dr_render.layout import SequenceLayout
 from dr_render.sequence import Sequence
 
@@ -56,6 +57,10 @@ def test_job_files_are_checked_with_the_reason(tmp_path):
             load_job(_job(tmp_path / "b.toml", text))
     with pytest.raises(JobError, match="unknown keys"):
         load_job(_job(tmp_path / "c.toml", good, extra="workers = 3"))
+    with pytest.raises(DrRenderError, match="unknown animal categories"):
+        load_job(_job(tmp_path / "d.toml", good + 'animals = ["unicorn"]\n'))
+    pooled = load_job(_job(tmp_path / "e.toml", good + 'animals = ["dog", "cat"]\nmotions = ["a.bvh"]\n'))
+    assert "--animals" in pooled.sequences[0].args and "dog,cat" in pooled.sequences[0].args
 
 
 def test_a_stale_lock_is_taken_over_and_a_live_one_is_not(tmp_path):
@@ -71,6 +76,7 @@ def test_a_stale_lock_is_taken_over_and_a_live_one_is_not(tmp_path):
 def test_a_small_job_completes_resumes_retries_and_reports(tmp_path):
     splits = ('[splits.train]\nsequences = 2\nframes = 2\nscenes = ["room_0", "room_1"]\n'
               '[splits.valid]\nsequences = 1\nframes = 2\nscenes = ["room_2"]\nfirst_seed = 100\n'
+              'animal_share = 1.0\nanimals = ["cat"]\n'
               '[splits.test]\nsequences = 1\nframes = 2\nscenes = ["apartment_1"]\nfirst_seed = 200\n'
               f'characters = ["{tmp_path / "missing.glb"}"]\n')
     job = _job(tmp_path / "job.toml", splits, extra="retries = 1\nvalidate = true\nexport = true")
@@ -86,7 +92,7 @@ def test_a_small_job_completes_resumes_retries_and_reports(tmp_path):
     assert all(manifest[k]["validated"] for k in manifest if manifest[k]["state"] == "done")
     report = json.loads((out / "report.json").read_text())
     assert report["splits"]["train"]["sequences"] == 2 and report["splits"]["train"]["frames"] == 4
-    assert report["splits"]["valid"]["actors"] == 1
+    assert report["splits"]["valid"]["categories"] == {"cat": 1}  # the split's own animal pool
     assert (out / "report_train_disparity.png").is_file() and "| train | 2 | 4 |" in (out / "report.md").read_text()
     assert (out / "dynamic_replica" / "valid" / "frame_annotations_valid.jgz").is_file()
     before = _attempts(out)

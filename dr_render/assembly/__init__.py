@@ -7,7 +7,7 @@ import hashlib
 import numpy as np
 
 from ..seeding import rng_for
-from ..spec import ANIMAL_SHARE, PeopleSources, SceneSpec
+from ..spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, PeopleSources, SceneSpec
 from .actors import place_cast
 from .room import build_room
 from .types import AssembledScene, AssetRecord
@@ -39,7 +39,8 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
     count = sampled_count if n_actors is None else n_actors
     first_id = len(room.objects) + 1
     actors, actor_materials, actor_params, actor_assets = place_cast(
-        room.occupancy, count, frame_times(n_frames, fps), first_id, cast_rng, people or spec.people, spec.animal_share)
+        room.occupancy, count, frame_times(n_frames, fps), first_id, cast_rng, people or spec.people, spec.animal_share,
+        spec.animals)
     width, depth, height = room.size
     return AssembledScene(
         name=spec.name,
@@ -63,7 +64,8 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
 
 
 def assemble_replica(root, name: str, seed: int, n_frames: int, fps: float, n_actors: int | None = None,
-                     people: PeopleSources | None = None) -> AssembledScene:
+                     people: PeopleSources | None = None, animal_share: float = ANIMAL_SHARE,
+                     animals: tuple[str, ...] = ANIMAL_CATEGORIES) -> AssembledScene:
     """A scene from the user's Replica scan at ``root`` with our actors (assembly/replica.py)."""
     from .replica import read_replica
 
@@ -73,7 +75,7 @@ def assemble_replica(root, name: str, seed: int, n_frames: int, fps: float, n_ac
     count = sampled_count if n_actors is None else n_actors
     actors, actor_materials, actor_params, actor_assets = place_cast(
         occupancy, count, frame_times(n_frames, fps), len(objects) + 1, cast_rng, people or PeopleSources(),
-        ANIMAL_SHARE)
+        animal_share, animals)
     return AssembledScene(
         name=name, seed=seed, n_frames=n_frames, fps=fps, materials={**materials, **actor_materials},
         objects=tuple(objects), actors=tuple(actors), lights=(), world_color=(0.0, 0.0, 0.0), world_strength=0.0,

@@ -116,17 +116,19 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
 
 
 def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id: int, rng: np.random.Generator,
-               sources: PeopleSources = PeopleSources(), animal_share: float = 0.0
+               sources: PeopleSources = PeopleSources(), animal_share: float = 0.0,
+               animal_pool: tuple[str, ...] = tuple(animals.CATEGORIES)
                ) -> tuple[list[Actor], dict[str, Material], list[dict], list[AssetRecord]]:
-    """``count`` actors that keep their distance from each other, each an animal of a random
-    category with probability ``animal_share`` and a person otherwise, and the assets they use."""
+    """``count`` actors that keep their distance from each other, each an animal of a category
+    from ``animal_pool`` with probability ``animal_share`` and a person otherwise, and the
+    assets they use."""
     for _attempt in range(50):
         actors, materials, params, assets = [], {}, [], set()
         people = 0
         for i in range(count):
             near = actors[0].root_path[:, :2].mean(axis=0) if actors else None
             if rng.random() < animal_share:
-                category = str(rng.choice(list(animals.CATEGORIES)))
+                category = str(rng.choice(list(animal_pool)))
                 body_length = animals.CATEGORIES[category].length_m[1]
                 loop = sample_walk_loop(occupancy, rng, near=near, clearance_m=max(PATH_CLEARANCE_M, 0.75 * body_length))
                 actor, mats, record = animals.build_animal_actor(category, rng, f"{category}_{i + 1}", first_id + i,
