@@ -115,6 +115,19 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
     return actor, materials, record, tuple(used)
 
 
+def _animal_with_room(occupancy: OccupancyGrid, rng: np.random.Generator, near: np.ndarray | None,
+                      pool: tuple[str, ...]) -> tuple[str, np.ndarray]:
+    """A category from the pool and a loop it fits: large animals need more free floor, so
+    where the drawn one does not fit, the next category in a random order is tried."""
+    for category in rng.permutation(list(pool)):
+        clearance = max(PATH_CLEARANCE_M, 0.75 * animals.CATEGORIES[str(category)].length_m[1])
+        try:
+            return str(category), sample_walk_loop(occupancy, rng, near=near, clearance_m=clearance)
+        except ValueError:
+            continue
+    raise ValueError(f"no animal of {', '.join(pool)} fits into the free floor space")
+
+
 def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id: int, rng: np.random.Generator,
                sources: PeopleSources = PeopleSources(), animal_share: float = 0.0,
                animal_pool: tuple[str, ...] = tuple(animals.CATEGORIES)
@@ -128,9 +141,7 @@ def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id
         for i in range(count):
             near = actors[0].root_path[:, :2].mean(axis=0) if actors else None
             if rng.random() < animal_share:
-                category = str(rng.choice(list(animal_pool)))
-                body_length = animals.CATEGORIES[category].length_m[1]
-                loop = sample_walk_loop(occupancy, rng, near=near, clearance_m=max(PATH_CLEARANCE_M, 0.75 * body_length))
+                category, loop = _animal_with_room(occupancy, rng, near, animal_pool)
                 actor, mats, record = animals.build_animal_actor(category, rng, f"{category}_{i + 1}", first_id + i,
                                                                  occupancy, times, loop)
             else:

@@ -213,6 +213,10 @@ def build_animal(category: Category, rng: np.random.Generator) -> AnimalBody:
             drop = -1.0 if category.ears == "floppy" else 1.0
             ear = head_base + [-0.1 * head_r, side * head_r * 0.7, drop * head_r * (0.6 + size[2] * 0.8)]
             b.blob(ear, np.array(size) * head_r * 1.3, head)
+    if category.biped:  # folded wings along the body, and a beak
+        for side in (1.0, -1.0):
+            b.blob(mid + [-0.1 * L, side * 0.9 * half_width, 0.15 * t], [0.55 * L, 0.18 * t, 0.55 * t], spine)
+        b.blob(nose + (nose - head_base) * 0.2, [0.35 * head_len, 0.12 * head_len, 0.1 * head_len], head, material=1)
     if tail_bones:
         b.chain_tube(np.array(tail_pts), np.array([[0.25 * t, 0.25 * t], [0.18 * t, 0.18 * t],
                                                    [0.12 * t, 0.12 * t], [0.05 * t, 0.05 * t]]), tail_bones, before=root,
