@@ -11,6 +11,7 @@ from helpers import TINY
 from dr_render.layout import FILE_KINDS, SequenceLayout
 from dr_render.pipeline import OutputConflict, plan_sequence, render_sequence
 from dr_render.sequence import Sequence
+from dr_render.spec import ANIMAL_CATEGORIES
 
 pytestmark = pytest.mark.render
 
@@ -38,7 +39,7 @@ def test_cli_writes_every_documented_file(cli_sequence):
     assert meta["status"]["device_last_run"] in ("CPU", "OPTIX", "CUDA", "HIP", "ONEAPI", "METAL")  # --device auto
     table = {row["id"]: row for row in meta["instances"]}
     actor_ids = {i for i, row in table.items() if row["foreground"]}
-    assert actor_ids and all(table[i]["category"] == "person" for i in actor_ids)
+    assert actor_ids and all(table[i]["category"] in ("person", *ANIMAL_CATEGORIES) for i in actor_ids)
     for frame in range(3):
         for view in ("left", "right"):
             kinds = SequenceLayout.kinds_for_frame(frame, 3)
