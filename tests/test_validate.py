@@ -112,10 +112,15 @@ def test_right_camera_turned_by_half_a_pixel_fails_cameras(broken):
     results = validate_sequence(broken.root)
     failed = _failed(results)
     assert "cameras" in failed
-    shift = next(r for r in results if r.metric == "right view shift vs cameras px")
-    # The estimate compares inverse depths, and turning the camera also changes each point's
-    # depth a little, which reads as a smaller shift on gently slanted surfaces: hence the margin.
-    assert not shift.passed and 0.3 < shift.value < 0.7, shift
+    by_metric = {r.metric: r for r in results if r.check == "cameras"}
+    assert not by_metric["max rotation difference left/right"].passed
+    # The turn also changes every point's depth a little, which the sub-pixel shift estimates
+    # (fits of a pure image shift, against the known planes and against the left depth) read
+    # as part of the shift: how much of the 0.5 px they see depends on what the frame shows.
+    shifts = [by_metric[m] for m in ("right view shift vs known planes px", "right view shift vs cameras px")
+              if m in by_metric]
+    assert any(not r.passed and r.value > 0.1 for r in shifts), shifts
+    assert by_metric["left view shift vs known planes px"].passed  # the untouched view stays clean
 
 
 def test_deleted_frame_fails_completeness(broken):
