@@ -30,7 +30,7 @@ def tile(scene_name: str, seed: int, category: str, width: int, height: int) -> 
     rng = rng_for(seed, f"sheet-{category}")
     size = animals.CATEGORIES[category].length_m[1]
     loop = sample_walk_loop(room.occupancy, rng, clearance_m=max(0.4, 0.75 * size))
-    actor, materials, _ = animals.build_animal_actor(category, rng, category, len(room.objects) + 1, room.occupancy,
+    actor, materials, _ = animals.build_animal_actor(category, rng, category, len(room.objects) + 1,
                                                      frame_times(settings.n_frames, settings.fps), loop)
     scene = replace(room, actors=(actor,), materials={**room.materials, **{m.name: m for m in materials}})
     path, camera = sample_rig_path(scene, seed, width, height, settings.trajectory)

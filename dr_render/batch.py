@@ -19,7 +19,7 @@ import sys
 import time
 import tomllib
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from tqdm import tqdm
@@ -67,7 +67,6 @@ class Job:
     retries: int = 2
     validate: bool = False
     export: bool = False
-    extra: dict = field(default_factory=dict)
 
 
 def _render_args(table: dict, where: str) -> tuple[str, ...]:
@@ -88,6 +87,12 @@ def _render_args(table: dict, where: str) -> tuple[str, ...]:
     return tuple(args)
 
 
+def _check_keys(table: dict, allowed: set[str], where: str) -> None:
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise JobError(f"{where}: unknown keys {unknown}; allowed: {sorted(allowed)}")
+
+
 def load_job(path: str | Path) -> Job:
     """A job file: output folder, render defaults, and per split the sequence count, frames,
     scenes, first seed and (optional) own motion / character pools. Splits must not share
@@ -97,18 +102,14 @@ def load_job(path: str | Path) -> Job:
         data = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as err:
         raise JobError(f"{path}: {err}") from None
-    allowed = {"name", "out", "render", "splits", "retries", "validate", "export"}
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise JobError(f"{path}: unknown keys {unknown}; allowed: {sorted(allowed)}")
+    _check_keys(data, {"name", "out", "render", "splits", "retries", "validate", "export"}, str(path))
     splits = data.get("splits", {})
     if not splits or set(splits) - set(SPLITS):
         raise JobError(f"{path}: [splits] needs some of {SPLITS}, got {sorted(splits)}")
     defaults = data.get("render", {})
-    for table, keys, where in ((defaults, RENDER_KEYS, "[render]"),
-                               *((t, SPLIT_KEYS, f"[splits.{n}]") for n, t in splits.items())):
-        if set(table) - keys:
-            raise JobError(f"{path} {where}: unknown keys {sorted(set(table) - keys)}; allowed: {sorted(keys)}")
+    _check_keys(defaults, RENDER_KEYS, f"{path} [render]")
+    for name, table in splits.items():
+        _check_keys(table, SPLIT_KEYS, f"{path} [splits.{name}]")
     known = set(known_scenes())
     sequences, used_scenes, used_seeds = [], {}, {}
     for split, table in splits.items():
@@ -240,11 +241,17 @@ def run_sequence(job: Job, seq: SequenceJob, manifest: Manifest, threads: int = 
         lock.unlink(missing_ok=True)
 
 
-def run_local(job: Job, workers: int, progress: bool = True) -> dict[str, dict]:
-    """Every sequence of the job, ``workers`` at a time (threads that each wait on one process)."""
+def _register(job: Job) -> Manifest:
+    """The job's manifest with an entry for every sequence (states already there are kept)."""
     manifest = Manifest(job.out)
     for seq in job.sequences:
         manifest.update(seq.key, split=seq.split, scene=seq.scene, seed=seq.seed, frames=seq.frames)
+    return manifest
+
+
+def run_local(job: Job, workers: int, progress: bool = True) -> dict[str, dict]:
+    """Every sequence of the job, ``workers`` at a time (threads that each wait on one process)."""
+    manifest = _register(job)
     results = {}
     total = sum(s.frames for s in job.sequences)
     with ThreadPoolExecutor(max_workers=workers) as pool, \
@@ -265,9 +272,7 @@ def run_ray(job: Job, address: str) -> dict[str, dict]:
     except ImportError:
         raise JobError("--ray-address needs Ray: pip install 'dr-render[cluster]'") from None
     ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
-    manifest = Manifest(job.out)
-    for seq in job.sequences:
-        manifest.update(seq.key, split=seq.split, scene=seq.scene, seed=seq.seed, frames=seq.frames)
+    manifest = _register(job)
     task = ray.remote(num_cpus=1)(run_sequence)
     refs = {seq.key: task.remote(job, seq, manifest, 1) for seq in job.sequences}  # one core each
     return {key: ray.get(ref) for key, ref in refs.items()}

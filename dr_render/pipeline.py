@@ -64,14 +64,15 @@ def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors
     bodies and motion files instead of the spec's (or the stock ones); ``animal_share`` and
     ``animals`` (the category pool) override the spec's."""
     people = people if people is not None and people != PeopleSources() else None
-    cast = {k: v for k, v in (("animal_share", animal_share), ("animals", animals)) if v is not None}
+    cast = {} if animal_share is None else {"animal_share": animal_share}
+    if animals is not None:
+        cast["animals"] = tuple(animals)
     if replica_root is not None:
         scene = assemble_replica(Path(replica_root).resolve(), scene_name, seed, settings.n_frames, settings.fps, n_actors,
-                                 people, animal_share if animal_share is not None else ANIMAL_SHARE,
-                                 tuple(animals or ANIMAL_CATEGORIES))
+                                 people, cast.get("animal_share", ANIMAL_SHARE), cast.get("animals", ANIMAL_CATEGORIES))
     else:
-        spec = replace(load_spec(scene_name), **{k: tuple(v) if k == "animals" else v for k, v in cast.items()})
-        scene = assemble(spec, seed, settings.n_frames, settings.fps, n_actors=n_actors, people=people)
+        scene = assemble(replace(load_spec(scene_name), **cast), seed, settings.n_frames, settings.fps,
+                         n_actors=n_actors, people=people)
     path, camera_params = sample_rig_path(scene, seed, settings.width, settings.height, settings.trajectory)
     sampled = {"scene": scene.params, "camera": camera_params, "n_actors": len(scene.actors)}
     if replica_root is not None:
@@ -79,7 +80,7 @@ def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors
     if people is not None:
         sampled["people"] = people.as_dict()
     if cast:
-        sampled["cast"] = {k: list(v) if k == "animals" else v for k, v in cast.items()}
+        sampled["cast"] = cast
     return SequencePlan(scene, path, sampled)
 
 
@@ -94,8 +95,7 @@ def plan_from_metadata(root: str | Path) -> SequencePlan:
     people = meta["sampled"].get("people")
     plan = plan_sequence(meta["scene"], meta["seed"], settings, n_actors=meta["sampled"]["n_actors"],
                          replica_root=meta["sampled"].get("replica_root"),
-                         people=PeopleSources.from_dict(people) if people else None,
-                         **{k: tuple(v) if k == "animals" else v for k, v in meta["sampled"].get("cast", {}).items()})
+                         people=PeopleSources.from_dict(people) if people else None, **meta["sampled"].get("cast", {}))
     if _identity(plan, settings) != meta["identity"]:
         raise DrRenderError(f"{root} was rendered by another version of dr-render: its scene or camera path can no "
                             "longer be re-planned from the metadata")

@@ -138,7 +138,7 @@ def test_every_category_renders_at_tiny_resolution(tmp_path):
     for k, category in enumerate(animals.CATEGORIES):
         rng = np.random.default_rng(k)
         loop = sample_walk_loop(room.occupancy, rng, clearance_m=0.4)
-        actor, mats, _ = animals.build_animal_actor(category, rng, category, len(room.objects) + 1 + k, room.occupancy,
+        actor, mats, _ = animals.build_animal_actor(category, rng, category, len(room.objects) + 1 + k,
                                                     frame_times(1, 30.0), loop)
         actors.append(actor)
         materials.update({m.name: m for m in mats})

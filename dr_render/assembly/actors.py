@@ -49,14 +49,16 @@ def sample_walk_loop(occupancy: OccupancyGrid, rng: np.random.Generator, near: n
     raise ValueError("could not fit a walking loop into the free floor space")
 
 
-def person_assets(sources: set[tuple[str, str]], stock_bodies: bool) -> list[AssetRecord]:
+def person_assets(sources: set[tuple[str, str]], people: PeopleSources, stock_bodies: bool) -> list[AssetRecord]:
+    """Records of the bodies and motion the people used (``sources``: file and licence)."""
+    bodies = {*people.characters, people.smplx_model}
     out = []
     if stock_bodies:
         out.append(AssetRecord(f"MakeHuman / MPFB2 base mesh, shape targets, cmu_mb rig and weights "
                                f"(anny {human_body.anny_version()})", str(human_body.mpfb_folder()), "CC0-1.0",
                                "MakeHuman team, via the anny package (NAVER)"))
-    return out + [AssetRecord(f"{'motion' if src.endswith(('.txt', '.bvh', '.npz')) else 'character'} "
-                              f"{Path(src).name}", src, licence) for src, licence in sorted(sources)]
+    return out + [AssetRecord(f"{'body' if src in bodies else 'motion'} {Path(src).name}", src, licence)
+                  for src, licence in sorted(sources)]
 
 
 def _stock_body(rng: np.random.Generator, name: str):
@@ -143,7 +145,7 @@ def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id
             if rng.random() < animal_share:
                 category, loop = _animal_with_room(occupancy, rng, near, animal_pool)
                 actor, mats, record = animals.build_animal_actor(category, rng, f"{category}_{i + 1}", first_id + i,
-                                                                 occupancy, times, loop)
+                                                                 times, loop)
             else:
                 actor, mats, record, used = build_person(rng, f"person_{i + 1}", first_id + i, occupancy, times, near,
                                                          sources, people)
@@ -157,5 +159,5 @@ def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id
             for k, a in enumerate(actors) for b in actors[k + 1:]
         ):
             stock_bodies = people > 0 and not (sources.characters or sources.smplx_model)
-            return actors, materials, params, person_assets(assets, stock_bodies)
+            return actors, materials, params, person_assets(assets, sources, stock_bodies)
     raise ValueError(f"could not place {count} actors without them walking into each other")

@@ -18,9 +18,9 @@ import numpy as np
 
 from . import meshes
 from .human_body import Skeleton
-from .locomotion import blend_weight, path_point, rotation_between, two_bone_ik, yaw
+from .locomotion import blend_weight, closed_path, path_heading, path_point, rotation_between, two_bone_ik, yaw
 from .retarget import skin
-from .types import Actor, Material, Mesh, OccupancyGrid
+from .types import Actor, Material, Mesh
 
 
 @dataclass(frozen=True)
@@ -269,8 +269,7 @@ def animate(body: AnimalBody, path: np.ndarray, times: np.ndarray, rng: np.rando
     speed = min(speed, cat.speeds[1])
     stride = body.leg_length_m * (1.0 if gait == "trot" else 0.75)
     offsets, duty = GAITS[gait]
-    closed = np.vstack([path, path[:1]])
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))])
+    closed, arc = closed_path(path)
     n = len(times)
     idle = np.zeros(n)
     stops, t = [], times[0] + rng.uniform(2.0, 6.0)
@@ -282,10 +281,7 @@ def animate(body: AnimalBody, path: np.ndarray, times: np.ndarray, rng: np.rando
     dt = np.diff(times, prepend=times[0])
     s = float(rng.uniform(0, arc[-1])) + np.cumsum(speed * (1 - idle) * dt)
     phase = s / stride + 1e-9 * np.arange(n)  # strictly increasing, for interpolation
-    xy = path_point(closed, arc, s)
-    ahead, behind = path_point(closed, arc, s + 0.25 * body.leg_length_m + 0.1), \
-        path_point(closed, arc, s - 0.25 * body.leg_length_m - 0.1)
-    heading = np.unwrap(np.arctan2(ahead[:, 1] - behind[:, 1], ahead[:, 0] - behind[:, 0]))
+    xy, heading = path_point(closed, arc, s), path_heading(closed, arc, s, 0.25 * body.leg_length_m + 0.1)
     bob = (0.025 if gait == "trot" else 0.012) * body.leg_length_m * np.cos(4 * np.pi * phase) * (1 - idle)
     turn = yaw(heading)
     mid_rest = sk.heads[sk.index("spine")]
@@ -351,9 +347,9 @@ def _pitch(angle: np.ndarray) -> np.ndarray:
     return out
 
 
-def build_animal_actor(category: str, rng: np.random.Generator, name: str, instance_id: int,
-                       occupancy: OccupancyGrid, times: np.ndarray, loop: np.ndarray
-                       ) -> tuple[Actor, tuple[Material, ...], dict]:
+def build_animal_actor(category: str, rng: np.random.Generator, name: str, instance_id: int, times: np.ndarray,
+                       loop: np.ndarray) -> tuple[Actor, tuple[Material, ...], dict]:
+    """One animal of the category walking ``loop`` (a closed path through free floor)."""
     body = build_animal(CATEGORIES[category], rng)
     materials = coat_materials(body.category, rng, name)
     show = animate(body, loop, times, rng)

@@ -22,12 +22,11 @@ from scipy.spatial.transform import Rotation
 
 from .clothing import SLOTS, DressedBody
 from .human_body import Skeleton
-from .motion_capture import canonical_joint_names
+from .motion_capture import USER_LICENCE, canonical_joint_names
 from .retarget import Motion
 from .types import Material, Mesh
 from ..errors import DrRenderError
 
-USER_LICENCE = "supplied by the user (licence not recorded by dr-render)"
 Y_UP_TO_ACTOR = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # (left, up, forward) -> (fwd, left, up)
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -43,10 +44,12 @@ GROUNDED_M = 0.06  # lowest sole point below this: the person is standing on the
 SKIP_START_S = 1.5  # CMU takes begin in the calibration T-pose
 
 
+@lru_cache(maxsize=None)
 def load_clip(kind: str, name: str) -> mc.Clip:
-    """A stock clip (``deepmimic`` / ``cmu`` and its name) or a user's BVH file (``bvh`` and its path)."""
+    """A stock clip (``deepmimic`` / ``cmu`` and its name) or a user's BVH file (``bvh`` and its
+    path); read once per process (every person retargets the same clips)."""
     if kind == "bvh":
-        return mc.read_bvh(name, "supplied by the user (licence not recorded by dr-render)")
+        return mc.read_bvh(name, mc.USER_LICENCE)
     return mc.deepmimic_clip(name) if kind == "deepmimic" else mc.cmu_clip(name)
 
 
@@ -173,9 +176,22 @@ class Performance:
     sources: tuple[tuple[str, str], ...]
 
 
+def closed_path(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A loop (K, 2) closed on itself, and the arc length at each of its points."""
+    closed = np.vstack([path, path[:1]])
+    return closed, np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))])
+
+
 def path_point(closed: np.ndarray, arc: np.ndarray, s: np.ndarray) -> np.ndarray:
     s = s % arc[-1]
     return np.stack([np.interp(s, arc, closed[:, 0]), np.interp(s, arc, closed[:, 1])], axis=-1)
+
+
+def path_heading(closed: np.ndarray, arc: np.ndarray, s: np.ndarray, half_m: float) -> np.ndarray:
+    """Heading (radians, unwrapped) of the chord from ``half_m`` behind to ``half_m`` ahead of
+    each arc position: the path's direction, smoothed over the length a body spans."""
+    ahead, behind = path_point(closed, arc, s + half_m), path_point(closed, arc, s - half_m)
+    return np.unwrap(np.arctan2(ahead[:, 1] - behind[:, 1], ahead[:, 0] - behind[:, 0]))
 
 
 def _curvature(closed: np.ndarray, arc: np.ndarray) -> np.ndarray:
@@ -226,8 +242,7 @@ def perform(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.nd
 def _compose(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.ndarray, speed_mps: float,
              start_m: float, fps: float, plan: list[tuple[float, Act]]) -> tuple[Performance, np.ndarray]:
     """The performance of walking with the planned acts, and the act index of every frame (-1: walking)."""
-    closed = np.vstack([path, path[:1]])
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))])
+    closed, arc = closed_path(path)
     n = len(times)
     weight = np.zeros(n)  # how much of an act shows
     act_rot = np.tile(np.eye(3), (n, len(skeleton.names), 1, 1))
@@ -258,9 +273,7 @@ def _compose(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.n
     for k in range(len(stops)):
         inside = act_id == k
         absorbed[inside] = np.cumsum(absorbed_step[inside])
-    xy = path_point(closed, arc, s)
-    ahead, behind = path_point(closed, arc, s + 0.3), path_point(closed, arc, s - 0.3)
-    heading = np.unwrap(np.arctan2(ahead[:, 1] - behind[:, 1], ahead[:, 0] - behind[:, 0]))
+    xy, heading = path_point(closed, arc, s), path_heading(closed, arc, s, 0.3)
     rot, root = cycle.at(s / cycle.stride_m)
     residual = act_root.copy()
     residual[:, 0] -= absorbed

@@ -22,6 +22,7 @@ from .human_body import package_folder
 
 CMU_BVH_FOLDER = Path("/usr/share/assimp/models/BVH")
 CMU_LICENCE = "CMU Graphics Lab Motion Capture Database terms (free for research and commercial use)"
+USER_LICENCE = "supplied by the user (licence not recorded by dr-render)"
 DEEPMIMIC_LICENCE = "zlib (pybullet_data; clips derived from CMU / SFU motion capture)"
 
 
