@@ -38,6 +38,8 @@ def _render_parser() -> argparse.ArgumentParser:
     _people_options(p)
     p.add_argument("--no-denoise", action="store_true", help="keep the raw path-traced RGB")
     p.add_argument("--multiview", action="store_true", help="render both views in one call (same ground truth)")
+    p.add_argument("--no-persistent-data", action="store_true",
+                   help="let Cycles rebuild the whole scene for every render call (same output, slower)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--validate", action="store_true", help="run `dr-render validate` on the sequence afterwards")
     return p
@@ -81,7 +83,8 @@ def _render(argv: list[str]) -> int:
     width, height = parse_resolution(args.resolution) if args.resolution else (None, None)
     settings = settings_for(args.preset, width=width, height=height, n_frames=args.frames, samples=args.samples,
                             device=args.device, threads=args.threads, denoise=False if args.no_denoise else None,
-                            trajectory=args.trajectory, multiview=args.multiview or None)
+                            trajectory=args.trajectory, multiview=args.multiview or None,
+                            persistent_data=False if args.no_persistent_data else None)
     if args.actors is not None and args.actors < 0:
         raise DrRenderError(f"--actors must be 0 or more, got {args.actors}")
     from .pipeline import plan_sequence, render_sequence

@@ -31,6 +31,7 @@ class RenderSettings:
     trajectory: str = "auto"  # a preset in trajectories/, or "auto": chosen by seed
     # How the frames are rendered, not what: tested to give identical ground truth.
     multiview: bool = False  # both views from one render call (Blender's multiview)
+    persistent_data: bool = True  # Cycles keeps the scene between render calls (re-syncs what moved)
 
     def __post_init__(self) -> None:
         if not (16 <= self.width <= 8192 and 16 <= self.height <= 8192):
@@ -50,7 +51,7 @@ class RenderSettings:
     def identity(self) -> dict:
         """The settings that decide what the sequence is (not how fast it is made)."""
         d = self.to_dict()
-        for key in ("device", "threads", "multiview"):
+        for key in ("device", "threads", "multiview", "persistent_data"):
             d.pop(key)
         return d
 

@@ -7,7 +7,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from helpers import TINY, moving_camera  # noqa: E402
+from helpers import CLI_TINY, TINY, moving_camera  # noqa: E402
 
 from dr_render.pipeline import SequencePlan, plan_sequence, render_sequence  # noqa: E402
 from dr_render.sequence import Sequence  # noqa: E402
@@ -30,10 +30,9 @@ def static_sequence(static_plan, tmp_path_factory) -> Sequence:
 
 @pytest.fixture(scope="session")
 def cli_sequence(tmp_path_factory) -> Sequence:
-    """The real CLI on a tiny setting (96x72, 3 frames): apartment_0, seed 3, with its sampled actors."""
+    """The real CLI on ``CLI_TINY`` (with persistent data, the default)."""
     out = tmp_path_factory.mktemp("cli") / "seq"
-    cmd = [sys.executable, "-m", "dr_render.cli", "--scene", "apartment_0", "--seed", "3", "--frames", "3",
-           "--resolution", "96x72", "--samples", "16", "--threads", "2", "--quiet", "--out", str(out)]
+    cmd = [sys.executable, "-m", "dr_render.cli", *CLI_TINY, "--out", str(out)]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     return Sequence(out)

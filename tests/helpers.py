@@ -10,6 +10,9 @@ from dr_render.cameras import Intrinsics, StereoCameraPath, look_at
 from dr_render.settings import RenderSettings
 
 TINY = RenderSettings(width=64, height=48, n_frames=3, fps=30.0, samples=16, denoise=True, threads=2)
+# The real CLI on a tiny setting (96x72, 3 frames): apartment_0, seed 3, with its sampled actors.
+CLI_TINY = ["--scene", "apartment_0", "--seed", "3", "--frames", "3", "--resolution", "96x72", "--samples", "16",
+            "--threads", "2", "--quiet"]
 
 GREY = Material("grey", "paint", (0.5, 0.5, 0.5), (0.4, 0.4, 0.4), 0.8, 0.3)
 RED = Material("red", "plastic", (0.8, 0.1, 0.1), (0.7, 0.1, 0.1), 0.5, 0.3)

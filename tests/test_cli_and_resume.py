@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 import pytest
-from helpers import TINY
+from helpers import CLI_TINY, TINY
 
 from dr_render.layout import FILE_KINDS, SequenceLayout
 from dr_render.pipeline import OutputConflict, plan_sequence, render_sequence
@@ -87,6 +87,29 @@ def test_actor_pixels_move(cli_sequence):
         static, _ = reprojection_flow(depth, seq.K, seq.cam2world(view, 1), seq.world2cam(view, 2))
         moving.append(np.linalg.norm(seq.load(view, "flow_fwd", 1) - static, axis=-1)[mask].mean())
     assert moving and max(moving) > 0.05
+
+
+def test_persistent_data_on_and_off_give_the_same_sequence(cli_sequence, tmp_path):
+    """Cycles keeping its scene between calls (the default) changes nothing that is written:
+    the deforming cast, the moving cameras and every ground-truth file agree exactly; the
+    images agree to float rounding (a scrambled film would differ by whole units)."""
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", *CLI_TINY, "--no-persistent-data",
+                             "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    rebuilt = Sequence(tmp_path)
+    assert rebuilt.metadata["identity"] == cli_sequence.metadata["identity"]
+    assert cli_sequence.metadata["settings"]["persistent_data"] and not rebuilt.metadata["settings"]["persistent_data"]
+    for frame in range(3):
+        for view in ("left", "right"):
+            for kind in SequenceLayout.kinds_for_frame(frame, 3):
+                if kind == "tracks":
+                    continue
+                ours, theirs = cli_sequence.load(view, kind, frame), rebuilt.load(view, kind, frame)
+                if kind in ("rgb_exr", "rgb_png"):
+                    tolerance = 1e-3 if kind == "rgb_exr" else 1
+                    assert np.abs(ours.astype(float) - theirs).max() <= tolerance, (view, kind, frame)
+                else:
+                    assert np.array_equal(ours, theirs), (view, kind, frame)
 
 
 def test_rerun_renders_only_missing_frames(tmp_path):

@@ -89,9 +89,9 @@ def configure_cycles(bpy, scene, settings: RenderSettings) -> str:
     else:
         render.threads_mode = "AUTO"
     scene.view_settings.view_transform = "Standard"
-    # Persistent data stays off: in bpy 5.0.1 it leaves the ground-truth layer's AOVs (scene
-    # flow, normals) empty, and it saves nothing when meshes deform and vectors are rendered.
-    render.use_persistent_data = False
+    # Only moving objects are synced again between calls (about 1 s per call saved on the
+    # furnished rooms); needs identical AOVs on both layers (see _configure_layers).
+    render.use_persistent_data = settings.persistent_data
     render.use_multiview = settings.multiview
     if settings.multiview:  # one call renders a view per camera, found by name suffix
         render.views_format = "MULTIVIEW"
@@ -113,7 +113,11 @@ def _configure_layers(scene, settings: RenderSettings) -> None:
     """Two view layers rendered by one call: the beauty image with all samples, and the
     ground truth from a single sample. Cycles' first sample passes through the pixel centre,
     so depth, ids, vectors and AOVs there are exact at the pixel centre, silhouettes included
-    (vectors averaged over many samples would blend foreground and background motion)."""
+    (vectors averaged over many samples would blend foreground and background motion).
+
+    Both layers declare the same AOVs although only the ground truth's are read: with
+    persistent data, bpy 5.0.1 keeps the film's AOV layout of the first layer for the
+    second, so differing lists leave the truth's AOVs empty or scramble the beauty image."""
     beauty = scene.view_layers[0]
     beauty.name = BEAUTY_LAYER
     beauty.use_pass_z = beauty.use_pass_vector = beauty.use_pass_object_index = False
@@ -121,9 +125,10 @@ def _configure_layers(scene, settings: RenderSettings) -> None:
     truth.samples = 1
     truth.cycles.use_denoising = False
     truth.use_pass_z = truth.use_pass_vector = truth.use_pass_object_index = True
-    for name in GROUND_TRUTH_AOVS:
-        aov = truth.aovs.add()
-        aov.name, aov.type = name, "COLOR"
+    for layer in (beauty, truth):
+        for name in GROUND_TRUTH_AOVS:
+            aov = layer.aovs.add()
+            aov.name, aov.type = name, "COLOR"
 
 
 class BlenderRenderer:
