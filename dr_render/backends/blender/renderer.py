@@ -92,6 +92,9 @@ def configure_cycles(bpy, scene, settings: RenderSettings) -> str:
     # Only moving objects are synced again between calls (about 1 s per call saved on the
     # furnished rooms); needs identical AOVs on both layers (see _configure_layers).
     render.use_persistent_data = settings.persistent_data
+    # With persistent data Cycles would keep the viewport's dynamic (refitted) BVH, whose
+    # images took 10-15% longer to trace here; a static one is rebuilt where something moved.
+    cyc.debug_bvh_type = "STATIC_BVH"
     render.use_multiview = settings.multiview
     if settings.multiview:  # one call renders a view per camera, found by name suffix
         render.views_format = "MULTIVIEW"
