@@ -14,6 +14,17 @@ TINY = RenderSettings(width=64, height=48, n_frames=3, fps=30.0, samples=16, den
 CLI_TINY = ["--scene", "apartment_0", "--seed", "3", "--frames", "3", "--resolution", "96x72", "--samples", "16",
             "--threads", "2", "--quiet"]
 
+
+
+def array_files(n_frames: int):
+    """(frame, view, kind) of every array file a sequence of ``n_frames`` holds (tracks, a
+    dict of arrays, left out)."""
+    from dr_render.layout import SequenceLayout
+
+    return [(frame, view, kind) for frame in range(n_frames) for view in ("left", "right")
+            for kind in SequenceLayout.kinds_for_frame(frame, n_frames) if kind != "tracks"]
+
+
 GREY = Material("grey", "paint", (0.5, 0.5, 0.5), (0.4, 0.4, 0.4), 0.8, 0.3)
 RED = Material("red", "plastic", (0.8, 0.1, 0.1), (0.7, 0.1, 0.1), 0.5, 0.3)
 

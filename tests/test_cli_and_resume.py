@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 import pytest
-from helpers import CLI_TINY, TINY
+from helpers import CLI_TINY, TINY, array_files
 
 from dr_render.layout import FILE_KINDS, SequenceLayout
 from dr_render.pipeline import OutputConflict, plan_sequence, render_sequence
@@ -99,17 +99,13 @@ def test_persistent_data_on_and_off_give_the_same_sequence(cli_sequence, tmp_pat
     rebuilt = Sequence(tmp_path)
     assert rebuilt.metadata["identity"] == cli_sequence.metadata["identity"]
     assert cli_sequence.metadata["settings"]["persistent_data"] and not rebuilt.metadata["settings"]["persistent_data"]
-    for frame in range(3):
-        for view in ("left", "right"):
-            for kind in SequenceLayout.kinds_for_frame(frame, 3):
-                if kind == "tracks":
-                    continue
-                ours, theirs = cli_sequence.load(view, kind, frame), rebuilt.load(view, kind, frame)
-                if kind in ("rgb_exr", "rgb_png"):
-                    tolerance = 1e-3 if kind == "rgb_exr" else 1
-                    assert np.abs(ours.astype(float) - theirs).max() <= tolerance, (view, kind, frame)
-                else:
-                    assert np.array_equal(ours, theirs), (view, kind, frame)
+    for frame, view, kind in array_files(3):
+        ours, theirs = cli_sequence.load(view, kind, frame), rebuilt.load(view, kind, frame)
+        if kind in ("rgb_exr", "rgb_png"):
+            tolerance = 1e-3 if kind == "rgb_exr" else 1
+            assert np.abs(ours.astype(float) - theirs).max() <= tolerance, (view, kind, frame)
+        else:
+            assert np.array_equal(ours, theirs), (view, kind, frame)
 
 
 def test_rerun_renders_only_missing_frames(tmp_path):
@@ -148,6 +144,21 @@ def test_bad_input_gets_a_one_line_error(args, message, tmp_path):
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], result.stderr
+
+
+def test_device_gpu_renders_on_a_gpu_or_refuses_clearly(tmp_path):
+    """Where Cycles finds a GPU, --device gpu renders on it and says which; elsewhere (CI) it
+    stops with one line that names the fix."""
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", "--scene", "room_0", "--seed", "1", "--frames", "1",
+                             "--resolution", "64x48", "--samples", "1", "--actors", "0", "--quiet", "--device", "gpu",
+                             "--out", str(tmp_path / "seq")], capture_output=True, text=True, timeout=300)
+    if result.returncode == 0:
+        assert Sequence(tmp_path / "seq").metadata["status"]["device_last_run"] in ("OPTIX", "CUDA", "HIP", "ONEAPI",
+                                                                                     "METAL")
+    else:
+        lines = result.stderr.strip().splitlines()
+        assert result.returncode == 2 and len(lines) == 1, result.stderr
+        assert "found no CUDA, OptiX" in lines[0] and "--device cpu" in lines[0]
 
 
 def test_scenes_command_lists_all_named_scenes():
@@ -231,11 +242,6 @@ def test_killed_render_resumes_to_the_same_files(tmp_path):
     out = subprocess.run(run + ["--out", str(resumed)], check=True, capture_output=True, text=True, timeout=300).stdout
     assert f"{4 - done_before} rendered, {done_before} already done" in out
     ref, res = Sequence(reference), Sequence(resumed)
-    for frame in range(4):
-        for view in ("left", "right"):
-            for kind in SequenceLayout.kinds_for_frame(frame, 4):
-                if kind == "tracks":
-                    continue
-                a, b = ref.load(view, kind, frame), res.load(view, kind, frame)
-                assert np.array_equal(a, b), (frame, view, kind)
+    for frame, view, kind in array_files(4):
+        assert np.array_equal(ref.load(view, kind, frame), res.load(view, kind, frame)), (frame, view, kind)
     assert not list(resumed.glob("*/*/.*.tmp.*")), "no temporary files left behind"
