@@ -7,6 +7,7 @@ import numpy as np
 from dr_render.assembly import meshes
 from dr_render.assembly.types import AssembledScene, Light, Material, OccupancyGrid, StaticObject
 from dr_render.cameras import Intrinsics, StereoCameraPath, look_at
+from dr_render.layout import SequenceLayout
 from dr_render.settings import RenderSettings
 
 TINY = RenderSettings(width=64, height=48, n_frames=3, fps=30.0, samples=16, denoise=True, threads=2)
@@ -15,12 +16,9 @@ CLI_TINY = ["--scene", "apartment_0", "--seed", "3", "--frames", "3", "--resolut
             "--threads", "2", "--quiet"]
 
 
-
 def array_files(n_frames: int):
     """(frame, view, kind) of every array file a sequence of ``n_frames`` holds (tracks, a
     dict of arrays, left out)."""
-    from dr_render.layout import SequenceLayout
-
     return [(frame, view, kind) for frame in range(n_frames) for view in ("left", "right")
             for kind in SequenceLayout.kinds_for_frame(frame, n_frames) if kind != "tracks"]
 

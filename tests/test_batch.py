@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import array_files
 
 from dr_render.batch import JobError, claim, load_job
 from dr_render.errors import DrRenderError
@@ -105,8 +106,7 @@ def test_a_small_job_completes_resumes_retries_and_reports(tmp_path):
 
 def _files(root: Path, n: int) -> dict:
     seq = Sequence(root)
-    return {(v, k, f): seq.load(v, k, f) for f in range(n) for v in ("left", "right")
-            for k in SequenceLayout.kinds_for_frame(f, n) if k != "tracks"}
+    return {(v, k, f): seq.load(v, k, f) for f, v, k in array_files(n)}
 
 
 @pytest.mark.render

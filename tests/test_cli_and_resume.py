@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from helpers import CLI_TINY, TINY, array_files
 
+from dr_render.backends.blender.renderer import GPU_BACKENDS
 from dr_render.layout import FILE_KINDS, SequenceLayout
 from dr_render.pipeline import OutputConflict, plan_sequence, render_sequence
 from dr_render.sequence import Sequence
@@ -36,7 +37,7 @@ def test_cli_writes_every_documented_file(cli_sequence):
     assert meta["sampled"]["n_actors"] >= 1
     assert meta["assets"] and all(a["licence"] for a in meta["assets"])
     assert meta["software"]["bpy"] == "5.0.1"
-    assert meta["status"]["device_last_run"] in ("CPU", "OPTIX", "CUDA", "HIP", "ONEAPI", "METAL")  # --device auto
+    assert meta["status"]["device_last_run"] in ("CPU", *GPU_BACKENDS)  # --device auto
     table = {row["id"]: row for row in meta["instances"]}
     actor_ids = {i for i, row in table.items() if row["foreground"]}
     assert actor_ids and all(table[i]["category"] in ("person", *ANIMAL_CATEGORIES) for i in actor_ids)
@@ -153,8 +154,7 @@ def test_device_gpu_renders_on_a_gpu_or_refuses_clearly(tmp_path):
                              "--resolution", "64x48", "--samples", "1", "--actors", "0", "--quiet", "--device", "gpu",
                              "--out", str(tmp_path / "seq")], capture_output=True, text=True, timeout=300)
     if result.returncode == 0:
-        assert Sequence(tmp_path / "seq").metadata["status"]["device_last_run"] in ("OPTIX", "CUDA", "HIP", "ONEAPI",
-                                                                                     "METAL")
+        assert Sequence(tmp_path / "seq").metadata["status"]["device_last_run"] in GPU_BACKENDS
     else:
         lines = result.stderr.strip().splitlines()
         assert result.returncode == 2 and len(lines) == 1, result.stderr

@@ -89,8 +89,8 @@ def configure_cycles(bpy, scene, settings: RenderSettings) -> str:
     else:
         render.threads_mode = "AUTO"
     scene.view_settings.view_transform = "Standard"
-    # Only moving objects are synced again between calls (about 1 s per call saved on the
-    # furnished rooms); needs identical AOVs on both layers (see _configure_layers).
+    # Only moving objects are synced again between calls (about 1 s saved per view layer and
+    # call on the furnished rooms); needs identical AOVs on both layers (see _configure_layers).
     render.use_persistent_data = settings.persistent_data
     # With persistent data Cycles would keep the viewport's dynamic (refitted) BVH, whose
     # images took 10-15% longer to trace here; a static one is rebuilt where something moved.
