@@ -265,13 +265,36 @@ def run_local(job: Job, workers: int, progress: bool = True) -> dict[str, dict]:
     return results
 
 
+RAY_TOKEN_HELP = ("run `ray get-auth-token` on the head node and put the token in ~/.ray/auth_token on this "
+                  "machine, or set RAY_AUTH_TOKEN (or RAY_AUTH_TOKEN_PATH, a file holding it); see docs/BATCH.md")
+
+
+def connect_ray(ray, address: str) -> None:
+    """Connect to the cluster, turning Ray's authentication and connection failures into one line.
+
+    Ray 2.61 and newer require a token on every cluster by default (``RAY_AUTH_MODE``); Ray finds
+    it itself (``RAY_AUTH_TOKEN``, ``RAY_AUTH_TOKEN_PATH``, ``~/.ray/auth_token``), so all that is
+    left to us is saying what to do when it has none or a wrong one."""
+    import logging
+
+    auth_error = getattr(ray.exceptions, "AuthenticationError", None)  # Ray >= 2.52
+    try:
+        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False, logging_level=logging.WARNING)
+    except ConnectionError as err:
+        if auth_error is not None and isinstance(err, auth_error):
+            raise JobError(f"--ray-address {address}: the cluster refused this machine's Ray token "
+                           f"(none found, or not the cluster's): {RAY_TOKEN_HELP}") from None
+        raise JobError(f"--ray-address {address}: cannot reach the Ray cluster ({str(err).splitlines()[0]}); "
+                       "check the address and that the head node runs (`ray status` there)") from None
+
+
 def run_ray(job: Job, address: str) -> dict[str, dict]:
     """The same sequences as tasks on a Ray cluster (one CPU-hungry task per sequence)."""
     try:
         import ray
     except ImportError:
         raise JobError("--ray-address needs Ray: pip install 'dr-render[cluster]'") from None
-    ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+    connect_ray(ray, address)
     manifest = _register(job)
     task = ray.remote(num_cpus=1)(run_sequence)
     refs = {seq.key: task.remote(job, seq, manifest, 1) for seq in job.sequences}  # one core each

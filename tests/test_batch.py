@@ -152,20 +152,39 @@ def test_two_batches_on_one_output_share_the_work(tmp_path):
 
 
 @pytest.mark.render
-def test_the_ray_path_runs_on_a_local_ray_cluster(tmp_path):
+def test_the_ray_path_runs_on_a_token_authenticated_local_ray_cluster(tmp_path):
+    """As a user of current Ray starts a cluster: generate the token, start the head, then give
+    the token to the machine that submits (here RAY_AUTH_TOKEN); without it, one line says what to do."""
     ray = shutil.which("ray", path=str(Path(sys.executable).parent))
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    head_home, submit_home = tmp_path / "head", tmp_path / "submitter"  # their own ~/.ray, not the user's
+    head_home.mkdir(), submit_home.mkdir()
+    clean = {k: v for k, v in os.environ.items() if not k.startswith("RAY_AUTH")}
+    head = {**clean, "HOME": str(head_home), "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "token"}
+    token = subprocess.run([ray, "get-auth-token", "--generate"], capture_output=True, text=True, timeout=60,
+                           env=head)
+    assert token.returncode == 0, token.stderr
+    token = (head_home / ".ray" / "auth_token").read_text().strip()
     port = "6391"
     start = subprocess.run([ray, "start", "--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
-                            "--disable-usage-stats"], capture_output=True, text=True, timeout=180, env=env)
+                            "--disable-usage-stats"], capture_output=True, text=True, timeout=180, env=head)
     assert start.returncode == 0, start.stderr
     try:
         splits = '[splits.train]\nsequences = 2\nframes = 1\nscenes = ["room_0", "room_1"]\n'
         job = _job(tmp_path / "job.toml", splits)
-        result = _batch(job, "--ray-address", f"127.0.0.1:{port}")
+        command = [sys.executable, "-m", "dr_render.cli", "batch", str(job), "--quiet", "--ray-address",
+                   f"127.0.0.1:{port}"]
+        submitter = {**clean, "HOME": str(submit_home), "RAY_AUTH_MODE": "token"}
+        for wrong in ({}, {"RAY_AUTH_TOKEN": "0" * len(token)}):
+            refused = subprocess.run(command, capture_output=True, text=True, timeout=180, env={**submitter, **wrong})
+            assert refused.returncode == 2, refused.stderr[-2000:]
+            last = refused.stderr.strip().splitlines()[-1]
+            assert last.startswith("dr-render: error: --ray-address") and "ray get-auth-token" in last, last
+            assert "Traceback" not in refused.stderr
+        result = subprocess.run(command, capture_output=True, text=True, timeout=600,
+                                env={**submitter, "RAY_AUTH_TOKEN": token})
         assert result.returncode == 0, result.stderr[-2000:]
         manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
         assert {v["state"] for v in manifest.values()} == {"done"}
         assert json.loads((tmp_path / "out" / "report.json").read_text())["splits"]["train"]["sequences"] == 2
     finally:
-        subprocess.run([ray, "stop", "--force"], capture_output=True, timeout=120, env=env)
+        subprocess.run([ray, "stop", "--force"], capture_output=True, timeout=120, env=head)
