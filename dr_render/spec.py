@@ -15,7 +15,7 @@ from .errors import DrRenderError
 from .paths import SCENES_DIR
 
 FURNITURE_KINDS = ("sofa", "table", "shelf", "cabinet", "bed", "desk", "chair", "armchair", "wardrobe", "nightstand",
-                   "lamp", "plant")
+                   "lamp", "plant", "kitchen_unit", "fridge", "filing_cabinet", "whiteboard")
 FLOOR_KINDS = ("wood", "tile", "fabric")
 # Blender's bundled CC0 environment maps (Poly Haven) seen through the windows.
 HDRIS = ("city", "courtyard", "forest", "sunrise", "sunset")

@@ -33,8 +33,9 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
              people: PeopleSources | None = None) -> AssembledScene:
     """The scene ``spec`` turns into for ``seed``; ``n_actors`` overrides the spec's sampled count
     and ``people`` the spec's own ``[people]`` files."""
-    room = build_room(spec, rng_for(seed, "room"))
-    cast_rng = rng_for(seed, "cast")
+    # Streams keyed by the scene's name too: one seed gives every scene its own layout, look and cast.
+    room = build_room(spec, rng_for(seed, f"{spec.name}/room"))
+    cast_rng = rng_for(seed, f"{spec.name}/cast")
     sampled_count = int(cast_rng.integers(spec.actors[0], spec.actors[1] + 1))  # drawn either way: same stream after
     count = sampled_count if n_actors is None else n_actors
     first_id = len(room.objects) + 1

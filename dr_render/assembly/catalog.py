@@ -119,19 +119,50 @@ KIND_PATTERNS: dict[str, tuple[str, tuple[str, ...]]] = {
     "nightstand": (r"^bedside table$", ("Bedroom",)),
     "lamp": (r"^(lamp|pedestal vase lamp)$", ("Lights",)),
     "plant": (r"^(plant|decorative plant|indoor plant|ficus|yucca|bamboo|spathiphyllum|spider plant)$", ("Living room",)),
+    "kitchen_unit": (r"^(lower cabinet|sink cabinet|small lower cabinet)$", ("Kitchen",)),
+    "fridge": (r"^(fridge|refrigerator|large fridge)$", ("Kitchen",)),
+    "filing_cabinet": (r"^filing cabinet$", ("Office",)),
+    "whiteboard": (r"^white board$", ("Office",)),
+    # Things put on top surfaces, one pool per kind of surface (decor.SURFACE_POOLS).
     "prop": (r"^(coffee cup|coffee mug|cup|bowl|bowl with fruits|plate|teapot|vase|book|laptop|apple ibook|desk lamp|"
              r"little lamp|little plant|succulent plant|cactus|orchids|flowers|tulips|white lily|bonsai tree|"
-             r"wine bottle|glass|milk|bread box|mini stereo|radio|clock|wireless phone|phone|tablet|box|candle)$",
+             r"wine bottle|glass|milk|bread box|mini stereo|radio|clock|wireless phone|phone|tablet|box|candle|"
+             r"newspaper|headphones|gift|frame chambord|frame h.i an)$",
              ("Living room", "Kitchen", "Office", "Bedroom", "Lights", "Miscellaneous")),
+    "prop_desk": (r"^(apple imac 2004|apple imac 1998|laptop|apple ibook|inkjet printer and scanner|letter tray|penbox|"
+                  r"phone|stapler|calendar|desk lamp|book|coffee mug|coffee cup|headphones|little plant|cactus|tablet|"
+                  r"scissors|text marker|ruler)$", ("Office", "Lights", "Miscellaneous", "Kitchen", "Living room")),
+    "prop_kitchen": (r"^(microwave|toaster|coffee machine|coffee maker|coffee brewer|bread box|bowl with fruits|bowl|"
+                     r"teapot|knife stand|utensils pot|chopping board|wine bottle|oil servers|blender|mixer|squeezer|"
+                     r"paper towel holder|spice tower|kitchen scale|plate|espresso kettle|apples)$", ("Kitchen",)),
+    "prop_cabinet": (r"^(tv|tv 16:9|vase|radio|mini stereo|dvd player|playstation|book|gift|little plant|orchids|"
+                     r"frame chambord|frame h.i an|candle|clock|speaker|bonsai tree|tulips)$",
+                     ("Living room", "Miscellaneous", "Bedroom", "Lights")),
+    "prop_nightstand": (r"^(clock|book|little lamp|mobile phone|apple iphone|glasses|watch|frame chambord|frame h.i an|"
+                        r"cup|little plant|tablet|headphones)$", ("Bedroom", "Lights", "Miscellaneous", "Kitchen",
+                                                                  "Living room")),
+    # Small things left on the floor along the walls.
+    "clutter": (r"^(backpack|basketball|soccer ball|teddy bear|handbag|sneakers|slippers|woman shoes|shopping basket|"
+                r"clothes basket|crate|speaker|dustbin|recycling bin|cardboard box|open cardboard box|toy train|gift|"
+                r"vase|puff|electric guitar|rocking horse|suitcase|doll house)$",
+                ("Miscellaneous", "Bedroom", "Kitchen", "Bathroom", "Living room", "Office")),
+}
+
+# Kinds hung on a wall or from the ceiling: matched only among pieces with an elevation.
+HUNG_PATTERNS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "wall_item": (r"^(cuckoo clock|dart game|wall flat tv|wall hanger|wall light)$", ("Miscellaneous", "Living room", "Lights")),
+    "ceiling_light": (r"^(ceiling lamp|fluorescent light|ceiling fan)$", ("Lights", "Miscellaneous")),
 }
 
 
 @lru_cache(maxsize=64)
 def entries_for(kind: str, dirs: tuple[str, ...] = LIBRARY_DIRS) -> tuple[CatalogEntry, ...]:
-    pattern, categories = KIND_PATTERNS[kind]
+    """The catalogue's pieces for ``kind``: standing ones for KIND_PATTERNS, hung ones for HUNG_PATTERNS."""
+    hung = kind in HUNG_PATTERNS
+    pattern, categories = (HUNG_PATTERNS if hung else KIND_PATTERNS)[kind]
     rx = re.compile(pattern)
     return tuple(e for e in load_catalog(dirs) if e.category in categories and rx.match(e.name.lower())
-                 and e.elevation_m == 0.0)
+                 and (e.elevation_m > 0.0) == hung)
 
 
 def _to_local(vertices_obj: np.ndarray, entry: CatalogEntry) -> np.ndarray:

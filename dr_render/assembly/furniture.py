@@ -16,10 +16,12 @@ from .catalog import CatalogEntry, entries_for, load_model
 from .types import AssetRecord, Material, Mesh, TextureRef
 
 # Kinds whose back goes against a wall; the others stand free in the room.
-WALL_KINDS = ("sofa", "shelf", "cabinet", "bed", "desk", "armchair", "wardrobe", "nightstand", "lamp", "plant")
+WALL_KINDS = ("sofa", "shelf", "cabinet", "bed", "desk", "armchair", "wardrobe", "nightstand", "lamp", "plant",
+              "kitchen_unit", "fridge", "filing_cabinet", "whiteboard")
 
 # Material slot roles used by the builders; room.py binds each role to a scene material.
-ROLES = ("wood", "fabric", "metal", "bedding", "books")
+ROLES = ("wood", "fabric", "metal", "bedding", "books", "books_2", "books_3", "books_4")
+GENERATED_SHELF_SHARE = 0.5  # of shelves, even with the catalogue: its bookcases are often empty
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,9 +107,10 @@ def _shelf(rng) -> FurniturePiece:
             if x + bw > w / 2 - t - 0.01 or bh < 0.05:
                 break
             bd = rng.uniform(0.6, 0.9) * (d - 0.03)
-            parts.append(meshes.box([x, -d / 2 + 0.012, z0 + t], [x + bw, -d / 2 + 0.012 + bd, z0 + t + bh], 1))
+            parts.append(meshes.box([x, -d / 2 + 0.012, z0 + t], [x + bw, -d / 2 + 0.012 + bd, z0 + t + bh],
+                                    int(rng.integers(1, 5))))  # a spine colour of four
             x += bw + (rng.uniform(0.05, 0.2) if rng.random() < 0.1 else 0.002)
-    return FurniturePiece("shelf", (w, d, h), meshes.merge(parts), ("wood", "books"))
+    return FurniturePiece("shelf", (w, d, h), meshes.merge(parts), ("wood", "books", "books_2", "books_3", "books_4"))
 
 
 def _cabinet(rng) -> FurniturePiece:
@@ -165,6 +168,6 @@ def build_piece(kind: str, rng: np.random.Generator, name: str) -> FurniturePiec
     """A catalogue model of ``kind`` drawn by ``rng`` where the catalogue has one, else a
     generated piece; None for kinds only the catalogue provides when it is not installed."""
     entries = entries_for(kind)
-    if entries:
+    if entries and not (kind == "shelf" and rng.random() < GENERATED_SHELF_SHARE):
         return catalog_piece(kind, entries[int(rng.integers(len(entries)))], name, rng)
     return BUILDERS[kind](rng) if kind in BUILDERS else None

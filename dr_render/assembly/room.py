@@ -16,7 +16,8 @@ import numpy as np
 from ..spec import SceneSpec
 from . import meshes
 from .catalog import entries_for
-from .furniture import WALL_KINDS, FurniturePiece, build_piece, catalog_piece
+from .decor import Space, box_of, ceiling_fixtures, curtains, floor_clutter, surface_props, wall_decor
+from .furniture import WALL_KINDS, FurniturePiece, build_piece
 from .openings import MARGIN_M, Opening, door, keep_clear, sample_openings, skirting, wall_with_windows, window_frame
 from .types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject
 
@@ -75,11 +76,13 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> dict[str, Material]
         "fabric": Material("fabric", "fabric", fabric, _scaled(fabric, 0.7), 0.9, float(rng.uniform(0.005, 0.02))),
         "bedding": Material("bedding", "fabric", bedding, _scaled(bedding, 0.85), 0.9, 0.01),
         "metal": Material("metal", "metal", (0.6, 0.6, 0.62), (0.5, 0.5, 0.52), 0.3, 0.1, metallic=1.0),
-        "books": Material("books", "plastic", tuple(float(c) for c in rng.uniform(0.1, 0.6, 3)), (0.1, 0.1, 0.12), 0.6, 0.03),
+        **{name: Material(name, "plastic", tuple(float(c) for c in rng.uniform(0.05, 0.7, 3)), (0.1, 0.1, 0.12), 0.6, 0.03)
+           for name in BOOK_ROLES},  # spines of several colours
         "props": Material("props", "plastic", tuple(float(c) for c in rng.uniform(0.05, 0.7, 3)), (0.9, 0.9, 0.9), 0.3, 0.05),
     }
 
 
+BOOK_ROLES = ("books", "books_2", "books_3", "books_4")
 WALL_NAMES = ("wall_south", "wall_east", "wall_north", "wall_west")  # openings.py's wall numbers
 
 
@@ -235,27 +238,6 @@ def _generated_props(top: np.ndarray, height: float, rng: np.random.Generator) -
     return out
 
 
-def _catalog_props(top: np.ndarray, height: float, rng: np.random.Generator, name: str) -> list[tuple[FurniturePiece, np.ndarray]]:
-    """Up to three catalogue props that fit on the ``top`` rectangle without overlapping,
-    each with its world footprint."""
-    entries = [e for e in entries_for("prop") if max(e.size_m[:2]) < 0.6 * min(top[2] - top[0], top[3] - top[1])]
-    out: list[tuple[FurniturePiece, np.ndarray]] = []
-    for k in range(int(rng.integers(1, 4)) if entries else 0):
-        entry = entries[int(rng.integers(len(entries)))]
-        piece = catalog_piece("prop", entry, f"{name}_{k + 1}", rng)
-        turns = int(rng.integers(4))
-        w, d = piece.size[:2] if turns % 2 == 0 else piece.size[1::-1]
-        centre = (rng.uniform(top[0] + w / 2, top[2] - w / 2), rng.uniform(top[1] + d / 2, top[3] - d / 2))
-        box = np.array([centre[0] - w / 2, centre[1] - d / 2, centre[0] + w / 2, centre[1] + d / 2])
-        if _overlaps(box, [b for _, b in out]):
-            continue
-        mesh = piece.mesh
-        lifted = Mesh(_place(mesh.vertices, turns, centre) + [0.0, 0.0, height], mesh.faces, mesh.face_material,
-                      mesh.smooth, mesh.uv, mesh.sharp_angle_deg)
-        out.append((FurniturePiece("prop", piece.size, lifted, piece.roles, piece.materials, piece.asset), box))
-    return out
-
-
 # Inward normals of the walls (openings.py's numbering): sunlight through a window travels along them.
 INWARD = {0: (0.0, 1.0), 1: (-1.0, 0.0), 2: (0.0, -1.0), 3: (1.0, 0.0)}
 
@@ -275,17 +257,32 @@ def _lamp_light(name: str, centre, height: float) -> Light:
     return Light(f"{name}_bulb", "POINT", (float(centre[0]), float(centre[1]), 0.85 * height), 0.04, 30.0, (1.0, 0.85, 0.65))
 
 
-def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.Generator, placed: dict[str, int]):
-    """Furniture of one room: [(name, piece, world mesh)], world footprints, lamp bulbs.
-    Placement works in the room's own frame; tables first so that chairs can go around them,
-    then the rest; doors, doorways and windows are kept clear."""
+@dataclass(frozen=True)
+class Support:
+    """A top surface things can be put on: the piece's kind and name, its footprint (room frame),
+    height and facing (quarter turns: its front)."""
+
+    kind: str
+    name: str
+    top: np.ndarray
+    height: float
+    turns: int
+
+
+SUPPORT_KINDS = ("table", "desk", "cabinet", "nightstand", "kitchen_unit", "filing_cabinet")
+
+
+def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.Generator, placed: dict[str, int],
+             taken: list[np.ndarray]):
+    """Furniture of one room in its own frame: [(name, piece)], footprints, lamp bulbs (world),
+    and the top surfaces. Tables first so that chairs can go around them, then the rest;
+    doors, doorways, windows and the ``taken`` footprints (curtains) are kept clear."""
     width, depth = room.width, room.depth
     order = sorted(counts, key=lambda k: (k != "table", k == "chair"))
     footprints: list[np.ndarray] = []
-    keep_out = [keep_clear(o, width, depth) for o in room.holes]
+    keep_out = [keep_clear(o, width, depth) for o in room.holes] + list(taken)
     tables: list[np.ndarray] = []
-    pieces, lamps = [], []
-    shift = np.array([room.x0, 0.0, room.x0, 0.0])
+    pieces, lamps, supports = [], [], []
     for kind in order:
         lo, hi = counts[kind]
         for _ in range(int(rng.integers(lo, hi + 1))):
@@ -308,20 +305,55 @@ def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.G
                 tables.append(box)
             placed[kind] = placed.get(kind, 0) + 1
             m = piece.mesh
-            pieces.append((name, piece, _shift(Mesh(_place(m.vertices, turns, centre), m.faces, m.face_material, m.smooth,
-                                                    m.uv, m.sharp_angle_deg), room.x0)))
+            pieces.append((name, FurniturePiece(piece.kind, piece.size, Mesh(_place(m.vertices, turns, centre), m.faces,
+                                                                              m.face_material, m.smooth, m.uv,
+                                                                              m.sharp_angle_deg),
+                                                piece.roles, piece.materials, piece.asset, piece.top_m)))
             if kind == "lamp":
                 lamps.append(_lamp_light(name, (centre[0] + room.x0, centre[1]), piece.size[2]))
-            if kind in ("table", "desk", "cabinet", "nightstand"):
-                top_height = piece.top_m if piece.top_m is not None else piece.size[2]
-                props = _catalog_props(box, top_height, rng, f"prop_on_{name}")
-                for k, (prop, _) in enumerate(props):
-                    pieces.append((f"prop_on_{name}_{k + 1}", prop, _shift(prop.mesh, room.x0)))
-                if not props and not entries_for("prop"):
-                    generated = FurniturePiece("prop", (0.0, 0.0, 0.0), meshes.merge(_generated_props(box, top_height, rng)),
-                                               ("props",))
-                    pieces.append((f"props_on_{name}", generated, _shift(generated.mesh, room.x0)))
-    return pieces, [b + shift for b in footprints], lamps
+            if kind in SUPPORT_KINDS:
+                supports.append(Support(kind, name, box, piece.top_m if piece.top_m is not None else piece.size[2], turns))
+    return pieces, footprints, lamps, supports
+
+
+def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng: np.random.Generator,
+           placed: dict[str, int], ceiling_lights: list[Light]):
+    """One room furnished and dressed, in its own frame: curtains, furniture, props on every top,
+    wall decor, ceiling fixtures and floor clutter. Returns [(name, piece)], the floor
+    footprints actors must walk around, and the lamp bulbs."""
+    width, depth = room.width, room.depth
+    space = Space.of_room(width, depth, height, room.holes)
+    hangings = curtains(room.holes, width, depth, height, rng, room.prefix)
+    for _, piece in hangings:
+        space.take(box_of(piece.mesh))
+    curtain_prints = [box_of(p.mesh)[[0, 1, 3, 4]] for _, p in hangings]
+    pieces, footprints, lamps, supports = _furnish(room, counts, rng, placed, curtain_prints)
+    footprints += curtain_prints
+    boxes = {name: box_of(piece.mesh) for name, piece in pieces}
+    for box in boxes.values():
+        space.take(box)
+    items = hangings + pieces
+    for s in supports:
+        props = surface_props(s.kind, s.top, s.height, s.turns, space, rng, f"prop_on_{s.name}", boxes[s.name])
+        if not props and not entries_for("prop"):  # no catalogue: generated boxes and cylinders
+            props = [(f"props_on_{s.name}", FurniturePiece("prop", (0.0, 0.0, 0.0),
+                                                           meshes.merge(_generated_props(s.top, s.height, rng)),
+                                                           ("props",)))]
+        items += props
+    walls = (0, 1, 2, 3)
+    items += wall_decor(space, walls, rng, room.prefix)
+    lights_xy = [(light.position[0] - room.x0, light.position[1], light.size_m) for light in ceiling_lights]
+    items += ceiling_fixtures(space, lights_xy, rng, room.prefix)
+
+    def claim_floor(footprint: np.ndarray) -> bool:
+        if _free_fraction(_occupancy(width, depth, footprints + [footprint])) < MIN_FREE_FRACTION:
+            return False
+        footprints.append(footprint)
+        return True
+
+    items += floor_clutter(space, walls, rng, room.prefix, claim_floor)
+    shift = np.array([room.x0, 0.0, room.x0, 0.0])
+    return [(name, piece, _shift(piece.mesh, room.x0)) for name, piece in items], [b + shift for b in footprints], lamps
 
 
 def _ceiling_lights(room: RoomBox, height: float, count: int, rng: np.random.Generator, first: int) -> list[Light]:
@@ -384,15 +416,16 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
     n_lights = int(rng.integers(spec.lights[0], spec.lights[1] + 1)) or 1
     for room in rooms:
         counts = spec.furniture if not room.prefix else annex.furniture
-        pieces, boxes, lamps = _furnish(room, counts, rng, placed)
+        count = n_lights if not room.prefix else 1
+        ceiling = _ceiling_lights(room, height, count, rng, len([x for x in lights if x.kind == "AREA"]) + 1)
+        pieces, boxes, lamps = _dress(room, height, counts, rng, placed, ceiling)
         for name, piece, mesh in pieces:
             materials.update({m.name: m for m in piece.materials})
             add(name, piece.kind, mesh, piece.roles)
             if piece.asset is not None:
                 assets.append(piece.asset)
         footprints += boxes
-        count = n_lights if not room.prefix else 1
-        lights += _ceiling_lights(room, height, count, rng, len([x for x in lights if x.kind == "AREA"]) + 1) + lamps
+        lights += ceiling + lamps
     windows = [o for room in rooms for o in room.holes if o.kind == "window"]
     if windows:
         lights.append(_sunlight(windows[int(rng.integers(len(windows)))], rng))

@@ -1,0 +1,322 @@
+"""Clutter and decor: what turns a furnished box into a lived-in room.
+
+Everything here works in one room's own frame (interior x in [0, width], y in [0, depth]) and
+keeps apart from what is already there through 3D boxes (``Space``): curtains beside the
+windows (before the furniture, which then keeps off them), then props on the tops of tables,
+desks, counters, cabinets and nightstands from pools that suit each surface, framed pictures
+and catalogue pieces hung on free wall, light fixtures on the ceiling away from the area
+lights, and small things on the floor along the walls. Each item is its own instance and
+rests on what holds it: a top surface, a wall, the ceiling or the floor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import meshes
+from .catalog import entries_for
+from .furniture import FurniturePiece, catalog_piece
+from .openings import Opening, wall_box, wall_length
+from .types import AssetRecord, Material, Mesh
+
+GAP_M = 0.02  # between any two items
+HEADROOM_M = 2.05  # nothing hangs lower than this from the ceiling: people walk beneath
+# The catalogue pool that suits each kind of top surface.
+SURFACE_POOLS = {"table": "prop", "desk": "prop_desk", "kitchen_unit": "prop_kitchen", "cabinet": "prop_cabinet",
+                 "nightstand": "prop_nightstand", "filing_cabinet": "prop_desk"}
+
+
+@dataclass
+class Space:
+    """What one room's volume already holds, as axis-aligned boxes (x0, y0, z0, x1, y1, z1),
+    and the volumes in front of its openings that stay clear."""
+
+    width: float
+    depth: float
+    height: float
+    boxes: list[np.ndarray] = field(default_factory=list)
+    clear: list[np.ndarray] = field(default_factory=list)
+
+    @classmethod
+    def of_room(cls, width: float, depth: float, height: float, holes) -> "Space":
+        clear = []
+        for o in holes:
+            reach, z1 = (0.45, o.z1 + 0.05) if o.kind == "window" else (0.9, o.z1 + 0.1)
+            z0 = max(o.z0 - 0.05, 0.0) if o.kind == "window" else 0.0
+            clear.append(box_of(wall_box(o.wall, (o.u0 - 0.1, o.u1 + 0.1), (-0.2, reach), (z0, z1), width, depth)))
+        return cls(width, depth, height, [], clear)
+
+    def fits(self, box: np.ndarray, avoid_openings: bool = True, resting_on: np.ndarray | None = None) -> bool:
+        """Whether ``box`` is inside the room and clear of everything but ``resting_on``, what holds it."""
+        lo, hi = box[:3], box[3:]
+        if (lo < -1e-9).any() or hi[0] > self.width + 1e-9 or hi[1] > self.depth + 1e-9 or hi[2] > self.height + 1e-9:
+            return False
+        others = [b for b in self.boxes if b is not resting_on] + (self.clear if avoid_openings else [])
+        return not any(_overlap(box, o, GAP_M) for o in others)
+
+    def take(self, box: np.ndarray) -> None:
+        self.boxes.append(box)
+
+
+def box_of(mesh: Mesh) -> np.ndarray:
+    return np.concatenate([mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)])
+
+
+def _overlap(a: np.ndarray, b: np.ndarray, gap: float) -> bool:
+    return bool(np.all(a[:3] < b[3:] + gap) and np.all(b[:3] < a[3:] + gap))
+
+
+def _turn(vertices: np.ndarray, quarter_turns: int) -> np.ndarray:
+    c, s = round(np.cos(quarter_turns * np.pi / 2)), round(np.sin(quarter_turns * np.pi / 2))
+    return vertices @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], float).T
+
+
+def _moved(piece: FurniturePiece, quarter_turns: int, offset) -> FurniturePiece:
+    m = piece.mesh
+    mesh = Mesh(_turn(m.vertices, quarter_turns) + np.asarray(offset, float), m.faces, m.face_material, m.smooth, m.uv,
+                m.sharp_angle_deg)
+    return FurniturePiece(piece.kind, piece.size, mesh, piece.roles, piece.materials, piece.asset, piece.top_m)
+
+
+def on_wall(piece: FurniturePiece, wall: int, u: float, z0: float, gap: float, width: float, depth: float) -> FurniturePiece:
+    """``piece`` (local frame, front +y) with its back ``gap`` off ``wall``'s interior face, centred
+    at ``u`` along it, its bottom at ``z0``; turned so that its front faces into the room."""
+    n = gap + piece.size[1] / 2
+    centre = {0: (u, n), 1: (width - n, u), 2: (u, depth - n), 3: (n, u)}[wall]
+    return _moved(piece, wall, (centre[0], centre[1], z0))
+
+
+# ---- procedural pieces ---------------------------------------------------------------------
+
+def picture(rng: np.random.Generator, name: str, width: float, height: float) -> FurniturePiece:
+    """A framed picture (local frame, front +y, back at -y): a moulding round a canvas of
+    abstract colour fields (cut recursively, as a Mondrian or a colour-field painting) or of
+    horizontal bands (a landscape), each field painted with brush mottling."""
+    frame_w, depth = float(rng.uniform(0.02, 0.06)), float(rng.uniform(0.025, 0.045))
+    w, h, d = width, height, depth
+    parts = [meshes.box([-w / 2, -d / 2, 0], [w / 2, d / 2, frame_w], 0),
+             meshes.box([-w / 2, -d / 2, h - frame_w], [w / 2, d / 2, h], 0),
+             meshes.box([-w / 2, -d / 2, frame_w], [-w / 2 + frame_w, d / 2, h - frame_w], 0),
+             meshes.box([w / 2 - frame_w, -d / 2, frame_w], [w / 2, d / 2, h - frame_w], 0)]
+    x0, x1, z0, z1 = -w / 2 + frame_w, w / 2 - frame_w, frame_w, h - frame_w
+    if rng.random() < 0.35:  # bands: sky, hills, ground
+        cuts = np.sort(rng.uniform(z0, z1, int(rng.integers(2, 5))))
+        fields = [(x0, za, x1, zb) for za, zb in zip([z0, *cuts], [*cuts, z1])]
+    else:
+        fields, todo = [], [(x0, z0, x1, z1)]
+        while todo:
+            fx0, fz0, fx1, fz1 = todo.pop()
+            big = max(fx1 - fx0, fz1 - fz0) > 0.12 * max(w, h) and len(fields) + len(todo) < 9
+            if not big or rng.random() < 0.2:
+                fields.append((fx0, fz0, fx1, fz1))
+                continue
+            if fx1 - fx0 > fz1 - fz0:
+                c = float(rng.uniform(fx0 + 0.3 * (fx1 - fx0), fx0 + 0.7 * (fx1 - fx0)))
+                todo += [(fx0, fz0, c, fz1), (c, fz0, fx1, fz1)]
+            else:
+                c = float(rng.uniform(fz0 + 0.3 * (fz1 - fz0), fz0 + 0.7 * (fz1 - fz0)))
+                todo += [(fx0, fz0, fx1, c), (fx0, c, fx1, fz1)]
+    palette = rng.uniform(0.03, 0.85, (len(fields), 3)) * (rng.uniform(0.5, 1.0, (len(fields), 1)))
+    for k, (fx0, fz0, fx1, fz1) in enumerate(fields):
+        parts.append(meshes.box([fx0, -d / 2, fz0], [fx1, d / 2 - 0.008, fz1], k + 1))  # canvas sits behind the moulding
+    frame_color = [(0.05, 0.04, 0.03), (0.75, 0.6, 0.3), (0.8, 0.8, 0.78), (0.35, 0.2, 0.1)][int(rng.integers(4))]
+    materials = [Material(f"{name}_frame", "wood" if frame_color[0] < 0.5 else "paint", frame_color,
+                          tuple(c * 0.7 for c in frame_color), 0.4, 0.03)]
+    materials += [Material(f"{name}_field_{k}", "paint", tuple(float(c) for c in rgb), tuple(float(c) * 0.75 for c in rgb),
+                           0.7, float(rng.uniform(0.01, 0.04))) for k, rgb in enumerate(palette)]
+    return FurniturePiece("picture", (w, d, h), meshes.merge(parts), tuple(m.name for m in materials), tuple(materials))
+
+
+def pleated_sheet(width: float, height: float, amplitude: float, pleats: int, thickness: float = 0.01) -> Mesh:
+    """A closed, pleated sheet of cloth hanging in the x-z plane (local frame: front +y, back
+    at y = -(amplitude + thickness/2)), its folds a sine across x."""
+    n = 8 * pleats + 1
+    x = np.linspace(-width / 2, width / 2, n)
+    y = amplitude * np.sin(2 * np.pi * pleats * (x + width / 2) / width)
+    rings = []  # per x: back-bottom, front-bottom, front-top, back-top
+    for xi, yi in zip(x, y):
+        rings.append([[xi, yi - thickness / 2, 0], [xi, yi + thickness / 2, 0], [xi, yi + thickness / 2, height],
+                      [xi, yi - thickness / 2, height]])
+    vertices = np.array(rings, float).reshape(-1, 3)
+    faces = []
+    for i in range(n - 1):
+        a, b = 4 * i, 4 * (i + 1)
+        for k in range(4):  # the four sides of the strip between sections i and i + 1, outward
+            p, q = a + k, a + (k + 1) % 4
+            r, s = b + (k + 1) % 4, b + k
+            faces += [[p, s, r], [p, r, q]]
+    last = 4 * (n - 1)
+    faces += [[0, 2, 1], [0, 3, 2], [last, last + 1, last + 2], [last, last + 2, last + 3]]
+    faces = np.array(faces)
+    # Orient outwards: the front face's normal must point to +y.
+    tri = vertices[faces[2]]
+    normal = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+    centre = vertices.mean(axis=0)
+    if np.dot(normal, tri.mean(axis=0) - centre) < 0:
+        faces = faces[:, ::-1]
+    return Mesh(vertices, faces, np.zeros(len(faces), np.int64), smooth=True)
+
+
+def curtains(holes: tuple[Opening, ...], width: float, depth: float, height: float, rng: np.random.Generator,
+             prefix: str) -> list[tuple[str, FurniturePiece]]:
+    """A pair of pleated curtains at most windows (on the wall beside each side of the opening,
+    from just above the floor to above the window), where the wall has room for them."""
+    out = []
+    for k, o in enumerate(x for x in holes if x.kind == "window"):
+        if rng.random() < 0.25:
+            continue
+        length = wall_length(o.wall, width, depth)
+        others = [(x.u0 - 0.12, x.u1 + 0.12) for x in holes if x.wall == o.wall and x is not o]
+        color = tuple(float(c) for c in rng.uniform(0.08, 0.8, 3))
+        material = Material(f"{prefix}curtain_{k + 1}", "fabric", color, tuple(c * 0.75 for c in color), 0.9,
+                            float(rng.uniform(0.004, 0.012)))
+        panel_w, amplitude = float(rng.uniform(0.3, 0.5)), float(rng.uniform(0.015, 0.035))
+        top = float(min(height - 0.03, o.z1 + rng.uniform(0.08, 0.25)))
+        for side, (u0, u1) in enumerate(((o.u0 - panel_w + 0.08, o.u0 + 0.08), (o.u1 - 0.08, o.u1 + panel_w - 0.08))):
+            if u0 < 0.03 or u1 > length - 0.03 or any(u0 < b and a < u1 for a, b in others):
+                continue
+            mesh = pleated_sheet(u1 - u0, top - 0.02, amplitude, int(max(2, round((u1 - u0) / 0.1))))
+            piece = FurniturePiece("curtain", (u1 - u0, 2 * amplitude + 0.01, top - 0.02), mesh, (material.name,),
+                                   (material,))
+            out.append((f"{prefix}curtain_{k + 1}_{'lr'[side]}", on_wall(piece, o.wall, (u0 + u1) / 2, 0.02, 0.03, width,
+                                                                          depth)))
+    return out
+
+
+# ---- catalogue pieces in the room ----------------------------------------------------------
+
+def surface_props(support: str, top: np.ndarray, top_z: float, turns: int, space: Space, rng: np.random.Generator,
+                  name: str, support_box: np.ndarray) -> list[tuple[str, FurniturePiece]]:
+    """Things on one top surface (``top``: x0, y0, x1, y1 in the room frame, at ``top_z``; the
+    support's own box in ``space`` is ``support_box``), from the surface's own pool, as many as
+    its area holds (2-7), facing the way the support faces."""
+    side = min(top[2] - top[0], top[3] - top[1])
+    entries = [e for e in entries_for(SURFACE_POOLS.get(support, "prop")) if max(e.size_m[:2]) < 0.7 * side
+               and top_z + e.size_m[2] < space.height - 0.05]
+    if not entries:
+        return []
+    area = (top[2] - top[0]) * (top[3] - top[1])
+    wanted = int(rng.integers(2, 4 + min(4, int(area / 0.2))))
+    out: list[tuple[str, FurniturePiece]] = []
+    for _ in range(4 * wanted):
+        if len(out) == wanted:
+            break
+        entry = entries[int(rng.integers(len(entries)))]
+        piece = catalog_piece("prop", entry, f"{name}_{len(out) + 1}", rng)
+        w, d = piece.size[:2] if turns % 2 == 0 else piece.size[1::-1]
+        if w > top[2] - top[0] - 0.02 or d > top[3] - top[1] - 0.02:
+            continue
+        centre = (rng.uniform(top[0] + w / 2 + 0.01, top[2] - w / 2 - 0.01), rng.uniform(top[1] + d / 2 + 0.01, top[3] - d / 2 - 0.01))
+        placed = _moved(piece, turns, (centre[0], centre[1], top_z))
+        box = box_of(placed.mesh)
+        if not space.fits(box, avoid_openings=False, resting_on=support_box):
+            continue
+        space.take(box)
+        out.append((f"{name}_{len(out) + 1}", placed))
+    return out
+
+
+def _free_span(space: Space, wall: int, z0: float, z1: float, size: tuple[float, float, float], gap: float,
+               rng: np.random.Generator, piece: FurniturePiece) -> FurniturePiece | None:
+    """``piece`` on ``wall`` at a random free place between heights z0 and z1, or None."""
+    length = wall_length(wall, space.width, space.depth)
+    if length < size[0] + 0.3 or z1 < z0:
+        return None
+    u = float(rng.uniform(size[0] / 2 + 0.15, length - size[0] / 2 - 0.15))
+    placed = on_wall(piece, wall, u, float(rng.uniform(z0, z1)), gap, space.width, space.depth)
+    box = box_of(placed.mesh)
+    if not space.fits(box):
+        return None
+    space.take(box)
+    return placed
+
+
+def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, prefix: str,
+               ) -> list[tuple[str, FurniturePiece]]:
+    """Framed pictures (most) and catalogue wall pieces (clocks, a dart board, a flat TV, wall
+    lights, coat hooks) on free wall, about one per 2.3 m of wall."""
+    perimeter = sum(wall_length(w, space.width, space.depth) for w in walls)
+    wanted = int(rng.integers(max(2, int(perimeter / 3.0)), max(3, int(perimeter / 1.8)) + 1))
+    hung = entries_for("wall_item")
+    out = []
+    for attempt in range(6 * wanted):
+        if len(out) == wanted:
+            break
+        name = f"{prefix}wall_decor_{len(out) + 1}"
+        wall = int(walls[int(rng.integers(len(walls)))])
+        if hung and rng.random() < 0.25:
+            entry = hung[int(rng.integers(len(hung)))]
+            piece = catalog_piece("wall_decor", entry, name, rng)
+            z = entry.elevation_m
+            placed = _free_span(space, wall, z, z + 0.15, piece.size, 0.005, rng, piece)
+        else:
+            w = float(np.clip(rng.lognormal(np.log(0.55), 0.4), 0.2, 1.4))
+            h = float(np.clip(w * rng.choice([0.6, 0.75, 1.0, 1.33, 1.5]), 0.2, 1.1))
+            piece = picture(rng, name, w, h)
+            centre = float(rng.uniform(1.4, 1.75))
+            lo = max(0.9, centre - h / 2)
+            placed = _free_span(space, wall, lo, min(lo + 0.1, space.height - 0.15 - h), piece.size, 0.005, rng, piece)
+        if placed is not None:
+            out.append((name, placed))
+    return out
+
+
+def ceiling_fixtures(space: Space, lights_xy: list[tuple[float, float, float]], rng: np.random.Generator,
+                     prefix: str) -> list[tuple[str, FurniturePiece]]:
+    """One or two catalogue fixtures (lamps, a fan, a fluorescent tube) on the ceiling, at least
+    0.5 m clear of the area lights (x, y, size) so that they never hide one."""
+    entries = [e for e in entries_for("ceiling_light") if space.height - e.size_m[2] >= HEADROOM_M]
+    out = []
+    wanted = 1 + int(space.width * space.depth > 20)
+    for _ in range(10 * wanted):
+        if len(out) == wanted or not entries:
+            break
+        entry = entries[int(rng.integers(len(entries)))]
+        name = f"{prefix}ceiling_fixture_{len(out) + 1}"
+        piece = catalog_piece("light_fixture", entry, name, rng)
+        w, d, h = piece.size
+        r = max(w, d) / 2
+        x, y = rng.uniform(r + 0.3, space.width - r - 0.3), rng.uniform(r + 0.3, space.depth - r - 0.3)
+        if any(np.hypot(x - lx, y - ly) < r + s / 2 * np.sqrt(2) + 0.5 for lx, ly, s in lights_xy):
+            continue
+        placed = _moved(piece, int(rng.integers(4)), (x, y, space.height - h))
+        box = box_of(placed.mesh)
+        if not space.fits(box):
+            continue
+        space.take(box)
+        out.append((name, placed))
+    return out
+
+
+def floor_clutter(space: Space, walls: tuple[int, ...], rng: np.random.Generator, prefix: str,
+                  accept) -> list[tuple[str, FurniturePiece]]:
+    """Small things on the floor along the walls (bags, shoes, boxes, baskets, toys, bins), about
+    one per 5 m^2; ``accept(footprint)`` says whether the floor can spare the footprint (actors
+    need their walking space)."""
+    entries = [e for e in entries_for("clutter") if max(e.size_m[:2]) < 1.1]
+    wanted = int(rng.integers(2, 3 + int(space.width * space.depth / 5)))
+    out = []
+    for _ in range(6 * wanted):
+        if len(out) == wanted or not entries:
+            break
+        entry = entries[int(rng.integers(len(entries)))]
+        name = f"{prefix}clutter_{len(out) + 1}"
+        piece = catalog_piece("clutter", entry, name, rng)
+        wall = int(walls[int(rng.integers(len(walls)))])
+        length = wall_length(wall, space.width, space.depth)
+        if length < piece.size[0] + 0.3:
+            continue
+        u = float(rng.uniform(piece.size[0] / 2 + 0.05, length - piece.size[0] / 2 - 0.05))
+        placed = on_wall(piece, wall, u, 0.0, float(rng.uniform(0.03, 0.15)), space.width, space.depth)
+        box = box_of(placed.mesh)
+        if not space.fits(box) or not accept(np.array([box[0], box[1], box[3], box[4]])):
+            continue
+        space.take(box)
+        out.append((name, placed))
+    return out
+
+
+def assets_of(items: list[tuple[str, FurniturePiece]]) -> list[AssetRecord]:
+    return [p.asset for _, p in items if p.asset is not None]
