@@ -21,6 +21,9 @@ SEMANTIC_CLASSES = (
     "background", "wall", "floor", "ceiling", "window", "door", "person",
     "dog", "cat", "horse", "sheep", "cow", "pig", "goat", "deer", "chimp", "bear", "fox", "rabbit", "bird",
     "sofa", "table", "chair", "shelf", "cabinet", "bed", "desk", "lamp", "plant", "prop", "other",
+    # Added with the lived-in interiors (appended: earlier ids keep their meaning).
+    "armchair", "wardrobe", "nightstand", "kitchen_unit", "fridge", "filing_cabinet", "whiteboard", "curtain",
+    "picture", "wall_decor", "light_fixture", "clutter",
 )
 
 

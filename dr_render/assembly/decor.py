@@ -159,17 +159,28 @@ def pleated_sheet(width: float, height: float, amplitude: float, pleats: int, th
     return Mesh(vertices, faces, np.zeros(len(faces), np.int64), smooth=True)
 
 
-def curtains(holes: tuple[Opening, ...], width: float, depth: float, height: float, rng: np.random.Generator,
+def _textile_colour(rng: np.random.Generator) -> tuple[float, float, float]:
+    """A furnishing fabric's colour: mostly muted (a grey of some lightness tinted by a hue),
+    rarely saturated."""
+    grey = float(rng.uniform(0.08, 0.75))
+    hue = rng.uniform(0.0, 1.0, 3)
+    saturation = float(rng.choice([0.1, 0.25, 0.4, 0.7], p=[0.35, 0.35, 0.2, 0.1]))
+    return tuple(float(np.clip(grey * (1 - saturation + saturation * 2 * h), 0.0, 1.0)) for h in hue)
+
+
+def curtains(holes: tuple[Opening, ...], space: Space, rng: np.random.Generator,
              prefix: str) -> list[tuple[str, FurniturePiece]]:
     """A pair of pleated curtains at most windows (on the wall beside each side of the opening,
-    from just above the floor to above the window), where the wall has room for them."""
+    from just above the floor to above the window), where the wall has room for them; they are
+    the first things in ``space`` and may reach over their own window."""
+    width, depth, height = space.width, space.depth, space.height
     out = []
     for k, o in enumerate(x for x in holes if x.kind == "window"):
         if rng.random() < 0.25:
             continue
         length = wall_length(o.wall, width, depth)
         others = [(x.u0 - 0.12, x.u1 + 0.12) for x in holes if x.wall == o.wall and x is not o]
-        color = tuple(float(c) for c in rng.uniform(0.08, 0.8, 3))
+        color = _textile_colour(rng)
         material = Material(f"{prefix}curtain_{k + 1}", "fabric", color, tuple(c * 0.75 for c in color), 0.9,
                             float(rng.uniform(0.004, 0.012)))
         panel_w, amplitude = float(rng.uniform(0.3, 0.5)), float(rng.uniform(0.015, 0.035))
@@ -180,8 +191,12 @@ def curtains(holes: tuple[Opening, ...], width: float, depth: float, height: flo
             mesh = pleated_sheet(u1 - u0, top - 0.02, amplitude, int(max(2, round((u1 - u0) / 0.1))))
             piece = FurniturePiece("curtain", (u1 - u0, 2 * amplitude + 0.01, top - 0.02), mesh, (material.name,),
                                    (material,))
-            out.append((f"{prefix}curtain_{k + 1}_{'lr'[side]}", on_wall(piece, o.wall, (u0 + u1) / 2, 0.02, 0.03, width,
-                                                                          depth)))
+            placed = on_wall(piece, o.wall, (u0 + u1) / 2, 0.02, 0.03, width, depth)
+            box = box_of(placed.mesh)
+            if not space.fits(box, avoid_openings=False):  # e.g. another window's curtain round a corner
+                continue
+            space.take(box)
+            out.append((f"{prefix}curtain_{k + 1}_{'lr'[side]}", placed))
     return out
 
 
@@ -298,7 +313,7 @@ def floor_clutter(space: Space, walls: tuple[int, ...], rng: np.random.Generator
     entries = [e for e in entries_for("clutter") if max(e.size_m[:2]) < 1.1]
     wanted = int(rng.integers(2, 3 + int(space.width * space.depth / 5)))
     out = []
-    for _ in range(6 * wanted):
+    for _ in range(15 * wanted):
         if len(out) == wanted or not entries:
             break
         entry = entries[int(rng.integers(len(entries)))]

@@ -323,9 +323,7 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
     footprints actors must walk around, and the lamp bulbs."""
     width, depth = room.width, room.depth
     space = Space.of_room(width, depth, height, room.holes)
-    hangings = curtains(room.holes, width, depth, height, rng, room.prefix)
-    for _, piece in hangings:
-        space.take(box_of(piece.mesh))
+    hangings = curtains(room.holes, space, rng, room.prefix)
     curtain_prints = [box_of(p.mesh)[[0, 1, 3, 4]] for _, p in hangings]
     pieces, footprints, lamps, supports = _furnish(room, counts, rng, placed, curtain_prints)
     footprints += curtain_prints

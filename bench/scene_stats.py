@@ -1,0 +1,77 @@
+"""How full the rooms are, measured on what the camera sees (issue 20).
+
+Usage: .venv/bin/python bench/scene_stats.py [--seeds 0 1 2] [--scenes NAME ...] [--frames 2]
+
+Renders every named scene at each seed on the preview preset (``--frames`` frames) and prints,
+per scene and seed, then the medians over all of them:
+- instances: objects and actors in the assembled scene;
+- visible: distinct instance ids in the left view (median over the frames);
+- textured: share of left-view pixels whose grey-level gradient exceeds 0.01 (Sobel / 8 on
+  the sRGB PNG, as in the issue);
+- largest: share of the frame covered by its largest instance (a bare wall scores high);
+- s/frame: wall seconds of the first stereo frame (scene build and first sync) and the mean
+  of the later ones (persistent data: only what moved is synced again).
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+import cv2
+import numpy as np
+
+from dr_render.pipeline import plan_sequence, render_sequence
+from dr_render.sequence import Sequence
+from dr_render.settings import settings_for
+from dr_render.spec import known_scenes
+
+
+def textured_share(srgb8: np.ndarray) -> float:
+    grey = cv2.cvtColor(srgb8, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
+    gx, gy = cv2.Sobel(grey, cv2.CV_32F, 1, 0) / 8.0, cv2.Sobel(grey, cv2.CV_32F, 0, 1) / 8.0
+    return float(np.mean(np.hypot(gx, gy) > 0.01))
+
+
+def measure(scene: str, seed: int, frames: int) -> dict:
+    settings = settings_for("preview", n_frames=frames)
+    plan = plan_sequence(scene, seed, settings)
+    stamps = [time.perf_counter()]
+    with tempfile.TemporaryDirectory() as out:
+        render_sequence(plan, settings, out, progress=False, on_frame=lambda *_: stamps.append(time.perf_counter()))
+        seq = Sequence(out)
+        ids = [seq.load("left", "instance", f) for f in range(frames)]
+        rgb = [seq.load("left", "rgb_png", f) for f in range(frames)]
+    visible = [len(np.setdiff1d(np.unique(i), [0])) for i in ids]
+    largest = [np.bincount(i[i > 0].ravel()).max() / i.size if (i > 0).any() else 0.0 for i in ids]
+    steps = np.diff(stamps)
+    return {"scene": scene, "seed": seed, "instances": len(plan.scene.objects) + len(plan.scene.actors),
+            "visible": float(np.median(visible)), "textured": float(np.median([textured_share(x) for x in rgb])),
+            "largest": float(np.median(largest)), "first_s": float(steps[0]),
+            "later_s": float(steps[1:].mean()) if len(steps) > 1 else float("nan")}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--scenes", nargs="+", default=None)
+    p.add_argument("--frames", type=int, default=2)
+    args = p.parse_args()
+    rows = []
+    print(f"{'scene':16s} {'seed':>4s} {'instances':>9s} {'visible':>7s} {'textured':>8s} {'largest':>7s} "
+          f"{'first s':>7s} {'later s':>7s}")
+    for scene in args.scenes or known_scenes():
+        for seed in args.seeds:
+            r = measure(scene, seed, args.frames)
+            rows.append(r)
+            print(f"{scene:16s} {seed:4d} {r['instances']:9d} {r['visible']:7.1f} {r['textured']:8.1%} "
+                  f"{r['largest']:7.1%} {r['first_s']:7.1f} {r['later_s']:7.1f}", flush=True)
+    med = {k: float(np.median([r[k] for r in rows])) for k in ("instances", "visible", "textured", "largest",
+                                                                  "first_s", "later_s")}
+    print(f"{'median':16s} {'':4s} {med['instances']:9.0f} {med['visible']:7.1f} {med['textured']:8.1%} "
+          f"{med['largest']:7.1%} {med['first_s']:7.1f} {med['later_s']:7.1f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,139 @@
+"""Lived-in interiors (issue 20): decor and clutter rest on what holds them, nothing
+intersects, doors and windows stay clear, and a scene name brings its own look and cast.
+Checked on the assembled meshes (no render), over every scene at 3 seeds."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from dr_render.assembly import assemble
+from dr_render.assembly.room import WALL_THICKNESS_M
+from dr_render.spec import known_scenes, load_spec
+
+SHELL = ("floor", "ceiling", "wall", "window", "door")
+TOL = 0.01  # m: boxes may touch, not cut into each other
+
+
+def _box(obj) -> np.ndarray:
+    v = obj.mesh.vertices
+    return np.concatenate([v.min(axis=0), v.max(axis=0)])
+
+
+def _cut(a: np.ndarray, b: np.ndarray) -> bool:
+    return bool(np.all(np.minimum(a[3:], b[3:]) - np.maximum(a[:3], b[:3]) > TOL))
+
+
+def _support_name(obj_name: str) -> str | None:
+    """``prop_on_<support>_<k>`` -> ``<support>``."""
+    if not obj_name.startswith("prop_on_"):
+        return None
+    return obj_name[len("prop_on_"):].rsplit("_", 1)[0]
+
+
+@pytest.fixture(scope="module", params=[0, 1, 2])
+def scenes(request):
+    return [assemble(load_spec(name), request.param, 2, 30.0) for name in known_scenes()]
+
+
+def test_nothing_intersects_and_everything_rests_on_what_holds_it(scenes):
+    for scene in scenes:
+        where = f"{scene.name} seed {scene.seed}"
+        things = [o for o in scene.objects if o.category not in SHELL]
+        boxes = {o.name: _box(o) for o in things}
+        height = scene.room_bounds[1][2]
+        walls = [p for p in scene.reference_planes if abs(p.normal[2]) < 0.5]
+        lo_room, hi_room = np.array(scene.room_bounds[0]), np.array(scene.room_bounds[1])
+        for i, a in enumerate(things):
+            box = boxes[a.name]
+            assert (box[:3] >= lo_room - 1e-6).all() and (box[3:] <= hi_room + 1e-6).all(), f"{where}: {a.name} outside"
+            support = _support_name(a.name)
+            for b in things[i + 1:]:
+                if support == b.name or _support_name(b.name) == a.name:
+                    continue
+                assert not _cut(box, boxes[b.name]), f"{where}: {a.name} and {b.name} intersect"
+            if support is not None:  # on its support's top, inside its footprint
+                top = boxes[support]
+                assert box[2] <= top[5] + 1e-6 and box[2] > 0.2, f"{where}: {a.name} floats above {support}"
+                assert (box[:2] >= top[:2] - 1e-6).all() and (box[3:5] <= top[3:5] + 1e-6).all(), \
+                    f"{where}: {a.name} overhangs {support}"
+            elif a.category == "light_fixture":
+                assert abs(box[5] - height) < 1e-6 and box[2] >= 2.05 - 1e-6, f"{where}: {a.name} not on the ceiling"
+            elif a.category in ("picture", "wall_decor"):  # its back against a wall plane
+                gaps = [min(abs(box[:3] @ np.abs(p.normal) - off), abs(box[3:] @ np.abs(p.normal) - off))
+                        for p in walls for off in (p.offset_m, p.offset_m + WALL_THICKNESS_M)]  # or the shared wall's far face
+                assert min(gaps) < 0.02, f"{where}: {a.name} is not on a wall"
+            else:  # furniture, curtains and clutter stand on the floor
+                assert box[2] < 0.03, f"{where}: {a.name} does not reach the floor ({box[2]:.3f} m)"
+
+
+def test_doors_and_doorways_stay_clear(scenes):
+    for scene in scenes:
+        doors = [o for o in scene.objects if o.category == "door"]
+        things = [o for o in scene.objects if o.category not in SHELL]
+        for door in doors:
+            d = _box(door)
+            inward = np.zeros(6)
+            thin = int(np.argmin(d[3:5] - d[:2]))  # the door's thin horizontal axis points into the room
+            inward[[thin, thin + 3]] = (-0.8, 0.8)
+            clear = d + inward
+            for obj in things:
+                assert not _cut(clear, _box(obj)), f"{scene.name} seed {scene.seed}: {obj.name} blocks {door.name}"
+
+
+def test_rooms_hold_decor_and_clutter_of_many_kinds(scenes):
+    counts = [len(s.objects) for s in scenes]
+    for scene in scenes:
+        kinds = {o.category for o in scene.objects}
+        assert {"prop", "picture"} <= kinds, f"{scene.name}: {sorted(kinds)}"
+    for kind in ("light_fixture", "curtain", "clutter"):
+        assert np.mean([any(o.category == kind for o in s.objects) for s in scenes]) >= 0.5, kind
+    assert np.median(counts) >= 45, counts
+    licences = {a.licence for s in scenes for a in s.assets}
+    assert all(licences), "every asset names its licence"
+
+
+def test_one_seed_gives_each_scene_its_own_look_and_cast():
+    a = assemble(replace(load_spec("room_0"), animal_share=0.0), 7, 2, 30.0)
+    b = assemble(replace(load_spec("room_2"), animal_share=0.0), 7, 2, 30.0)
+    assert a.materials["wall_paint"].base_color != b.materials["wall_paint"].base_color
+    first = lambda scene: scene.params["actors"][0]  # noqa: E731
+    assert first(a) != first(b)
+    again = assemble(replace(load_spec("room_0"), animal_share=0.0), 7, 2, 30.0)
+    assert first(again) == first(a)
+
+
+@pytest.mark.render
+def test_a_catalogue_texture_and_a_procedural_picture_reach_the_image(tmp_path):
+    """A generated picture hung on the wall and a textured catalogue prop in front of the camera
+    both show up in the instance ids, and the picture's colour fields differ from each other."""
+    from helpers import TINY, fixed_camera, wall_scene
+
+    from dr_render.assembly.catalog import entries_for
+    from dr_render.assembly.decor import picture
+    from dr_render.assembly.furniture import catalog_piece
+    from dr_render.assembly.types import StaticObject
+    from dr_render.cameras import Intrinsics
+    from dr_render.pipeline import SequencePlan, render_sequence
+    from dr_render.sequence import Sequence
+
+    rng = np.random.default_rng(3)
+    art = picture(rng, "art", 0.9, 0.9)
+    art_vertices = art.mesh.vertices @ np.diag([-1.0, -1.0, 1.0]) + [-0.45, 2.0 - 0.03, -0.45]  # faces the camera
+    textured = next(p for p in (catalog_piece("prop", e, f"item_{i}", rng) for i, e in enumerate(entries_for("prop_cabinet")))
+                    if any(m.kind == "image" for m in p.materials) and max(p.size) > 0.2)
+    scale = 0.5 / max(textured.size)
+    item_vertices = textured.mesh.vertices @ np.diag([-scale, -scale, scale]) + [0.35, 1.2, -0.25]
+    base = wall_scene(2.0)
+    objects = base.objects + (StaticObject("art", "picture", 2, replace(art.mesh, vertices=art_vertices), art.roles),
+                              StaticObject("item", "prop", 3, replace(textured.mesh, vertices=item_vertices),
+                                           textured.roles))
+    materials = {**base.materials, **{m.name: m for m in art.materials + textured.materials}}
+    scene = replace(base, objects=objects, materials=materials)
+    render_sequence(SequencePlan(scene, fixed_camera(Intrinsics.from_hfov(64, 48, 90.0)), {}), replace(TINY, n_frames=1),
+                    tmp_path / "seq", progress=False)
+    seq = Sequence(tmp_path / "seq")
+    ids, rgb = seq.load("left", "instance", 0), seq.load("left", "rgb_exr", 0)
+    assert (ids == 2).sum() > 30 and (ids == 3).sum() > 10, np.unique(ids, return_counts=True)
+    colours = rgb[ids == 2]
+    assert colours.std(axis=0).max() > 0.03, "the picture's colour fields all look alike"
