@@ -93,6 +93,29 @@ def test_rooms_hold_decor_and_clutter_of_many_kinds(scenes):
     assert all(licences), "every asset names its licence"
 
 
+def test_floors_and_walls_show_catalogue_textures_at_their_true_size(scenes):
+    from dr_render.assembly.catalog import load_textures
+
+    if not load_textures():
+        pytest.fail("no Sweet Home 3D textures: install.sh installs Debian's sweethome3d")
+    by_name = {(t.category, t.name): t for t in load_textures()}
+    category = {"floor": "Floor", "wall_paint": "Wall"}
+    textured = [s for s in scenes if s.params["room"]["textures"]]
+    assert len(textured) >= len(scenes) // 3, "most wood and tile floors are textured"
+    for scene in textured:
+        for material, name in scene.params["room"]["textures"].items():
+            entry = by_name[category[material], name]
+            assert scene.materials[material].texture.member == entry.member
+            assert any(a.source.endswith(entry.member) and a.licence for a in scene.assets), name
+        if "floor" in scene.params["room"]["textures"]:
+            floor = next(o for o in scene.objects if o.name == "floor")
+            v, uv = floor.mesh.vertices, floor.mesh.uv
+            i, j = np.argmin(v[:, 0] + v[:, 1]), np.argmax(v[:, 0] + v[:, 1])  # opposite corners
+            repeats = (uv[j] - uv[i]) / (v[j, :2] - v[i, :2])
+            size = by_name["Floor", scene.params["room"]["textures"]["floor"]].size_m
+            assert np.allclose(repeats, 1.0 / np.asarray(size)), (scene.name, repeats, size)
+
+
 def test_one_seed_gives_each_scene_its_own_look_and_cast():
     a = assemble(replace(load_spec("room_0"), animal_share=0.0), 7, 2, 30.0)
     b = assemble(replace(load_spec("room_2"), animal_share=0.0), 7, 2, 30.0)

@@ -21,7 +21,11 @@ from pathlib import Path
 import numpy as np
 
 from .obj import ObjMaterial, parse_mtl, parse_obj
+from .types import AssetRecord
 
+# Sweet Home 3D's own textures (Debian's ``sweethome3d``): floors and walls with their real sizes.
+TEXTURE_JAR = os.environ.get("DR_RENDER_SH3D_JAR", "/usr/share/sweethome3d/sweethome3d.jar")
+TEXTURE_CATALOG = "com/eteks/sweethome3d/io/DefaultTexturesCatalog.properties"
 LIBRARY_DIRS = tuple(p for p in os.environ.get("DR_RENDER_SH3D_DIRS", "/usr/share/sweethome3d/furniture").split(os.pathsep) if p)
 MAX_MODEL_BYTES = 2_600_000  # OBJ text; larger models (plants with 100k+ faces) slow every render for little gain
 
@@ -100,6 +104,52 @@ def load_catalog(dirs: tuple[str, ...] = LIBRARY_DIRS) -> tuple[CatalogEntry, ..
     """All entries of all libraries found in ``dirs`` (sorted by file name: deterministic)."""
     files = sorted(p for d in dirs if Path(d).is_dir() for p in Path(d).glob("*.sh3f"))
     return tuple(entry for f in files for entry in read_library(f))
+
+
+@dataclass(frozen=True)
+class TextureEntry:
+    """One texture of Sweet Home 3D's catalogue: an image in the jar and the real size (m) of one repeat."""
+
+    archive: str
+    member: str
+    name: str
+    category: str  # Floor, Wall or Sky
+    size_m: tuple[float, float]
+    creator: str
+    licence: str
+
+    @property
+    def asset(self) -> AssetRecord:
+        return AssetRecord(f"texture {self.name}", f"sweethome3d {Path(self.archive).name}:{self.member}",
+                           self.licence, self.creator)
+
+
+@lru_cache(maxsize=4)
+def load_textures(jar: str = TEXTURE_JAR) -> tuple[TextureEntry, ...]:
+    """Every texture of the jar's catalogue; none without the package (materials stay procedural)."""
+    if not Path(jar).is_file():
+        return ()
+    with zipfile.ZipFile(jar) as z:
+        head, entries = _properties(z.read(TEXTURE_CATALOG).decode("latin-1"))
+        members = set(z.namelist())
+    out = []
+    for _, e in sorted(entries.items()):
+        member = e.get("image", "").lstrip("/")
+        if member in members:
+            out.append(TextureEntry(jar, member, e.get("name", member), e.get("category", ""),
+                                    (float(e["width"]) / 100, float(e["height"]) / 100), e.get("creator", ""),
+                                    head.get("license", "unknown")))
+    return tuple(out)
+
+
+# Which textures dress which surface: (catalogue category, name pattern).
+TEXTURE_PATTERNS = {"wood": ("Floor", r"wooden floor"), "tile": ("Floor", r"tiles$"),
+                    "plaster": ("Wall", r"roughcast"), "brick": ("Wall", r"small (white|red) bricks")}
+
+
+def textures_for(kind: str) -> tuple[TextureEntry, ...]:
+    category, pattern = TEXTURE_PATTERNS[kind]
+    return tuple(t for t in load_textures() if t.category == category and re.search(pattern, t.name.lower()))
 
 
 # Which catalogue names fit each furniture kind of the specs: a name pattern and the

@@ -8,18 +8,18 @@ the floor, wall pieces with their back to a wall, with no two footprints overlap
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 
 from ..spec import SceneSpec
 from . import meshes
-from .catalog import entries_for
+from .catalog import TextureEntry, entries_for, textures_for
 from .decor import Space, box_of, ceiling_fixtures, curtains, floor_clutter, surface_props, wall_decor
 from .furniture import WALL_KINDS, FurniturePiece, build_piece
 from .openings import MARGIN_M, Opening, door, keep_clear, sample_openings, skirting, wall_with_windows, window_frame
-from .types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject
+from .types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject, TextureRef
 
 WALL_THICKNESS_M = 0.12
 OCCUPANCY_CELL_M = 0.05
@@ -49,7 +49,17 @@ def _scaled(rgb, factor: float) -> tuple[float, float, float]:
     return tuple(float(np.clip(c * factor, 0.0, 1.0)) for c in rgb)
 
 
-def _materials(spec: SceneSpec, rng: np.random.Generator) -> dict[str, Material]:
+FLOOR_TEXTURE_SHARE = 0.7  # of wood and tile floors, where the texture catalogue is installed
+WALL_TEXTURES = (("plaster", 0.12), ("brick", 0.06))  # shares of rooms whose walls are roughcast or bricks
+
+
+def _texture(name: str, entry: TextureEntry, roughness: float) -> Material:
+    return Material(name, "image", (0.8, 0.8, 0.8), (0.8, 0.8, 0.8), roughness, texture=TextureRef(entry.archive, entry.member))
+
+
+def _materials(spec: SceneSpec, rng: np.random.Generator) -> tuple[dict[str, Material], dict[str, TextureEntry]]:
+    """The room's materials, and the catalogue textures (by material name) that floor and walls
+    show at their true size instead of a procedural pattern."""
     wall = _color(rng, spec.wall_colors[rng.integers(len(spec.wall_colors))])
     floor_kind = spec.floor_kinds[rng.integers(len(spec.floor_kinds))]
     floor_base = {
@@ -62,7 +72,17 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> dict[str, Material]
     fabric = tuple(float(c) for c in rng.uniform(0.05, 0.5, 3))
     bedding = _color(rng, (0.7, 0.7, 0.68), 0.15)
     door_color = _color(rng, [(0.8, 0.79, 0.76), (0.45, 0.3, 0.18), (0.6, 0.62, 0.63)][int(rng.integers(3))], 0.05)
-    return {
+    textures: dict[str, TextureEntry] = {}
+    floors = textures_for(floor_kind) if floor_kind in ("wood", "tile") else ()
+    if floors and rng.random() < FLOOR_TEXTURE_SHARE:
+        textures["floor"] = floors[int(rng.integers(len(floors)))]
+    draw = rng.random()
+    for kind, share in WALL_TEXTURES:
+        if draw < share and textures_for(kind):
+            textures["wall_paint"] = textures_for(kind)[int(rng.integers(len(textures_for(kind))))]
+            break
+        draw -= share
+    materials = {
         "wall_paint": (Material("wall_paint", "wallpaper", wall, _scaled(wall, float(rng.uniform(0.75, 0.9))), 0.85,
                                 float(rng.uniform(0.05, 0.15))) if rng.random() < 0.3 else
                        Material("wall_paint", "paint", wall, _scaled(wall, 0.9), 0.8, 0.5)),
@@ -80,6 +100,9 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> dict[str, Material]
            for name in BOOK_ROLES},  # spines of several colours
         "props": Material("props", "plastic", tuple(float(c) for c in rng.uniform(0.05, 0.7, 3)), (0.9, 0.9, 0.9), 0.3, 0.05),
     }
+    for name, entry in textures.items():
+        materials[name] = _texture(name, entry, 0.35 if name == "floor" else 0.85)
+    return materials, textures
 
 
 BOOK_ROLES = ("books", "books_2", "books_3", "books_4")
@@ -102,19 +125,35 @@ def _shift(mesh: Mesh, dx: float) -> Mesh:
     return Mesh(mesh.vertices + [dx, 0.0, 0.0], mesh.faces, mesh.face_material, mesh.smooth, mesh.uv, mesh.sharp_angle_deg)
 
 
-def _shell(room: RoomBox, height: float) -> list[tuple[str, str, Mesh, tuple[str, ...]]]:
-    """Floor, ceiling, walls with their openings, skirting, window frames and doors of one room."""
+def _planar_uv(mesh: Mesh, repeat_m: tuple[float, float] | None, wall: int | None = None) -> Mesh:
+    """``mesh`` with UVs at true scale, one texture repeat per ``repeat_m`` (width, height): a floor
+    maps (x, y), a wall (along it plus into it, z), so its reveals continue the pattern."""
+    if repeat_m is None:
+        return mesh
+    v = mesh.vertices
+    if wall is None:
+        uv = v[:, :2] / np.asarray(repeat_m)
+    else:
+        along, into = (v[:, 0], v[:, 1]) if wall in (0, 2) else (v[:, 1], v[:, 0])
+        uv = np.column_stack([(along + into) / repeat_m[0], v[:, 2] / repeat_m[1]])
+    return replace(mesh, uv=uv)
+
+
+def _shell(room: RoomBox, height: float, repeats: dict[str, tuple[float, float]]) -> list[tuple[str, str, Mesh, tuple[str, ...]]]:
+    """Floor, ceiling, walls with their openings, skirting, window frames and doors of one room;
+    floor and walls get UVs where their material is a texture that repeats every ``repeats[name]``."""
     t, w, d, p = WALL_THICKNESS_M, room.width, room.depth, room.prefix
     x_lo = -t if 3 in room.walls else 0.0  # an annex's slabs start where the shared wall ends
     parts = [
-        (f"{p}floor", "floor", meshes.box([x_lo, -t, -t], [w + t, d + t, 0.0]), ("floor",)),
+        (f"{p}floor", "floor", _planar_uv(meshes.box([x_lo, -t, -t], [w + t, d + t, 0.0]), repeats.get("floor")),
+         ("floor",)),
         (f"{p}ceiling", "ceiling", meshes.box([x_lo, -t, height], [w + t, d + t, height + t]), ("ceiling_paint",)),
     ]
     span = None if 3 in room.walls else (0.0, w + t)
     holes = list(room.holes)
     for wall in room.walls:
         slab = wall_with_windows(wall, w, d, height, t, holes, span if wall in (0, 2) else None)
-        face, rest = _split_interior_face(slab, wall, w, d)
+        face, rest = (_planar_uv(m, repeats.get("wall_paint"), wall) for m in _split_interior_face(slab, wall, w, d))
         parts.append((f"{p}{WALL_NAMES[wall]}", "wall", face, ("wall_paint",)))
         if len(rest.faces):  # reveals of openings, ends and outer face: not on the wall's plane
             parts.append((f"{p}{WALL_NAMES[wall]}_reveals", "wall", rest, ("wall_paint",)))
@@ -371,7 +410,8 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
     width = float(rng.uniform(*spec.width_m))
     depth = float(rng.uniform(*spec.depth_m))
     height = float(rng.uniform(*spec.height_m))
-    materials = _materials(spec, rng)
+    materials, textures = _materials(spec, rng)
+    repeats = {name: entry.size_m for name, entry in textures.items()}
     t = WALL_THICKNESS_M
 
     # The floor plan: the main room and, as the spec allows, an annex east of it through a doorway.
@@ -402,13 +442,13 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
         objects.append(StaticObject(name, category, len(objects) + 1, mesh, mats))
 
     for room in rooms:
-        for name, category, mesh, mats in _shell(room, height):
+        for name, category, mesh, mats in _shell(room, height, repeats):
             add(name, category, mesh, mats)
     ids = {o.name: o.instance_id for o in objects}
     planes = [plane for room in rooms for plane in _planes(room, height, ids)]
 
     placed: dict[str, int] = {}
-    assets: list[AssetRecord] = []
+    assets: list[AssetRecord] = [entry.asset for entry in textures.values()]
     footprints: list[np.ndarray] = []
     lights: list[Light] = []
     n_lights = int(rng.integers(spec.lights[0], spec.lights[1] + 1)) or 1
@@ -434,7 +474,8 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
         free.append((width, doorway[0], width + t, doorway[1]))
     occupancy = _occupancy(total_width, depth, footprints, free)
     params = {"width_m": width, "depth_m": depth, "height_m": height, "furniture": placed,
-              "floor": materials["floor"].kind, "lights": n_lights, "windows": len(windows),
+              "floor": materials["floor"].kind, "textures": {k: e.name for k, e in textures.items()},
+              "lights": n_lights, "windows": len(windows),
               "doors": sum(o.kind == "door" for r in rooms for o in r.holes),
               "annex": {"width_m": rooms[-1].width, "depth_m": rooms[-1].depth, "doorway_y_m": list(doorway[:2])}
               if doorway else None,
