@@ -121,26 +121,12 @@ def test_the_installed_catalogue_has_every_kind():
         assert entries_for(kind), kind
 
 
-def _bbox(obj):
-    return obj.mesh.vertices.min(axis=0), obj.mesh.vertices.max(axis=0)
-
-
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_scenes_are_furnished_without_overlaps_and_credit_their_models(seed):
+def test_scenes_credit_their_models(seed):
+    """Every scene uses catalogue models and names their licences and creators (overlaps and
+    support are checked for everything in tests/test_interiors.py)."""
     for name in known_scenes():
         scene = assemble(load_spec(name), seed, 2, 30.0)
-        furniture = [o for o in scene.objects if o.category not in ("floor", "ceiling", "wall", "window", "door", "prop")]
-        assert furniture, name
-        for i, a in enumerate(furniture):
-            lo_a, hi_a = _bbox(a)
-            for b in furniture[i + 1:]:
-                lo_b, hi_b = _bbox(b)
-                overlap = np.minimum(hi_a, hi_b) - np.maximum(lo_a, lo_b)
-                assert (overlap <= 0.01).any(), f"{name} seed {seed}: {a.name} and {b.name} overlap"
-        lo_room, hi_room = np.array(scene.room_bounds[0]), np.array(scene.room_bounds[1])
-        for obj in furniture:
-            lo, hi = _bbox(obj)
-            assert (lo[:2] >= lo_room[:2] - 1e-6).all() and (hi <= hi_room + 1e-6).all(), f"{name}: {obj.name} outside"
         catalogued = [a for a in scene.assets if a.source.startswith("sweethome3d-furniture")]
         assert catalogued and all(a.licence for a in catalogued), name
         assert all(a.attribution for a in catalogued if "Attribution" in a.licence), name

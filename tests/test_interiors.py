@@ -25,10 +25,11 @@ def _cut(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def _support_name(obj_name: str) -> str | None:
-    """``prop_on_<support>_<k>`` -> ``<support>``."""
-    if not obj_name.startswith("prop_on_"):
-        return None
-    return obj_name[len("prop_on_"):].rsplit("_", 1)[0]
+    """``prop_on_<support>_<k>`` or ``books_on_<support>_<k>`` -> ``<support>``."""
+    for prefix in ("prop_on_", "books_on_"):
+        if obj_name.startswith(prefix):
+            return obj_name[len(prefix):].rsplit("_", 1)[0]
+    return None
 
 
 @pytest.fixture(scope="module", params=[0, 1, 2])
@@ -52,14 +53,19 @@ def test_nothing_intersects_and_everything_rests_on_what_holds_it(scenes):
                 if support == b.name or _support_name(b.name) == a.name:
                     continue
                 assert not _cut(box, boxes[b.name]), f"{where}: {a.name} and {b.name} intersect"
-            if support is not None:  # on its support's top, inside its footprint
+            if a.category == "books":  # a row standing on one of its shelf's boards
+                holder = boxes[support]
+                assert (box[:2] >= holder[:2] - 1e-6).all() and (box[3:5] <= holder[3:5] + 1e-6).all(), \
+                    f"{where}: {a.name} sticks out of {support}"
+                assert holder[2] - 1e-6 <= box[2] <= holder[5] + 1e-6, f"{where}: {a.name} is not on {support}"
+            elif support is not None:  # on its support's top, inside its footprint
                 top = boxes[support]
                 assert box[2] <= top[5] + 1e-6 and box[2] > 0.2, f"{where}: {a.name} floats above {support}"
                 assert (box[:2] >= top[:2] - 1e-6).all() and (box[3:5] <= top[3:5] + 1e-6).all(), \
                     f"{where}: {a.name} overhangs {support}"
             elif a.category == "light_fixture":
                 assert abs(box[5] - height) < 1e-6 and box[2] >= 2.05 - 1e-6, f"{where}: {a.name} not on the ceiling"
-            elif a.category in ("picture", "wall_decor"):  # its back against a wall plane
+            elif a.category in ("picture", "wall_decor", "wall_shelf"):  # its back against a wall plane
                 gaps = [min(abs(box[:3] @ np.abs(p.normal) - off), abs(box[3:] @ np.abs(p.normal) - off))
                         for p in walls for off in (p.offset_m, p.offset_m + WALL_THICKNESS_M)]  # or the shared wall's far face
                 assert min(gaps) < 0.02, f"{where}: {a.name} is not on a wall"
@@ -85,8 +91,8 @@ def test_rooms_hold_decor_and_clutter_of_many_kinds(scenes):
     counts = [len(s.objects) for s in scenes]
     for scene in scenes:
         kinds = {o.category for o in scene.objects}
-        assert {"prop", "picture"} <= kinds, f"{scene.name}: {sorted(kinds)}"
-    for kind in ("light_fixture", "curtain", "clutter"):
+        assert "prop" in kinds and kinds & {"picture", "wall_decor", "wall_shelf"}, f"{scene.name}: {sorted(kinds)}"
+    for kind in ("picture", "light_fixture", "curtain", "clutter", "books"):
         assert np.mean([any(o.category == kind for o in s.objects) for s in scenes]) >= 0.5, kind
     assert np.median(counts) >= 45, counts
     licences = {a.licence for s in scenes for a in s.assets}

@@ -17,7 +17,7 @@ import numpy as np
 
 from . import meshes
 from .catalog import entries_for
-from .furniture import FurniturePiece, catalog_piece
+from .furniture import FurniturePiece, book_row, books, catalog_piece, moved
 from .openings import Opening, wall_box, wall_length
 from .types import AssetRecord, Material, Mesh
 
@@ -25,7 +25,8 @@ GAP_M = 0.02  # between any two items
 HEADROOM_M = 2.05  # nothing hangs lower than this from the ceiling: people walk beneath
 # The catalogue pool that suits each kind of top surface.
 SURFACE_POOLS = {"table": "prop", "desk": "prop_desk", "kitchen_unit": "prop_kitchen", "cabinet": "prop_cabinet",
-                 "nightstand": "prop_nightstand", "filing_cabinet": "prop_desk"}
+                 "nightstand": "prop_nightstand", "filing_cabinet": "prop_desk", "wall_shelf": "prop_cabinet"}
+WALL_SHELF_SHARE = 0.2  # of the wall decor
 
 
 @dataclass
@@ -64,20 +65,14 @@ def box_of(mesh: Mesh) -> np.ndarray:
     return np.concatenate([mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)])
 
 
+def box_of_piece(piece: FurniturePiece) -> np.ndarray:
+    """The box of a piece with everything it holds."""
+    v = np.concatenate([piece.mesh.vertices, *(c.mesh.vertices for c in piece.contents)])
+    return np.concatenate([v.min(axis=0), v.max(axis=0)])
+
+
 def _overlap(a: np.ndarray, b: np.ndarray, gap: float) -> bool:
     return bool(np.all(a[:3] < b[3:] + gap) and np.all(b[:3] < a[3:] + gap))
-
-
-def _turn(vertices: np.ndarray, quarter_turns: int) -> np.ndarray:
-    c, s = round(np.cos(quarter_turns * np.pi / 2)), round(np.sin(quarter_turns * np.pi / 2))
-    return vertices @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], float).T
-
-
-def _moved(piece: FurniturePiece, quarter_turns: int, offset) -> FurniturePiece:
-    m = piece.mesh
-    mesh = Mesh(_turn(m.vertices, quarter_turns) + np.asarray(offset, float), m.faces, m.face_material, m.smooth, m.uv,
-                m.sharp_angle_deg)
-    return FurniturePiece(piece.kind, piece.size, mesh, piece.roles, piece.materials, piece.asset, piece.top_m)
 
 
 def on_wall(piece: FurniturePiece, wall: int, u: float, z0: float, gap: float, width: float, depth: float) -> FurniturePiece:
@@ -85,7 +80,7 @@ def on_wall(piece: FurniturePiece, wall: int, u: float, z0: float, gap: float, w
     at ``u`` along it, its bottom at ``z0``; turned so that its front faces into the room."""
     n = gap + piece.size[1] / 2
     centre = {0: (u, n), 1: (width - n, u), 2: (u, depth - n), 3: (n, u)}[wall]
-    return _moved(piece, wall, (centre[0], centre[1], z0))
+    return moved(piece, wall, (centre[0], centre[1], z0))
 
 
 # ---- procedural pieces ---------------------------------------------------------------------
@@ -127,6 +122,18 @@ def picture(rng: np.random.Generator, name: str, width: float, height: float) ->
     materials += [Material(f"{name}_field_{k}", "paint", tuple(float(c) for c in rgb), tuple(float(c) * 0.75 for c in rgb),
                            0.7, float(rng.uniform(0.01, 0.04))) for k, rgb in enumerate(palette)]
     return FurniturePiece("picture", (w, d, h), meshes.merge(parts), tuple(m.name for m in materials), tuple(materials))
+
+
+def wall_shelf(rng: np.random.Generator) -> tuple[FurniturePiece, bool]:
+    """A floating board (local frame, front +y), and whether it carries a row of books (the
+    others are left for props)."""
+    w, d, t = float(rng.uniform(0.6, 1.2)), float(rng.uniform(0.22, 0.3)), 0.025
+    board = meshes.box([-w / 2, -d / 2, 0.0], [w / 2, d / 2, t], 0)
+    rows = [book_row(rng, (-w / 2 + 0.02, w / 2 - 0.02 - rng.uniform(0.0, 0.4 * w)), -d / 2 + 0.005, t, 0.28, d - 0.02)
+            ] if rng.random() < 0.5 else []
+    held = books(rows)
+    height = max([t] + [float(b.mesh.vertices[:, 2].max()) for b in held])  # the space it takes, books included
+    return FurniturePiece("wall_shelf", (w, d, height), board, ("wood",), top_m=t, contents=held), bool(held)
 
 
 def pleated_sheet(width: float, height: float, amplitude: float, pleats: int, thickness: float = 0.01) -> Mesh:
@@ -216,7 +223,7 @@ def surface_props(support: str, top: np.ndarray, top_z: float, turns: int, space
     wanted = int(rng.integers(2, 4 + min(4, int(area / 0.2))))
     out: list[tuple[str, FurniturePiece]] = []
     for _ in range(4 * wanted):
-        if len(out) == wanted:
+        if len(out) >= wanted:
             break
         entry = entries[int(rng.integers(len(entries)))]
         piece = catalog_piece("prop", entry, f"{name}_{len(out) + 1}", rng)
@@ -224,7 +231,7 @@ def surface_props(support: str, top: np.ndarray, top_z: float, turns: int, space
         if w > top[2] - top[0] - 0.02 or d > top[3] - top[1] - 0.02:
             continue
         centre = (rng.uniform(top[0] + w / 2 + 0.01, top[2] - w / 2 - 0.01), rng.uniform(top[1] + d / 2 + 0.01, top[3] - d / 2 - 0.01))
-        placed = _moved(piece, turns, (centre[0], centre[1], top_z))
+        placed = moved(piece, turns, (centre[0], centre[1], top_z))
         box = box_of(placed.mesh)
         if not space.fits(box, avoid_openings=False, resting_on=support_box):
             continue
@@ -241,7 +248,7 @@ def _free_span(space: Space, wall: int, z0: float, z1: float, size: tuple[float,
         return None
     u = float(rng.uniform(size[0] / 2 + 0.15, length - size[0] / 2 - 0.15))
     placed = on_wall(piece, wall, u, float(rng.uniform(z0, z1)), gap, space.width, space.depth)
-    box = box_of(placed.mesh)
+    box = box_of_piece(placed)
     if not space.fits(box):
         return None
     space.take(box)
@@ -257,11 +264,23 @@ def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, p
     hung = entries_for("wall_item")
     out = []
     for attempt in range(6 * wanted):
-        if len(out) == wanted:
+        if len(out) >= wanted:
             break
         name = f"{prefix}wall_decor_{len(out) + 1}"
         wall = int(walls[int(rng.integers(len(walls)))])
-        if hung and rng.random() < 0.25:
+        draw = rng.random()
+        if draw < WALL_SHELF_SHARE:
+            piece, with_books = wall_shelf(rng)
+            placed = _free_span(space, wall, 1.1, 1.6, piece.size, 0.0, rng, piece)
+            if placed is not None:
+                out.append((name, placed))
+                out += [(f"books_on_{name}_{k + 1}", b) for k, b in enumerate(placed.contents)]
+                if not with_books:
+                    box = box_of(placed.mesh)
+                    out += surface_props("wall_shelf", box[[0, 1, 3, 4]], box[2] + placed.top_m, wall, space, rng,
+                                         f"prop_on_{name}", space.boxes[-1])
+            continue
+        if hung and draw < WALL_SHELF_SHARE + 0.25:
             entry = hung[int(rng.integers(len(hung)))]
             piece = catalog_piece("wall_decor", entry, name, rng)
             z = entry.elevation_m
@@ -286,7 +305,7 @@ def ceiling_fixtures(space: Space, lights_xy: list[tuple[float, float, float]], 
     out = []
     wanted = 1 + int(space.width * space.depth > 20)
     for _ in range(10 * wanted):
-        if len(out) == wanted or not entries:
+        if len(out) >= wanted or not entries:
             break
         entry = entries[int(rng.integers(len(entries)))]
         name = f"{prefix}ceiling_fixture_{len(out) + 1}"
@@ -296,7 +315,7 @@ def ceiling_fixtures(space: Space, lights_xy: list[tuple[float, float, float]], 
         x, y = rng.uniform(r + 0.3, space.width - r - 0.3), rng.uniform(r + 0.3, space.depth - r - 0.3)
         if any(np.hypot(x - lx, y - ly) < r + s / 2 * np.sqrt(2) + 0.5 for lx, ly, s in lights_xy):
             continue
-        placed = _moved(piece, int(rng.integers(4)), (x, y, space.height - h))
+        placed = moved(piece, int(rng.integers(4)), (x, y, space.height - h))
         box = box_of(placed.mesh)
         if not space.fits(box):
             continue
@@ -314,7 +333,7 @@ def floor_clutter(space: Space, walls: tuple[int, ...], rng: np.random.Generator
     wanted = int(rng.integers(2, 3 + int(space.width * space.depth / 5)))
     out = []
     for _ in range(15 * wanted):
-        if len(out) == wanted or not entries:
+        if len(out) >= wanted or not entries:
             break
         entry = entries[int(rng.integers(len(entries)))]
         name = f"{prefix}clutter_{len(out) + 1}"

@@ -7,7 +7,7 @@ Generated sizes are typical catalogue sizes in metres, jittered per seed.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -20,7 +20,7 @@ WALL_KINDS = ("sofa", "shelf", "cabinet", "bed", "desk", "armchair", "wardrobe",
               "kitchen_unit", "fridge", "filing_cabinet", "whiteboard")
 
 # Material slot roles used by the builders; room.py binds each role to a scene material.
-ROLES = ("wood", "fabric", "metal", "bedding", "books", "books_2", "books_3", "books_4")
+ROLES = ("wood", "fabric", "metal", "bedding", "books", "books_2", "books_3", "books_4")  # BOOK_ROLES among them
 GENERATED_SHELF_SHARE = 0.5  # of shelves, even with the catalogue: its bookcases are often empty
 
 
@@ -36,6 +36,29 @@ class FurniturePiece:
     materials: tuple[Material, ...] = ()
     asset: AssetRecord | None = None
     top_m: float | None = None  # height of the surface props can stand on, if any
+    # Things held by the piece that are instances of their own (rows of books on its boards), same frame.
+    contents: tuple["FurniturePiece", ...] = ()
+
+
+def moved(piece: FurniturePiece, quarter_turns: int, offset) -> FurniturePiece:
+    """``piece`` and its contents turned about z by ``quarter_turns`` and then shifted by ``offset``."""
+    c, s = round(np.cos(quarter_turns * np.pi / 2)), round(np.sin(quarter_turns * np.pi / 2))
+    rotation = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], float)
+    m = piece.mesh
+    mesh = Mesh(m.vertices @ rotation.T + np.asarray(offset, float), m.faces, m.face_material, m.smooth, m.uv,
+                m.sharp_angle_deg)
+    return replace(piece, mesh=mesh, contents=tuple(moved(c, quarter_turns, offset) for c in piece.contents))
+
+
+def books(rows: list[list[Mesh]]) -> tuple[FurniturePiece, ...]:
+    """Each non-empty row of books as a piece of its own (kind ``books``)."""
+    out = []
+    for row in rows:
+        if row:
+            mesh = meshes.merge(row)
+            size = tuple(float(x) for x in mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0))
+            out.append(FurniturePiece("books", size, mesh, ("wood", *BOOK_ROLES)))
+    return tuple(out)
 
 
 def _jitter(rng: np.random.Generator, value: float, rel: float = 0.1) -> float:
@@ -98,19 +121,26 @@ def _shelf(rng) -> FurniturePiece:
     levels = np.linspace(0.0, h - t, n_boards + 1)
     for z in levels:
         parts.append(meshes.box([-w / 2 + t, -d / 2 + 0.01, z], [w / 2 - t, d / 2, z + t], 0))
-    for z0, z1 in zip(levels[:-1], levels[1:]):  # a row of books on most boards
-        if rng.random() < 0.25:
-            continue
-        x = -w / 2 + t + 0.01
-        while True:
-            bw, bh = rng.uniform(0.02, 0.05), min(rng.uniform(0.17, 0.3), z1 - z0 - t - 0.02)
-            if x + bw > w / 2 - t - 0.01 or bh < 0.05:
-                break
-            bd = rng.uniform(0.6, 0.9) * (d - 0.03)
-            parts.append(meshes.box([x, -d / 2 + 0.012, z0 + t], [x + bw, -d / 2 + 0.012 + bd, z0 + t + bh],
-                                    int(rng.integers(1, 5))))  # a spine colour of four
-            x += bw + (rng.uniform(0.05, 0.2) if rng.random() < 0.1 else 0.002)
-    return FurniturePiece("shelf", (w, d, h), meshes.merge(parts), ("wood", "books", "books_2", "books_3", "books_4"))
+    rows = [book_row(rng, (-w / 2 + t + 0.01, w / 2 - t - 0.01), -d / 2 + 0.012, z0 + t, z1 - z0 - t - 0.02, d - 0.03)
+            for z0, z1 in zip(levels[:-1], levels[1:]) if rng.random() >= 0.25]  # a row of books on most boards
+    return FurniturePiece("shelf", (w, d, h), meshes.merge(parts), ("wood",), contents=books(rows))
+
+
+BOOK_ROLES = ("books", "books_2", "books_3", "books_4")  # material slots 1-4: spines of four colours
+
+
+def book_row(rng: np.random.Generator, x_span: tuple[float, float], y_back: float, z: float, max_height: float,
+             depth: float) -> list[Mesh]:
+    """Books standing side by side from ``x_span[0]`` (backs at ``y_back``, bottoms at ``z``), of
+    varied thickness, height and depth, spines in material slots 1-4, with an occasional gap."""
+    books, x = [], x_span[0]
+    while True:
+        bw, bh = rng.uniform(0.02, 0.05), min(rng.uniform(0.17, 0.3), max_height)
+        if x + bw > x_span[1] or bh < 0.05:
+            return books
+        bd = rng.uniform(0.6, 0.9) * depth
+        books.append(meshes.box([x, y_back, z], [x + bw, y_back + bd, z + bh], int(rng.integers(1, 5))))
+        x += bw + (rng.uniform(0.05, 0.2) if rng.random() < 0.1 else 0.002)
 
 
 def _cabinet(rng) -> FurniturePiece:

@@ -17,7 +17,7 @@ from ..spec import SceneSpec
 from . import meshes
 from .catalog import TextureEntry, entries_for, textures_for
 from .decor import Space, box_of, ceiling_fixtures, curtains, floor_clutter, surface_props, wall_decor
-from .furniture import WALL_KINDS, FurniturePiece, build_piece
+from .furniture import BOOK_ROLES, WALL_KINDS, FurniturePiece, build_piece, moved
 from .openings import MARGIN_M, Opening, door, keep_clear, sample_openings, skirting, wall_with_windows, window_frame
 from .types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject, TextureRef
 
@@ -105,7 +105,6 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> tuple[dict[str, Mat
     return materials, textures
 
 
-BOOK_ROLES = ("books", "books_2", "books_3", "books_4")
 WALL_NAMES = ("wall_south", "wall_east", "wall_north", "wall_west")  # openings.py's wall numbers
 
 
@@ -185,13 +184,6 @@ def _planes(room: RoomBox, height: float, ids: dict[str, int]) -> list[Reference
              f"{p}wall_north": ((0, 1, 0), room.depth), f"{p}wall_west": ((1, 0, 0), x0),
              f"{p}wall_east": ((1, 0, 0), x0 + room.width)}
     return [ReferencePlane(ids[name], tuple(float(c) for c in n), float(o)) for name, (n, o) in faces.items() if name in ids]
-
-
-def _place(vertices: np.ndarray, quarter_turns: int, centre_xy) -> np.ndarray:
-    angle = quarter_turns * np.pi / 2
-    c, s = round(np.cos(angle)), round(np.sin(angle))
-    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], float)
-    return vertices @ rot.T + [centre_xy[0], centre_xy[1], 0.0]
 
 
 def _footprint(piece: FurniturePiece, quarter_turns: int, centre_xy) -> np.ndarray:
@@ -343,11 +335,9 @@ def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.G
             if kind == "table":
                 tables.append(box)
             placed[kind] = placed.get(kind, 0) + 1
-            m = piece.mesh
-            pieces.append((name, FurniturePiece(piece.kind, piece.size, Mesh(_place(m.vertices, turns, centre), m.faces,
-                                                                              m.face_material, m.smooth, m.uv,
-                                                                              m.sharp_angle_deg),
-                                                piece.roles, piece.materials, piece.asset, piece.top_m)))
+            piece = moved(piece, turns, (centre[0], centre[1], 0.0))
+            pieces.append((name, piece))
+            pieces += [(f"books_on_{name}_{k + 1}", held) for k, held in enumerate(piece.contents)]
             if kind == "lamp":
                 lamps.append(_lamp_light(name, (centre[0] + room.x0, centre[1]), piece.size[2]))
             if kind in SUPPORT_KINDS:
