@@ -69,6 +69,6 @@ def test_a_drifted_environment_is_named(tmp_path):
     lock = tmp_path / "requirements.lock"
     numpy = metadata.version("numpy")
     lock.write_text(f"# comment\nnumpy=={numpy}\nscipy==0.1.0\nno-such-dist==1.0\n")
-    assert drift(read_lock(lock)) == [f"no-such-dist: locked 1.0, not installed",
+    assert drift(read_lock(lock)) == ["no-such-dist: locked 1.0, not installed",
                                       f"scipy: locked 0.1.0, installed {metadata.version('scipy')}"]
     assert drift({"torch": Version(metadata.version("torch")).public}) == []  # 2.13.0 matches 2.13.0+cpu

@@ -19,7 +19,7 @@ from . import meshes
 from .catalog import entries_for
 from .furniture import FurniturePiece, book_row, books, catalog_piece, moved
 from .openings import Opening, wall_box, wall_length
-from .types import AssetRecord, Material, Mesh
+from .types import Material, Mesh
 
 GAP_M = 0.02  # between any two items
 HEADROOM_M = 2.05  # nothing hangs lower than this from the ceiling: people walk beneath
@@ -209,6 +209,26 @@ def curtains(holes: tuple[Opening, ...], space: Space, rng: np.random.Generator,
 
 # ---- catalogue pieces in the room ----------------------------------------------------------
 
+def _scatter(space: Space, kind: str, entries, wanted: int, tries: int, name_of, rng: np.random.Generator, pose,
+             resting_on: np.ndarray | None = None, avoid_openings: bool = True, accept=None) -> list:
+    """Up to ``wanted`` catalogue pieces drawn from ``entries`` in ``tries`` draws, each posed by
+    ``pose(piece)`` (None: draw again) and kept where it fits in ``space`` (and ``accept(box)``)."""
+    out: list[tuple[str, FurniturePiece]] = []
+    for _ in range(tries):
+        if len(out) >= wanted or not entries:
+            break
+        name = name_of(len(out) + 1)
+        placed = pose(catalog_piece(kind, entries[int(rng.integers(len(entries)))], name, rng))
+        if placed is None:
+            continue
+        box = box_of(placed.mesh)
+        if not space.fits(box, avoid_openings, resting_on) or (accept is not None and not accept(box)):
+            continue
+        space.take(box)
+        out.append((name, placed))
+    return out
+
+
 def surface_props(support: str, top: np.ndarray, top_z: float, turns: int, space: Space, rng: np.random.Generator,
                   name: str, support_box: np.ndarray) -> list[tuple[str, FurniturePiece]]:
     """Things on one top surface (``top``: x0, y0, x1, y1 in the room frame, at ``top_z``; the
@@ -221,23 +241,16 @@ def surface_props(support: str, top: np.ndarray, top_z: float, turns: int, space
         return []
     area = (top[2] - top[0]) * (top[3] - top[1])
     wanted = int(rng.integers(2, 4 + min(4, int(area / 0.2))))
-    out: list[tuple[str, FurniturePiece]] = []
-    for _ in range(4 * wanted):
-        if len(out) >= wanted:
-            break
-        entry = entries[int(rng.integers(len(entries)))]
-        piece = catalog_piece("prop", entry, f"{name}_{len(out) + 1}", rng)
+
+    def pose(piece: FurniturePiece) -> FurniturePiece | None:
         w, d = piece.size[:2] if turns % 2 == 0 else piece.size[1::-1]
         if w > top[2] - top[0] - 0.02 or d > top[3] - top[1] - 0.02:
-            continue
-        centre = (rng.uniform(top[0] + w / 2 + 0.01, top[2] - w / 2 - 0.01), rng.uniform(top[1] + d / 2 + 0.01, top[3] - d / 2 - 0.01))
-        placed = moved(piece, turns, (centre[0], centre[1], top_z))
-        box = box_of(placed.mesh)
-        if not space.fits(box, avoid_openings=False, resting_on=support_box):
-            continue
-        space.take(box)
-        out.append((f"{name}_{len(out) + 1}", placed))
-    return out
+            return None
+        x = rng.uniform(top[0] + w / 2 + 0.01, top[2] - w / 2 - 0.01)
+        return moved(piece, turns, (x, rng.uniform(top[1] + d / 2 + 0.01, top[3] - d / 2 - 0.01), top_z))
+
+    return _scatter(space, "prop", entries, wanted, 4 * wanted, lambda k: f"{name}_{k}", rng, pose,
+                    resting_on=support_box, avoid_openings=False)
 
 
 def _free_span(space: Space, wall: int, z0: float, z1: float, size: tuple[float, float, float], gap: float,
@@ -302,26 +315,17 @@ def ceiling_fixtures(space: Space, lights_xy: list[tuple[float, float, float]], 
     """One or two catalogue fixtures (lamps, a fan, a fluorescent tube) on the ceiling, at least
     0.5 m clear of the area lights (x, y, size) so that they never hide one."""
     entries = [e for e in entries_for("ceiling_light") if space.height - e.size_m[2] >= HEADROOM_M]
-    out = []
     wanted = 1 + int(space.width * space.depth > 20)
-    for _ in range(10 * wanted):
-        if len(out) >= wanted or not entries:
-            break
-        entry = entries[int(rng.integers(len(entries)))]
-        name = f"{prefix}ceiling_fixture_{len(out) + 1}"
-        piece = catalog_piece("light_fixture", entry, name, rng)
-        w, d, h = piece.size
-        r = max(w, d) / 2
+
+    def pose(piece: FurniturePiece) -> FurniturePiece | None:
+        r = max(piece.size[:2]) / 2
         x, y = rng.uniform(r + 0.3, space.width - r - 0.3), rng.uniform(r + 0.3, space.depth - r - 0.3)
         if any(np.hypot(x - lx, y - ly) < r + s / 2 * np.sqrt(2) + 0.5 for lx, ly, s in lights_xy):
-            continue
-        placed = moved(piece, int(rng.integers(4)), (x, y, space.height - h))
-        box = box_of(placed.mesh)
-        if not space.fits(box):
-            continue
-        space.take(box)
-        out.append((name, placed))
-    return out
+            return None
+        return moved(piece, int(rng.integers(4)), (x, y, space.height - piece.size[2]))
+
+    return _scatter(space, "light_fixture", entries, wanted, 10 * wanted, lambda k: f"{prefix}ceiling_fixture_{k}", rng,
+                    pose)
 
 
 def floor_clutter(space: Space, walls: tuple[int, ...], rng: np.random.Generator, prefix: str,
@@ -331,26 +335,14 @@ def floor_clutter(space: Space, walls: tuple[int, ...], rng: np.random.Generator
     need their walking space)."""
     entries = [e for e in entries_for("clutter") if max(e.size_m[:2]) < 1.1]
     wanted = int(rng.integers(2, 3 + int(space.width * space.depth / 5)))
-    out = []
-    for _ in range(15 * wanted):
-        if len(out) >= wanted or not entries:
-            break
-        entry = entries[int(rng.integers(len(entries)))]
-        name = f"{prefix}clutter_{len(out) + 1}"
-        piece = catalog_piece("clutter", entry, name, rng)
+
+    def pose(piece: FurniturePiece) -> FurniturePiece | None:
         wall = int(walls[int(rng.integers(len(walls)))])
         length = wall_length(wall, space.width, space.depth)
         if length < piece.size[0] + 0.3:
-            continue
+            return None
         u = float(rng.uniform(piece.size[0] / 2 + 0.05, length - piece.size[0] / 2 - 0.05))
-        placed = on_wall(piece, wall, u, 0.0, float(rng.uniform(0.03, 0.15)), space.width, space.depth)
-        box = box_of(placed.mesh)
-        if not space.fits(box) or not accept(np.array([box[0], box[1], box[3], box[4]])):
-            continue
-        space.take(box)
-        out.append((name, placed))
-    return out
+        return on_wall(piece, wall, u, 0.0, float(rng.uniform(0.03, 0.15)), space.width, space.depth)
 
-
-def assets_of(items: list[tuple[str, FurniturePiece]]) -> list[AssetRecord]:
-    return [p.asset for _, p in items if p.asset is not None]
+    return _scatter(space, "clutter", entries, wanted, 15 * wanted, lambda k: f"{prefix}clutter_{k}", rng, pose,
+                    accept=lambda box: accept(box[[0, 1, 3, 4]]))
