@@ -87,6 +87,17 @@ def _textured(rgb01: np.ndarray) -> np.ndarray:
     return np.hypot(cv2.Sobel(gray, cv2.CV_32F, 1, 0), cv2.Sobel(gray, cv2.CV_32F, 0, 1)) > 0.1
 
 
+# Surfaces whose colour is a reflection of elsewhere: their ground truth is their own (the first
+# surface a ray meets), but the image there does not move with them, so photometric checks leave them out.
+VIEW_DEPENDENT_CATEGORIES = ("mirror",)
+
+
+def _view_dependent(seq: Sequence, ids: np.ndarray) -> np.ndarray:
+    """Pixels of mirrors (VIEW_DEPENDENT_CATEGORIES)."""
+    mirrored = [row["id"] for row in seq.metadata["instances"] if row["category"] in VIEW_DEPENDENT_CATEGORIES]
+    return np.isin(ids, mirrored)
+
+
 def _foreground_ids(seq: Sequence) -> list[int]:
     return sorted(row["id"] for row in seq.metadata["instances"] if row["foreground"])
 
@@ -212,7 +223,9 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
             agree.append((visible.sum(), inside.sum()))
             rgb = _rgb01(seq, view, frame)
             diff = np.abs(warp(_rgb01(seq, other, frame), flow) - rgb).mean(axis=-1)
-            photo.append(diff[visible & _textured(rgb)])
+            ids_there = warp(seq.load(other, "instance", frame).astype(np.float32), flow, cv2.INTER_NEAREST)
+            mirrored = _view_dependent(seq, seq.load(view, "instance", frame)) | _view_dependent(seq, ids_there)
+            photo.append(diff[visible & _textured(rgb) & ~mirrored])
         rel = np.concatenate(rel_errs)
         share = sum(a for a, _ in agree) / max(sum(b for _, b in agree), 1)
         out.append(_result(seq, f"stereo_{view}", "max disparity vs fx*b/z rel error", rel.max() if len(rel) else 0.0,
@@ -370,6 +383,8 @@ def check_sgbm(seq: Sequence) -> list[CheckResult]:
         textured = cv2.Laplacian(left.astype(np.float32), cv2.CV_32F, ksize=3)
         textured = cv2.GaussianBlur(np.abs(textured), (5, 5), 0) > 4.0
         keep = (estimate > 0) & textured & (truth > 0) & ~depth_edges(seq.load("left", "depth", frame), radius_px=2)
+        keep &= ~cv2.dilate(_view_dependent(seq, seq.load("left", "instance", frame)).astype(np.uint8),
+                            np.ones((5, 5), np.uint8)).astype(bool)  # mirrors match the reflected scene
         keep[:, :n_disp] = False  # no match possible left of numDisparities
         within += int((np.abs(estimate - truth) <= 1.0)[keep].sum())
         total += int(keep.sum())

@@ -65,7 +65,7 @@ def test_nothing_intersects_and_everything_rests_on_what_holds_it(scenes):
                     f"{where}: {a.name} overhangs {support}"
             elif a.category == "light_fixture":
                 assert abs(box[5] - height) < 1e-6 and box[2] >= 2.05 - 1e-6, f"{where}: {a.name} not on the ceiling"
-            elif a.category in ("picture", "wall_decor", "wall_shelf"):  # its back against a wall plane
+            elif a.category in ("picture", "mirror", "wall_decor", "wall_shelf"):  # its back against a wall plane
                 gaps = [min(abs(box[:3] @ np.abs(p.normal) - off), abs(box[3:] @ np.abs(p.normal) - off))
                         for p in walls for off in (p.offset_m, p.offset_m + WALL_THICKNESS_M)]  # or the shared wall's far face
                 assert min(gaps) < 0.02, f"{where}: {a.name} is not on a wall"
@@ -166,3 +166,41 @@ def test_a_catalogue_texture_and_a_procedural_picture_reach_the_image(tmp_path):
     assert (ids == 2).sum() > 30 and (ids == 3).sum() > 10, np.unique(ids, return_counts=True)
     colours = rgb[ids == 2]
     assert colours.std(axis=0).max() > 0.03, "the picture's colour fields all look alike"
+
+
+@pytest.mark.render
+def test_a_mirror_carries_its_own_ground_truth_and_shows_the_reflection(tmp_path, monkeypatch):
+    """A framed mirror 2 m in front of the camera reflects a red ball behind the camera: the
+    pixels show red (a real reflection) while depth, disparity and ids are the pane's own (first
+    surface, as Replica's mirrors); validate's stereo photometry leaves the mirror out."""
+    from helpers import RED, TINY, fixed_camera, wall_scene
+
+    from dr_render import validate
+    from dr_render.assembly import meshes
+    from dr_render.assembly.decor import mirror
+    from dr_render.assembly.furniture import moved
+    from dr_render.assembly.types import Light, StaticObject
+    from dr_render.cameras import Intrinsics
+    from dr_render.pipeline import SequencePlan, render_sequence
+    from dr_render.sequence import Sequence
+
+    pane = moved(mirror(np.random.default_rng(0), "mirror", 1.2, 1.2), 2, (0.0, 2.009, -0.6))  # pane face at y = 2
+    ball = meshes.uv_sphere([0.0, -1.5, 0.0], [0.5] * 3, n_rings=24, n_sides=32)
+    base = wall_scene(3.0, n_frames=2)
+    objects = base.objects + (StaticObject("mirror", "mirror", 2, pane.mesh, pane.roles),
+                              StaticObject("ball", "prop", 3, ball, ("red",)))
+    lamp = Light("key", "POINT", (0.8, -0.5, 1.0), 0.1, 200.0)  # off the mirror's axis: its reflection is off-centre
+    scene = replace(base, objects=objects, lights=(lamp,),
+                    materials={**base.materials, "red": RED, **{m.name: m for m in pane.materials}})
+    render_sequence(SequencePlan(scene, fixed_camera(Intrinsics.from_hfov(64, 48, 90.0), 2), {}), replace(TINY, n_frames=2),
+                    tmp_path / "seq", progress=False)
+    seq = Sequence(tmp_path / "seq")
+    ids, depth, rgb = seq.load("left", "instance", 0), seq.load("left", "depth", 0), seq.load("left", "rgb_exr", 0)
+    centre = (slice(22, 26), slice(30, 34))
+    assert (ids[centre] == 2).all() and np.allclose(depth[centre], 2.0, atol=1e-3), depth[centre]
+    assert np.allclose(seq.load("left", "disparity", 0)[centre], seq.K[0, 0] * seq.baseline_m / 2.0, rtol=1e-3)
+    red = rgb[centre].reshape(-1, 3).mean(axis=0)
+    assert red[0] > 2 * red[1], f"the mirror does not reflect the ball: {red}"
+    assert all(r.passed for r in validate.check_stereo(seq)), validate.format_table(validate.check_stereo(seq))
+    monkeypatch.setattr(validate, "VIEW_DEPENDENT_CATEGORIES", ())  # judged as a matte surface, the reflection fails
+    assert not all(r.passed for r in validate.check_stereo(seq) if r.metric.startswith("photometric"))

@@ -27,6 +27,7 @@ HEADROOM_M = 2.05  # nothing hangs lower than this from the ceiling: people walk
 SURFACE_POOLS = {"table": "prop", "desk": "prop_desk", "kitchen_unit": "prop_kitchen", "cabinet": "prop_cabinet",
                  "nightstand": "prop_nightstand", "filing_cabinet": "prop_desk", "wall_shelf": "prop_cabinet"}
 WALL_SHELF_SHARE = 0.2  # of the wall decor
+MIRROR_SHARE, MAX_MIRRORS = 0.08, 1  # of the wall decor; at most one mirror a room
 
 
 @dataclass
@@ -85,16 +86,39 @@ def on_wall(piece: FurniturePiece, wall: int, u: float, z0: float, gap: float, w
 
 # ---- procedural pieces ---------------------------------------------------------------------
 
+def _moulding(w: float, h: float, d: float, frame_w: float) -> list[Mesh]:
+    """The four bars of a frame w x h (local frame: centred on x, bottom at z = 0, depth d about y = 0)."""
+    return [meshes.box([-w / 2, -d / 2, 0], [w / 2, d / 2, frame_w], 0),
+            meshes.box([-w / 2, -d / 2, h - frame_w], [w / 2, d / 2, h], 0),
+            meshes.box([-w / 2, -d / 2, frame_w], [-w / 2 + frame_w, d / 2, h - frame_w], 0),
+            meshes.box([w / 2 - frame_w, -d / 2, frame_w], [w / 2, d / 2, h - frame_w], 0)]
+
+
+def _frame_material(rng: np.random.Generator, name: str) -> Material:
+    colour = [(0.05, 0.04, 0.03), (0.75, 0.6, 0.3), (0.8, 0.8, 0.78), (0.35, 0.2, 0.1)][int(rng.integers(4))]
+    return Material(f"{name}_frame", "wood" if colour[0] < 0.5 else "paint", colour, tuple(c * 0.7 for c in colour),
+                    0.4, 0.03)
+
+
+def mirror(rng: np.random.Generator, name: str, width: float, height: float) -> FurniturePiece:
+    """A framed wall mirror (local frame, front +y): a perfectly reflective, flat pane behind the
+    moulding. Its pixels carry the pane's own ground truth (the first surface a ray meets)."""
+    frame_w, d = float(rng.uniform(0.02, 0.05)), 0.03
+    parts = _moulding(width, height, d, frame_w)
+    parts.append(meshes.box([-width / 2 + frame_w, -d / 2, frame_w], [width / 2 - frame_w, d / 2 - 0.006, height - frame_w],
+                            1))
+    glass = Material(f"{name}_glass", "plain", (0.92, 0.92, 0.92), (0.92, 0.92, 0.92), 0.0, metallic=1.0)
+    materials = (_frame_material(rng, name), glass)
+    return FurniturePiece("mirror", (width, d, height), meshes.merge(parts), tuple(m.name for m in materials), materials)
+
+
 def picture(rng: np.random.Generator, name: str, width: float, height: float) -> FurniturePiece:
     """A framed picture (local frame, front +y, back at -y): a moulding round a canvas of
     abstract colour fields (cut recursively, as a Mondrian or a colour-field painting) or of
     horizontal bands (a landscape), each field painted with brush mottling."""
     frame_w, depth = float(rng.uniform(0.02, 0.06)), float(rng.uniform(0.025, 0.045))
     w, h, d = width, height, depth
-    parts = [meshes.box([-w / 2, -d / 2, 0], [w / 2, d / 2, frame_w], 0),
-             meshes.box([-w / 2, -d / 2, h - frame_w], [w / 2, d / 2, h], 0),
-             meshes.box([-w / 2, -d / 2, frame_w], [-w / 2 + frame_w, d / 2, h - frame_w], 0),
-             meshes.box([w / 2 - frame_w, -d / 2, frame_w], [w / 2, d / 2, h - frame_w], 0)]
+    parts = _moulding(w, h, d, frame_w)
     x0, x1, z0, z1 = -w / 2 + frame_w, w / 2 - frame_w, frame_w, h - frame_w
     if rng.random() < 0.35:  # bands: sky, hills, ground
         cuts = np.sort(rng.uniform(z0, z1, int(rng.integers(2, 5))))
@@ -116,9 +140,7 @@ def picture(rng: np.random.Generator, name: str, width: float, height: float) ->
     palette = rng.uniform(0.03, 0.85, (len(fields), 3)) * (rng.uniform(0.5, 1.0, (len(fields), 1)))
     for k, (fx0, fz0, fx1, fz1) in enumerate(fields):
         parts.append(meshes.box([fx0, -d / 2, fz0], [fx1, d / 2 - 0.008, fz1], k + 1))  # canvas sits behind the moulding
-    frame_color = [(0.05, 0.04, 0.03), (0.75, 0.6, 0.3), (0.8, 0.8, 0.78), (0.35, 0.2, 0.1)][int(rng.integers(4))]
-    materials = [Material(f"{name}_frame", "wood" if frame_color[0] < 0.5 else "paint", frame_color,
-                          tuple(c * 0.7 for c in frame_color), 0.4, 0.03)]
+    materials = [_frame_material(rng, name)]
     materials += [Material(f"{name}_field_{k}", "paint", tuple(float(c) for c in rgb), tuple(float(c) * 0.75 for c in rgb),
                            0.7, float(rng.uniform(0.01, 0.04))) for k, rgb in enumerate(palette)]
     return FurniturePiece("picture", (w, d, h), meshes.merge(parts), tuple(m.name for m in materials), tuple(materials))
@@ -275,7 +297,7 @@ def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, p
     perimeter = sum(wall_length(w, space.width, space.depth) for w in walls)
     wanted = int(rng.integers(max(2, int(perimeter / 3.0)), max(3, int(perimeter / 1.8)) + 1))
     hung = entries_for("wall_item")
-    out = []
+    out, mirrors = [], 0
     for attempt in range(6 * wanted):
         if len(out) >= wanted:
             break
@@ -298,6 +320,12 @@ def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, p
             piece = catalog_piece("wall_decor", entry, name, rng)
             z = entry.elevation_m
             placed = _free_span(space, wall, z, z + 0.15, piece.size, 0.005, rng, piece)
+        elif mirrors < MAX_MIRRORS and draw < WALL_SHELF_SHARE + 0.25 + MIRROR_SHARE:
+            w, h = float(rng.uniform(0.4, 0.9)), float(rng.uniform(0.6, 1.1))
+            piece = mirror(rng, name, w, h)
+            lo = float(rng.uniform(0.9, 1.2))
+            placed = _free_span(space, wall, lo, min(lo + 0.1, space.height - 0.15 - h), piece.size, 0.005, rng, piece)
+            mirrors += placed is not None
         else:
             w = float(np.clip(rng.lognormal(np.log(0.55), 0.4), 0.2, 1.4))
             h = float(np.clip(w * rng.choice([0.6, 0.75, 1.0, 1.33, 1.5]), 0.2, 1.1))
