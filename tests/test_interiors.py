@@ -25,8 +25,8 @@ def _cut(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def _support_name(obj_name: str) -> str | None:
-    """``prop_on_<support>_<k>`` or ``books_on_<support>_<k>`` -> ``<support>``."""
-    for prefix in ("prop_on_", "books_on_"):
+    """``prop_on_<support>_<k>`` (or books_on_, cushion_on_) -> ``<support>``."""
+    for prefix in ("prop_on_", "books_on_", "cushion_on_"):
         if obj_name.startswith(prefix):
             return obj_name[len(prefix):].rsplit("_", 1)[0]
     return None
@@ -92,7 +92,7 @@ def test_rooms_hold_decor_and_clutter_of_many_kinds(scenes):
     for scene in scenes:
         kinds = {o.category for o in scene.objects}
         assert "prop" in kinds and kinds & {"picture", "wall_decor", "wall_shelf"}, f"{scene.name}: {sorted(kinds)}"
-    for kind in ("picture", "light_fixture", "curtain", "clutter", "books"):
+    for kind in ("picture", "light_fixture", "curtain", "clutter", "books", "cushion"):
         assert np.mean([any(o.category == kind for o in s.objects) for s in scenes]) >= 0.5, kind
     assert np.median(counts) >= 45, counts
     licences = {a.licence for s in scenes for a in s.assets}

@@ -275,6 +275,33 @@ def surface_props(support: str, top: np.ndarray, top_z: float, turns: int, space
                     resting_on=support_box, avoid_openings=False)
 
 
+def cushions(seat: str, footprint: np.ndarray, seat_z: float, turns: int, space: Space, rng: np.random.Generator,
+             name: str, seat_box: np.ndarray) -> list[tuple[str, FurniturePiece]]:
+    """Soft cushions standing on a sofa's or armchair's seat (at ``seat_z``) against its back,
+    2-4 on a sofa, one on an armchair, each in a furnishing fabric of its own."""
+    w, d = (footprint[2] - footprint[0], footprint[3] - footprint[1])[:: 1 if turns % 2 == 0 else -1]
+    wanted = 1 if seat == "armchair" else int(rng.integers(2, 5))
+    out = []
+    for k in range(wanted):
+        cw, ct, ch = float(rng.uniform(0.3, 0.45)), float(rng.uniform(0.1, 0.16)), float(rng.uniform(0.3, 0.42))
+        if w < cw + 0.4:
+            break
+        x = float(rng.uniform(-w / 2 + 0.2 + cw / 2, w / 2 - 0.2 - cw / 2))
+        y = -d / 2 + 0.2 + ct / 2  # just in front of the backrest
+        colour = _textile_colour(rng)
+        material = Material(f"{name}_{k + 1}", "fabric", colour, tuple(c * 0.75 for c in colour), 0.9,
+                            float(rng.uniform(0.004, 0.01)))
+        mesh = meshes.uv_sphere([x, y, ch / 2], [cw / 2, ct / 2, ch / 2], n_rings=10, n_sides=16)
+        piece = FurniturePiece("cushion", (cw, ct, ch), mesh, (material.name,), (material,))
+        placed = moved(piece, turns, ((footprint[0] + footprint[2]) / 2, (footprint[1] + footprint[3]) / 2, seat_z))
+        box = box_of(placed.mesh)
+        if not space.fits(box, avoid_openings=False, resting_on=seat_box):
+            continue
+        space.take(box)
+        out.append((f"{name}_{k + 1}", placed))
+    return out
+
+
 def _free_span(space: Space, wall: int, z0: float, z1: float, size: tuple[float, float, float], gap: float,
                rng: np.random.Generator, piece: FurniturePiece) -> FurniturePiece | None:
     """``piece`` on ``wall`` at a random free place between heights z0 and z1, or None."""

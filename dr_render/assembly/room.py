@@ -16,7 +16,7 @@ import numpy as np
 from ..spec import SceneSpec
 from . import meshes
 from .catalog import TextureEntry, entries_for, textures_for
-from .decor import Space, box_of, ceiling_fixtures, curtains, floor_clutter, surface_props, wall_decor
+from .decor import Space, box_of, ceiling_fixtures, curtains, cushions, floor_clutter, surface_props, wall_decor
 from .furniture import BOOK_ROLES, WALL_KINDS, FurniturePiece, build_piece, moved
 from .openings import MARGIN_M, Opening, door, keep_clear, sample_openings, skirting, wall_with_windows, window_frame
 from .types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject, TextureRef
@@ -301,6 +301,8 @@ class Support:
 
 
 SUPPORT_KINDS = ("table", "desk", "cabinet", "nightstand", "kitchen_unit", "filing_cabinet")
+SEAT_KINDS = ("sofa", "armchair")  # their seats take cushions
+SEAT_HEIGHT_M = 0.52  # of the generated sofa, whose catalogue twin would say
 
 
 def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.Generator, placed: dict[str, int],
@@ -332,7 +334,7 @@ def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.G
             else:
                 continue  # no room for this piece: leave it out rather than overlap
             footprints.append(box)
-            if kind == "table":
+            if kind in ("table", "desk"):  # chairs go to tables and desks
                 tables.append(box)
             placed[kind] = placed.get(kind, 0) + 1
             piece = moved(piece, turns, (centre[0], centre[1], 0.0))
@@ -342,6 +344,8 @@ def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.G
                 lamps.append(_lamp_light(name, (centre[0] + room.x0, centre[1]), piece.size[2]))
             if kind in SUPPORT_KINDS:
                 supports.append(Support(kind, name, box, piece.top_m if piece.top_m is not None else piece.size[2], turns))
+            if kind in SEAT_KINDS:
+                supports.append(Support(kind, name, box, piece.top_m if piece.top_m is not None else SEAT_HEIGHT_M, turns))
     return pieces, footprints, lamps, supports
 
 
@@ -361,6 +365,9 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
         space.take(box)
     items = hangings + pieces
     for s in supports:
+        if s.kind in SEAT_KINDS:
+            items += cushions(s.kind, s.top, s.height, s.turns, space, rng, f"cushion_on_{s.name}", boxes[s.name])
+            continue
         props = surface_props(s.kind, s.top, s.height, s.turns, space, rng, f"prop_on_{s.name}", boxes[s.name])
         if not props and not entries_for("prop"):  # no catalogue: generated boxes and cylinders
             props = [(f"props_on_{s.name}", FurniturePiece("prop", (0.0, 0.0, 0.0),
