@@ -191,6 +191,7 @@ KIND_PATTERNS: dict[str, tuple[str, tuple[str, ...]]] = {
     "prop_nightstand": (r"^(clock|book|little lamp|mobile phone|apple iphone|glasses|watch|frame chambord|frame h.i an|"
                         r"cup|little plant|tablet|headphones)$", ("Bedroom", "Lights", "Miscellaneous", "Kitchen",
                                                                   "Living room")),
+    "rug": (r"^(oriental rug|round carpet|tatami)$", ("Living room", "Miscellaneous")),
     # Small things left on the floor along the walls.
     "clutter": (r"^(backpack|basketball|soccer ball|teddy bear|handbag|sneakers|slippers|woman shoes|shopping basket|"
                 r"clothes basket|crate|speaker|dustbin|recycling bin|cardboard box|open cardboard box|toy train|gift|"

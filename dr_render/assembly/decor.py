@@ -11,7 +11,7 @@ rests on what holds it: a top surface, a wall, the ceiling or the floor.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -401,3 +401,38 @@ def floor_clutter(space: Space, walls: tuple[int, ...], rng: np.random.Generator
 
     return _scatter(space, "clutter", entries, wanted, 15 * wanted, lambda k: f"{prefix}clutter_{k}", rng, pose,
                     accept=lambda box: accept(box[[0, 1, 3, 4]]))
+
+
+RUG_THICKNESS_M = 0.004  # thin enough that feet sinking into it stay out of sight
+
+
+def rugs(space: Space, anchors: list[np.ndarray], rng: np.random.Generator, prefix: str) -> list[tuple[str, FurniturePiece]]:
+    """Up to two rugs on the floor, most centred under a table or sofa (``anchors``: their
+    footprints), catalogue ones or plain woven ones; furniture stands on them and people walk
+    over them (they are 4 mm thick and not obstacles), doors and doorways stay clear."""
+    entries = entries_for("rug")
+    out: list[tuple[str, FurniturePiece]] = []
+    for k in range(int(rng.choice([0, 1, 1, 2]))):
+        name = f"{prefix}rug_{k + 1}"
+        if entries and rng.random() < 0.5:
+            piece = catalog_piece("rug", entries[int(rng.integers(len(entries)))], name, rng)
+        else:
+            colour = _textile_colour(rng)
+            material = Material(name, "fabric", colour, tuple(c * 0.6 for c in colour), 0.95, float(rng.uniform(0.01, 0.05)))
+            w, d = float(rng.uniform(1.2, 2.4)), float(rng.uniform(0.8, 1.8))
+            piece = FurniturePiece("rug", (w, d, 1.0), meshes.box([-w / 2, -d / 2, 0.0], [w / 2, d / 2, 1.0]),
+                                   (material.name,), (material,))
+        flat = replace(piece.mesh, vertices=piece.mesh.vertices * [1.0, 1.0, RUG_THICKNESS_M / piece.size[2]])
+        piece = replace(piece, mesh=flat, size=(*piece.size[:2], RUG_THICKNESS_M))
+        if anchors and rng.random() < 0.7:
+            a = anchors[int(rng.integers(len(anchors)))]
+            centre = ((a[0] + a[2]) / 2, (a[1] + a[3]) / 2)
+        else:
+            centre = (rng.uniform(0.0, space.width), rng.uniform(0.0, space.depth))
+        placed = moved(piece, int(rng.integers(4)), (centre[0], centre[1], 0.0))
+        box = box_of(placed.mesh)
+        inside = box[0] > 0.05 and box[1] > 0.05 and box[3] < space.width - 0.05 and box[4] < space.depth - 0.05
+        if not inside or any(_overlap(box, c, GAP_M) for c in space.clear + [b for _, r in out for b in [box_of(r.mesh)]]):
+            continue
+        out.append((name, placed))
+    return out

@@ -16,7 +16,7 @@ import numpy as np
 from ..spec import SceneSpec
 from . import meshes
 from .catalog import TextureEntry, entries_for, textures_for
-from .decor import Space, box_of, ceiling_fixtures, curtains, cushions, floor_clutter, surface_props, wall_decor
+from .decor import Space, box_of, ceiling_fixtures, curtains, cushions, floor_clutter, rugs, surface_props, wall_decor
 from .furniture import BOOK_ROLES, WALL_KINDS, FurniturePiece, build_piece, moved
 from .openings import MARGIN_M, Opening, door, keep_clear, sample_openings, skirting, wall_with_windows, window_frame
 from .types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject, TextureRef
@@ -386,6 +386,8 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
         return True
 
     items += floor_clutter(space, walls, rng, room.prefix, claim_floor)
+    anchors = [s.top for s in supports if s.kind in ("table", "sofa")]
+    items += rugs(space, anchors, rng, room.prefix)  # walkable: not in the footprints
     shift = np.array([room.x0, 0.0, room.x0, 0.0])
     return [(name, piece, _shift(piece.mesh, room.x0)) for name, piece in items], [b + shift for b in footprints], lamps
 
