@@ -120,6 +120,8 @@ def load_job(path: str | Path) -> Job:
             raise JobError(f"{where}: scenes must list known scenes ({', '.join(sorted(known))}); got {scenes}")
         count, frames = int(table.get("sequences", 1)), int(table.get("frames", 300))
         first_seed = int(table.get("first_seed", 0))
+        if first_seed < 0:
+            raise JobError(f"{where}: first_seed must be 0 or more, got {first_seed}")
         for other, names in used_scenes.items():
             if set(names) & set(scenes):
                 raise JobError(f"{where}: shares scenes {sorted(set(names) & set(scenes))} with split {other}; "

@@ -87,9 +87,12 @@ def _render(argv: list[str]) -> int:
                             persistent_data=False if args.no_persistent_data else None)
     if args.actors is not None and args.actors < 0:
         raise DrRenderError(f"--actors must be 0 or more, got {args.actors}")
+    _check_seed(args.seed)
     from .pipeline import plan_sequence, render_sequence
 
     out = args.out or Path("out") / f"{args.scene}_seed{args.seed}_{args.preset}"
+    if out.exists() and not out.is_dir():
+        raise DrRenderError(f"--out {out}: is a file, not a folder; name a folder (it is made if missing)")
     plan = plan_sequence(args.scene, args.seed, settings, n_actors=args.actors, replica_root=args.replica_root,
                          people=_people(args), **_cast(args))
     report = render_sequence(plan, settings, out, progress=not args.quiet)
@@ -98,6 +101,11 @@ def _render(argv: list[str]) -> int:
     print(f"{report.out_dir}: {total} stereo frames ({report.frames_rendered} rendered, {report.frames_skipped} already "
           f"done), {report.wall_seconds:.1f} s wall, {per_frame:.2f} s per stereo frame")
     return _validate([str(report.out_dir)]) if args.validate else 0
+
+
+def _check_seed(seed: int | None) -> None:
+    if seed is not None and seed < 0:
+        raise DrRenderError(f"--seed must be 0 or more, got {seed}")
 
 
 def _validate(argv: list[str]) -> int:
@@ -140,6 +148,7 @@ def _plan_from(args, command: str):
     if args.path is not None:
         return plan_from_metadata(args.path)
     if args.scene is not None and args.seed is not None:
+        _check_seed(args.seed)
         settings = settings_for(args.preset, n_frames=args.frames, trajectory=args.trajectory)
         return plan_sequence(args.scene, args.seed, settings, n_actors=args.actors, replica_root=args.replica_root,
                              people=_people(args), **_cast(args))

@@ -72,9 +72,36 @@ class SequenceLayout:
         return [self.path(view, kind, frame) for view in VIEWS for kind in self.kinds_for_frame(frame, n_frames, derived)]
 
     def frame_complete(self, frame: int, n_frames: int, derived: bool = True) -> bool:
-        return all(p.is_file() for p in self.frame_files(frame, n_frames, derived))
+        """Every file of the frame is there and looks whole (``looks_whole``): a damaged one
+        makes the frame count as not done, so a rerun renders it again."""
+        return all(looks_whole(p) for p in self.frame_files(frame, n_frames, derived))
 
     @staticmethod
     def relative_pattern(kind: str) -> str:
         folder, ext = FILE_KINDS[kind]
         return f"{{view}}/{folder}/{{frame:0{FRAME_DIGITS}d}}.{ext}"
+
+
+# What the first bytes of each file kind are, and what its last bytes must hold.
+_PNG_SIGNATURE, _EXR_MAGIC, _ZIP_END = b"\x89PNG\r\n\x1a\n", b"\x76\x2f\x31\x01", b"PK\x05\x06"
+
+
+def looks_whole(path: Path) -> bool:
+    """A cheap check (a few bytes read) that ``path`` is a whole file of its kind: PNG signature
+    and closing IEND chunk, EXR magic number, or a zip's (NPZ's) end record. Catches missing,
+    truncated and overwritten files; ``dr-render validate`` reads every file in full."""
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            head = fh.read(8)
+            fh.seek(max(size - 64, 0))
+            tail = fh.read()
+    except OSError:
+        return False
+    if path.suffix == ".png":
+        return head == _PNG_SIGNATURE and b"IEND" in tail[-12:]
+    if path.suffix == ".exr":
+        return head[:4] == _EXR_MAGIC and size > 64
+    if path.suffix == ".npz":
+        return head[:2] == b"PK" and _ZIP_END in tail
+    return size > 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import zipfile
 from functools import cached_property
 from pathlib import Path
 
@@ -30,11 +31,20 @@ class Sequence:
 
     @cached_property
     def metadata(self) -> dict:
-        return json.loads(self.layout.metadata_path.read_text())
+        return self._json(self.layout.metadata_path)
 
     @cached_property
     def cameras(self) -> dict:
-        return json.loads(self.layout.cameras_path.read_text())
+        return self._json(self.layout.cameras_path)
+
+    def _json(self, path: Path) -> dict:
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise SequenceError(f"{path}: damaged or unreadable JSON ({err}); render the sequence again") from None
+        if not isinstance(data, dict):
+            raise SequenceError(f"{path}: expected a JSON object, found {type(data).__name__}")
+        return data
 
     @property
     def n_frames(self) -> int:
@@ -63,11 +73,14 @@ class Sequence:
         path = self.layout.path(view, kind, frame)
         if not path.is_file():
             raise SequenceError(f"{self.root.name}: missing {path.relative_to(self.root)}")
-        if path.suffix == ".exr":
-            return read_exr(path)
-        if path.suffix == ".npz":
-            with np.load(path) as data:
-                return {k: data[k] for k in data.files}
+        try:
+            if path.suffix == ".exr":
+                return read_exr(path)
+            if path.suffix == ".npz":
+                with np.load(path) as data:
+                    return {k: data[k] for k in data.files}
+        except (OSError, ValueError, RuntimeError, EOFError, zipfile.BadZipFile, KeyError) as err:
+            raise SequenceError(f"{self.root.name}: unreadable {path.relative_to(self.root)} ({err})") from None
         image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if image is None:
             raise SequenceError(f"{self.root.name}: unreadable {path.relative_to(self.root)}")

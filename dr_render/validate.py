@@ -517,9 +517,14 @@ CHECKS = {
 
 
 def validate_sequence(root: str | Path) -> list[CheckResult]:
-    """All checks of one sequence; with files missing only completeness runs."""
+    """All checks of one sequence; with files missing or damaged only completeness runs, and a
+    sequence whose metadata or cameras cannot be read fails completeness with the reason."""
     seq = Sequence(root)
-    results = check_completeness(seq)
+    try:
+        results = check_completeness(seq)
+    except (SequenceError, KeyError, TypeError, ValueError) as err:
+        reason = str(err) if isinstance(err, SequenceError) else f"metadata.json or cameras.json lacks {err}"
+        return [CheckResult(Path(root).name, "completeness", "problems", 1.0, "<= 0", False, reason)]
     if not results[0].passed:
         return results
     for name, check in CHECKS.items():

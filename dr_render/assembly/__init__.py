@@ -8,7 +8,7 @@ import numpy as np
 
 from ..seeding import rng_for
 from ..spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, PeopleSources, SceneSpec
-from .actors import place_cast
+from .actors import CastError, place_cast
 from .room import build_room
 from .types import AssembledScene, AssetRecord
 
@@ -39,9 +39,18 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
     sampled_count = int(cast_rng.integers(spec.actors[0], spec.actors[1] + 1))  # drawn either way: same stream after
     count = sampled_count if n_actors is None else n_actors
     first_id = len(room.objects) + 1
-    actors, actor_materials, actor_params, actor_assets = place_cast(
-        room.occupancy, count, frame_times(n_frames, fps), first_id, cast_rng, people or spec.people, spec.animal_share,
-        spec.animals)
+    state = cast_rng.bit_generator.state
+    while True:
+        try:
+            actors, actor_materials, actor_params, actor_assets = place_cast(
+                room.occupancy, count, frame_times(n_frames, fps), first_id, cast_rng, people or spec.people,
+                spec.animal_share, spec.animals)
+            break
+        except CastError:
+            if n_actors is not None or count <= 1:
+                raise  # asked for by the user: say so rather than film fewer
+            count -= 1  # the spec's sampled count does not fit this floor plan: one fewer (recorded)
+            cast_rng.bit_generator.state = state
     width, depth, height = room.size
     return AssembledScene(
         name=spec.name,
@@ -57,7 +66,8 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
         occupancy=room.occupancy,
         room_bounds=((0.0, 0.0, 0.0), (width, depth, height)),
         assets=(GENERATED_ASSET, *room.assets, hdri_asset(room.params["hdri"]), *actor_assets),
-        params={"room": room.params, "actors": actor_params},
+        params={"room": room.params, "actors": actor_params,
+                **({"actors_sampled": sampled_count} if n_actors is None and count != sampled_count else {})},
         reference_planes=tuple(room.planes),
         world_hdri=room.params["hdri"],
         world_rotation_deg=room.params["hdri_rotation_deg"],

@@ -14,6 +14,7 @@ import numpy as np
 
 from . import animals, byo, clothing, human_body, locomotion
 from .retarget import skin
+from ..errors import DrRenderError
 from ..spec import PeopleSources
 from .types import Actor, AssetRecord, Material, OccupancyGrid
 
@@ -140,24 +141,32 @@ def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id
     for _attempt in range(50):
         actors, materials, params, assets = [], {}, [], set()
         people = 0
-        for i in range(count):
-            near = actors[0].root_path[:, :2].mean(axis=0) if actors else None
-            if rng.random() < animal_share:
-                category, loop = _animal_with_room(occupancy, rng, near, animal_pool)
-                actor, mats, record = animals.build_animal_actor(category, rng, f"{category}_{i + 1}", first_id + i,
-                                                                 times, loop)
-            else:
-                actor, mats, record, used = build_person(rng, f"person_{i + 1}", first_id + i, occupancy, times, near,
-                                                         sources, people)
-                people += 1
-                assets.update(used)
-            actors.append(actor)
-            materials.update({m.name: m for m in mats})
-            params.append(record)
+        try:
+            for i in range(count):
+                near = actors[0].root_path[:, :2].mean(axis=0) if actors else None
+                if rng.random() < animal_share:
+                    category, loop = _animal_with_room(occupancy, rng, near, animal_pool)
+                    actor, mats, record = animals.build_animal_actor(category, rng, f"{category}_{i + 1}", first_id + i,
+                                                                     times, loop)
+                else:
+                    actor, mats, record, used = build_person(rng, f"person_{i + 1}", first_id + i, occupancy, times,
+                                                             near, sources, people)
+                    people += 1
+                    assets.update(used)
+                actors.append(actor)
+                materials.update({m.name: m for m in mats})
+                params.append(record)
+        except ValueError:  # no walking loop fits the free floor for this draw: draw again
+            continue
         if count < 2 or all(
             np.min(np.linalg.norm(a.root_path - b.root_path, axis=1)) >= MIN_ACTOR_GAP_M
             for k, a in enumerate(actors) for b in actors[k + 1:]
         ):
             stock_bodies = people > 0 and not (sources.characters or sources.smplx_model)
             return actors, materials, params, person_assets(assets, sources, stock_bodies)
-    raise ValueError(f"could not place {count} actors without them walking into each other")
+    raise CastError(f"could not place {count} actors without them walking into each other on this floor plan; "
+                    "ask for fewer (--actors) or take another seed")
+
+
+class CastError(DrRenderError):
+    """The free floor cannot hold the cast asked for."""

@@ -1,0 +1,89 @@
+"""Damaged files and bad input end in one line naming the problem, never a traceback (issue 24,
+the cases a new user ran into); a damaged frame found on resume is rendered again."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from dr_render.layout import SequenceLayout
+
+TINY = ["--frames", "2", "--resolution", "64x48", "--samples", "2", "--threads", "2", "--quiet", "--actors", "1"]
+
+
+def _cli(*args: str, timeout: int = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "dr_render.cli", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def _one_line_error(result: subprocess.CompletedProcess, *needles: str) -> None:
+    assert result.returncode == 2, (result.returncode, result.stderr[-2000:])
+    assert "Traceback" not in result.stderr, result.stderr[-2000:]
+    line = result.stderr.strip().splitlines()[-1]
+    assert line.startswith("dr-render: error:") and all(n in line for n in needles), line
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    out = tmp_path_factory.mktemp("seq") / "room_1_seed2"
+    result = _cli("--scene", "room_1", "--seed", "2", "--out", str(out), *TINY)
+    assert result.returncode == 0, result.stderr[-2000:]
+    return out
+
+
+@pytest.mark.render
+def test_validate_names_damaged_files_and_goes_on_to_the_next_sequence(rendered, tmp_path):
+    root = tmp_path / "dataset"
+    for name in ("a_truncated_depth", "b_truncated_metadata", "c_whole"):
+        shutil.copytree(rendered, root / name)
+    depth = SequenceLayout(root / "a_truncated_depth").path("left", "depth", 0)
+    depth.write_bytes(depth.read_bytes()[:1000])
+    meta = root / "b_truncated_metadata" / "metadata.json"
+    meta.write_text(meta.read_text()[:200])
+    result = _cli("validate", str(root))
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr[-2000:]
+    report = json.loads((root / "validation.json").read_text())
+    by_sequence = {}
+    for row in report["results"] if isinstance(report, dict) else report:
+        by_sequence.setdefault(row["sequence"], []).append(row)
+    a, b, c = by_sequence["a_truncated_depth"], by_sequence["b_truncated_metadata"], by_sequence["c_whole"]
+    assert [r["check"] for r in a] == ["completeness"] and "left/depth/000000.exr" in a[0]["detail"], a
+    assert [r["check"] for r in b] == ["completeness"] and "metadata.json" in b[0]["detail"], b
+    assert c[0]["check"] == "completeness" and c[0]["passed"] and len(c) > 10, c[:2]  # checked in full
+
+
+@pytest.mark.render
+def test_a_rerun_renders_a_damaged_frame_again(rendered, tmp_path):
+    seq = tmp_path / "seq"
+    shutil.copytree(rendered, seq)
+    png = SequenceLayout(seq).path("left", "rgb_png", 1)
+    good = cv2.imread(str(png))
+    png.write_bytes(np.random.default_rng(0).integers(0, 256, 5000, dtype=np.uint8).tobytes())
+    result = _cli("--scene", "room_1", "--seed", "2", "--out", str(seq), *TINY)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "(1 rendered, 1 already done)" in result.stdout, result.stdout
+    again = cv2.imread(str(png))
+    assert again is not None and again.shape == good.shape and np.abs(again.astype(int) - good).mean() < 3
+
+
+def test_bad_arguments_end_in_one_line(tmp_path):
+    not_a_folder = tmp_path / "file.txt"
+    not_a_folder.write_text("x")
+    fake = tmp_path / "fake.glb"
+    fake.write_bytes(b"glTF" + bytes(40))
+    _one_line_error(_cli("--scene", "room_0", "--seed", "-1", *TINY), "--seed must be 0 or more")
+    _one_line_error(_cli("--scene", "room_0", "--seed", "1", "--out", str(not_a_folder), *TINY), "is a file, not a folder")
+    _one_line_error(_cli("--scene", "room_0", "--seed", "1", "--character", str(fake), "--animal-share", "0",
+                         "--out", str(tmp_path / "o"), *TINY), "fake.glb", "not a readable glTF")
+
+
+def test_a_cast_that_cannot_fit_says_so():
+    from dr_render.assembly.actors import CastError, place_cast
+    from dr_render.assembly.types import OccupancyGrid
+
+    cramped = OccupancyGrid((0.0, 0.0), 0.05, np.full((8, 8), 0.1, np.float32))  # 40 cm of floor, little clearance
+    with pytest.raises(CastError, match="could not place 2 actors.*fewer"):
+        place_cast(cramped, 2, np.arange(-1, 3) / 30.0, 10, np.random.default_rng(0))
