@@ -16,7 +16,7 @@ pytestmark = pytest.mark.render
 
 def test_deforming_actor_flow_matches_projected_vertex_motion(tmp_path):
     settings = replace(TINY, width=96, height=72)
-    plan = plan_sequence("room_0", 5, settings, n_actors=1)
+    plan = plan_sequence("room_0", 9, settings, n_actors=1)  # a person walking 3 cm a frame
     render_sequence(plan, settings, tmp_path, progress=False)
     seq = Sequence(tmp_path)
     actor = plan.scene.actors[0]

@@ -20,9 +20,11 @@ from dr_render.errors import DrRenderError
 from dr_render.layout import SequenceLayout
 from dr_render.sequence import Sequence
 
+# 16 samples: at 64x48, 4 leave the lived-in rooms' fine detail (book spines, floor textures) noisy
+# enough that stereo photometry reads 0.021-0.027, over validate's 0.02 (16 read 0.015-0.017).
 RENDER = """[render]
 resolution = "64x48"
-samples = 4
+samples = 16
 actors = 1
 threads = 1
 """
@@ -77,7 +79,7 @@ def test_a_stale_lock_is_taken_over_and_a_live_one_is_not(tmp_path):
 def test_a_small_job_completes_resumes_retries_and_reports(tmp_path):
     splits = ('[splits.train]\nsequences = 2\nframes = 2\nscenes = ["room_0", "room_1"]\n'
               '[splits.valid]\nsequences = 1\nframes = 2\nscenes = ["room_2"]\nfirst_seed = 100\n'
-              'animal_share = 1.0\nanimals = ["cat"]\nsamples = 16\n'  # a cat's fine fur needs samples to validate
+              'animal_share = 1.0\nanimals = ["cat"]\n'
               '[splits.test]\nsequences = 1\nframes = 2\nscenes = ["apartment_1"]\nfirst_seed = 200\n'
               f'characters = ["{tmp_path / "missing.glb"}"]\n')
     job = _job(tmp_path / "job.toml", splits, extra="retries = 1\nvalidate = true\nexport = true")
