@@ -63,7 +63,9 @@ def test_doors_and_windows_are_framed_inside_the_walls_and_kept_clear():
         doors = [o for o in scene.objects if o.category == "door"]
         windows = [o for o in scene.objects if o.category == "window"]
         assert windows or doors, name
-        furniture = [o for o in scene.objects if o.category not in ("floor", "ceiling", "wall", "window", "door", "prop")]
+        # Everything standing in the way; fixtures on the ceiling hang above the doors' clearance.
+        furniture = [o for o in scene.objects if o.category not in ("floor", "ceiling", "wall", "window", "door", "prop")
+                     and o.mesh.vertices[:, 2].min() < 2.0]
         for door in doors:
             x0, y0, x1, y1 = _footprint(door)
             for piece in furniture:
