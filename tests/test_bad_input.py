@@ -87,3 +87,35 @@ def test_a_cast_that_cannot_fit_says_so():
     cramped = OccupancyGrid((0.0, 0.0), 0.05, np.full((8, 8), 0.1, np.float32))  # 40 cm of floor, little clearance
     with pytest.raises(CastError, match="could not place 2 actors.*fewer"):
         place_cast(cramped, 2, np.arange(-1, 3) / 30.0, 10, np.random.default_rng(0))
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("damage", ["truncated", "empty", "random bytes", "zeroed block"])
+def test_every_file_kind_damaged_is_named_by_validate(rendered, tmp_path, damage):
+    """Each kind of file of a frame, damaged in one of four ways, makes completeness fail with the
+    file named; no check raises. (A zeroed block inside an EXR can be invisible: OpenEXR keeps a
+    chunk uncompressed when compression does not pay, and has no checksum; PNG and NPZ do.)"""
+    from dr_render.layout import FILE_KINDS
+    from dr_render.validate import validate_sequence
+
+    rng = np.random.default_rng(1)
+    for kind, (_, ext) in FILE_KINDS.items():
+        if damage == "zeroed block" and ext == "exr":
+            continue
+        seq = tmp_path / kind
+        shutil.copytree(rendered, seq)
+        path = SequenceLayout(seq).path("left", kind, 1 if kind.endswith("_bwd") else 0)
+        data = bytearray(path.read_bytes())
+        if damage == "truncated":
+            data = data[: len(data) // 2]
+        elif damage == "empty":
+            data = bytearray()
+        elif damage == "random bytes":
+            data = bytearray(rng.integers(0, 256, len(data), dtype=np.uint8).tobytes())
+        else:
+            data[len(data) // 2: len(data) // 2 + 64] = bytes(64)
+        path.write_bytes(bytes(data))
+        results = validate_sequence(seq)
+        assert results[0].check == "completeness" and not results[0].passed, (kind, damage, results[0])
+        assert str(path.relative_to(seq)) in results[0].detail, (kind, damage, results[0].detail)
+        shutil.rmtree(seq)
