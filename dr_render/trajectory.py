@@ -16,6 +16,7 @@ import numpy as np
 
 from .assembly import frame_times
 from .assembly.actors import sample_walk_loop
+from .assembly.locomotion import NoRoomError
 from .assembly.types import AssembledScene, OccupancyGrid
 from .cameras import Intrinsics, StereoCameraPath, look_at
 from .errors import DrRenderError
@@ -284,7 +285,7 @@ def sample_camera_path(scene: AssembledScene, seed: int, width: int, height: int
                 grid = away_from_actors if attempt % 2 == 0 else scene.occupancy
                 loop = sample_walk_loop(grid, rng, near=None if attempt % 2 == 0 else centroid,
                                         clearance_m=preset.clearance_m + 0.05)
-            except ValueError:
+            except NoRoomError:
                 rejected["walls or furniture"] += 1
                 continue
             centres, motion = _walk_centres(rng, preset, times, loop, cam_height, actors_xy)

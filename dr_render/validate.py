@@ -92,10 +92,9 @@ def _textured(rgb01: np.ndarray) -> np.ndarray:
 VIEW_DEPENDENT_CATEGORIES = ("mirror",)
 
 
-def _view_dependent(seq: Sequence, ids: np.ndarray) -> np.ndarray:
-    """Pixels of mirrors (VIEW_DEPENDENT_CATEGORIES)."""
-    mirrored = [row["id"] for row in seq.metadata["instances"] if row["category"] in VIEW_DEPENDENT_CATEGORIES]
-    return np.isin(ids, mirrored)
+def _view_dependent_ids(seq: Sequence) -> list[int]:
+    """Instance ids of mirrors (VIEW_DEPENDENT_CATEGORIES)."""
+    return [row["id"] for row in seq.metadata["instances"] if row["category"] in VIEW_DEPENDENT_CATEGORIES]
 
 
 def _foreground_ids(seq: Sequence) -> list[int]:
@@ -206,7 +205,7 @@ def check_actor_flow(seq: Sequence) -> list[CheckResult]:
 
 
 def check_stereo(seq: Sequence) -> list[CheckResult]:
-    out = []
+    out, mirrors = [], _view_dependent_ids(seq)
     for view, other in (("left", "right"), ("right", "left")):
         rel_errs, agree, photo = [], [], []
         for frame in range(seq.n_frames):
@@ -224,7 +223,7 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
             rgb = _rgb01(seq, view, frame)
             diff = np.abs(warp(_rgb01(seq, other, frame), flow) - rgb).mean(axis=-1)
             ids_there = warp(seq.load(other, "instance", frame).astype(np.float32), flow, cv2.INTER_NEAREST)
-            mirrored = _view_dependent(seq, seq.load(view, "instance", frame)) | _view_dependent(seq, ids_there)
+            mirrored = np.isin(seq.load(view, "instance", frame), mirrors) | np.isin(ids_there, mirrors)
             photo.append(diff[visible & _textured(rgb) & ~mirrored])
         rel = np.concatenate(rel_errs)
         share = sum(a for a, _ in agree) / max(sum(b for _, b in agree), 1)
@@ -369,7 +368,7 @@ def check_sgbm(seq: Sequence) -> list[CheckResult]:
     """OpenCV's semi-global matcher on the RGB pair agrees with the left disparity on textured
     pixels: an estimate that shares nothing with our geometry, to catch scale, sign or
     baseline mistakes that every other check could share."""
-    within, total = 0, 0
+    within, total, mirrors = 0, 0, _view_dependent_ids(seq)
     for frame in range(seq.n_frames):
         left = cv2.cvtColor(seq.load("left", "rgb_png", frame), cv2.COLOR_RGB2GRAY)
         right = cv2.cvtColor(seq.load("right", "rgb_png", frame), cv2.COLOR_RGB2GRAY)
@@ -383,7 +382,7 @@ def check_sgbm(seq: Sequence) -> list[CheckResult]:
         textured = cv2.Laplacian(left.astype(np.float32), cv2.CV_32F, ksize=3)
         textured = cv2.GaussianBlur(np.abs(textured), (5, 5), 0) > 4.0
         keep = (estimate > 0) & textured & (truth > 0) & ~depth_edges(seq.load("left", "depth", frame), radius_px=2)
-        keep &= ~cv2.dilate(_view_dependent(seq, seq.load("left", "instance", frame)).astype(np.uint8),
+        keep &= ~cv2.dilate(np.isin(seq.load("left", "instance", frame), mirrors).astype(np.uint8),
                             np.ones((5, 5), np.uint8)).astype(bool)  # mirrors match the reflected scene
         keep[:, :n_disp] = False  # no match possible left of numDisparities
         within += int((np.abs(estimate - truth) <= 1.0)[keep].sum())
@@ -523,7 +522,8 @@ def validate_sequence(root: str | Path) -> list[CheckResult]:
     try:
         results = check_completeness(seq)
     except (SequenceError, KeyError, TypeError, ValueError) as err:
-        reason = str(err) if isinstance(err, SequenceError) else f"metadata.json or cameras.json lacks {err}"
+        reason = str(err) if isinstance(err, SequenceError) else \
+            f"metadata.json or cameras.json is malformed ({type(err).__name__}: {err})"
         return [CheckResult(Path(root).name, "completeness", "problems", 1.0, "<= 0", False, reason)]
     if not results[0].passed:
         return results

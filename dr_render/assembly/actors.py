@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from . import animals, byo, clothing, human_body, locomotion
+from .locomotion import NoRoomError
 from .retarget import skin
 from ..errors import DrRenderError
 from ..spec import PeopleSources
@@ -36,7 +37,7 @@ def sample_walk_loop(occupancy: OccupancyGrid, rng: np.random.Generator, near: n
     centred within ``CAST_SPREAD_M`` of ``near`` where possible (so one camera can film the cast)."""
     candidates = occupancy.free_cells_xy(clearance_m)
     if len(candidates) == 0:
-        raise ValueError("no free floor space for a walking path")
+        raise NoRoomError("no free floor space for a walking path")
     if near is not None:
         close = np.linalg.norm(candidates - near, axis=1) <= CAST_SPREAD_M
         candidates = candidates[close] if close.any() else candidates
@@ -47,7 +48,7 @@ def sample_walk_loop(occupancy: OccupancyGrid, rng: np.random.Generator, near: n
         loop = _loop(centre, radii, rng.uniform(0, np.pi))
         if np.all(occupancy.clearance_at(loop) >= clearance_m):
             return loop if rng.random() < 0.5 else loop[::-1]
-    raise ValueError("could not fit a walking loop into the free floor space")
+    raise NoRoomError("could not fit a walking loop into the free floor space")
 
 
 def person_assets(sources: set[tuple[str, str]], people: PeopleSources, stock_bodies: bool) -> list[AssetRecord]:
@@ -126,9 +127,9 @@ def _animal_with_room(occupancy: OccupancyGrid, rng: np.random.Generator, near: 
         clearance = max(PATH_CLEARANCE_M, 0.75 * animals.CATEGORIES[str(category)].length_m[1])
         try:
             return str(category), sample_walk_loop(occupancy, rng, near=near, clearance_m=clearance)
-        except ValueError:
+        except NoRoomError:
             continue
-    raise ValueError(f"no animal of {', '.join(pool)} fits into the free floor space")
+    raise NoRoomError(f"no animal of {', '.join(pool)} fits into the free floor space")
 
 
 def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id: int, rng: np.random.Generator,
@@ -156,7 +157,7 @@ def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id
                 actors.append(actor)
                 materials.update({m.name: m for m in mats})
                 params.append(record)
-        except ValueError:  # no walking loop fits the free floor for this draw: draw again
+        except NoRoomError:  # no walking loop fits the free floor for this draw: draw again
             continue
         if count < 2 or all(
             np.min(np.linalg.norm(a.root_path - b.root_path, axis=1)) >= MIN_ACTOR_GAP_M

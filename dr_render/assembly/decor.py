@@ -61,6 +61,13 @@ class Space:
     def take(self, box: np.ndarray) -> None:
         self.boxes.append(box)
 
+    def claim(self, box: np.ndarray, avoid_openings: bool = True, resting_on: np.ndarray | None = None) -> bool:
+        """Take ``box`` if it ``fits``; whether it did."""
+        if not self.fits(box, avoid_openings, resting_on):
+            return False
+        self.take(box)
+        return True
+
 
 def box_of(mesh: Mesh) -> np.ndarray:
     return np.concatenate([mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)])
@@ -221,10 +228,8 @@ def curtains(holes: tuple[Opening, ...], space: Space, rng: np.random.Generator,
             piece = FurniturePiece("curtain", (u1 - u0, 2 * amplitude + 0.01, top - 0.02), mesh, (material.name,),
                                    (material,))
             placed = on_wall(piece, o.wall, (u0 + u1) / 2, 0.02, 0.03, width, depth)
-            box = box_of(placed.mesh)
-            if not space.fits(box, avoid_openings=False):  # e.g. another window's curtain round a corner
+            if not space.claim(box_of(placed.mesh), avoid_openings=False):  # e.g. another window's, round a corner
                 continue
-            space.take(box)
             out.append((f"{prefix}curtain_{k + 1}_{'lr'[side]}", placed))
     return out
 
@@ -246,7 +251,7 @@ def _scatter(space: Space, kind: str, entries, wanted: int, tries: int, name_of,
         box = box_of(placed.mesh)
         if not space.fits(box, avoid_openings, resting_on) or (accept is not None and not accept(box)):
             continue
-        space.take(box)
+        space.take(box)  # accept() claims floor itself: it runs only once the box fits
         out.append((name, placed))
     return out
 
@@ -294,27 +299,23 @@ def cushions(seat: str, footprint: np.ndarray, seat_z: float, turns: int, space:
         mesh = meshes.uv_sphere([x, y, ch / 2], [cw / 2, ct / 2, ch / 2], n_rings=10, n_sides=16)
         piece = FurniturePiece("cushion", (cw, ct, ch), mesh, (material.name,), (material,))
         placed = moved(piece, turns, ((footprint[0] + footprint[2]) / 2, (footprint[1] + footprint[3]) / 2, seat_z))
-        box = box_of(placed.mesh)
-        if not space.fits(box, avoid_openings=False, resting_on=seat_box):
+        if not space.claim(box_of(placed.mesh), avoid_openings=False, resting_on=seat_box):
             continue
-        space.take(box)
         out.append((f"{name}_{k + 1}", placed))
     return out
 
 
 def _free_span(space: Space, wall: int, z0: float, z1: float, size: tuple[float, float, float], gap: float,
-               rng: np.random.Generator, piece: FurniturePiece) -> FurniturePiece | None:
-    """``piece`` on ``wall`` at a random free place between heights z0 and z1, or None."""
+               rng: np.random.Generator, piece: FurniturePiece) -> tuple[FurniturePiece, np.ndarray] | None:
+    """``piece`` on ``wall`` at a random free place between heights z0 and z1, with the box it
+    took in ``space``; or None."""
     length = wall_length(wall, space.width, space.depth)
     if length < size[0] + 0.3 or z1 < z0:
         return None
     u = float(rng.uniform(size[0] / 2 + 0.15, length - size[0] / 2 - 0.15))
     placed = on_wall(piece, wall, u, float(rng.uniform(z0, z1)), gap, space.width, space.depth)
     box = box_of_piece(placed)
-    if not space.fits(box):
-        return None
-    space.take(box)
-    return placed
+    return (placed, box) if space.claim(box) else None
 
 
 def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, prefix: str,
@@ -325,7 +326,7 @@ def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, p
     wanted = int(rng.integers(max(2, int(perimeter / 3.0)), max(3, int(perimeter / 1.8)) + 1))
     hung = entries_for("wall_item")
     out, mirrors = [], 0
-    for attempt in range(6 * wanted):
+    for _ in range(6 * wanted):
         if len(out) >= wanted:
             break
         name = f"{prefix}wall_decor_{len(out) + 1}"
@@ -333,35 +334,35 @@ def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, p
         draw = rng.random()
         if draw < WALL_SHELF_SHARE:
             piece, with_books = wall_shelf(rng)
-            placed = _free_span(space, wall, 1.1, 1.6, piece.size, 0.0, rng, piece)
-            if placed is not None:
+            hung_shelf = _free_span(space, wall, 1.1, 1.6, piece.size, 0.0, rng, piece)
+            if hung_shelf is not None:
+                placed, box = hung_shelf
                 out.append((name, placed))
                 out += [(f"books_on_{name}_{k + 1}", b) for k, b in enumerate(placed.contents)]
-                if not with_books:
-                    box = box_of(placed.mesh)
+                if not with_books:  # the box is the board's alone
                     out += surface_props("wall_shelf", box[[0, 1, 3, 4]], box[2] + placed.top_m, wall, space, rng,
-                                         f"prop_on_{name}", space.boxes[-1])
+                                         f"prop_on_{name}", box)
             continue
         if hung and draw < WALL_SHELF_SHARE + 0.25:
             entry = hung[int(rng.integers(len(hung)))]
             piece = catalog_piece("wall_decor", entry, name, rng)
             z = entry.elevation_m
-            placed = _free_span(space, wall, z, z + 0.15, piece.size, 0.005, rng, piece)
+            spot = _free_span(space, wall, z, z + 0.15, piece.size, 0.005, rng, piece)
         elif mirrors < MAX_MIRRORS and draw < WALL_SHELF_SHARE + 0.25 + MIRROR_SHARE:
             w, h = float(rng.uniform(0.4, 0.9)), float(rng.uniform(0.6, 1.1))
             piece = mirror(rng, name, w, h)
             lo = float(rng.uniform(0.9, 1.2))
-            placed = _free_span(space, wall, lo, min(lo + 0.1, space.height - 0.15 - h), piece.size, 0.005, rng, piece)
-            mirrors += placed is not None
+            spot = _free_span(space, wall, lo, min(lo + 0.1, space.height - 0.15 - h), piece.size, 0.005, rng, piece)
+            mirrors += spot is not None
         else:
             w = float(np.clip(rng.lognormal(np.log(0.55), 0.4), 0.2, 1.4))
             h = float(np.clip(w * rng.choice([0.6, 0.75, 1.0, 1.33, 1.5]), 0.2, 1.1))
             piece = picture(rng, name, w, h)
             centre = float(rng.uniform(1.4, 1.75))
             lo = max(0.9, centre - h / 2)
-            placed = _free_span(space, wall, lo, min(lo + 0.1, space.height - 0.15 - h), piece.size, 0.005, rng, piece)
-        if placed is not None:
-            out.append((name, placed))
+            spot = _free_span(space, wall, lo, min(lo + 0.1, space.height - 0.15 - h), piece.size, 0.005, rng, piece)
+        if spot is not None:
+            out.append((name, spot[0]))
     return out
 
 
@@ -432,7 +433,8 @@ def rugs(space: Space, anchors: list[np.ndarray], rng: np.random.Generator, pref
         placed = moved(piece, int(rng.integers(4)), (centre[0], centre[1], 0.0))
         box = box_of(placed.mesh)
         inside = box[0] > 0.05 and box[1] > 0.05 and box[3] < space.width - 0.05 and box[4] < space.depth - 0.05
-        if not inside or any(_overlap(box, c, GAP_M) for c in space.clear + [b for _, r in out for b in [box_of(r.mesh)]]):
+        others = space.clear + [box_of(r.mesh) for _, r in out]  # rugs keep off doors and each other only
+        if not inside or any(_overlap(box, c, GAP_M) for c in others):
             continue
         out.append((name, placed))
     return out

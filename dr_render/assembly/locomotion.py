@@ -397,7 +397,7 @@ def place_clip(motion: Motion, n_frames: int, clearance: Callable[[np.ndarray], 
         if clearance(xy).min() >= ACT_CLEARANCE_M:
             placed = np.column_stack([xy, root[:, 2]])
             return Motion(turn @ rotations, placed, motion.fps, motion.sources)
-    raise ValueError("the captured performance does not fit into the room's free floor space")
+    raise NoRoomError("the captured performance does not fit into the room's free floor space")
 
 
 def floor_correction(lowest_sole_z: np.ndarray) -> np.ndarray:
@@ -409,3 +409,7 @@ def floor_correction(lowest_sole_z: np.ndarray) -> np.ndarray:
         return -np.full_like(lowest_sole_z, lowest_sole_z.min())
     idx = np.arange(len(lowest_sole_z))
     return np.interp(idx, idx[grounded], -lowest_sole_z[grounded])
+
+
+class NoRoomError(ValueError):
+    """The free floor has no room for a path or a performance: a draw to try again, not a bug."""

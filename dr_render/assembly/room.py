@@ -78,8 +78,9 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> tuple[dict[str, Mat
         textures["floor"] = floors[int(rng.integers(len(floors)))]
     draw = rng.random()
     for kind, share in WALL_TEXTURES:
-        if draw < share and textures_for(kind):
-            textures["wall_paint"] = textures_for(kind)[int(rng.integers(len(textures_for(kind))))]
+        choices = textures_for(kind)
+        if draw < share and choices:
+            textures["wall_paint"] = choices[int(rng.integers(len(choices)))]
             break
         draw -= share
     materials = {
@@ -342,10 +343,9 @@ def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.G
             pieces += [(f"books_on_{name}_{k + 1}", held) for k, held in enumerate(piece.contents)]
             if kind == "lamp":
                 lamps.append(_lamp_light(name, (centre[0] + room.x0, centre[1]), piece.size[2]))
-            if kind in SUPPORT_KINDS:
-                supports.append(Support(kind, name, box, piece.top_m if piece.top_m is not None else piece.size[2], turns))
-            if kind in SEAT_KINDS:
-                supports.append(Support(kind, name, box, piece.top_m if piece.top_m is not None else SEAT_HEIGHT_M, turns))
+            if kind in SUPPORT_KINDS + SEAT_KINDS:
+                default = SEAT_HEIGHT_M if kind in SEAT_KINDS else piece.size[2]
+                supports.append(Support(kind, name, box, piece.top_m if piece.top_m is not None else default, turns))
     return pieces, footprints, lamps, supports
 
 
