@@ -86,8 +86,8 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> tuple[dict[str, Mat
     materials = {
         "wall_paint": (Material("wall_paint", "wallpaper", wall, _scaled(wall, float(rng.uniform(0.75, 0.9))), 0.85,
                                 float(rng.uniform(0.05, 0.15))) if rng.random() < 0.3 else
-                       Material("wall_paint", "paint", wall, _scaled(wall, 0.9), 0.8, 0.5)),
-        "ceiling_paint": Material("ceiling_paint", "paint", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.9, 0.6),
+                       Material("wall_paint", "plaster", wall, _scaled(wall, 0.9), 0.8, 0.5)),
+        "ceiling_paint": Material("ceiling_paint", "plaster", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.9, 0.6),
         "skirting": Material("skirting", "paint", (0.8, 0.8, 0.78), (0.75, 0.75, 0.73), 0.4, 0.3),
         "window_frame": Material("window_frame", "paint", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.35, 0.3),
         "door_paint": Material("door_paint", "paint", door_color, _scaled(door_color, 0.92), 0.45, 0.4),

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MATERIAL_KINDS = ("paint", "wallpaper", "wood", "tile", "fabric", "metal", "plastic", "skin", "hair", "emissive", "plain",
+MATERIAL_KINDS = ("paint", "plaster", "wallpaper", "wood", "tile", "fabric", "metal", "plastic", "skin", "hair", "emissive", "plain",
                   "image", "vertex_color")
 
 

@@ -59,6 +59,35 @@ def _bands(nodes, links, coords, direction: str, scale: float, distortion: float
     return wave
 
 
+def _noise(nodes, links, coords, scale: float, detail: float):
+    noise = nodes.new("ShaderNodeTexNoise")
+    noise.inputs["Scale"].default_value = scale
+    noise.inputs["Detail"].default_value = detail
+    noise.inputs["Roughness"].default_value = 0.6
+    links.new(coords, noise.inputs["Vector"])
+    return noise.outputs["Factor"]
+
+
+GRAIN_SIZE_M, GRAIN_CONTRAST = 0.03, 0.25  # of plaster and paper: a few pixels across at the preview size
+
+
+def _grained(nodes, links, coords, colour):
+    """``colour`` times a fine grain (1 +- GRAIN_CONTRAST / 2): the roughcast of plaster or the
+    fibre of paper, which no real wall is without, and which gives stereo and flow a texture
+    to match on what would otherwise be a flat colour."""
+    grain = _noise(nodes, links, coords, 1.0 / GRAIN_SIZE_M, 6.0)
+    lo, hi = 1.0 - GRAIN_CONTRAST / 2, 1.0 + GRAIN_CONTRAST / 2
+    factor = _ramp(nodes, links, grain, (lo, lo, lo), (hi, hi, hi), 0.3, 0.7)
+    mix = nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.blend_type = "MULTIPLY"
+    mix.inputs["Factor"].default_value = 1.0
+    a, b = (x for x in mix.inputs if x.type == "RGBA")  # the sockets of the colour mode (names repeat per mode)
+    links.new(colour, a)
+    links.new(factor, b)
+    return next(x for x in mix.outputs if x.type == "RGBA")
+
+
 def _pattern(nodes, links, material: Material, coords):
     """(colour socket, height socket) of the material's pattern."""
     scale = 1.0 / material.pattern_scale_m
@@ -75,7 +104,8 @@ def _pattern(nodes, links, material: Material, coords):
         links.new(coords, flat.inputs[0])
         wave = _bands(nodes, links, flat.outputs["Vector"], "DIAGONAL", scale / 4.0, 0.3, 1.0)
         wave.wave_profile = "SIN"
-        return _ramp(nodes, links, wave.outputs["Factor"], low, high, 0.45, 0.55), wave.outputs["Factor"]
+        return _grained(nodes, links, coords, _ramp(nodes, links, wave.outputs["Factor"], low, high, 0.45, 0.55)), \
+            wave.outputs["Factor"]
     if kind == "tile":
         brick = nodes.new("ShaderNodeTexBrick")
         brick.offset = 0.0
@@ -88,6 +118,10 @@ def _pattern(nodes, links, material: Material, coords):
         brick.inputs["Mortar"].default_value = (*low, 1.0)
         links.new(coords, brick.inputs["Vector"])
         return brick.outputs["Color"], brick.outputs["Factor"]
+    if kind == "plaster":  # painted plaster: broad mottling of the paint over the grain of the plaster
+        mottle = _noise(nodes, links, coords, scale, 4.0)
+        colour = _ramp(nodes, links, mottle, low, high, 0.3, 0.7)
+        return _grained(nodes, links, coords, colour), mottle
     noise = nodes.new("ShaderNodeTexNoise")
     noise.inputs["Scale"].default_value = scale
     noise.inputs["Detail"].default_value = 8.0 if kind in ("fabric", "skin") else 4.0
@@ -154,7 +188,7 @@ def build_material(bpy, material: Material):
     color, height = _pattern(nodes, links, material, attr.outputs["Vector"])
     links.new(color, bsdf.inputs["Base Color"])
     bump = nodes.new("ShaderNodeBump")
-    bump.inputs["Strength"].default_value = 0.15 if material.kind in ("paint", "metal", "plastic") else 0.3
+    bump.inputs["Strength"].default_value = 0.15 if material.kind in ("paint", "plaster", "metal", "plastic") else 0.3
     bump.inputs["Distance"].default_value = 0.002
     links.new(height, bump.inputs["Height"])
     links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
