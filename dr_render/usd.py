@@ -69,6 +69,9 @@ def _material(stage, path: str, material: Material, texture_dir: Path, out_dir: 
     shader.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(float(material.metallic))
     diffuse = shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f)
     diffuse.Set(Gf.Vec3f(*material.base_color))
+    if material.kind == "glass":
+        shader.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(float(1.0 - material.transmission))
+        shader.CreateInput("ior", Sdf.ValueTypeNames.Float).Set(1.45)
     if material.kind == "emissive":
         shader.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*material.base_color))
     if material.texture is not None:

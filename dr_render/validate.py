@@ -87,14 +87,17 @@ def _textured(rgb01: np.ndarray) -> np.ndarray:
     return np.hypot(cv2.Sobel(gray, cv2.CV_32F, 1, 0), cv2.Sobel(gray, cv2.CV_32F, 0, 1)) > 0.1
 
 
-# Surfaces whose colour is a reflection of elsewhere: their ground truth is their own (the first
-# surface a ray meets), but the image there does not move with them, so photometric checks leave them out.
+# Surfaces whose colour is a reflection of elsewhere or what lies behind them (view_dependent, glass): their
+# ground truth is their own (the first surface a ray meets), but the image there does not move with
+# them, so photometric checks leave them out. Instances say so ("view_dependent"); sequences written
+# before that flag name their view_dependent by category.
 VIEW_DEPENDENT_CATEGORIES = ("mirror",)
 
 
 def _view_dependent_ids(seq: Sequence) -> list[int]:
-    """Instance ids of mirrors (VIEW_DEPENDENT_CATEGORIES)."""
-    return [row["id"] for row in seq.metadata["instances"] if row["category"] in VIEW_DEPENDENT_CATEGORIES]
+    """Instance ids of view_dependent and of objects with glass."""
+    return [row["id"] for row in seq.metadata["instances"]
+            if row.get("view_dependent") or row["category"] in VIEW_DEPENDENT_CATEGORIES]
 
 
 def _foreground_ids(seq: Sequence) -> list[int]:
@@ -205,7 +208,7 @@ def check_actor_flow(seq: Sequence) -> list[CheckResult]:
 
 
 def check_stereo(seq: Sequence) -> list[CheckResult]:
-    out, mirrors = [], _view_dependent_ids(seq)
+    out, view_dependent = [], _view_dependent_ids(seq)
     for view, other in (("left", "right"), ("right", "left")):
         rel_errs, agree, photo = [], [], []
         for frame in range(seq.n_frames):
@@ -223,8 +226,8 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
             rgb = _rgb01(seq, view, frame)
             diff = np.abs(warp(_rgb01(seq, other, frame), flow) - rgb).mean(axis=-1)
             ids_there = warp(seq.load(other, "instance", frame).astype(np.float32), flow, cv2.INTER_NEAREST)
-            mirrored = np.isin(seq.load(view, "instance", frame), mirrors) | np.isin(ids_there, mirrors)
-            photo.append(diff[visible & _textured(rgb) & ~mirrored])
+            seen_elsewhere = np.isin(seq.load(view, "instance", frame), view_dependent) | np.isin(ids_there, view_dependent)
+            photo.append(diff[visible & _textured(rgb) & ~seen_elsewhere])
         rel = np.concatenate(rel_errs)
         share = sum(a for a, _ in agree) / max(sum(b for _, b in agree), 1)
         out.append(_result(seq, f"stereo_{view}", "max disparity vs fx*b/z rel error", rel.max() if len(rel) else 0.0,
@@ -368,7 +371,7 @@ def check_sgbm(seq: Sequence) -> list[CheckResult]:
     """OpenCV's semi-global matcher on the RGB pair agrees with the left disparity on textured
     pixels: an estimate that shares nothing with our geometry, to catch scale, sign or
     baseline mistakes that every other check could share."""
-    within, total, mirrors = 0, 0, _view_dependent_ids(seq)
+    within, total, view_dependent = 0, 0, _view_dependent_ids(seq)
     for frame in range(seq.n_frames):
         left = cv2.cvtColor(seq.load("left", "rgb_png", frame), cv2.COLOR_RGB2GRAY)
         right = cv2.cvtColor(seq.load("right", "rgb_png", frame), cv2.COLOR_RGB2GRAY)
@@ -382,8 +385,8 @@ def check_sgbm(seq: Sequence) -> list[CheckResult]:
         textured = cv2.Laplacian(left.astype(np.float32), cv2.CV_32F, ksize=3)
         textured = cv2.GaussianBlur(np.abs(textured), (5, 5), 0) > 4.0
         keep = (estimate > 0) & textured & (truth > 0) & ~depth_edges(seq.load("left", "depth", frame), radius_px=2)
-        keep &= ~cv2.dilate(np.isin(seq.load("left", "instance", frame), mirrors).astype(np.uint8),
-                            np.ones((5, 5), np.uint8)).astype(bool)  # mirrors match the reflected scene
+        keep &= ~cv2.dilate(np.isin(seq.load("left", "instance", frame), view_dependent).astype(np.uint8),
+                            np.ones((5, 5), np.uint8)).astype(bool)  # mirrors and glass match what they show
         keep[:, :n_disp] = False  # no match possible left of numDisparities
         within += int((np.abs(estimate - truth) <= 1.0)[keep].sum())
         total += int(keep.sum())

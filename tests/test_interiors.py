@@ -26,7 +26,7 @@ def _cut(a: np.ndarray, b: np.ndarray) -> bool:
 
 def _support_name(obj_name: str) -> str | None:
     """``prop_on_<support>_<k>`` (or books_on_, cushion_on_) -> ``<support>``."""
-    for prefix in ("prop_on_", "books_on_", "cushion_on_"):
+    for prefix in ("prop_on_", "books_on_", "cushion_on_", "throw_on_"):
         if obj_name.startswith(prefix):
             return obj_name[len(prefix):].rsplit("_", 1)[0]
     return None
@@ -202,5 +202,38 @@ def test_a_mirror_carries_its_own_ground_truth_and_shows_the_reflection(tmp_path
     red = rgb[centre].reshape(-1, 3).mean(axis=0)
     assert red[0] > 2 * red[1], f"the mirror does not reflect the ball: {red}"
     assert all(r.passed for r in validate.check_stereo(seq)), validate.format_table(validate.check_stereo(seq))
-    monkeypatch.setattr(validate, "VIEW_DEPENDENT_CATEGORIES", ())  # judged as a matte surface, the reflection fails
+    monkeypatch.setattr(validate, "_view_dependent_ids", lambda _: [])  # judged as a matte surface, the reflection fails
     assert not all(r.passed for r in validate.check_stereo(seq) if r.metric.startswith("photometric"))
+
+
+@pytest.mark.render
+def test_glass_carries_its_own_ground_truth_and_shows_what_lies_behind(tmp_path):
+    """A pane of catalogue-style glass 2 m in front of the camera, a red ball behind it: the
+    pixels show red through the glass while depth and ids are the pane's own (first surface),
+    and the instance table marks the pane view-dependent so that photometry leaves it out."""
+    from helpers import RED, TINY, fixed_camera, wall_scene
+
+    from dr_render import validate
+    from dr_render.assembly import meshes
+    from dr_render.assembly.types import Light, Material, StaticObject
+    from dr_render.cameras import Intrinsics
+    from dr_render.pipeline import SequencePlan, render_sequence
+    from dr_render.sequence import Sequence
+
+    pane = meshes.box([-0.8, 2.0, -0.6], [0.8, 2.01, 0.6])
+    glass = Material("clear", "glass", (0.95, 0.95, 0.95), (0.95, 0.95, 0.95), 0.02, transmission=0.9)
+    ball = meshes.uv_sphere([0.0, 2.5, 0.0], [0.35] * 3, n_rings=24, n_sides=32)
+    base = wall_scene(3.0, n_frames=2)
+    objects = base.objects + (StaticObject("pane", "table", 2, pane, ("clear",)), StaticObject("ball", "prop", 3, ball, ("red",)))
+    lamp = Light("key", "POINT", (0.5, 0.5, 1.0), 0.1, 200.0)
+    scene = replace(base, objects=objects, lights=(lamp,), materials={**base.materials, "red": RED, "clear": glass})
+    assert [r["view_dependent"] for r in scene.instance_table() if r["id"] in (2, 3)] == [True, False]
+    render_sequence(SequencePlan(scene, fixed_camera(Intrinsics.from_hfov(64, 48, 90.0), 2), {}), replace(TINY, n_frames=2),
+                    tmp_path / "seq", progress=False)
+    seq = Sequence(tmp_path / "seq")
+    ids, depth, rgb = seq.load("left", "instance", 0), seq.load("left", "depth", 0), seq.load("left", "rgb_exr", 0)
+    centre = (slice(22, 26), slice(30, 34))
+    assert (ids[centre] == 2).all() and np.allclose(depth[centre], 2.0, atol=1e-3), depth[centre]
+    red = rgb[centre].reshape(-1, 3).mean(axis=0)
+    assert red[0] > 2 * red[1], f"the ball does not show through the glass: {red}"
+    assert 2 in validate._view_dependent_ids(seq)

@@ -267,7 +267,7 @@ def surface_props(support: str, top: np.ndarray, top_z: float, turns: int, space
     if not entries:
         return []
     area = (top[2] - top[0]) * (top[3] - top[1])
-    wanted = int(rng.integers(2, 4 + min(4, int(area / 0.2))))
+    wanted = int(rng.integers(3, 5 + min(6, int(area / 0.15))))
 
     def pose(piece: FurniturePiece) -> FurniturePiece | None:
         w, d = piece.size[:2] if turns % 2 == 0 else piece.size[1::-1]
@@ -305,6 +305,34 @@ def cushions(seat: str, footprint: np.ndarray, seat_z: float, turns: int, space:
     return out
 
 
+def throw(bed_mesh: Mesh, footprint: np.ndarray, top_z: float, turns: int, space: Space, rng: np.random.Generator,
+          name: str, bed_box: np.ndarray) -> list[tuple[str, FurniturePiece]]:
+    """A folded throw across the foot of a bed (most beds), on the highest point of the bed
+    beneath it (mattress, duvet) where that is no more than 10 cm above the bed's sleeping
+    surface ``top_z`` (a footboard in the way: no throw)."""
+    if rng.random() < 0.3:
+        return []
+    w, d = (footprint[2] - footprint[0], footprint[3] - footprint[1])[:: 1 if turns % 2 == 0 else -1]
+    tw, td, tt = w - float(rng.uniform(0.1, 0.3)), float(rng.uniform(0.3, 0.55)), float(rng.uniform(0.02, 0.045))
+    if tw < 0.5:
+        return []
+    y = d / 2 - float(rng.uniform(0.08, 0.2)) - td / 2  # along the bed, towards its foot (front, +y)
+    slab = meshes.uv_sphere([0.0, y, tt / 2], [tw / 2, td / 2, tt / 2], n_rings=6, n_sides=24)
+    flat = np.clip(slab.vertices, [-tw / 2 + 0.02, y - td / 2 + 0.02, 0.0], [tw / 2 - 0.02, y + td / 2 - 0.02, tt])
+    slab = replace(slab, vertices=flat)  # a soft-edged, flat-topped fold
+    centre = ((footprint[0] + footprint[2]) / 2, (footprint[1] + footprint[3]) / 2)
+    region = box_of(moved(FurniturePiece("throw", (tw, td, tt), slab, ()), turns, (*centre, 0.0)).mesh)
+    points = meshes.surface_points(bed_mesh, 0.02)
+    inside = np.all((points[:, :2] >= region[:2]) & (points[:, :2] <= region[3:5]), axis=1)
+    if not inside.any() or points[inside, 2].max() > top_z + 0.1:
+        return []
+    colour, second = _textile_colour(rng), _textile_colour(rng)
+    material = Material(name, "fabric", colour, second, 0.95, float(rng.uniform(0.01, 0.04)))
+    piece = FurniturePiece("throw", (tw, td, tt), slab, (material.name,), (material,))
+    placed = moved(piece, turns, (*centre, float(points[inside, 2].max()) + 0.002))
+    return [(name, placed)] if space.claim(box_of(placed.mesh), avoid_openings=False, resting_on=bed_box) else []
+
+
 def _free_span(space: Space, wall: int, z0: float, z1: float, size: tuple[float, float, float], gap: float,
                rng: np.random.Generator, piece: FurniturePiece) -> tuple[FurniturePiece, np.ndarray] | None:
     """``piece`` on ``wall`` at a random free place between heights z0 and z1, with the box it
@@ -321,12 +349,12 @@ def _free_span(space: Space, wall: int, z0: float, z1: float, size: tuple[float,
 def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, prefix: str,
                ) -> list[tuple[str, FurniturePiece]]:
     """Framed pictures (most) and catalogue wall pieces (clocks, a dart board, a flat TV, wall
-    lights, coat hooks) on free wall, about one per 2.3 m of wall."""
+    lights, coat hooks) on free wall, about one per 1.5 m of wall."""
     perimeter = sum(wall_length(w, space.width, space.depth) for w in walls)
-    wanted = int(rng.integers(max(2, int(perimeter / 3.0)), max(3, int(perimeter / 1.8)) + 1))
+    wanted = int(rng.integers(max(3, int(perimeter / 2.0)), max(4, int(perimeter / 1.2)) + 1))
     hung = entries_for("wall_item")
     out, mirrors = [], 0
-    for _ in range(6 * wanted):
+    for _ in range(8 * wanted):
         if len(out) >= wanted:
             break
         name = f"{prefix}wall_decor_{len(out) + 1}"
@@ -387,10 +415,10 @@ def ceiling_fixtures(space: Space, lights_xy: list[tuple[float, float, float]], 
 def floor_clutter(space: Space, walls: tuple[int, ...], rng: np.random.Generator, prefix: str,
                   accept) -> list[tuple[str, FurniturePiece]]:
     """Small things on the floor along the walls (bags, shoes, boxes, baskets, toys, bins), about
-    one per 5 m^2; ``accept(footprint)`` says whether the floor can spare the footprint (actors
+    one per 3 m^2; ``accept(footprint)`` says whether the floor can spare the footprint (actors
     need their walking space)."""
     entries = [e for e in entries_for("clutter") if max(e.size_m[:2]) < 1.1]
-    wanted = int(rng.integers(2, 3 + int(space.width * space.depth / 5)))
+    wanted = int(rng.integers(2, 3 + int(space.width * space.depth / 3)))
 
     def pose(piece: FurniturePiece) -> FurniturePiece | None:
         wall = int(walls[int(rng.integers(len(walls)))])

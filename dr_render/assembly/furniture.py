@@ -164,7 +164,7 @@ def _bed(rng) -> FurniturePiece:
         meshes.box([-w / 2 + 0.1, -d / 2 + 0.1, 0.52], [-0.05, -d / 2 + 0.5, 0.64], 1),  # pillows
         meshes.box([0.05, -d / 2 + 0.1, 0.52], [w / 2 - 0.1, -d / 2 + 0.5, 0.64], 1),
     ]
-    return FurniturePiece("bed", (w, d, 1.0), meshes.merge(parts), ("wood", "bedding"))
+    return FurniturePiece("bed", (w, d, 1.0), meshes.merge(parts), ("wood", "bedding"), top_m=0.52)
 
 
 BUILDERS = {
@@ -181,7 +181,9 @@ def _catalog_material(name: str, entry: CatalogEntry, mat, rng: np.random.Genera
         ref = TextureRef(entry.library, mat.texture)
         return Material(name, "image", mat.diffuse, mat.diffuse, roughness, texture=ref)
     color = tuple(float(c) for c in np.clip(np.asarray(mat.diffuse) * rng.uniform(0.85, 1.15), 0.0, 1.0))
-    return Material(name, "plain", color, color, roughness if mat.opacity >= 1.0 else 0.05)
+    if mat.opacity < 1.0:  # the model's glass: table tops, cabinet doors, vases, bottles
+        return Material(name, "glass", color, color, 0.02, transmission=float(np.clip(1.0 - mat.opacity, 0.05, 1.0)))
+    return Material(name, "plain", color, color, roughness)
 
 
 def catalog_piece(kind: str, entry: CatalogEntry, name: str, rng: np.random.Generator) -> FurniturePiece:
@@ -194,10 +196,62 @@ def catalog_piece(kind: str, entry: CatalogEntry, name: str, rng: np.random.Gene
                           entry.drop_on_top_m if entry.drop_on_top_m is not None else entry.size_m[2])
 
 
+BOARD_MIN_SHARE = 0.3  # of a shelf's footprint: a level of up-facing surface at least this large is a board
+BOOK_CLEARANCE_M = 0.003  # between a book and the shelf around it
+
+
+def boards(mesh: Mesh, size: tuple[float, float, float]) -> list[tuple[float, float, float, float, float]]:
+    """(z, x0, x1, y0, y1) of each board of a shelf model (local frame), bottom up: the levels,
+    1 cm apart or more, of its up-facing triangles that cover enough of its footprint, below
+    its top."""
+    tri = mesh.vertices[mesh.faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = np.linalg.norm(normal, axis=1) / 2
+    up = (normal[:, 2] > 0.95 * 2 * area) & (np.ptp(tri[:, :, 2], axis=1) < 1e-3)
+    z = tri[:, :, 2].mean(axis=1)
+    levels = np.round(z[up] / 0.01)
+    out: list[tuple[float, float, float, float, float]] = []
+    for level in np.unique(levels):
+        pick = np.flatnonzero(up)[levels == level]
+        if area[pick].sum() < BOARD_MIN_SHARE * size[0] * size[1] or z[pick].max() > size[2] - 0.05:
+            continue
+        xy = tri[pick][:, :, :2].reshape(-1, 2)
+        board = (float(z[pick].max()), *map(float, (xy[:, 0].min(), xy[:, 0].max(), xy[:, 1].min(), xy[:, 1].max())))
+        if out and board[0] - out[-1][0] < 0.04:  # the same board modelled in layers: its top, the union
+            last = out.pop()
+            board = (board[0], min(board[1], last[1]), max(board[2], last[2]), min(board[3], last[3]), max(board[4], last[4]))
+        out.append(board)
+    return out
+
+
+def filled_shelf(piece: FurniturePiece, rng: np.random.Generator) -> FurniturePiece:
+    """A catalogue shelf with rows of books on most of its boards (the catalogue's bookcases
+    stand empty), each book kept where it is clear of the model's own surface (uprights,
+    dividers, the board above, books the model already has)."""
+    levels = boards(piece.mesh, piece.size)
+    surface = meshes.surface_points(piece.mesh, 0.01)
+    rows = []
+    for k, (z, x0, x1, y0, y1) in enumerate(levels):
+        above = levels[k + 1][0] if k + 1 < len(levels) else piece.size[2]
+        if rng.random() < 0.2 or above - z < 0.12 or y1 - y0 < 0.12:
+            continue
+        row = book_row(rng, (x0 + 0.01, x1 - 0.01), y0 + 0.005, z + 0.001, min(0.32, above - z - 0.03), y1 - y0 - 0.02)
+        rows.append([b for b in row if not _touches(b, surface)])
+    return replace(piece, contents=books(rows))
+
+
+def _touches(mesh: Mesh, points: np.ndarray) -> bool:
+    lo, hi = mesh.vertices.min(axis=0) - BOOK_CLEARANCE_M, mesh.vertices.max(axis=0) + BOOK_CLEARANCE_M
+    lo[2] += 2 * BOOK_CLEARANCE_M  # it stands on its board
+    return bool(np.all((points > lo) & (points < hi), axis=1).any())
+
+
 def build_piece(kind: str, rng: np.random.Generator, name: str) -> FurniturePiece | None:
-    """A catalogue model of ``kind`` drawn by ``rng`` where the catalogue has one, else a
-    generated piece; None for kinds only the catalogue provides when it is not installed."""
+    """A catalogue model of ``kind`` drawn by ``rng`` where the catalogue has one (shelves filled
+    with books), else a generated piece; None for kinds only the catalogue provides when it is
+    not installed."""
     entries = entries_for(kind)
     if entries and not (kind == "shelf" and rng.random() < GENERATED_SHELF_SHARE):
-        return catalog_piece(kind, entries[int(rng.integers(len(entries)))], name, rng)
+        piece = catalog_piece(kind, entries[int(rng.integers(len(entries)))], name, rng)
+        return filled_shelf(piece, rng) if kind == "shelf" else piece
     return BUILDERS[kind](rng) if kind in BUILDERS else None

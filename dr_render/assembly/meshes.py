@@ -93,3 +93,20 @@ def merge(meshes: list[Mesh]) -> Mesh:
         np.concatenate([m.face_material for m in meshes]),
         smooth=all(m.smooth for m in meshes),
     )
+
+
+def surface_points(mesh: Mesh, spacing: float) -> np.ndarray:
+    """Points over every triangle of ``mesh`` on a barycentric lattice about ``spacing`` apart
+    (its vertices among them), deterministic: what stands in for the surface when testing
+    whether a box is free of it."""
+    tri = mesh.vertices[mesh.faces]
+    longest = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
+    steps = np.clip(np.ceil(longest / spacing).astype(int), 1, 200)
+    out = [mesh.vertices]
+    for n in np.unique(steps):
+        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+        keep = i + j <= n
+        a, b = i[keep] / n, j[keep] / n
+        weights = np.stack([1 - a - b, a, b], axis=1)  # (k, 3)
+        out.append(np.einsum("kc,tcd->tkd", weights, tri[steps == n]).reshape(-1, 3))
+    return np.concatenate(out)

@@ -107,11 +107,13 @@ def window_frame(o: Opening, width: float, depth: float, thickness: float) -> Me
 
 
 def door(o: Opening, width: float, depth: float) -> Mesh:
-    """Casing (material 0), leaf (material 0) and a handle (material 1)."""
+    """Casing (material 0), a leaf with two raised panels (material 0) and a handle (material 1)."""
     f = 0.07
     casing = [((o.u0 - f, o.u0), (o.z0, o.z1 + f)), ((o.u1, o.u1 + f), (o.z0, o.z1 + f)), ((o.u0, o.u1), (o.z1, o.z1 + f))]
     parts = [wall_box(o.wall, u, (0.0, 0.025), z, width, depth) for u, z in casing]
     parts.append(wall_box(o.wall, (o.u0, o.u1), (0.0, 0.02), (o.z0, o.z1), width, depth))
+    for z in ((o.z0 + 0.15, o.z0 + 0.88), (o.z0 + 1.1, o.z1 - 0.15)):  # clear of the handle's height
+        parts.append(wall_box(o.wall, (o.u0 + 0.12, o.u1 - 0.12), (0.02, 0.028), z, width, depth))
     hu = o.u1 - 0.08
     parts.append(wall_box(o.wall, (hu - 0.06, hu + 0.02), (0.02, 0.07), (0.98, 1.02), width, depth, material=1))
     return meshes.merge(parts)

@@ -16,7 +16,8 @@ import numpy as np
 from ..spec import SceneSpec
 from . import meshes
 from .catalog import TextureEntry, entries_for, textures_for
-from .decor import Space, box_of, ceiling_fixtures, curtains, cushions, floor_clutter, rugs, surface_props, wall_decor
+from .decor import (Space, box_of, ceiling_fixtures, curtains, cushions, floor_clutter, rugs, surface_props, throw,
+                    wall_decor)
 from .furniture import BOOK_ROLES, WALL_KINDS, FurniturePiece, build_piece, moved
 from .openings import MARGIN_M, Opening, door, keep_clear, sample_openings, skirting, wall_with_windows, window_frame
 from .types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject, TextureRef
@@ -90,7 +91,8 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> tuple[dict[str, Mat
         "ceiling_paint": Material("ceiling_paint", "plaster", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.9, 0.6),
         "skirting": Material("skirting", "paint", (0.8, 0.8, 0.78), (0.75, 0.75, 0.73), 0.4, 0.3),
         "window_frame": Material("window_frame", "paint", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.35, 0.3),
-        "door_paint": Material("door_paint", "paint", door_color, _scaled(door_color, 0.92), 0.45, 0.4),
+        "door_paint": Material("door_paint", "wood" if max(door_color) < 0.5 else "paint", door_color,
+                               _scaled(door_color, 0.8 if max(door_color) < 0.5 else 0.92), 0.45, 0.4),
         "floor": Material("floor", floor_kind, floor_base, _scaled(floor_base, 0.6 if floor_kind != "tile" else 0.4),
                           0.35 if floor_kind != "fabric" else 0.9, float(floor_scale)),
         "wood": Material("wood", "wood", wood, _scaled(wood, 0.6), 0.45, float(rng.uniform(0.05, 0.12))),
@@ -303,6 +305,7 @@ class Support:
 
 SUPPORT_KINDS = ("table", "desk", "cabinet", "nightstand", "kitchen_unit", "filing_cabinet")
 SEAT_KINDS = ("sofa", "armchair")  # their seats take cushions
+BED_KINDS = ("bed",)  # a throw across the foot
 SEAT_HEIGHT_M = 0.52  # of the generated sofa, whose catalogue twin would say
 
 
@@ -343,7 +346,7 @@ def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.G
             pieces += [(f"books_on_{name}_{k + 1}", held) for k, held in enumerate(piece.contents)]
             if kind == "lamp":
                 lamps.append(_lamp_light(name, (centre[0] + room.x0, centre[1]), piece.size[2]))
-            if kind in SUPPORT_KINDS + SEAT_KINDS:
+            if kind in SUPPORT_KINDS + SEAT_KINDS + BED_KINDS:
                 default = SEAT_HEIGHT_M if kind in SEAT_KINDS else piece.size[2]
                 supports.append(Support(kind, name, box, piece.top_m if piece.top_m is not None else default, turns))
     return pieces, footprints, lamps, supports
@@ -365,6 +368,10 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
         space.take(box)
     items = hangings + pieces
     for s in supports:
+        if s.kind in BED_KINDS:
+            bed = next(p for n, p in pieces if n == s.name)
+            items += throw(bed.mesh, s.top, s.height, s.turns, space, rng, f"throw_on_{s.name}_1", boxes[s.name])
+            continue
         if s.kind in SEAT_KINDS:
             items += cushions(s.kind, s.top, s.height, s.turns, space, rng, f"cushion_on_{s.name}", boxes[s.name])
             continue

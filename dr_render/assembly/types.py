@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MATERIAL_KINDS = ("paint", "plaster", "wallpaper", "wood", "tile", "fabric", "metal", "plastic", "skin", "hair", "emissive", "plain",
+MATERIAL_KINDS = ("paint", "plaster", "glass", "wallpaper", "wood", "tile", "fabric", "metal", "plastic", "skin", "hair", "emissive", "plain",
                   "image", "vertex_color")
 
 
@@ -29,7 +29,8 @@ class Material:
     photometrically. ``plain`` is one flat colour and ``image`` an image texture mapped
     through the mesh's UVs (both for catalogue models, which come with their own);
     ``vertex_color`` shows the mesh's per-vertex colours as emission (scans, whose colours
-    already hold their lighting)."""
+    already hold their lighting); ``glass`` is a smooth, coloured dielectric that lets
+    ``transmission`` of the light through (table tops, cabinet doors, vases)."""
 
     name: str
     kind: str
@@ -40,6 +41,7 @@ class Material:
     metallic: float = 0.0
     emission_strength: float = 0.0
     texture: TextureRef | None = None  # kind "image": the colour comes from it, through the mesh's UVs
+    transmission: float = 0.0  # kind "glass": the share of light it lets through
 
     def __post_init__(self) -> None:
         if (self.kind == "image") != (self.texture is not None):
@@ -51,6 +53,14 @@ class Material:
                 raise ValueError(f"material {self.name!r}: colour components must be in [0, 1]")
         if self.pattern_scale_m <= 0:
             raise ValueError(f"material {self.name!r}: pattern_scale_m must be positive")
+        if not 0.0 <= self.transmission <= 1.0 or (self.transmission > 0) != (self.kind == "glass"):
+            raise ValueError(f"material {self.name!r}: transmission must be in (0, 1] for kind 'glass' and 0 otherwise")
+
+    @property
+    def view_dependent(self) -> bool:
+        """Whether what it shows is mostly light from elsewhere (glass, a mirror): its ground truth
+        is its own surface's, but its image does not move with it."""
+        return self.kind == "glass" or (self.metallic >= 1.0 and self.roughness <= 0.02)
 
 
 @dataclass(frozen=True, eq=False)
@@ -247,6 +257,8 @@ class AssembledScene:
 
     def instance_table(self) -> list[dict]:
         """One row per instance id: name, category and whether it is a foreground actor."""
-        rows = [{"id": o.instance_id, "name": o.name, "category": o.category, "foreground": False} for o in self.objects]
+        rows = [{"id": o.instance_id, "name": o.name, "category": o.category, "foreground": False,
+                 "view_dependent": any(self.materials[m].view_dependent for m in o.materials if m in self.materials)}
+                for o in self.objects]
         rows += [{"id": a.instance_id, "name": a.name, "category": a.category, "foreground": True} for a in self.actors]
         return sorted(rows, key=lambda r: r["id"])

@@ -166,8 +166,11 @@ def build_material(bpy, material: Material):
         bsdf.inputs["Subsurface Weight"].default_value = 0.25
         bsdf.inputs["Subsurface Radius"].default_value = (0.012, 0.005, 0.003)
         bsdf.inputs["Subsurface Scale"].default_value = 0.3
-    if material.kind == "plain":
+    if material.kind in ("plain", "glass"):
         bsdf.inputs["Base Color"].default_value = (*material.base_color, 1.0)
+        if material.kind == "glass":  # ground truth stays the glass's own: data passes come from the first hit
+            bsdf.inputs["Transmission Weight"].default_value = material.transmission
+            bsdf.inputs["IOR"].default_value = 1.45
         return mat
     if material.kind == "vertex_color":
         attr = nodes.new("ShaderNodeAttribute")
