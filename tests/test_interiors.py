@@ -92,11 +92,39 @@ def test_rooms_hold_decor_and_clutter_of_many_kinds(scenes):
     for scene in scenes:
         kinds = {o.category for o in scene.objects}
         assert "prop" in kinds and kinds & {"picture", "wall_decor", "wall_shelf"}, f"{scene.name}: {sorted(kinds)}"
-    for kind in ("picture", "light_fixture", "curtain", "clutter", "books", "cushion"):
-        assert np.mean([any(o.category == kind for o in s.objects) for s in scenes]) >= 0.5, kind
-    assert np.median(counts) >= 45, counts
+    for kinds in ({"picture"}, {"light_fixture"}, {"curtain"}, {"clutter"}, {"books"}, {"cushion", "throw"}):
+        assert np.mean([any(o.category in kinds for o in s.objects) for s in scenes]) >= 0.5, kinds
+    assert np.median(counts) >= 70, counts
     licences = {a.licence for s in scenes for a in s.assets}
     assert all(licences), "every asset names its licence"
+
+
+def test_catalogue_bookcases_hold_books_clear_of_their_uprights_and_on_their_boards():
+    """Every catalogue shelf, filled: each book is clear of the model's surface (its triangles,
+    densely sampled) and stands on an up-facing triangle of the model just beneath it."""
+    from dr_render.assembly.catalog import entries_for
+    from dr_render.assembly.furniture import catalog_piece, filled_shelf
+
+    rng, filled = np.random.default_rng(3), 0
+    for k, entry in enumerate(entries_for("shelf")):
+        piece = filled_shelf(catalog_piece("shelf", entry, f"shelf_{k}", rng), rng)
+        tri = piece.mesh.vertices[piece.mesh.faces]
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        up = tri[normal[:, 2] > 0.95 * np.linalg.norm(normal, axis=1)]
+        up_z, up_lo, up_hi = up[:, :, 2].mean(axis=1), up.min(axis=1)[:, :2], up.max(axis=1)[:, :2]
+        weights = np.random.default_rng(0).dirichlet(np.ones(3), 40)  # random points on every triangle
+        points = np.concatenate([np.einsum("kc,tcd->tkd", weights, tri).reshape(-1, 3), piece.mesh.vertices])
+        for row in piece.contents:
+            for b in range(len(row.mesh.faces) // 12):  # the row's books, 8 vertices each
+                v = row.mesh.vertices[8 * b:8 * b + 8]
+                lo, hi = v.min(axis=0) + [0.0, 0.0, 0.004], v.max(axis=0)
+                inside = np.all((points > lo) & (points < hi), axis=1)
+                assert not inside.any(), f"{entry.name}: a book cuts the model at {points[inside][0]}"
+                centre = (lo[:2] + hi[:2]) / 2
+                below = (np.abs(up_z - lo[2] + 0.004) < 0.005) & np.all((up_lo <= centre) & (centre <= up_hi), axis=1)
+                assert below.any(), f"{entry.name}: a book at {centre} stands on nothing"
+            filled += 1
+    assert filled >= len(entries_for("shelf")), "most catalogue shelves get rows of books"
 
 
 def test_floors_and_walls_show_catalogue_textures_at_their_true_size(scenes):
@@ -105,7 +133,7 @@ def test_floors_and_walls_show_catalogue_textures_at_their_true_size(scenes):
     if not load_textures():
         pytest.fail("no Sweet Home 3D textures: install.sh installs Debian's sweethome3d")
     by_name = {(t.category, t.name): t for t in load_textures()}
-    category = {"floor": "Floor", "wall_paint": "Wall"}
+    category = {"floor": "Floor", "wall_paint": "Wall", "feature_wall": "Wall"}
     textured = [s for s in scenes if s.params["room"]["textures"]]
     assert len(textured) >= len(scenes) // 3, "most wood and tile floors are textured"
     for scene in textured:

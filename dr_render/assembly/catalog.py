@@ -144,7 +144,8 @@ def load_textures(jar: str = TEXTURE_JAR) -> tuple[TextureEntry, ...]:
 
 # Which textures dress which surface: (catalogue category, name pattern).
 TEXTURE_PATTERNS = {"wood": ("Floor", r"wooden floor"), "tile": ("Floor", r"tiles$"),
-                    "plaster": ("Wall", r"roughcast"), "brick": ("Wall", r"small (white|red) bricks")}
+                    "plaster": ("Wall", r"roughcast"), "brick": ("Wall", r"small (white|red) bricks"),
+                    "feature": ("Wall", r"^(stone|marble|roughcast|small (white|red) bricks)$")}
 
 
 def textures_for(kind: str) -> tuple[TextureEntry, ...]:

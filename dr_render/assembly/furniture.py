@@ -200,50 +200,81 @@ BOARD_MIN_SHARE = 0.3  # of a shelf's footprint: a level of up-facing surface at
 BOOK_CLEARANCE_M = 0.003  # between a book and the shelf around it
 
 
-def boards(mesh: Mesh, size: tuple[float, float, float]) -> list[tuple[float, float, float, float, float]]:
-    """(z, x0, x1, y0, y1) of each board of a shelf model (local frame), bottom up: the levels,
-    1 cm apart or more, of its up-facing triangles that cover enough of its footprint, below
-    its top."""
+@dataclass(frozen=True)
+class Board:
+    """One board of a shelf model (local frame): the height of its top, the spans along x that
+    it covers (compartments between dividers, or boards with open gaps between them) and its
+    extent in depth."""
+
+    z: float
+    spans: tuple[tuple[float, float], ...]
+    y0: float
+    y1: float
+
+
+def _spans(intervals: np.ndarray) -> tuple[tuple[float, float], ...]:
+    """The union of intervals (n, 2), as sorted disjoint spans."""
+    out: list[list[float]] = []
+    for a, b in intervals[np.argsort(intervals[:, 0])]:
+        if out and a <= out[-1][1] + 1e-3:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([float(a), float(b)])
+    return tuple((a, b) for a, b in out)
+
+
+def boards(mesh: Mesh, size: tuple[float, float, float]) -> list[Board]:
+    """The boards of a shelf model, bottom up: the levels (1 cm bins) of its up-facing triangles
+    that cover enough of its footprint, below its top; a board modelled in layers (a lip, a
+    rim, less than 4 cm apart) counts once, as its largest layer."""
     tri = mesh.vertices[mesh.faces]
     normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     area = np.linalg.norm(normal, axis=1) / 2
     up = (normal[:, 2] > 0.95 * 2 * area) & (np.ptp(tri[:, :, 2], axis=1) < 1e-3)
     z = tri[:, :, 2].mean(axis=1)
     levels = np.round(z[up] / 0.01)
-    out: list[tuple[float, float, float, float, float]] = []
+    out: list[tuple[float, Board]] = []  # (area, board)
     for level in np.unique(levels):
         pick = np.flatnonzero(up)[levels == level]
-        if area[pick].sum() < BOARD_MIN_SHARE * size[0] * size[1] or z[pick].max() > size[2] - 0.05:
+        covered = float(area[pick].sum())
+        if covered < BOARD_MIN_SHARE * size[0] * size[1] or z[pick].max() > size[2] - 0.05:
             continue
-        xy = tri[pick][:, :, :2].reshape(-1, 2)
-        board = (float(z[pick].max()), *map(float, (xy[:, 0].min(), xy[:, 0].max(), xy[:, 1].min(), xy[:, 1].max())))
-        if out and board[0] - out[-1][0] < 0.04:  # the same board modelled in layers: its top, the union
-            last = out.pop()
-            board = (board[0], min(board[1], last[1]), max(board[2], last[2]), min(board[3], last[3]), max(board[4], last[4]))
-        out.append(board)
-    return out
+        t = tri[pick]
+        board = Board(float(z[pick].max()), _spans(np.column_stack([t[:, :, 0].min(axis=1), t[:, :, 0].max(axis=1)])),
+                      float(t[:, :, 1].min()), float(t[:, :, 1].max()))
+        if out and board.z - out[-1][1].z < 0.04:
+            if out[-1][0] >= covered:
+                continue
+            out.pop()
+        out.append((covered, board))
+    return [b for _, b in out]
 
 
 def filled_shelf(piece: FurniturePiece, rng: np.random.Generator) -> FurniturePiece:
     """A catalogue shelf with rows of books on most of its boards (the catalogue's bookcases
-    stand empty), each book kept where it is clear of the model's own surface (uprights,
-    dividers, the board above, books the model already has)."""
+    stand empty), a row per span of board, each book kept where it is clear of the model's own
+    surface (uprights, dividers, the board above, books the model already has)."""
     levels = boards(piece.mesh, piece.size)
     surface = meshes.surface_points(piece.mesh, 0.01)
     rows = []
-    for k, (z, x0, x1, y0, y1) in enumerate(levels):
-        above = levels[k + 1][0] if k + 1 < len(levels) else piece.size[2]
-        if rng.random() < 0.2 or above - z < 0.12 or y1 - y0 < 0.12:
+    for k, board in enumerate(levels):
+        above = levels[k + 1].z if k + 1 < len(levels) else piece.size[2]
+        if rng.random() < 0.2 or above - board.z < 0.12 or board.y1 - board.y0 < 0.12:
             continue
-        row = book_row(rng, (x0 + 0.01, x1 - 0.01), y0 + 0.005, z + 0.001, min(0.32, above - z - 0.03), y1 - y0 - 0.02)
-        rows.append([b for b in row if not _touches(b, surface)])
+        for x0, x1 in board.spans:
+            row = book_row(rng, (x0 + 0.01, x1 - 0.01), board.y0 + 0.005, board.z + 0.001,
+                           min(0.32, above - board.z - 0.03), board.y1 - board.y0 - 0.02)
+            if row:
+                near = surface[_inside(surface, meshes.merge(row))]  # the few points that could touch a book of it
+                rows.append([b for b in row if not _inside(near, b).any()])
     return replace(piece, contents=books(rows))
 
 
-def _touches(mesh: Mesh, points: np.ndarray) -> bool:
+def _inside(points: np.ndarray, mesh: Mesh) -> np.ndarray:
+    """Which points lie within BOOK_CLEARANCE_M of ``mesh``'s box (above the plane it stands on)."""
     lo, hi = mesh.vertices.min(axis=0) - BOOK_CLEARANCE_M, mesh.vertices.max(axis=0) + BOOK_CLEARANCE_M
     lo[2] += 2 * BOOK_CLEARANCE_M  # it stands on its board
-    return bool(np.all((points > lo) & (points < hi), axis=1).any())
+    return np.all((points > lo) & (points < hi), axis=1)
 
 
 def build_piece(kind: str, rng: np.random.Generator, name: str) -> FurniturePiece | None:

@@ -52,6 +52,7 @@ def _scaled(rgb, factor: float) -> tuple[float, float, float]:
 
 FLOOR_TEXTURE_SHARE = 0.7  # of wood and tile floors, where the texture catalogue is installed
 WALL_TEXTURES = (("plaster", 0.12), ("brick", 0.06))  # shares of rooms whose walls are roughcast or bricks
+FEATURE_WALL_SHARE, FEATURE_TEXTURE_SHARE = 0.6, 0.5  # seeds with one wall a room set apart; of those, stone or brick
 
 
 def _texture(name: str, entry: TextureEntry, roughness: float) -> Material:
@@ -103,6 +104,15 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> tuple[dict[str, Mat
            for name in BOOK_ROLES},  # spines of several colours
         "props": Material("props", "plastic", tuple(float(c) for c in rng.uniform(0.05, 0.7, 3)), (0.9, 0.9, 0.9), 0.3, 0.05),
     }
+    if rng.random() < FEATURE_WALL_SHARE:  # one wall of each room papered, painted deeper, or in stone or brick
+        features = textures_for("feature")
+        if features and rng.random() < FEATURE_TEXTURE_SHARE:
+            textures["feature_wall"] = features[int(rng.integers(len(features)))]
+        else:
+            deep = _scaled(_color(rng, wall, 0.4), float(rng.uniform(0.45, 0.8)))
+            kind = "wallpaper" if rng.random() < 0.5 else "plaster"
+            materials["feature_wall"] = Material("feature_wall", kind, deep, _scaled(deep, float(rng.uniform(0.6, 0.85))),
+                                                 0.85, float(rng.uniform(0.03, 0.12)) if kind == "wallpaper" else 0.5)
     for name, entry in textures.items():
         materials[name] = _texture(name, entry, 0.35 if name == "floor" else 0.85)
     return materials, textures
@@ -141,9 +151,11 @@ def _planar_uv(mesh: Mesh, repeat_m: tuple[float, float] | None, wall: int | Non
     return replace(mesh, uv=uv)
 
 
-def _shell(room: RoomBox, height: float, repeats: dict[str, tuple[float, float]]) -> list[tuple[str, str, Mesh, tuple[str, ...]]]:
-    """Floor, ceiling, walls with their openings, skirting, window frames and doors of one room;
-    floor and walls get UVs where their material is a texture that repeats every ``repeats[name]``."""
+def _shell(room: RoomBox, height: float, repeats: dict[str, tuple[float, float]],
+           feature: int | None) -> list[tuple[str, str, Mesh, tuple[str, ...]]]:
+    """Floor, ceiling, walls with their openings, skirting, window frames and doors of one room
+    (wall ``feature`` in the feature-wall material); floor and walls get UVs where their
+    material is a texture that repeats every ``repeats[name]``."""
     t, w, d, p = WALL_THICKNESS_M, room.width, room.depth, room.prefix
     x_lo = -t if 3 in room.walls else 0.0  # an annex's slabs start where the shared wall ends
     parts = [
@@ -155,10 +167,11 @@ def _shell(room: RoomBox, height: float, repeats: dict[str, tuple[float, float]]
     holes = list(room.holes)
     for wall in room.walls:
         slab = wall_with_windows(wall, w, d, height, t, holes, span if wall in (0, 2) else None)
-        face, rest = (_planar_uv(m, repeats.get("wall_paint"), wall) for m in _split_interior_face(slab, wall, w, d))
-        parts.append((f"{p}{WALL_NAMES[wall]}", "wall", face, ("wall_paint",)))
+        material = "feature_wall" if wall == feature else "wall_paint"
+        face, rest = (_planar_uv(m, repeats.get(material), wall) for m in _split_interior_face(slab, wall, w, d))
+        parts.append((f"{p}{WALL_NAMES[wall]}", "wall", face, (material,)))
         if len(rest.faces):  # reveals of openings, ends and outer face: not on the wall's plane
-            parts.append((f"{p}{WALL_NAMES[wall]}_reveals", "wall", rest, ("wall_paint",)))
+            parts.append((f"{p}{WALL_NAMES[wall]}_reveals", "wall", rest, (material,)))
     parts.append((f"{p}skirting", "wall", skirting(w, d, holes, (0, 1, 2, 3)), ("skirting",)))
     for k, o in enumerate(x for x in holes if x.kind == "window"):
         parts.append((f"{p}window_{k + 1}", "window", window_frame(o, w, d, t), ("window_frame",)))
@@ -448,7 +461,8 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
         objects.append(StaticObject(name, category, len(objects) + 1, mesh, mats))
 
     for room in rooms:
-        for name, category, mesh, mats in _shell(room, height, repeats):
+        feature = int(room.walls[int(rng.integers(len(room.walls)))]) if "feature_wall" in materials else None
+        for name, category, mesh, mats in _shell(room, height, repeats, feature):
             add(name, category, mesh, mats)
     ids = {o.name: o.instance_id for o in objects}
     planes = [plane for room in rooms for plane in _planes(room, height, ids)]
