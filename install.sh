@@ -18,9 +18,10 @@ ANNY="anny==0.6.2"
 
 # Shared libraries that the bpy wheel links against (X11, GL, xkbcommon), the Sweet Home 3D
 # furniture libraries (CC0 and CC-BY models) that furnish the scenes, Sweet Home 3D itself (its
-# jar holds the floor and wall textures, GPL / CC-BY 3.0, read in place), and assimp's test
-# models (the CMU motion-capture BVH clips that people perform).
-SYSTEM_PACKAGES="libx11-6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 libxext6 libgl1 libegl1 sweethome3d-furniture sweethome3d assimp-testmodels"
+# jar holds the floor and wall textures, GPL / CC-BY 3.0, read in place), assimp's test
+# models (the CMU motion-capture BVH clips that people perform) and 0 A.D.'s art (its fauna:
+# rigged, animated animals, CC BY-SA 3.0; a 1.4 GB download, its archive read in place).
+SYSTEM_PACKAGES="libx11-6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 libxext6 libgl1 libegl1 sweethome3d-furniture sweethome3d assimp-testmodels 0ad-data"
 missing=""
 for p in $SYSTEM_PACKAGES; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"

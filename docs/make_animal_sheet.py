@@ -1,7 +1,9 @@
-"""Render docs/animal_sheet.jpg: every animal category walking through a room, one tile each,
-as the sequence's left camera frames it.
+"""Render docs/animal_sheet.jpg: every animal category walking through a room as the sequence's
+left camera frames it, the artist model (0 A.D.'s, where it has the category) beside the
+procedural one, and a strip of one artist animal walking.
 
-Usage: .venv/bin/python docs/make_animal_sheet.py [--scene room_0] [--seed 2] [--size 320x240]
+Usage: .venv/bin/python docs/make_animal_sheet.py [--scene room_0] [--seed 2] [--size 640x360]
+       [--strip horse]
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from dr_render.assembly import animals, assemble, frame_times
+from dr_render.assembly import animals, assemble, fauna, frame_times
 from dr_render.assembly.actors import sample_walk_loop
 from dr_render.pipeline import SequencePlan, render_sequence
 from dr_render.seeding import rng_for
@@ -24,36 +26,54 @@ from dr_render.spec import load_spec
 from dr_render.trajectory import sample_rig_path
 
 
-def tile(scene_name: str, seed: int, category: str, width: int, height: int) -> np.ndarray:
-    settings = settings_for("preview", width=width, height=height, n_frames=1, samples=24, trajectory="static")
+def tiles(scene_name: str, seed: int, category: str, source: str, width: int, height: int,
+          frames: int = 1) -> list[np.ndarray]:
+    """``frames`` left-view frames (every 8th of the sequence) of one animal of ``category``
+    from ``source`` ("0ad" or "procedural") walking through the room."""
+    settings = settings_for("preview", width=width, height=height, n_frames=8 * (frames - 1) + 1, samples=24,
+                            trajectory="static")
     room = assemble(load_spec(scene_name), seed, settings.n_frames, settings.fps, n_actors=0)
     rng = rng_for(seed, f"sheet-{category}")
     size = animals.CATEGORIES[category].length_m[1]
     loop = sample_walk_loop(room.occupancy, rng, clearance_m=max(0.4, 0.75 * size))
-    actor, materials, _ = animals.build_animal_actor(category, rng, category, len(room.objects) + 1,
-                                                     frame_times(settings.n_frames, settings.fps), loop)
+    times = frame_times(settings.n_frames, settings.fps)
+    if source == "0ad":
+        actor, materials, _, _ = fauna.build_actor(category, rng, category, len(room.objects) + 1, times, loop)
+    else:
+        actor, materials, _ = animals.build_animal_actor(category, rng, category, len(room.objects) + 1, times, loop)
     scene = replace(room, actors=(actor,), materials={**room.materials, **{m.name: m for m in materials}})
     path, camera = sample_rig_path(scene, seed, width, height, settings.trajectory)
     with tempfile.TemporaryDirectory() as out:
         render_sequence(SequencePlan(scene, path, {"scene": scene.params, "camera": camera, "n_actors": 1}),
                         settings, out, progress=False)
-        image = cv2.cvtColor(Sequence(out).load("left", "rgb_png", 0), cv2.COLOR_RGB2BGR)
-    cv2.putText(image, category, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
-    return image
+        images = [cv2.cvtColor(Sequence(out).load("left", "rgb_png", k), cv2.COLOR_RGB2BGR)
+                  for k in range(0, settings.n_frames, 8)]
+    for image in images:
+        cv2.putText(image, f"{category} ({source})", (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2,
+                    cv2.LINE_AA)
+    return images
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--scene", default="room_0")
     parser.add_argument("--seed", type=int, default=2)
-    parser.add_argument("--size", default="320x240")
+    parser.add_argument("--size", default="640x360")
+    parser.add_argument("--strip", default="horse", help="the category whose artist model walks along the last row")
+    parser.add_argument("--categories", nargs="+", default=list(animals.CATEGORIES))
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "animal_sheet.jpg")
     args = parser.parse_args()
     width, height = parse_resolution(args.size)
-    tiles = [tile(args.scene, args.seed, c, width, height) for c in animals.CATEGORIES]
-    tiles += [np.zeros_like(tiles[0])] * (-len(tiles) % 5)
-    rows = [np.concatenate(tiles[i:i + 5], axis=1) for i in range(0, len(tiles), 5)]
-    cv2.imwrite(str(args.out), np.concatenate(rows, axis=0), [cv2.IMWRITE_JPEG_QUALITY, 88])
+    blank = np.zeros((height, width, 3), np.uint8)
+    rows = []
+    for category in args.categories:
+        artist = tiles(args.scene, args.seed, category, "0ad", width, height)[0] if category in fauna.categories() \
+            else blank
+        rows.append(np.concatenate([artist, tiles(args.scene, args.seed, category, "procedural", width, height)[0]], 1))
+    if args.strip in fauna.categories():
+        strip = tiles(args.scene, args.seed, args.strip, "0ad", width // 2, height // 2, frames=4)
+        rows.append(np.concatenate(strip, axis=1))
+    cv2.imwrite(str(args.out), np.concatenate(rows, axis=0), [cv2.IMWRITE_JPEG_QUALITY, 85])
     print(args.out)
 
 

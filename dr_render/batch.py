@@ -27,12 +27,12 @@ from tqdm import tqdm
 from .errors import DrRenderError
 from .layout import SequenceLayout
 from .settings import PRESETS
-from .spec import check_animals, known_scenes
+from .spec import check_animal_sources, check_animals, known_scenes
 from .writer import write_json
 
 SPLITS = ("train", "valid", "test")
 RENDER_KEYS = {"preset", "resolution", "samples", "trajectory", "actors", "threads", "motions", "characters",
-               "animal_share", "animals"}
+               "animal_share", "animals", "animal_sources"}
 SPLIT_KEYS = RENDER_KEYS | {"sequences", "frames", "scenes", "first_seed"}
 
 
@@ -84,6 +84,8 @@ def _render_args(table: dict, where: str) -> tuple[str, ...]:
         args += ["--character", path]
     if "animals" in table:
         args += ["--animals", ",".join(check_animals(table["animals"], where))]
+    if "animal_sources" in table:
+        args += ["--animal-sources", ",".join(check_animal_sources(table["animal_sources"], where))]
     return tuple(args)
 
 

@@ -56,11 +56,14 @@ def _people_options(p: argparse.ArgumentParser) -> None:
                    help="an AMASS SMPL-X motion (.npz) performed by a SMPL-X person; repeatable")
     p.add_argument("--animal-share", type=float, help="chance that an actor is an animal (default: the spec's, 0.3)")
     p.add_argument("--animals", metavar="CAT,CAT", help="animal categories to draw from (default: all 13)")
+    p.add_argument("--animal-sources", metavar="SRC,SRC",
+                   help="where animals come from, by preference: 0ad (artist models), procedural (CC0); "
+                        "default: 0ad,procedural")
 
 
 def _cast(args) -> dict:
-    """--animal-share / --animals as plan_sequence keywords (only those given)."""
-    from .spec import check_animals
+    """--animal-share / --animals / --animal-sources as plan_sequence keywords (only those given)."""
+    from .spec import check_animal_sources, check_animals
 
     out = {}
     if args.animal_share is not None:
@@ -69,6 +72,8 @@ def _cast(args) -> dict:
         out["animal_share"] = args.animal_share
     if args.animals:
         out["animals"] = check_animals(args.animals.split(","), "--animals")
+    if args.animal_sources:
+        out["animal_sources"] = check_animal_sources(args.animal_sources.split(","), "--animal-sources")
     return out
 
 

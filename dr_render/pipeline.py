@@ -28,7 +28,7 @@ from .errors import DrRenderError
 from .layout import FILE_KINDS, FORMAT_VERSION, SequenceLayout
 from .paths import REPO_ROOT
 from .settings import RenderSettings
-from .spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, PeopleSources, load_spec
+from .spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, ANIMAL_SOURCES, PeopleSources, load_spec
 from .trajectory import sample_rig_path
 from .topdown import write_topdown
 from .writer import cameras_record, remove_partial_files, write_json, write_mask, write_view_frame
@@ -58,18 +58,22 @@ class RenderReport:
 
 def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors: int | None = None,
                   replica_root: str | Path | None = None, people: PeopleSources | None = None,
-                  animal_share: float | None = None, animals: tuple[str, ...] | None = None) -> SequencePlan:
+                  animal_share: float | None = None, animals: tuple[str, ...] | None = None,
+                  animal_sources: tuple[str, ...] | None = None) -> SequencePlan:
     """The scene ``scene_name`` assembled for ``seed`` (or, with ``replica_root``, the user's
     Replica scan in that folder), its actors and camera path; ``people``: the user's own
-    bodies and motion files instead of the spec's (or the stock ones); ``animal_share`` and
-    ``animals`` (the category pool) override the spec's."""
+    bodies and motion files instead of the spec's (or the stock ones); ``animal_share``,
+    ``animals`` (the category pool) and ``animal_sources`` override the spec's."""
     people = people if people is not None and people != PeopleSources() else None
     cast = {} if animal_share is None else {"animal_share": animal_share}
     if animals is not None:
         cast["animals"] = tuple(animals)
+    if animal_sources is not None:
+        cast["animal_sources"] = tuple(animal_sources)
     if replica_root is not None:
         scene = assemble_replica(Path(replica_root).resolve(), scene_name, seed, settings.n_frames, settings.fps, n_actors,
-                                 people, cast.get("animal_share", ANIMAL_SHARE), cast.get("animals", ANIMAL_CATEGORIES))
+                                 people, cast.get("animal_share", ANIMAL_SHARE), cast.get("animals", ANIMAL_CATEGORIES),
+                                 cast.get("animal_sources", ANIMAL_SOURCES))
     else:
         scene = assemble(replace(load_spec(scene_name), **cast), seed, settings.n_frames, settings.fps,
                          n_actors=n_actors, people=people)

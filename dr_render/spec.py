@@ -20,6 +20,9 @@ FLOOR_KINDS = ("wood", "tile", "fabric")
 # Blender's bundled CC0 environment maps (Poly Haven) seen through the windows.
 HDRIS = ("city", "courtyard", "forest", "sunrise", "sunset")
 ANIMAL_SHARE = 0.3  # of the cast, by default
+# Where animals come from, in order of preference: 0 A.D.'s artist models (CC BY-SA 3.0, where it has
+# the category and Debian's 0ad-data is installed), then our procedural bodies (CC0).
+ANIMAL_SOURCES = ("0ad", "procedural")
 ANIMAL_CATEGORIES = ("dog", "cat", "horse", "sheep", "cow", "pig", "goat", "deer", "chimp", "bear", "fox", "rabbit",
                      "bird")
 
@@ -103,6 +106,7 @@ class SceneSpec:
     people: PeopleSources = PeopleSources()
     animal_share: float = ANIMAL_SHARE  # chance that an actor is an animal rather than a person
     animals: tuple[str, ...] = ANIMAL_CATEGORIES  # the categories animals are drawn from
+    animal_sources: tuple[str, ...] = ANIMAL_SOURCES  # where they come from, by preference
 
 
 def _range(table: dict, key: str, where: str) -> Range:
@@ -123,11 +127,12 @@ def _check_keys(table: dict, allowed: set[str], where: str) -> None:
 
 def parse_spec(data: dict, where: str) -> SceneSpec:
     _check_keys(data, {"name", "kind", "description", "room", "style", "furniture", "lights", "actors", "windows",
-                       "doors", "annex", "people", "animal_share", "animals"}, where)
+                       "doors", "annex", "people", "animal_share", "animals", "animal_sources"}, where)
     animal_share = data.get("animal_share", ANIMAL_SHARE)
     if not isinstance(animal_share, (int, float)) or not 0 <= animal_share <= 1:
         raise SpecError(f"{where}: 'animal_share' must be a number in [0, 1]")
     animal_pool = check_animals(data.get("animals", list(ANIMAL_CATEGORIES)), where)
+    animal_sources = check_animal_sources(data.get("animal_sources", list(ANIMAL_SOURCES)), where)
     people_table = data.get("people", {})
     _check_keys(people_table, {"motions", "characters", "smplx_model", "amass"}, f"{where} [people]")
     room, style, furniture = data.get("room", {}), data.get("style", {}), data.get("furniture", {})
@@ -182,7 +187,18 @@ def parse_spec(data: dict, where: str) -> SceneSpec:
         people=PeopleSources.from_dict(people_table, Path(where).parent),
         animal_share=float(animal_share),
         animals=animal_pool,
+        animal_sources=animal_sources,
     )
+
+
+def check_animal_sources(names, where: str) -> tuple[str, ...]:
+    """Animal sources by preference, each one we know ("procedural" alone keeps a dataset CC0)."""
+    names = tuple(names)
+    unknown = [n for n in names if n not in ANIMAL_SOURCES]
+    if not names or unknown or len(set(names)) != len(names):
+        raise SpecError(f"{where}: animal sources must be distinct names from {', '.join(ANIMAL_SOURCES)}; "
+                        f"got {list(names)}")
+    return names
 
 
 def check_animals(names, where: str) -> tuple[str, ...]:

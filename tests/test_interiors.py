@@ -132,21 +132,24 @@ def test_floors_and_walls_show_catalogue_textures_at_their_true_size(scenes):
 
     if not load_textures():
         pytest.fail("no Sweet Home 3D textures: install.sh installs Debian's sweethome3d")
-    by_name = {(t.category, t.name): t for t in load_textures()}
+    by_name: dict[tuple[str, str], list] = {}  # several textures share a name ("Stone")
+    for t in load_textures():
+        by_name.setdefault((t.category, t.name), []).append(t)
     category = {"floor": "Floor", "wall_paint": "Wall", "feature_wall": "Wall"}
     textured = [s for s in scenes if s.params["room"]["textures"]]
     assert len(textured) >= len(scenes) // 3, "most wood and tile floors are textured"
     for scene in textured:
         for material, name in scene.params["room"]["textures"].items():
-            entry = by_name[category[material], name]
-            assert scene.materials[material].texture.member == entry.member
-            assert any(a.source.endswith(entry.member) and a.licence for a in scene.assets), name
+            member = scene.materials[material].texture.member
+            assert member in [e.member for e in by_name[category[material], name]], (material, name, member)
+            assert any(a.source.endswith(member) and a.licence for a in scene.assets), name
         if "floor" in scene.params["room"]["textures"]:
             floor = next(o for o in scene.objects if o.name == "floor")
             v, uv = floor.mesh.vertices, floor.mesh.uv
             i, j = np.argmin(v[:, 0] + v[:, 1]), np.argmax(v[:, 0] + v[:, 1])  # opposite corners
             repeats = (uv[j] - uv[i]) / (v[j, :2] - v[i, :2])
-            size = by_name["Floor", scene.params["room"]["textures"]["floor"]].size_m
+            size = next(e.size_m for e in by_name["Floor", scene.params["room"]["textures"]["floor"]]
+                        if e.member == scene.materials["floor"].texture.member)
             assert np.allclose(repeats, 1.0 / np.asarray(size)), (scene.name, repeats, size)
 
 

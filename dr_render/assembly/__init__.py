@@ -7,7 +7,7 @@ import hashlib
 import numpy as np
 
 from ..seeding import rng_for
-from ..spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, PeopleSources, SceneSpec
+from ..spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, ANIMAL_SOURCES, PeopleSources, SceneSpec
 from .actors import CastError, place_cast
 from .room import build_room
 from .types import AssembledScene, AssetRecord
@@ -44,7 +44,7 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
         try:
             actors, actor_materials, actor_params, actor_assets = place_cast(
                 room.occupancy, count, frame_times(n_frames, fps), first_id, cast_rng, people or spec.people,
-                spec.animal_share, spec.animals)
+                spec.animal_share, spec.animals, spec.animal_sources)
             break
         except CastError:
             if n_actors is not None or count <= 1:
@@ -76,7 +76,8 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
 
 def assemble_replica(root, name: str, seed: int, n_frames: int, fps: float, n_actors: int | None = None,
                      people: PeopleSources | None = None, animal_share: float = ANIMAL_SHARE,
-                     animals: tuple[str, ...] = ANIMAL_CATEGORIES) -> AssembledScene:
+                     animals: tuple[str, ...] = ANIMAL_CATEGORIES,
+                     animal_sources: tuple[str, ...] = ANIMAL_SOURCES) -> AssembledScene:
     """A scene from the user's Replica scan at ``root`` with our actors (assembly/replica.py)."""
     from .replica import read_replica
 
@@ -86,7 +87,7 @@ def assemble_replica(root, name: str, seed: int, n_frames: int, fps: float, n_ac
     count = sampled_count if n_actors is None else n_actors
     actors, actor_materials, actor_params, actor_assets = place_cast(
         occupancy, count, frame_times(n_frames, fps), len(objects) + 1, cast_rng, people or PeopleSources(),
-        animal_share, animals)
+        animal_share, animals, animal_sources)
     return AssembledScene(
         name=name, seed=seed, n_frames=n_frames, fps=fps, materials={**materials, **actor_materials},
         objects=tuple(objects), actors=tuple(actors), lights=(), world_color=(0.0, 0.0, 0.0), world_strength=0.0,

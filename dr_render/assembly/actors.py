@@ -1,5 +1,6 @@
 """The cast: people (shaped MakeHuman bodies with clothes, performing captured motion along
-paths through the free floor space) and animals (``animals``), kept apart from each other.
+paths through the free floor space) and animals (artist models, ``fauna``, or procedural
+bodies, ``animals``, by the sources' order of preference), kept apart from each other.
 
 Each person is one mesh of constant topology deformed by linear blend skinning, so the
 renderer's flow includes deformation. Bodies: ``human_body``; clothes: ``clothing``; motion:
@@ -12,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import animals, byo, clothing, human_body, locomotion
+from . import animals, byo, clothing, fauna, human_body, locomotion, zeroad
 from .locomotion import NoRoomError
 from .retarget import skin
 from ..errors import DrRenderError
-from ..spec import PeopleSources
+from ..spec import ANIMAL_SOURCES, PeopleSources
 from .types import Actor, AssetRecord, Material, OccupancyGrid
 
 PATH_CLEARANCE_M = 0.4
@@ -132,23 +133,49 @@ def _animal_with_room(occupancy: OccupancyGrid, rng: np.random.Generator, near: 
     raise NoRoomError(f"no animal of {', '.join(pool)} fits into the free floor space")
 
 
+def animal_source(category: str, animal_sources: tuple[str, ...]) -> str | None:
+    """The first of ``animal_sources`` that has ``category`` here, or None."""
+    for source in animal_sources:
+        if source == "procedural" or category in fauna.categories():
+            return source
+    return None
+
+
+def _animal_pool(pool: tuple[str, ...], animal_sources: tuple[str, ...]) -> tuple[str, ...]:
+    """The categories of ``pool`` that some source provides; an error naming what is missing if none."""
+    kept = tuple(c for c in pool if animal_source(c, animal_sources))
+    if not kept:
+        if zeroad.archive_path() is None:
+            zeroad.open_archive()  # raises the one-line error naming the package
+        raise CastError(f"none of the animal categories {', '.join(pool)} comes from {', '.join(animal_sources)}; "
+                        f"0 A.D. has {', '.join(fauna.SPECIES)}")
+    return kept
+
+
 def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id: int, rng: np.random.Generator,
                sources: PeopleSources = PeopleSources(), animal_share: float = 0.0,
-               animal_pool: tuple[str, ...] = tuple(animals.CATEGORIES)
+               animal_pool: tuple[str, ...] = tuple(animals.CATEGORIES),
+               animal_sources: tuple[str, ...] = ANIMAL_SOURCES,
                ) -> tuple[list[Actor], dict[str, Material], list[dict], list[AssetRecord]]:
     """``count`` actors that keep their distance from each other, each an animal of a category
-    from ``animal_pool`` with probability ``animal_share`` and a person otherwise, and the
-    assets they use."""
+    from ``animal_pool`` with probability ``animal_share`` (from the first of ``animal_sources``
+    that has it) and a person otherwise, and the assets they use."""
+    pool = _animal_pool(animal_pool, animal_sources) if animal_share > 0 else animal_pool
     for _attempt in range(50):
-        actors, materials, params, assets = [], {}, [], set()
+        actors, materials, params, assets, animal_assets = [], {}, [], set(), []
         people = 0
         try:
             for i in range(count):
                 near = actors[0].root_path[:, :2].mean(axis=0) if actors else None
                 if rng.random() < animal_share:
-                    category, loop = _animal_with_room(occupancy, rng, near, animal_pool)
-                    actor, mats, record = animals.build_animal_actor(category, rng, f"{category}_{i + 1}", first_id + i,
-                                                                     times, loop)
+                    category, loop = _animal_with_room(occupancy, rng, near, pool)
+                    name = f"{category}_{i + 1}"
+                    if animal_source(category, animal_sources) == "0ad":
+                        actor, mats, record, asset = fauna.build_actor(category, rng, name, first_id + i, times, loop)
+                        animal_assets.append(asset)
+                    else:
+                        actor, mats, record = animals.build_animal_actor(category, rng, name, first_id + i, times, loop)
+                        record["source"] = "procedural"
                 else:
                     actor, mats, record, used = build_person(rng, f"person_{i + 1}", first_id + i, occupancy, times,
                                                              near, sources, people)
@@ -164,7 +191,7 @@ def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id
             for k, a in enumerate(actors) for b in actors[k + 1:]
         ):
             stock_bodies = people > 0 and not (sources.characters or sources.smplx_model)
-            return actors, materials, params, person_assets(assets, sources, stock_bodies)
+            return actors, materials, params, person_assets(assets, sources, stock_bodies) + animal_assets
     raise CastError(f"could not place {count} actors without them walking into each other on this floor plan; "
                     "ask for fewer (--actors) or take another seed")
 

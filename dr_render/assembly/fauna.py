@@ -1,0 +1,159 @@
+"""Animals from artist-made models (0 A.D.'s fauna, ``zeroad``) moving with their own clips.
+
+Each category that 0 A.D. covers maps to one or more of its actor files. An animal is the
+actor's mesh in one of its coats, scaled to a height drawn for the species, playing its walk
+clip (in place, as games store it) retimed so that its feet keep still on the floor while the
+body is carried along the locomotion planner's path, and its idle clip at the stops, the two
+cross-faded. The walk's own ground speed is measured from the clip (how fast its feet travel
+backwards while they touch the floor), and the planner's speed is drawn near it, so the
+retiming stays within what still looks like a walk.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from . import zeroad
+from .locomotion import blend_weight, closed_path, path_heading, path_point, yaw
+from .types import Actor, AssetRecord, Material, Mesh, TextureRef
+
+
+@dataclass(frozen=True)
+class Species:
+    actor: str  # file under art/actors/fauna/, without .xml
+    height_m: tuple[float, float]  # top of the standing model
+
+
+SPECIES: dict[str, tuple[Species, ...]] = {
+    "dog": (Species("mastiff", (0.75, 0.9)),),
+    "horse": (Species("horse", (1.9, 2.2)),),
+    "sheep": (Species("sheep1", (0.85, 1.0)),),
+    "cow": (Species("cow", (1.45, 1.65)), Species("bull", (1.5, 1.7))),
+    "pig": (Species("pig1", (0.7, 0.9)),),
+    "goat": (Species("goat", (0.9, 1.1)),),
+    "deer": (Species("deer", (1.3, 1.6)),),
+    "bear": (Species("bear_brown", (1.1, 1.35)), Species("bear_black", (1.0, 1.25))),
+    "fox": (Species("fox_red", (0.45, 0.55)),),
+    "rabbit": (Species("rabbit1", (0.25, 0.32)),),
+    "bird": (Species("chicken", (0.4, 0.5)), Species("peacock", (0.95, 1.15))),
+}
+RETIME = (0.85, 1.15)  # the planner's speed, as a multiple of the clip's own
+IDLE_AFTER_S, STOP_S, BETWEEN_S = (2.0, 6.0), (2.0, 4.0), (3.0, 7.0)
+
+
+def categories() -> tuple[str, ...]:
+    """The categories with an artist model here: none without the 0 A.D. art."""
+    return tuple(SPECIES) if zeroad.archive_path() is not None else ()
+
+
+@dataclass(frozen=True, eq=False)
+class Performer:
+    """One species ready to perform, in our frame (metres per model unit applied later): its
+    rest mesh, the walk and idle clips as vertex frames on the floor, the walk's ground speed."""
+
+    species: Species
+    actor: zeroad.Actor0AD
+    faces: np.ndarray
+    uv: np.ndarray
+    rest: np.ndarray  # (V, 3), feet on z = 0, facing +x
+    walk: np.ndarray  # (F, V, 3)
+    walk_frame_s: float
+    idle: np.ndarray  # (G, V, 3)
+    idle_frame_s: float
+    walk_speed: float  # model heights per second that the walk's feet travel
+    height: float  # of the rest mesh
+
+
+def _on_floor(frames: np.ndarray) -> np.ndarray:
+    return frames - [0.0, 0.0, frames[..., 2].min()]
+
+
+def clip_ground_speed(frames: np.ndarray, frame_s: float) -> float:
+    """How fast an in-place walk's feet travel backwards (along -x) while they touch the floor:
+    the speed at which the body must be carried for them to stand still. Feet: the vertices
+    that come within 3% of the model's height of the floor; a foot touches while it is within
+    1% of its own lowest point, in two frames running."""
+    z = frames[..., 2]
+    height = float(np.ptp(frames[0, :, 2]))
+    feet = z.min(axis=0) < z.min() + 0.03 * height
+    touch = z[:, feet] < z[:, feet].min(axis=0) + 0.01 * height
+    both = touch[1:] & touch[:-1]
+    dx = np.diff(frames[:, feet, 0], axis=0)[both]
+    return float(-np.median(dx) / frame_s) if both.any() else 0.0
+
+
+@lru_cache(maxsize=32)
+def performer(species: Species) -> Performer:
+    actor = zeroad.load_actor(f"art/actors/fauna/{species.actor}.xml")
+    mesh = zeroad.load_mesh(actor.mesh)
+    walk = zeroad.load_clip(actor.clips.get("walk", actor.clips.get("run")))
+    idle = zeroad.load_clip(actor.clips["idle"])
+    turn = zeroad.MODEL_TO_OURS
+    rest = mesh.positions @ turn.T
+    walk_frames = zeroad.skin(mesh, walk.poses) @ turn.T
+    idle_frames = zeroad.skin(mesh, idle.poses) @ turn.T
+    floor = walk_frames[..., 2].min()
+    rest, walk_frames, idle_frames = rest - [0, 0, floor], walk_frames - [0, 0, floor], _on_floor(idle_frames)
+    faces = mesh.faces
+    tri = rest[faces]
+    if np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() < 0:  # outward, as ours
+        faces = faces[:, ::-1]
+    height = float(rest[:, 2].max())
+    speed = clip_ground_speed(walk_frames, walk.frame_s) / height
+    if not speed > 0:
+        raise zeroad.ZeroADError(f"{species.actor}: its walk clip never puts a foot down")
+    uv = mesh.uv
+    return Performer(species, actor, faces, uv, rest, walk_frames, walk.frame_s, idle_frames, idle.frame_s, speed,
+                     height)
+
+
+def _sample(frames: np.ndarray, frame_s: float, t: np.ndarray) -> np.ndarray:
+    """The looping clip at times ``t`` (s), linearly between its frames."""
+    u = (t / frame_s) % len(frames)
+    k = np.floor(u).astype(int)
+    f = (u - k)[:, None, None]
+    return (1 - f) * frames[k] + f * frames[(k + 1) % len(frames)]
+
+
+def build_actor(category: str, rng: np.random.Generator, name: str, instance_id: int, times: np.ndarray,
+                loop: np.ndarray) -> tuple[Actor, tuple[Material, ...], dict, AssetRecord]:
+    """One artist-modelled animal of ``category`` walking ``loop`` (closed, through free floor)
+    with stops, its material (a coat of the actor's) and its asset record."""
+    options = SPECIES[category]
+    species = options[int(rng.integers(len(options)))]
+    p = performer(species)
+    scale = float(rng.uniform(*species.height_m)) / p.height
+    clip_speed = p.walk_speed * p.height * scale
+    speed = float(rng.uniform(*RETIME)) * clip_speed
+    n = len(times)
+    idle = np.zeros(n)
+    stops, t = [], times[0] + rng.uniform(*IDLE_AFTER_S)
+    while t < times[-1]:
+        length = rng.uniform(*STOP_S)
+        idle = np.maximum(idle, blend_weight(times, t, t + length))
+        stops.append((float(t), float(t + length)))
+        t += length + rng.uniform(*BETWEEN_S)
+    dt = np.diff(times, prepend=times[0])
+    closed, arc = closed_path(loop)
+    s = float(rng.uniform(0, arc[-1])) + np.cumsum(speed * (1 - idle) * dt)
+    clip_t = float(rng.uniform(0, 10)) + np.cumsum(speed / clip_speed * (1 - idle) * dt)  # walk time: feet stay put
+    pose = (1 - idle)[:, None, None] * _sample(p.walk, p.walk_frame_s, clip_t) \
+        + idle[:, None, None] * _sample(p.idle, p.idle_frame_s, times - times[0] + float(rng.uniform(0, 10)))
+    xy = path_point(closed, arc, s)
+    heading = path_heading(closed, arc, s, 0.3 * scale * float(np.ptp(p.rest[:, 0])) + 0.05)
+    verts = np.einsum("tij,tvj->tvi", yaw(heading), pose * scale) + np.column_stack([xy, np.zeros(n)])[:, None]
+    texture = p.actor.textures[int(rng.integers(len(p.actor.textures)))]
+    material = Material(f"{name}_coat", "image", (0.5, 0.5, 0.5), (0.5, 0.5, 0.5), 0.7,
+                        texture=TextureRef(str(zeroad.ARCHIVE), texture))
+    rest = Mesh(p.rest * scale, p.faces, np.zeros(len(p.faces), np.int64), smooth=True, uv=p.uv)
+    actor = Actor(name, category, instance_id, rest, (material.name,), verts, np.column_stack([xy, np.zeros(n)]),
+                  focus_height_m=0.6 * p.height * scale)
+    record = {"name": name, "category": category, "source": "0ad", "model": species.actor,
+              "coat": texture.rsplit("/", 1)[-1], "height_m": round(p.height * scale, 3), "speed_mps": round(speed, 3),
+              "stops_s": [list(x) for x in stops], "loop_centre": loop.mean(axis=0).tolist()}
+    asset = AssetRecord(f"0 A.D. {species.actor} ({category}): mesh, walk and idle clips, coat",
+                        f"{zeroad.SOURCE}: {p.actor.mesh}; {texture}", zeroad.LICENCE, zeroad.ATTRIBUTION)
+    return actor, (material,), record, asset
