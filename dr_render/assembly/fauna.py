@@ -1,6 +1,6 @@
 """Animals from artist-made models (0 A.D.'s fauna, ``zeroad``) moving with their own clips.
 
-Each category that 0 A.D. covers maps to one or more of its actor files. An animal is the
+Each category whose 0 A.D. walk clip keeps its feet planted maps to one or more actor files. An animal is the
 actor's mesh in one of its coats, scaled to a height drawn for the species, playing its walk
 clip (in place, as games store it) retimed so that its feet keep still on the floor while the
 body is carried along the locomotion planner's path, and its idle clip at the stops, the two
@@ -27,19 +27,20 @@ class Species:
     height_m: tuple[float, float]  # top of the standing model
 
 
+# The species whose walk keeps its feet still on the floor once carried at the clip's own ground
+# speed (median slide of a touching foot at most 0.3 of the body's step on a straight path,
+# docs/ANIMALS.md); 0 A.D.'s sheep, deer, bear, rabbit and peacock clips slide, so those
+# categories keep their procedural bodies until feet are planted by IK.
 SPECIES: dict[str, tuple[Species, ...]] = {
     "dog": (Species("mastiff", (0.75, 0.9)),),
     "horse": (Species("horse", (1.9, 2.2)),),
-    "sheep": (Species("sheep1", (0.85, 1.0)),),
     "cow": (Species("cow", (1.45, 1.65)), Species("bull", (1.5, 1.7))),
     "pig": (Species("pig1", (0.7, 0.9)),),
     "goat": (Species("goat", (0.9, 1.1)),),
-    "deer": (Species("deer", (1.3, 1.6)),),
-    "bear": (Species("bear_brown", (1.1, 1.35)), Species("bear_black", (1.0, 1.25))),
     "fox": (Species("fox_red", (0.45, 0.55)),),
-    "rabbit": (Species("rabbit1", (0.25, 0.32)),),
-    "bird": (Species("chicken", (0.4, 0.5)), Species("peacock", (0.95, 1.15))),
+    "bird": (Species("chicken", (0.4, 0.5)),),
 }
+FOOT_SHARE, TOUCH_SHARE = 0.03, 0.01  # of the height: how near the floor a foot comes; how near its lowest it touches
 RETIME = (0.85, 1.15)  # the planner's speed, as a multiple of the clip's own
 IDLE_AFTER_S, STOP_S, BETWEEN_S = (2.0, 6.0), (2.0, 4.0), (3.0, 7.0)
 
@@ -73,13 +74,14 @@ def _on_floor(frames: np.ndarray) -> np.ndarray:
 
 def clip_ground_speed(frames: np.ndarray, frame_s: float) -> float:
     """How fast an in-place walk's feet travel backwards (along -x) while they touch the floor:
-    the speed at which the body must be carried for them to stand still. Feet: the vertices
+    the speed at which the body must be carried for them to stand still (negative: the model
+    faces -x). Feet: the vertices
     that come within 3% of the model's height of the floor; a foot touches while it is within
     1% of its own lowest point, in two frames running."""
     z = frames[..., 2]
     height = float(np.ptp(frames[0, :, 2]))
-    feet = z.min(axis=0) < z.min() + 0.03 * height
-    touch = z[:, feet] < z[:, feet].min(axis=0) + 0.01 * height
+    feet = z.min(axis=0) < z.min() + FOOT_SHARE * height
+    touch = z[:, feet] < z[:, feet].min(axis=0) + TOUCH_SHARE * height
     both = touch[1:] & touch[:-1]
     dx = np.diff(frames[:, feet, 0], axis=0)[both]
     return float(-np.median(dx) / frame_s) if both.any() else 0.0
@@ -101,8 +103,12 @@ def performer(species: Species) -> Performer:
     tri = rest[faces]
     if np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() < 0:  # outward, as ours
         faces = faces[:, ::-1]
+    speed = clip_ground_speed(walk_frames, walk.frame_s)
+    if speed < 0:  # a model that faces the other way (its walk carries the feet forwards): turned round
+        half_turn = np.diag([-1.0, -1.0, 1.0])
+        rest, walk_frames, idle_frames, speed = rest @ half_turn, walk_frames @ half_turn, idle_frames @ half_turn, -speed
     height = float(rest[:, 2].max())
-    speed = clip_ground_speed(walk_frames, walk.frame_s) / height
+    speed /= height
     if not speed > 0:
         raise zeroad.ZeroADError(f"{species.actor}: its walk clip never puts a foot down")
     uv = mesh.uv

@@ -207,12 +207,16 @@ def archive_path() -> Path | None:
     return ARCHIVE if ARCHIVE.is_file() else None
 
 
-@lru_cache(maxsize=1)
 def open_archive() -> zipfile.ZipFile:
     path = archive_path()
     if path is None:
         raise ZeroADError(f"0 A.D.'s art is not installed ({ARCHIVE} is missing): run install.sh, which installs "
                           "Debian's 0ad-data, or draw animals from the procedural pool (animal_sources = ['procedural'])")
+    return _zip(str(path))
+
+
+@lru_cache(maxsize=2)
+def _zip(path: str) -> zipfile.ZipFile:
     return zipfile.ZipFile(path)
 
 

@@ -1,0 +1,143 @@
+"""Artist-made animals (issue 21): 0 A.D.'s PMD, PSA and actor files read in place, skinned
+as the formats say, walking with their own clips, recorded with source and licence; a missing
+package or a damaged file gets one line."""
+
+import struct
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from dr_render.assembly import assemble, fauna, zeroad
+from dr_render.spec import SpecError, load_spec
+
+LINE = np.stack([np.linspace(0.0, 200.0, 2000), np.zeros(2000)], axis=1)
+TIMES = np.arange(-1, 301) / 30.0
+
+
+def _state(t, axis, angle):
+    """A bone state: translation t, rotation by ``angle`` about unit ``axis`` as x y z w."""
+    s = np.sin(angle / 2)
+    return [*t, *(np.asarray(axis) * s), np.cos(angle / 2)]
+
+
+def _pmd(positions, bones, weights, faces, bind) -> bytes:
+    """A PMD version 4 file with one UV set, written from the format's layout."""
+    out = [b"PSMD", struct.pack("<3I", 4, 0, len(positions)), struct.pack("<I", 1)]
+    for p, b, w in zip(positions, bones, weights):
+        out.append(struct.pack("<3f3f2f4B4f", *p, 0, 1, 0, 0.5, 0.5, *b, *w))
+    out.append(struct.pack("<I", len(faces)) + b"".join(struct.pack("<3H", *f) for f in faces))
+    out.append(struct.pack("<I", len(bind)) + b"".join(struct.pack("<7f", *s) for s in bind))
+    out.append(struct.pack("<I", 0))  # no prop points
+    return b"".join(out)
+
+
+def test_pmd_and_psa_read_and_skin_as_their_layout_says():
+    bind = [_state((0, 0, 0), (0, 0, 1), 0.0), _state((0, 1, 0), (0, 0, 1), 0.0)]
+    positions = [(1, 0, 0), (1, 1, 0), (0, 1, 0)]
+    data = _pmd(positions, [(0, 255, 255, 255), (1, 255, 255, 255), (0, 1, 255, 255)],
+                [(1, 0, 0, 0), (1, 0, 0, 0), (0.5, 0.5, 0, 0)], [(0, 1, 2)], bind)
+    mesh = zeroad.read_pmd(data)
+    assert np.allclose(mesh.positions, positions) and mesh.faces.tolist() == [[0, 1, 2]]
+    assert mesh.weights[0].tolist() == [1, 0, 0, 0]  # unused slots weigh nothing
+    # One frame: bone 1 turned a quarter about z (about its own head at y = 1), bone 0 still.
+    frames = [bind[0], _state((0, 1, 0), (0, 0, 1), np.pi / 2)]
+    psa = b"PSSA" + struct.pack("<3I", 1, 0, 4) + b"walk" + struct.pack("<fII", 40.0, 2, 1) + \
+        b"".join(struct.pack("<7f", *s) for s in frames)
+    clip = zeroad.read_psa(psa)
+    assert clip.frame_s == pytest.approx(0.04) and clip.poses.shape == (1, 2, 4, 4)
+    skinned = zeroad.skin(mesh, clip.poses)[0]
+    assert np.allclose(skinned[0], (1, 0, 0))  # bone 0's: unmoved
+    assert np.allclose(skinned[1], (0, 2, 0), atol=1e-6)  # (1, 1) about (0, 1) by +90 degrees
+    assert np.allclose(skinned[2], (0, 1, 0), atol=1e-6)  # on the pivot: unmoved by either
+
+
+@pytest.mark.parametrize("damage", ["magic", "truncated", "index"])
+def test_a_damaged_model_gets_one_line(damage):
+    bind = [_state((0, 0, 0), (0, 0, 1), 0.0)]
+    data = _pmd([(0, 0, 0)] * 3, [(0, 255, 255, 255)] * 3, [(1, 0, 0, 0)] * 3, [(0, 1, 2)], bind)
+    data = {"magic": b"XXXX" + data[4:], "truncated": data[:60],
+            "index": _pmd([(0, 0, 0)] * 3, [(3, 255, 255, 255)] * 3, [(1, 0, 0, 0)] * 3, [(0, 1, 2)], bind)}[damage]
+    with pytest.raises(zeroad.ZeroADError) as err:
+        zeroad.read_pmd(data, "art/meshes/x.pmd")
+    assert "art/meshes/x.pmd" in str(err.value) and "\n" not in str(err.value)
+
+
+def _need_archive():
+    if zeroad.archive_path() is None:
+        pytest.fail("0 A.D.'s art is missing: install.sh installs Debian's 0ad-data")
+
+
+@pytest.mark.parametrize("category", sorted(fauna.SPECIES))
+def test_every_artist_animal_keeps_its_shape_and_walks_with_its_feet_still(category):
+    """The archive's walks skinned with our reading keep edge lengths (a wrong quaternion order
+    tears the mesh), and carried at the clip's measured ground speed along a straight path the
+    touching feet move far less than the body (a wrong facing or speed makes them skate)."""
+    _need_archive()
+    for species in fauna.SPECIES[category]:
+        p = fauna.performer(species)
+        edges = np.concatenate([p.faces[:, [0, 1]], p.faces[:, [1, 2]], p.faces[:, [2, 0]]])
+        rest_len = np.linalg.norm(np.diff(p.rest[edges], axis=1)[:, 0], axis=1)
+        walk_len = np.linalg.norm(np.diff(p.walk[:, edges], axis=2)[:, :, 0], axis=2)
+        assert np.median(np.abs(walk_len - rest_len) / np.maximum(rest_len, 1e-9)) < 0.05, species.actor
+        actor, materials, record, asset = _build(category, species)
+        frames, h = actor.vertex_frames, record["height_m"]
+        assert species.height_m[0] - 1e-6 <= h <= species.height_m[1] + 1e-6
+        assert -1e-6 < frames[:, :, 2].min() < 0.005  # on the floor, not in it
+        walking = np.ones(len(TIMES), bool)
+        for a, b in record["stops_s"]:
+            walking &= ~((TIMES > a - 0.05) & (TIMES < b + 0.05))
+        z = frames[:, :, 2]
+        feet = z.min(axis=0) < 0.03 * h
+        touch = (z[:, feet] < z[:, feet].min(axis=0) + 0.01 * h) & walking[:, None]
+        both = touch[1:] & touch[:-1]
+        slide = np.linalg.norm(np.diff(frames[:, feet, :2], axis=0), axis=2)[both]
+        step = record["speed_mps"] / 30.0
+        assert np.median(slide) < 0.35 * step, f"{species.actor}: feet slide {np.median(slide) / step:.2f} of a step"
+        assert asset.licence == "CC BY-SA 3.0" and "Wildfire Games" in asset.attribution
+        assert materials[0].texture.member.endswith(".dds") and record["source"] == "0ad"
+
+
+def _build(category, species):
+    original = fauna.SPECIES[category]
+    fauna.SPECIES[category] = (species,)
+    try:
+        return fauna.build_actor(category, np.random.default_rng(1), category, 7, TIMES, LINE)
+    finally:
+        fauna.SPECIES[category] = original
+
+
+def test_an_artist_animal_faces_where_it_walks():
+    """Its head leads: walking along +x, the highest vertices (ears, poll) stay ahead of the root."""
+    _need_archive()
+    actor, _, record, _ = _build("horse", fauna.SPECIES["horse"][0])
+    ahead = actor.vertex_frames[:, :, 0] - actor.root_path[:, None, 0]
+    # The horse's front half (ahead of the root) holds its head: the highest vertices.
+    top = np.argsort(actor.rest.vertices[:, 2])[-20:]
+    assert (ahead[:, top] > 0).mean() > 0.9, "the head trails: the model walks backwards"
+
+
+def test_sources_choose_artist_or_procedural_and_are_recorded():
+    _need_archive()
+    spec = replace(load_spec("room_0"), animal_share=1.0, animals=("horse", "cat"))
+    scene = assemble(spec, 3, 10, 30.0, n_actors=2)
+    by_category = {r["category"]: r["source"] for r in scene.params["actors"]}
+    assert by_category.get("horse", "0ad") == "0ad" and by_category.get("cat", "procedural") == "procedural"
+    if "horse" in by_category:
+        assert any(a.licence == "CC BY-SA 3.0" for a in scene.assets)
+    cc0 = assemble(replace(spec, animal_sources=("procedural",)), 3, 10, 30.0, n_actors=2)
+    assert {r["source"] for r in cc0.params["actors"]} == {"procedural"}
+    assert not any(a.licence == "CC BY-SA 3.0" for a in cc0.assets)
+    with pytest.raises(SpecError, match="animal sources"):
+        from dr_render.spec import check_animal_sources
+        check_animal_sources(["0ad", "blender"], "test")
+
+
+def test_without_the_package_defaults_fall_back_and_0ad_alone_says_what_to_install(monkeypatch, tmp_path):
+    monkeypatch.setattr(zeroad, "ARCHIVE", tmp_path / "missing.zip")
+    spec = replace(load_spec("room_0"), animal_share=1.0, animals=("horse",))
+    scene = assemble(spec, 3, 10, 30.0, n_actors=1)
+    assert [r["source"] for r in scene.params["actors"]] == ["procedural"]
+    with pytest.raises(zeroad.ZeroADError) as err:
+        assemble(replace(spec, animal_sources=("0ad",)), 3, 10, 30.0, n_actors=1)
+    assert "0ad-data" in str(err.value) and "install.sh" in str(err.value) and "\n" not in str(err.value)
