@@ -1,5 +1,6 @@
 """Statistics of a rendered dataset, like the paper's dataset table: per split the sequence
-and frame counts, resolutions, baselines, disparities, actors and their categories, as
+and frame counts, resolutions, baselines, disparities, actors and their categories, the
+animals' categories by source (artist model or procedural), as
 ``report.json``, a Markdown table (``report.md``) and histogram plots (``report_*.png``)."""
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ def sequence_stats(root: Path) -> dict:
     return {"split": root.parent.name, "name": root.name, "frames": seq.n_frames,
             "resolution": f"{meta['width']}x{meta['height']}", "baseline_m": float(meta["baseline_m"]),
             "actors": len(actors), "categories": [row["category"] for row in actors],
+            "animals": [f"{r['category']} ({r['source']})" for r in meta.get("sampled", {}).get("scene", {}).get("actors", [])
+                        if "source" in r],  # each animal's category and source (0ad, procedural)
             "disparity": np.concatenate(disparities) if disparities else np.zeros(0)}
 
 
@@ -64,6 +67,7 @@ def write_report(out: Path, sequences: list[Path]) -> dict:
             "actors": int(sum(s["actors"] for s in rows)),
             "actors_per_sequence": dict(sorted(Counter(s["actors"] for s in rows).items())),
             "categories": dict(sorted(Counter(c for s in rows for c in s["categories"]).items())),
+            "animals_by_source": dict(sorted(Counter(a for s in rows for a in s["animals"]).items())),
         }
         _histogram_png(out / f"report_{split}_baseline.png", baselines, np.linspace(0.04, 0.30, 14), f"{split} baseline m")
         top = max(float(np.percentile(disparity, 99)) if disparity.size else 1.0, 1.0)
@@ -72,12 +76,13 @@ def write_report(out: Path, sequences: list[Path]) -> dict:
     report = {"splits": splits, "sequences": [{k: v for k, v in s.items() if k != "disparity"} for s in stats]}
     write_json(out / "report.json", report)
     lines = ["| split | sequences | frames | resolution | baseline m (min / mean / max) | disparity px (p5 / median / p95)"
-             " | actors | categories |", "|---|---|---|---|---|---|---|---|"]
+             " | actors | categories | animals (source) |", "|---|---|---|---|---|---|---|---|---|"]
     for split, row in splits.items():
         b, d = row["baseline_m"], row["disparity_px"]
         cats = ", ".join(f"{k} {v}" for k, v in row["categories"].items())
+        animals = ", ".join(f"{k} {v}" for k, v in row["animals_by_source"].items()) or "-"
         lines.append(f"| {split} | {row['sequences']} | {row['frames']} | {', '.join(row['resolutions'])} | "
                      f"{b['min']:.3f} / {b['mean']:.3f} / {b['max']:.3f} | {d['p5']:.1f} / {d['median']:.1f} / "
-                     f"{d['p95']:.1f} | {row['actors']} | {cats} |")
+                     f"{d['p95']:.1f} | {row['actors']} | {cats} | {animals} |")
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return report

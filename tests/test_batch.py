@@ -96,6 +96,7 @@ def test_a_small_job_completes_resumes_retries_and_reports(tmp_path):
     report = json.loads((out / "report.json").read_text())
     assert report["splits"]["train"]["sequences"] == 2 and report["splits"]["train"]["frames"] == 4
     assert report["splits"]["valid"]["categories"] == {"cat": 1}  # the split's own animal pool
+    assert report["splits"]["valid"]["animals_by_source"] == {"cat (procedural)": 1}  # 0 A.D. has no cat
     assert (out / "report_train_disparity.png").is_file() and "| train | 2 | 4 |" in (out / "report.md").read_text()
     assert (out / "dynamic_replica" / "valid" / "frame_annotations_valid.jgz").is_file()
     before = _attempts(out)

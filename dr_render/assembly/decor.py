@@ -2,7 +2,7 @@
 
 Everything here works in one room's own frame (interior x in [0, width], y in [0, depth]) and
 keeps apart from what is already there through 3D boxes (``Space``): curtains beside the
-windows (before the furniture, which then keeps off them), then props on the tops of tables,
+windows and radiators under them (before the furniture, which then keeps off them), then props on the tops of tables,
 desks, counters, cabinets and nightstands from pools that suit each surface, framed pictures
 and catalogue pieces hung on free wall, light fixtures on the ceiling away from the area
 lights, and small things on the floor along the walls. Each item is its own instance and
@@ -231,6 +231,71 @@ def curtains(holes: tuple[Opening, ...], space: Space, rng: np.random.Generator,
             if not space.claim(box_of(placed.mesh), avoid_openings=False):  # e.g. another window's, round a corner
                 continue
             out.append((f"{prefix}curtain_{k + 1}_{'lr'[side]}", placed))
+    return out
+
+
+def radiator(rng: np.random.Generator, name: str, width: float, height: float) -> FurniturePiece:
+    """A panel radiator (local frame, front +y, bottom at z = 0): a back panel and vertical
+    convector fins every 4-6 cm, a valve at one end, in white or grey enamel."""
+    d, pitch = float(rng.uniform(0.07, 0.1)), float(rng.uniform(0.04, 0.06))
+    parts = [meshes.box([-width / 2, -d / 2, 0.0], [width / 2, -d / 2 + 0.02, height], 0)]
+    for x in np.arange(-width / 2 + pitch / 2, width / 2 - 0.01, pitch):
+        parts.append(meshes.box([x - 0.008, -d / 2 + 0.02, 0.01], [x + 0.008, d / 2, height - 0.01], 0))
+    side = float(rng.choice([-1.0, 1.0]))
+    parts.append(meshes.box([side * width / 2 - 0.015, -0.015, -0.06], [side * width / 2 + 0.015, 0.015, 0.0], 1))
+    colour = (0.85, 0.85, 0.83) if rng.random() < 0.75 else (0.35, 0.36, 0.37)
+    materials = (Material(f"{name}_enamel", "paint", colour, tuple(c * 0.93 for c in colour), 0.35, 0.05),
+                 Material(f"{name}_valve", "metal", (0.75, 0.75, 0.76), (0.6, 0.6, 0.62), 0.25, 0.02, metallic=1.0))
+    return FurniturePiece("radiator", (width, d, height + 0.06), meshes.merge(parts), tuple(m.name for m in materials),
+                          materials)
+
+
+RADIATOR_BOTTOM_M = 0.14  # its valve reaches 6 cm lower
+
+
+def radiators(holes: tuple[Opening, ...], space: Space, rng: np.random.Generator,
+              prefix: str) -> list[tuple[str, FurniturePiece]]:
+    """A radiator under most windows (where the sill is high enough and the wall is free),
+    4 cm off the wall, its top below the window's clearance."""
+    out = []
+    for k, o in enumerate(x for x in holes if x.kind == "window"):
+        height = min(0.6, o.z0 - 0.05 - GAP_M - 0.02 - RADIATOR_BOTTOM_M)
+        if height < 0.3 or rng.random() < 0.2:
+            continue
+        width = float(min(o.u1 - o.u0 - 0.1, rng.uniform(0.6, 1.4)))
+        name = f"{prefix}radiator_{k + 1}"
+        placed = on_wall(radiator(rng, name, width, height), o.wall, (o.u0 + o.u1) / 2, RADIATOR_BOTTOM_M - 0.06, 0.04,
+                         space.width, space.depth)
+        if space.claim(box_of(placed.mesh)):
+            out.append((name, placed))
+    return out
+
+
+def wall_fittings(holes: tuple[Opening, ...], space: Space, rng: np.random.Generator,
+                  prefix: str) -> list[tuple[str, FurniturePiece]]:
+    """Light switches beside the doors and doorways (at 1.05 m, on the latch side) and power
+    sockets low on free wall (one per 3-4 m of wall): small plates 1 cm proud of the wall."""
+    white = Material(f"{prefix}fittings", "plastic", (0.9, 0.9, 0.88), (0.8, 0.8, 0.78), 0.4, 0.01)
+    spots = []
+    for o in holes:
+        if o.kind != "window":
+            u = o.u1 + 0.17 if rng.random() < 0.5 else o.u0 - 0.17
+            spots.append((o.wall, u, 1.05, "switch"))
+    perimeter = sum(wall_length(w, space.width, space.depth) for w in range(4))
+    for _ in range(int(perimeter / float(rng.uniform(3.0, 4.0)))):
+        wall = int(rng.integers(4))
+        spots.append((wall, float(rng.uniform(0.3, wall_length(wall, space.width, space.depth) - 0.3)),
+                      float(rng.uniform(0.25, 0.35)), "socket"))
+    out = []
+    for wall, u, z, kind in spots:
+        w = 0.08 if kind == "switch" else float(rng.choice([0.08, 0.15]))
+        plate = meshes.box([-w / 2, -0.005, 0.0], [w / 2, 0.005, 0.08])
+        piece = FurniturePiece("wall_fitting", (w, 0.01, 0.08), plate, (white.name,), (white,))
+        if not (0.05 < u - w / 2 and u + w / 2 < wall_length(wall, space.width, space.depth) - 0.05):
+            continue
+        placed = on_wall(piece, wall, u, z, 0.0, space.width, space.depth)
+        if space.claim(box_of(placed.mesh), avoid_openings=kind == "socket"):
+            out.append((f"{prefix}{kind}_{len(out) + 1}", placed))
     return out
 
 

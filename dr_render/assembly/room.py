@@ -16,8 +16,8 @@ import numpy as np
 from ..spec import SceneSpec
 from . import meshes
 from .catalog import TextureEntry, entries_for, textures_for
-from .decor import (Space, box_of, ceiling_fixtures, curtains, cushions, floor_clutter, rugs, surface_props, throw,
-                    wall_decor)
+from .decor import (Space, box_of, ceiling_fixtures, curtains, cushions, floor_clutter, radiators, rugs, surface_props,
+                    throw, wall_decor, wall_fittings)
 from .furniture import BOOK_ROLES, WALL_KINDS, FurniturePiece, build_piece, moved
 from .openings import MARGIN_M, Opening, door, keep_clear, sample_openings, skirting, wall_with_windows, window_frame
 from .types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject, TextureRef
@@ -372,7 +372,7 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
     footprints actors must walk around, and the lamp bulbs."""
     width, depth = room.width, room.depth
     space = Space.of_room(width, depth, height, room.holes)
-    hangings = curtains(room.holes, space, rng, room.prefix)
+    hangings = curtains(room.holes, space, rng, room.prefix) + radiators(room.holes, space, rng, room.prefix)
     curtain_prints = [box_of(p.mesh)[[0, 1, 3, 4]] for _, p in hangings]
     pieces, footprints, lamps, supports = _furnish(room, counts, rng, placed, curtain_prints)
     footprints += curtain_prints
@@ -395,6 +395,7 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
                                                            ("props",)))]
         items += props
     walls = (0, 1, 2, 3)
+    items += wall_fittings(room.holes, space, rng, room.prefix)
     items += wall_decor(space, walls, rng, room.prefix)
     lights_xy = [(light.position[0] - room.x0, light.position[1], light.size_m) for light in ceiling_lights]
     items += ceiling_fixtures(space, lights_xy, rng, room.prefix)
