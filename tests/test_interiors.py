@@ -200,21 +200,38 @@ def test_a_catalogue_texture_and_a_procedural_picture_reach_the_image(tmp_path):
     assert colours.std(axis=0).max() > 0.03, "the picture's colour fields all look alike"
 
 
+def _pane_at_2m(scene, tmp_path):
+    """``scene`` rendered from the origin looking along +y (64x48, two frames), with instance 2
+    a pane at y = 2 m filling the centre: its pixels there carry the pane's own id, depth and
+    disparity (first surface). The sequence and the centre's mean colour."""
+    from helpers import TINY, fixed_camera
+
+    from dr_render.cameras import Intrinsics
+    from dr_render.pipeline import SequencePlan, render_sequence
+    from dr_render.sequence import Sequence
+
+    render_sequence(SequencePlan(scene, fixed_camera(Intrinsics.from_hfov(64, 48, 90.0), 2), {}), replace(TINY, n_frames=2),
+                    tmp_path / "seq", progress=False)
+    seq = Sequence(tmp_path / "seq")
+    ids, depth, rgb = seq.load("left", "instance", 0), seq.load("left", "depth", 0), seq.load("left", "rgb_exr", 0)
+    centre = (slice(22, 26), slice(30, 34))
+    assert (ids[centre] == 2).all() and np.allclose(depth[centre], 2.0, atol=1e-3), depth[centre]
+    assert np.allclose(seq.load("left", "disparity", 0)[centre], seq.K[0, 0] * seq.baseline_m / 2.0, rtol=1e-3)
+    return seq, rgb[centre].reshape(-1, 3).mean(axis=0)
+
+
 @pytest.mark.render
 def test_a_mirror_carries_its_own_ground_truth_and_shows_the_reflection(tmp_path, monkeypatch):
     """A framed mirror 2 m in front of the camera reflects a red ball behind the camera: the
     pixels show red (a real reflection) while depth, disparity and ids are the pane's own (first
     surface, as Replica's mirrors); validate's stereo photometry leaves the mirror out."""
-    from helpers import RED, TINY, fixed_camera, wall_scene
+    from helpers import RED, wall_scene
 
     from dr_render import validate
     from dr_render.assembly import meshes
     from dr_render.assembly.decor import mirror
     from dr_render.assembly.furniture import moved
     from dr_render.assembly.types import Light, StaticObject
-    from dr_render.cameras import Intrinsics
-    from dr_render.pipeline import SequencePlan, render_sequence
-    from dr_render.sequence import Sequence
 
     pane = moved(mirror(np.random.default_rng(0), "mirror", 1.2, 1.2), 2, (0.0, 2.009, -0.6))  # pane face at y = 2
     ball = meshes.uv_sphere([0.0, -1.5, 0.0], [0.5] * 3, n_rings=24, n_sides=32)
@@ -224,14 +241,7 @@ def test_a_mirror_carries_its_own_ground_truth_and_shows_the_reflection(tmp_path
     lamp = Light("key", "POINT", (0.8, -0.5, 1.0), 0.1, 200.0)  # off the mirror's axis: its reflection is off-centre
     scene = replace(base, objects=objects, lights=(lamp,),
                     materials={**base.materials, "red": RED, **{m.name: m for m in pane.materials}})
-    render_sequence(SequencePlan(scene, fixed_camera(Intrinsics.from_hfov(64, 48, 90.0), 2), {}), replace(TINY, n_frames=2),
-                    tmp_path / "seq", progress=False)
-    seq = Sequence(tmp_path / "seq")
-    ids, depth, rgb = seq.load("left", "instance", 0), seq.load("left", "depth", 0), seq.load("left", "rgb_exr", 0)
-    centre = (slice(22, 26), slice(30, 34))
-    assert (ids[centre] == 2).all() and np.allclose(depth[centre], 2.0, atol=1e-3), depth[centre]
-    assert np.allclose(seq.load("left", "disparity", 0)[centre], seq.K[0, 0] * seq.baseline_m / 2.0, rtol=1e-3)
-    red = rgb[centre].reshape(-1, 3).mean(axis=0)
+    seq, red = _pane_at_2m(scene, tmp_path)
     assert red[0] > 2 * red[1], f"the mirror does not reflect the ball: {red}"
     assert all(r.passed for r in validate.check_stereo(seq)), validate.format_table(validate.check_stereo(seq))
     monkeypatch.setattr(validate, "_view_dependent_ids", lambda _: [])  # judged as a matte surface, the reflection fails
@@ -243,14 +253,11 @@ def test_glass_carries_its_own_ground_truth_and_shows_what_lies_behind(tmp_path)
     """A pane of catalogue-style glass 2 m in front of the camera, a red ball behind it: the
     pixels show red through the glass while depth and ids are the pane's own (first surface),
     and the instance table marks the pane view-dependent so that photometry leaves it out."""
-    from helpers import RED, TINY, fixed_camera, wall_scene
+    from helpers import RED, wall_scene
 
     from dr_render import validate
     from dr_render.assembly import meshes
     from dr_render.assembly.types import Light, Material, StaticObject
-    from dr_render.cameras import Intrinsics
-    from dr_render.pipeline import SequencePlan, render_sequence
-    from dr_render.sequence import Sequence
 
     pane = meshes.box([-0.8, 2.0, -0.6], [0.8, 2.01, 0.6])
     glass = Material("clear", "glass", (0.95, 0.95, 0.95), (0.95, 0.95, 0.95), 0.02, transmission=0.9)
@@ -260,12 +267,6 @@ def test_glass_carries_its_own_ground_truth_and_shows_what_lies_behind(tmp_path)
     lamp = Light("key", "POINT", (0.5, 0.5, 1.0), 0.1, 200.0)
     scene = replace(base, objects=objects, lights=(lamp,), materials={**base.materials, "red": RED, "clear": glass})
     assert [r["view_dependent"] for r in scene.instance_table() if r["id"] in (2, 3)] == [True, False]
-    render_sequence(SequencePlan(scene, fixed_camera(Intrinsics.from_hfov(64, 48, 90.0), 2), {}), replace(TINY, n_frames=2),
-                    tmp_path / "seq", progress=False)
-    seq = Sequence(tmp_path / "seq")
-    ids, depth, rgb = seq.load("left", "instance", 0), seq.load("left", "depth", 0), seq.load("left", "rgb_exr", 0)
-    centre = (slice(22, 26), slice(30, 34))
-    assert (ids[centre] == 2).all() and np.allclose(depth[centre], 2.0, atol=1e-3), depth[centre]
-    red = rgb[centre].reshape(-1, 3).mean(axis=0)
+    seq, red = _pane_at_2m(scene, tmp_path)
     assert red[0] > 2 * red[1], f"the ball does not show through the glass: {red}"
     assert 2 in validate._view_dependent_ids(seq)
