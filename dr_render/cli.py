@@ -245,6 +245,13 @@ def main(argv: list[str] | None = None) -> int:
     except DrRenderError as exc:
         print(f"dr-render: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a folder made or a file opened outside the writer's own checks
+        from .writer import UNWRITABLE, output_error
+
+        if exc.errno not in UNWRITABLE or not exc.filename:
+            raise
+        print(f"dr-render: error: {output_error(exc.filename, exc.strerror)}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("dr-render: interrupted; rerun the same command to continue where it stopped", file=sys.stderr)
         return 130

@@ -1,5 +1,6 @@
 """Damaged files and bad input end in one line naming the problem, never a traceback (issue 24,
-the cases a new user ran into); a damaged frame found on resume is rendered again."""
+the cases a new user ran into); a damaged frame found on resume is rendered again; a full or
+read-only output disk is said in one line and loses nothing."""
 
 import json
 import shutil
@@ -119,3 +120,39 @@ def test_every_file_kind_damaged_is_named_by_validate(rendered, tmp_path, damage
         assert results[0].check == "completeness" and not results[0].passed, (kind, damage, results[0])
         assert str(path.relative_to(seq)) in results[0].detail, (kind, damage, results[0].detail)
         shutil.rmtree(seq)
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 160 kB tmpfs (needs root, as CI runs): a disk that fills up within a tiny render."""
+    import os
+
+    if os.geteuid() != 0:
+        pytest.skip("mounting a tmpfs needs root")
+    folder = tmp_path / "small"
+    folder.mkdir()
+    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=160k", "tmpfs", str(folder)], check=True)
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", str(folder)], check=True)
+
+
+@pytest.mark.render
+def test_a_full_or_read_only_disk_gets_one_line_and_the_rerun_finishes(small_disk):
+    """The disk fills during the first frame: one line naming the folder, no temporary file
+    left; with space again the same command finishes a complete sequence; a read-only disk
+    gets one line too."""
+    from dr_render.sequence import Sequence
+    from dr_render.validate import check_completeness
+
+    out = small_disk / "room_0_seed1"
+    _one_line_error(_cli("--scene", "room_0", "--seed", "1", "--out", str(out), *TINY), str(out), "No space left on device")
+    assert not list(out.rglob(".*.tmp*")), "half-written files left behind"
+    subprocess.run(["mount", "-o", "remount,size=64m", str(small_disk)], check=True)
+    result = _cli("--scene", "room_0", "--seed", "1", "--out", str(out), *TINY)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert all(r.passed for r in check_completeness(Sequence(out)))
+    subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True)
+    _one_line_error(_cli("--scene", "room_0", "--seed", "2", "--out", str(small_disk / "other"), *TINY),
+                    str(small_disk), "Read-only file system")
