@@ -164,7 +164,16 @@ class Manifest:
             return dict(entry)
 
     def read(self) -> dict:
-        return json.loads(self.path.read_text()) if self.path.is_file() else {}
+        if not self.path.is_file():
+            return {}
+        try:
+            data = json.loads(self.path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise JobError(f"{self.path}: damaged ({exc}); delete it and rerun the job: finished sequences are "
+                           "found on disk again") from exc
+        if not isinstance(data, dict):
+            raise JobError(f"{self.path}: not a manifest (a JSON object of sequences); delete it and rerun the job")
+        return data
 
 
 def _alive(pid: int) -> bool:

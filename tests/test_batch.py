@@ -75,6 +75,37 @@ def test_a_stale_lock_is_taken_over_and_a_live_one_is_not(tmp_path):
     assert claim(lock)
 
 
+def test_the_manifest_survives_sigkill_during_its_own_rewrites(tmp_path):
+    """A process rewriting a large manifest as fast as it can is killed (SIGKILL) five times at
+    random moments: after each kill the manifest parses, holds every entry written before, and
+    the next writer goes on from it."""
+    from dr_render.batch import Manifest
+
+    writer = ("import sys\nfrom dr_render.batch import Manifest\nm = Manifest(__import__('pathlib').Path(sys.argv[1]))\n"
+              "i = int(sys.argv[2])\nwhile True:\n    m.update(f'k{i % 400}', state='done', attempts=i, note='x' * 500)\n"
+              "    i += 1\n")
+    rng = np.random.default_rng(0)
+    start = 0
+    for _ in range(5):
+        proc = subprocess.Popen([sys.executable, "-c", writer, str(tmp_path), str(start)])
+        time.sleep(float(rng.uniform(0.8, 1.6)))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        data = json.loads((tmp_path / "manifest.json").read_text())  # whole: the old or the new version
+        assert all(v["state"] == "done" for v in data.values())
+        start = max(v["attempts"] for v in data.values()) + 1
+        assert len(data) == min(400, start)  # every entry written before the kill
+    assert Manifest(tmp_path).update("k0", state="done")["state"] == "done"
+
+
+def test_a_damaged_manifest_is_named(tmp_path):
+    from dr_render.batch import Manifest
+
+    (tmp_path / "manifest.json").write_text('{"k0": {"state": "do')
+    with pytest.raises(JobError, match="manifest.json"):
+        Manifest(tmp_path).update("k0", state="done")
+
+
 @pytest.mark.render
 def test_a_small_job_completes_resumes_retries_and_reports(tmp_path):
     splits = ('[splits.train]\nsequences = 2\nframes = 2\nscenes = ["room_0", "room_1"]\n'
