@@ -156,3 +156,65 @@ def test_a_full_or_read_only_disk_gets_one_line_and_the_rerun_finishes(small_dis
     subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True)
     _one_line_error(_cli("--scene", "room_0", "--seed", "2", "--out", str(small_disk / "other"), *TINY),
                     str(small_disk), "Read-only file system")
+
+
+class _ReachedRendering(Exception):
+    pass
+
+
+def test_fuzzed_render_arguments_end_in_one_line_or_a_plan(monkeypatch, capsys):
+    """Random render arguments (numbers out of range, NaN, garbage text, unknown names) end in
+    argparse's usage error, our one-line error, or reach planning with a known scene, never in
+    a traceback; bounded to well under a minute (planning itself stops at the scene's spec:
+    damaged people files have their own tests above)."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    from dr_render import cli, pipeline
+    from dr_render.spec import load_spec
+
+    def planned(scene_name, seed, *_args, **_kwargs):
+        load_spec(scene_name)  # an unknown scene is named here, with the known ones
+        np.random.default_rng(seed)  # as assembly seeds its streams: a negative seed must not get this far
+        raise _ReachedRendering
+
+    monkeypatch.setattr(pipeline, "plan_sequence", planned)
+    number = st.one_of(st.integers(-10**6, 10**6), st.sampled_from(["nan", "inf", "-1", "0", "1e9", "x", ""]))
+    text = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=12)
+    values = {
+        "--frames": number, "--samples": number, "--actors": st.integers(-3, 12),
+        "--threads": number, "--animal-share": st.one_of(st.floats(allow_nan=True), text),
+        "--resolution": st.one_of(st.sampled_from(["64x48", "0x0", "-64x48", "64", "1x100000", "axb"]), text),
+        "--preset": st.one_of(st.sampled_from(["preview", "paper"]), text),
+        "--trajectory": st.one_of(st.sampled_from(["auto", "static", "orbit"]), text),
+        "--animals": st.one_of(st.sampled_from(["dog", "cat,horse", "unicorn", ""]), text),
+        "--animal-sources": st.one_of(st.sampled_from(["0ad", "procedural", "0ad,0ad", "blender"]), text),
+        "--device": st.one_of(st.sampled_from(["cpu", "gpu", "auto"]), text),
+    }
+    scene = st.one_of(st.sampled_from(["room_0", "hotel_0"]), text)
+    seed = st.one_of(st.integers(0, 99), number)
+    args = st.lists(st.sampled_from(sorted(values)), max_size=4, unique=True).flatmap(
+        lambda flags: st.tuples(scene, seed, *[values[f] for f in flags]).map(
+            lambda vs, flags=flags: ["--scene", vs[0], "--seed", str(vs[1]), "--frames", "1",
+                                     *[x for f, v in zip(flags, vs[2:]) for x in (f, str(v))]]))
+    outcomes = set()
+
+    @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(args)
+    def check(argv):
+        capsys.readouterr()  # this example's output only
+        try:
+            code = cli.main(argv)
+        except _ReachedRendering:
+            outcomes.add("planned")
+            return
+        except SystemExit as exc:  # argparse: usage and one error line
+            assert exc.code == 2
+            outcomes.add("usage")
+            return
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and err[0].startswith("dr-render: error:"), (argv, code, err)
+        outcomes.add("our error")
+
+    check()
+    assert outcomes == {"planned", "usage", "our error"}, outcomes  # the cases reach every kind of answer
