@@ -18,6 +18,7 @@ import numpy as np
 
 from dr_render.assembly import animals, assemble, fauna, frame_times
 from dr_render.assembly.actors import sample_walk_loop
+from dr_render.assembly.locomotion import NoRoomError
 from dr_render.pipeline import SequencePlan, render_sequence
 from dr_render.seeding import rng_for
 from dr_render.sequence import Sequence
@@ -32,17 +33,24 @@ def tiles(scene_name: str, seed: int, category: str, source: str, width: int, he
     from ``source`` ("0ad" or "procedural") walking through the room."""
     settings = settings_for("preview", width=width, height=height, n_frames=8 * (frames - 1) + 1, samples=24,
                             trajectory="static")
-    room = assemble(load_spec(scene_name), seed, settings.n_frames, settings.fps, n_actors=0)
-    rng = rng_for(seed, f"sheet-{category}")
     size = animals.CATEGORIES[category].length_m[1]
-    loop = sample_walk_loop(room.occupancy, rng, clearance_m=max(0.4, 0.75 * size))
+    for room_seed in range(seed, seed + 10):  # the first seed whose floor has room for the animal's loop
+        room = assemble(load_spec(scene_name), room_seed, settings.n_frames, settings.fps, n_actors=0)
+        rng = rng_for(seed, f"sheet-{category}")
+        try:
+            loop = sample_walk_loop(room.occupancy, rng, clearance_m=max(0.4, 0.75 * size))
+            break
+        except NoRoomError:
+            continue
+    else:
+        raise NoRoomError(f"{scene_name}: no seed from {seed} has room for a {category}")
     times = frame_times(settings.n_frames, settings.fps)
     if source == "0ad":
         actor, materials, _, _ = fauna.build_actor(category, rng, category, len(room.objects) + 1, times, loop)
     else:
         actor, materials, _ = animals.build_animal_actor(category, rng, category, len(room.objects) + 1, times, loop)
     scene = replace(room, actors=(actor,), materials={**room.materials, **{m.name: m for m in materials}})
-    path, camera = sample_rig_path(scene, seed, width, height, settings.trajectory)
+    path, camera = sample_rig_path(scene, room_seed, width, height, settings.trajectory)
     with tempfile.TemporaryDirectory() as out:
         render_sequence(SequencePlan(scene, path, {"scene": scene.params, "camera": camera, "n_actors": 1}),
                         settings, out, progress=False)

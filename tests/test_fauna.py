@@ -95,7 +95,8 @@ def test_every_artist_animal_keeps_its_shape_and_walks_with_its_feet_still(categ
         step = record["speed_mps"] / 30.0
         assert np.median(slide) < 0.35 * step, f"{species.actor}: feet slide {np.median(slide) / step:.2f} of a step"
         assert asset.licence == "CC BY-SA 3.0" and "Wildfire Games" in asset.attribution
-        assert materials[0].texture.member.endswith(".dds") and record["source"] == "0ad"
+        assert all(m.texture.member.endswith(".dds") for m in materials) and record["source"] == "0ad"
+        assert len(materials) == 1 + len(record["props"]) == int(actor.rest.face_material.max()) + 1
 
 
 def _build(category, species):
@@ -108,13 +109,27 @@ def _build(category, species):
 
 
 def test_an_artist_animal_faces_where_it_walks():
-    """Its head leads: walking along +x, the highest vertices (ears, poll) stay ahead of the root."""
+    """Its head leads: walking a straight line, the highest vertices (ears, poll) stay ahead of
+    the root along the way it goes."""
     _need_archive()
     actor, _, record, _ = _build("horse", fauna.SPECIES["horse"][0])
-    ahead = actor.vertex_frames[:, :, 0] - actor.root_path[:, None, 0]
+    way = actor.root_path[-1, :2] - actor.root_path[0, :2]
+    ahead = (actor.vertex_frames[:, :, :2] - actor.root_path[:, None, :2]) @ (way / np.linalg.norm(way))
     # The horse's front half (ahead of the root) holds its head: the highest vertices.
     top = np.argsort(actor.rest.vertices[:, 2])[-20:]
     assert (ahead[:, top] > 0).mean() > 0.9, "the head trails: the model walks backwards"
+
+
+def test_the_horse_wears_its_mane_and_tail_on_its_own_skeleton():
+    _need_archive()
+    for coat in range(len(fauna.zeroad.load_actor("art/actors/fauna/horse.xml").coats)):
+        p = fauna.performer(fauna.SPECIES["horse"][0], coat)
+        assert [x.mesh.rsplit("/", 1)[-1].split(".")[0] for x in p.props] == ["hair_mane_01", "hair_tail_01"]
+        mane, body = p.part == 1, p.part == 0
+        # The mane rides the neck: over the walk it stays within a few percent of the height of the body's top.
+        assert mane.any() and body.any()
+        gap = p.walk[:, np.unique(p.faces[mane]), 2].max(axis=1) - p.walk[:, np.unique(p.faces[body]), 2].max(axis=1)
+        assert np.abs(gap).max() < 0.1 * p.height, gap
 
 
 def test_sources_choose_artist_or_procedural_and_are_recorded():

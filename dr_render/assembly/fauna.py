@@ -52,12 +52,16 @@ def categories() -> tuple[str, ...]:
 
 @dataclass(frozen=True, eq=False)
 class Performer:
-    """One species ready to perform, in our frame (metres per model unit applied later): its
-    rest mesh, the walk and idle clips as vertex frames on the floor, the walk's ground speed."""
+    """One species in one coat, ready to perform, in our frame (model units; scaled per animal):
+    its rest mesh (the body and the props it wears, ``part`` per face: 0 the body, k the k-th
+    prop), the walk and idle clips as vertex frames on the floor, the walk's ground speed."""
 
     species: Species
     actor: zeroad.Actor0AD
+    coat: zeroad.Coat
+    props: tuple[zeroad.Prop, ...]  # of the coat's, those worn (on the body's skeleton)
     faces: np.ndarray
+    part: np.ndarray
     uv: np.ndarray
     rest: np.ndarray  # (V, 3), feet on z = 0, facing +x
     walk: np.ndarray  # (F, V, 3)
@@ -87,23 +91,31 @@ def clip_ground_speed(frames: np.ndarray, frame_s: float) -> float:
     return float(-np.median(dx) / frame_s) if both.any() else 0.0
 
 
-@lru_cache(maxsize=32)
-def performer(species: Species) -> Performer:
+@lru_cache(maxsize=64)
+def performer(species: Species, coat: int = 0) -> Performer:
+    """The species in its ``coat``-th coat: body and props skinned by the walk and idle clips
+    (props on their own skeleton only where it is the body's: 0 A.D.'s manes and tails)."""
     actor = zeroad.load_actor(f"art/actors/fauna/{species.actor}.xml")
-    mesh = zeroad.load_mesh(actor.mesh)
+    look = actor.coats[coat]
+    body = zeroad.load_mesh(actor.mesh)
+    worn = tuple(p for p in look.props if len(zeroad.load_mesh(p.mesh).bind) == len(body.bind))
+    parts = [body] + [zeroad.load_mesh(p.mesh) for p in worn]
     walk = zeroad.load_clip(actor.clips.get("walk", actor.clips.get("run")))
     idle = zeroad.load_clip(actor.clips["idle"])
     turn = zeroad.MODEL_TO_OURS
-    rest = mesh.positions @ turn.T
-    walk_frames = zeroad.skin(mesh, walk.poses) @ turn.T
-    idle_frames = zeroad.skin(mesh, idle.poses) @ turn.T
-    floor = walk_frames[..., 2].min()
-    rest, walk_frames, idle_frames = rest - [0, 0, floor], walk_frames - [0, 0, floor], _on_floor(idle_frames)
-    faces = mesh.faces
+    rest = np.concatenate([m.positions for m in parts]) @ turn.T
+    walk_frames = np.concatenate([zeroad.skin(m, walk.poses) for m in parts], axis=1) @ turn.T
+    idle_frames = np.concatenate([zeroad.skin(m, idle.poses) for m in parts], axis=1) @ turn.T
+    offsets = np.cumsum([0] + [len(m.positions) for m in parts[:-1]])
+    faces = np.concatenate([m.faces + o for m, o in zip(parts, offsets)])
+    part = np.concatenate([np.full(len(m.faces), k) for k, m in enumerate(parts)])
+    floor = walk_frames[:, :len(body.positions), 2].min()  # the body's feet, not a trailing tail
+    rest, walk_frames = rest - [0, 0, floor], walk_frames - [0, 0, floor]
+    idle_frames = idle_frames - [0, 0, idle_frames[:, :len(body.positions), 2].min()]
     tri = rest[faces]
     if np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() < 0:  # outward, as ours
         faces = faces[:, ::-1]
-    speed = clip_ground_speed(walk_frames, walk.frame_s)
+    speed = clip_ground_speed(walk_frames[:, :len(body.positions)], walk.frame_s)
     if speed < 0:  # a model that faces the other way (its walk carries the feet forwards): turned round
         half_turn = np.diag([-1.0, -1.0, 1.0])
         rest, walk_frames, idle_frames, speed = rest @ half_turn, walk_frames @ half_turn, idle_frames @ half_turn, -speed
@@ -111,9 +123,9 @@ def performer(species: Species) -> Performer:
     speed /= height
     if not speed > 0:
         raise zeroad.ZeroADError(f"{species.actor}: its walk clip never puts a foot down")
-    uv = mesh.uv
-    return Performer(species, actor, faces, uv, rest, walk_frames, walk.frame_s, idle_frames, idle.frame_s, speed,
-                     height)
+    uv = np.concatenate([m.uv for m in parts])
+    return Performer(species, actor, look, worn, faces, part, uv, rest, walk_frames, walk.frame_s, idle_frames,
+                     idle.frame_s, speed, height)
 
 
 def _sample(frames: np.ndarray, frame_s: float, t: np.ndarray) -> np.ndarray:
@@ -127,10 +139,11 @@ def _sample(frames: np.ndarray, frame_s: float, t: np.ndarray) -> np.ndarray:
 def build_actor(category: str, rng: np.random.Generator, name: str, instance_id: int, times: np.ndarray,
                 loop: np.ndarray) -> tuple[Actor, tuple[Material, ...], dict, AssetRecord]:
     """One artist-modelled animal of ``category`` walking ``loop`` (closed, through free floor)
-    with stops, its material (a coat of the actor's) and its asset record."""
+    with stops, its materials (a coat of the actor's, and its props') and its asset record."""
     options = SPECIES[category]
     species = options[int(rng.integers(len(options)))]
-    p = performer(species)
+    coats = zeroad.load_actor(f"art/actors/fauna/{species.actor}.xml").coats
+    p = performer(species, int(rng.integers(len(coats))))
     scale = float(rng.uniform(*species.height_m)) / p.height
     clip_speed = p.walk_speed * p.height * scale
     speed = float(rng.uniform(*RETIME)) * clip_speed
@@ -151,15 +164,18 @@ def build_actor(category: str, rng: np.random.Generator, name: str, instance_id:
     xy = path_point(closed, arc, s)
     heading = path_heading(closed, arc, s, 0.3 * scale * float(np.ptp(p.rest[:, 0])) + 0.05)
     verts = np.einsum("tij,tvj->tvi", yaw(heading), pose * scale) + np.column_stack([xy, np.zeros(n)])[:, None]
-    texture = p.actor.textures[int(rng.integers(len(p.actor.textures)))]
-    material = Material(f"{name}_coat", "image", (0.5, 0.5, 0.5), (0.5, 0.5, 0.5), 0.7,
-                        texture=TextureRef(str(zeroad.ARCHIVE), texture))
-    rest = Mesh(p.rest * scale, p.faces, np.zeros(len(p.faces), np.int64), smooth=True, uv=p.uv)
-    actor = Actor(name, category, instance_id, rest, (material.name,), verts, np.column_stack([xy, np.zeros(n)]),
-                  focus_height_m=0.6 * p.height * scale)
+    worn = p.props
+    textures = [p.coat.texture] + [prop.textures[int(rng.integers(len(prop.textures)))] for prop in worn]
+    materials = tuple(Material(f"{name}_{'coat' if k == 0 else f'prop_{k}'}", "image", (0.5, 0.5, 0.5), (0.5, 0.5, 0.5),
+                               0.7, texture=TextureRef(str(zeroad.ARCHIVE), t)) for k, t in enumerate(textures))
+    rest = Mesh(p.rest * scale, p.faces, p.part.astype(np.int64), smooth=True, uv=p.uv)
+    actor = Actor(name, category, instance_id, rest, tuple(m.name for m in materials), verts,
+                  np.column_stack([xy, np.zeros(n)]), focus_height_m=0.6 * p.height * scale)
     record = {"name": name, "category": category, "source": "0ad", "model": species.actor,
-              "coat": texture.rsplit("/", 1)[-1], "height_m": round(p.height * scale, 3), "speed_mps": round(speed, 3),
+              "coat": p.coat.texture.rsplit("/", 1)[-1], "props": [prop.mesh.rsplit("/", 1)[-1] for prop in worn],
+              "height_m": round(p.height * scale, 3), "speed_mps": round(speed, 3),
               "stops_s": [list(x) for x in stops], "loop_centre": loop.mean(axis=0).tolist()}
+    files = "; ".join([p.actor.mesh, *(prop.mesh for prop in worn), *textures])
     asset = AssetRecord(f"0 A.D. {species.actor} ({category}): mesh, walk and idle clips, coat",
-                        f"{zeroad.SOURCE}: {p.actor.mesh}; {texture}", zeroad.LICENCE, zeroad.ATTRIBUTION)
-    return actor, (material,), record, asset
+                        f"{zeroad.SOURCE}: {files}", zeroad.LICENCE, zeroad.ATTRIBUTION)
+    return actor, materials, record, asset

@@ -141,13 +141,29 @@ MODEL_TO_OURS = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
 
 @dataclass(frozen=True)
+class Prop:
+    """A mesh the actor wears on its own skeleton (a horse's mane and tail) and its textures."""
+
+    mesh: str
+    textures: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Coat:
+    """One look of the actor: its body texture and the props that go with it."""
+
+    texture: str
+    props: tuple[Prop, ...] = ()
+
+
+@dataclass(frozen=True)
 class Actor0AD:
-    """What an actor file chooses: its mesh, coat textures (one is drawn per animal) and clips
-    by kind (walk, idle: archive members)."""
+    """What an actor file chooses: its mesh, its coats (one is drawn per animal) and clips by
+    kind (walk, run, idle: archive members)."""
 
     name: str
     mesh: str
-    textures: tuple[str, ...]
+    coats: tuple[Coat, ...]
     clips: dict
 
 
@@ -174,33 +190,59 @@ def _variants(z: zipfile.ZipFile, element: ET.Element, depth: int = 0):
     yield element
 
 
-def read_actor(z: zipfile.ZipFile, member: str) -> Actor0AD:
-    """The mesh, every coat texture of its groups' variants and its walk and idle clips."""
+def _parse(z: zipfile.ZipFile, member: str):
+    """(mesh, [(textures, prop actor paths) per variant], clips by kind) of an actor file,
+    leaving out death variants."""
     root = ET.fromstring(z.read(member))
-    mesh, textures, clips = None, [], {}
+    mesh, looks, clips = None, [], {}
     for group in root.iter("group"):
         for variant in group.findall("variant"):
             if variant.get("name", "").lower() in ("death", "dead", "corpse"):
                 continue
+            textures, props = [], []
             for part in _variants(z, variant):
                 found = part.find("mesh")
                 if found is not None and found.text and mesh is None:
                     mesh = found.text.strip()
-                for tex in part.iter("texture"):
-                    if tex.get("name") == "baseTex" and tex.get("file"):
-                        textures.append(tex.get("file"))
+                textures += [t.get("file") for t in part.iter("texture") if t.get("name") == "baseTex" and t.get("file")]
+                props += [p.get("actor") for p in part.iter("prop") if p.get("actor")]
                 for anim in part.iter("animation"):
                     kind = anim.get("name", "").lower()
                     if kind in ("walk", "run", "idle") and anim.get("file"):
                         clips.setdefault(kind, anim.get("file"))
+            looks.append((textures, props))
+    return mesh, looks, clips
+
+
+def _textures(z: zipfile.ZipFile, files) -> tuple[str, ...]:
+    return tuple(dict.fromkeys(t for t in (_member(z, "art/textures/skins", f) for f in files) if t))
+
+
+def _prop(z: zipfile.ZipFile, actor: str) -> Prop | None:
+    try:
+        mesh, looks, _ = _parse(z, f"art/actors/{actor}")
+    except KeyError:
+        return None
+    mesh_member = _member(z, "art/meshes", mesh) if mesh else None
+    textures = _textures(z, [t for ts, _ in looks for t in ts])
+    return Prop(mesh_member, textures) if mesh_member and textures else None
+
+
+def read_actor(z: zipfile.ZipFile, member: str) -> Actor0AD:
+    """The mesh, every coat of its variants (with the props each wears) and its walk and idle clips."""
+    mesh, looks, clips = _parse(z, member)
     if mesh is None:
         raise ZeroADError(f"{member}: names no mesh")
+    coats: dict[str, Coat] = {}
+    for textures, props in looks:
+        worn = tuple(p for p in (_prop(z, a) for a in dict.fromkeys(props)) if p)
+        for texture in _textures(z, textures):
+            coats.setdefault(texture, Coat(texture, worn))
     mesh_member = _member(z, "art/meshes", mesh)
-    found_textures = tuple(dict.fromkeys(t for t in (_member(z, "art/textures/skins", x) for x in textures) if t))
     found_clips = {k: m for k, m in ((k, _member(z, "art/animation", f)) for k, f in clips.items()) if m}
-    if mesh_member is None or not found_textures or "idle" not in found_clips or not ({"walk", "run"} & set(found_clips)):
+    if mesh_member is None or not coats or "idle" not in found_clips or not ({"walk", "run"} & set(found_clips)):
         raise ZeroADError(f"{member}: its mesh, a texture, a walk and an idle clip are not all in the archive")
-    return Actor0AD(member.rsplit("/", 1)[-1][:-4], mesh_member, found_textures, found_clips)
+    return Actor0AD(member.rsplit("/", 1)[-1][:-4], mesh_member, tuple(coats.values()), found_clips)
 
 
 def archive_path() -> Path | None:
