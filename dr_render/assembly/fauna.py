@@ -1,10 +1,10 @@
 """Animals from artist-made models (0 A.D.'s fauna, ``zeroad``) moving with their own clips.
 
-Each category whose 0 A.D. walk clip keeps its feet planted maps to one or more actor files. An animal is the
-actor's mesh in one of its coats, scaled to a height drawn for the species, playing its walk
-clip (in place, as games store it) retimed so that its feet keep still on the floor while the
-body is carried along the locomotion planner's path, and its idle clip at the stops, the two
-cross-faded. The walk's own ground speed is measured from the clip (how fast its feet travel
+Each category whose 0 A.D. walk clip keeps its feet planted maps to one or more actor files.
+An animal is the actor's mesh in one of its coats (with the props that coat wears), scaled to
+a height drawn for the species, playing its walk clip (in place, as games store it) retimed
+so that its feet keep still on the floor while the body is carried along the locomotion
+planner's path, and its idle clip at the stops, the two cross-faded. The walk's own ground speed is measured from the clip (how fast its feet travel
 backwards while they touch the floor), and the planner's speed is drawn near it, so the
 retiming stays within what still looks like a walk.
 """
@@ -70,10 +70,6 @@ class Performer:
     idle_frame_s: float
     walk_speed: float  # model heights per second that the walk's feet travel
     height: float  # of the rest mesh
-
-
-def _on_floor(frames: np.ndarray) -> np.ndarray:
-    return frames - [0.0, 0.0, frames[..., 2].min()]
 
 
 def clip_ground_speed(frames: np.ndarray, frame_s: float) -> float:
