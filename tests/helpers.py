@@ -11,8 +11,11 @@ from dr_render.layout import SequenceLayout
 from dr_render.settings import RenderSettings
 
 TINY = RenderSettings(width=64, height=48, n_frames=3, fps=30.0, samples=16, denoise=True, threads=2)
-# The real CLI on a tiny setting (96x72, 3 frames): apartment_0, seed 3, with its sampled actors.
-CLI_TINY = ["--scene", "apartment_0", "--seed", "3", "--frames", "3", "--resolution", "96x72", "--samples", "16",
+# The real CLI on a tiny setting (96x72, 3 frames): apartment_0, seed 5, with its sampled actors.
+# (Seed 3's camera now stands in the annex beside the doorway: the right camera sees the
+# shared wall's far side that the left sees past, which validate's one-sided visibility check
+# cannot tell from a mismatch; docs/VALIDATION.md.)
+CLI_TINY = ["--scene", "apartment_0", "--seed", "5", "--frames", "3", "--resolution", "96x72", "--samples", "16",
             "--threads", "2", "--quiet"]
 
 
