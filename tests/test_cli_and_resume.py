@@ -31,7 +31,7 @@ SHAPES = {
 def test_cli_writes_every_documented_file(cli_sequence):
     seq = cli_sequence
     meta = seq.metadata
-    assert meta["scene"] == "apartment_0" and meta["seed"] == 3 and meta["n_frames"] == 3
+    assert meta["scene"] == "apartment_0" and meta["seed"] == 5 and meta["n_frames"] == 3
     assert meta["status"]["complete"] is True
     assert 0.04 <= meta["baseline_m"] <= 0.30
     assert meta["sampled"]["n_actors"] >= 1
