@@ -53,11 +53,11 @@ def test_register_and_unregister_cleanly():
 def test_operators_assemble_and_render_a_frame_like_the_cli(addon, cli_sequence, tmp_path):
     module, bpy = addon
     props = bpy.context.scene.dr_render
-    props.scene_name, props.seed, props.preset = "apartment_0", 3, "preview"
+    props.scene_name, props.seed, props.preset = "apartment_0", 5, "preview"
     props.frames, props.width, props.height, props.samples = 3, 96, 72, 16
     props.output = str(tmp_path)
     assert bpy.ops.dr_render.assemble() == {"FINISHED"}
-    scene = next(s for s in bpy.data.scenes if s.name.startswith("dr_apartment_0_seed3"))
+    scene = next(s for s in bpy.data.scenes if s.name.startswith("dr_apartment_0_seed5"))
     names = {obj.name.split(".")[0] for obj in scene.objects}  # Blender adds .001 where the file has the name
     assert {f"{scene.name}_cam_left", f"{scene.name}_cam_right", "path_camera", "floor"} <= names
     assert any(n.startswith("person_") for n in names)
@@ -68,7 +68,7 @@ def test_operators_assemble_and_render_a_frame_like_the_cli(addon, cli_sequence,
         assert bpy.ops.dr_render.render_frame() == {"FINISHED"}
     from dr_render.sequence import Sequence
 
-    ours = Sequence(tmp_path / "apartment_0_seed3")
+    ours = Sequence(tmp_path / "apartment_0_seed5")
     assert ours.metadata["identity"] == cli_sequence.metadata["identity"]
     assert not ours.metadata["status"]["complete"]  # one frame of three
     for view in ("left", "right"):
@@ -77,6 +77,6 @@ def test_operators_assemble_and_render_a_frame_like_the_cli(addon, cli_sequence,
         assert not ours.layout.path(view, "depth", 0).exists()
     # Render sequence: the CLI in a separate process completes the same folder.
     assert bpy.ops.dr_render.render_sequence() == {"FINISHED"}
-    done = Sequence(tmp_path / "apartment_0_seed3")
+    done = Sequence(tmp_path / "apartment_0_seed5")
     assert done.metadata["status"]["complete"] and done.metadata["status"]["frames_rendered_last_run"] == 2
     assert np.array_equal(done.load("right", "flow_fwd", 0), cli_sequence.load("right", "flow_fwd", 0))
