@@ -53,7 +53,7 @@ def test_nothing_intersects_and_everything_rests_on_what_holds_it(scenes):
                 if support == b.name or _support_name(b.name) == a.name:
                     continue
                 assert not _cut(box, boxes[b.name]), f"{where}: {a.name} and {b.name} intersect"
-            if a.category == "books":  # a row standing on one of its shelf's boards
+            if a.category == "books":  # a book standing on one of its shelf's boards
                 holder = boxes[support]
                 assert (box[:2] >= holder[:2] - 1e-6).all() and (box[3:5] <= holder[3:5] + 1e-6).all(), \
                     f"{where}: {a.name} sticks out of {support}"

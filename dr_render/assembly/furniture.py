@@ -51,13 +51,12 @@ def moved(piece: FurniturePiece, quarter_turns: int, offset) -> FurniturePiece:
 
 
 def books(rows: list[list[Mesh]]) -> tuple[FurniturePiece, ...]:
-    """Each non-empty row of books as a piece of its own (kind ``books``)."""
+    """Each book as a piece of its own (kind ``books``): one instance per book, as Replica's
+    annotations count them, so masks and instance ids separate the spines on a shelf."""
     out = []
-    for row in rows:
-        if row:
-            mesh = meshes.merge(row)
-            size = tuple(float(x) for x in mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0))
-            out.append(FurniturePiece("books", size, mesh, ("wood", *BOOK_ROLES)))
+    for book in (b for row in rows for b in row):
+        size = tuple(float(x) for x in book.vertices.max(axis=0) - book.vertices.min(axis=0))
+        out.append(FurniturePiece("books", size, book, ("wood", *BOOK_ROLES)))
     return tuple(out)
 
 
