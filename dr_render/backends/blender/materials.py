@@ -68,15 +68,20 @@ def _noise(nodes, links, coords, scale: float, detail: float):
     return noise.outputs["Factor"]
 
 
-GRAIN_SIZE_M, GRAIN_CONTRAST = 0.03, 0.25  # of plaster and paper: a few pixels across at the preview size
+GRAIN_SIZE_M = 0.03  # of plaster, paper and paint: a few pixels across at the preview size
+# Peak-to-peak contrast of the grain, by material kind: plaster and paper show it most; paint
+# on wood or metal less; photographed textures (which have their own) only a touch, where
+# their pixels are coarser than the camera's.
+GRAIN_CONTRAST = {"plaster": 0.4, "wallpaper": 0.45, "paint": 0.3, "image": 0.2}
 
 
-def _grained(nodes, links, coords, colour):
-    """``colour`` times a fine grain (1 +- GRAIN_CONTRAST / 2): the roughcast of plaster or the
-    fibre of paper, which no real wall is without, and which gives stereo and flow a texture
-    to match on what would otherwise be a flat colour."""
+def _grained(nodes, links, coords, colour, contrast: float):
+    """``colour`` times a fine grain (1 +- contrast / 2 at the noise's extremes): the roughcast
+    of plaster, the fibre of paper, the roller marks of paint, which no real surface is
+    without, and which give stereo and flow a texture to match on what would otherwise be a
+    flat colour."""
     grain = _noise(nodes, links, coords, 1.0 / GRAIN_SIZE_M, 6.0)
-    lo, hi = 1.0 - GRAIN_CONTRAST / 2, 1.0 + GRAIN_CONTRAST / 2
+    lo, hi = 1.0 - contrast / 2, 1.0 + contrast / 2
     factor = _ramp(nodes, links, grain, (lo, lo, lo), (hi, hi, hi), 0.3, 0.7)
     mix = nodes.new("ShaderNodeMix")
     mix.data_type = "RGBA"
@@ -104,8 +109,8 @@ def _pattern(nodes, links, material: Material, coords):
         links.new(coords, flat.inputs[0])
         wave = _bands(nodes, links, flat.outputs["Vector"], "DIAGONAL", scale / 4.0, 0.3, 1.0)
         wave.wave_profile = "SIN"
-        return _grained(nodes, links, coords, _ramp(nodes, links, wave.outputs["Factor"], low, high, 0.45, 0.55)), \
-            wave.outputs["Factor"]
+        stripes = _ramp(nodes, links, wave.outputs["Factor"], low, high, 0.45, 0.55)
+        return _grained(nodes, links, coords, stripes, GRAIN_CONTRAST[kind]), wave.outputs["Factor"]
     if kind == "tile":
         brick = nodes.new("ShaderNodeTexBrick")
         brick.offset = 0.0
@@ -121,7 +126,7 @@ def _pattern(nodes, links, material: Material, coords):
     if kind == "plaster":  # painted plaster: broad mottling of the paint over the grain of the plaster
         mottle = _noise(nodes, links, coords, scale, 4.0)
         colour = _ramp(nodes, links, mottle, low, high, 0.3, 0.7)
-        return _grained(nodes, links, coords, colour), mottle
+        return _grained(nodes, links, coords, colour, GRAIN_CONTRAST[kind]), mottle
     noise = nodes.new("ShaderNodeTexNoise")
     noise.inputs["Scale"].default_value = scale
     noise.inputs["Detail"].default_value = 8.0 if kind in ("fabric", "skin") else 4.0
@@ -129,7 +134,17 @@ def _pattern(nodes, links, material: Material, coords):
     links.new(coords, noise.inputs["Vector"])
     # Paint keeps a gentle mottling; fabric and plastic show more contrast.
     lo_pos, hi_pos = (0.3, 0.7) if kind in ("paint", "metal", "skin") else (0.35, 0.65)
-    return _ramp(nodes, links, noise.outputs["Factor"], low, high, lo_pos, hi_pos), noise.outputs["Factor"]
+    colour = _ramp(nodes, links, noise.outputs["Factor"], low, high, lo_pos, hi_pos)
+    if kind in GRAIN_CONTRAST:
+        colour = _grained(nodes, links, coords, colour, GRAIN_CONTRAST[kind])
+    return colour, noise.outputs["Factor"]
+
+
+def _rest_position(nodes):
+    attr = nodes.new("ShaderNodeAttribute")
+    attr.attribute_type = "GEOMETRY"
+    attr.attribute_name = REST_ATTRIBUTE
+    return attr.outputs["Vector"]
 
 
 def _load_image(bpy, ref: TextureRef):
@@ -183,12 +198,10 @@ def build_material(bpy, material: Material):
     if material.kind == "image":
         texture = nodes.new("ShaderNodeTexImage")
         texture.image = _load_image(bpy, material.texture)
-        links.new(texture.outputs["Color"], bsdf.inputs["Base Color"])
+        links.new(_grained(nodes, links, _rest_position(nodes), texture.outputs["Color"], GRAIN_CONTRAST["image"]),
+                  bsdf.inputs["Base Color"])
         return mat
-    attr = nodes.new("ShaderNodeAttribute")
-    attr.attribute_type = "GEOMETRY"
-    attr.attribute_name = REST_ATTRIBUTE
-    color, height = _pattern(nodes, links, material, attr.outputs["Vector"])
+    color, height = _pattern(nodes, links, material, _rest_position(nodes))
     links.new(color, bsdf.inputs["Base Color"])
     bump = nodes.new("ShaderNodeBump")
     bump.inputs["Strength"].default_value = 0.15 if material.kind in ("paint", "plaster", "metal", "plastic") else 0.3
