@@ -49,7 +49,8 @@ class RenderedView:
     next_position_world: np.ndarray  # (H, W, 3) world position of each pixel's surface point at t+1
     prev_position_world: np.ndarray  # (H, W, 3) ... and at t-1
     normal_world: np.ndarray  # (H, W, 3) geometric (unbumped) surface normal, world space
-    render_seconds: float = 0.0
+    render_seconds: float = 0.0  # Cycles' time for the view: sync and tracing of both layers
+    image_trace_seconds: float = 0.0  # of it, path tracing and denoising of the image layer (grows with pixels)
 
 
 @dataclass(frozen=True, eq=False)

@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass, replace
 from .errors import DrRenderError
 
 DEVICES = ("auto", "cpu", "gpu")  # auto: a GPU when Cycles finds one, else the CPU
+DENOISE_QUALITIES, DENOISE_PREFILTERS = ("HIGH", "BALANCED", "FAST"), ("ACCURATE", "FAST", "NONE")
 
 
 class SettingsError(DrRenderError):
@@ -28,6 +29,18 @@ class RenderSettings:
     # (0.01: <= 2e-4 px) but aliased RGB; 1.5 is Cycles' default anti-aliasing.
     filter_width_px: float = 1.5
     adaptive_threshold: float = 0.05  # 0 disables adaptive sampling
+    # Cycles' levers of noise against time, at Blender's defaults (bench/quality_curve.py
+    # measures each; docs/PERFORMANCE.md says what the presets take from it). None changes
+    # the ground truth, which comes from the first hit of a single-sample layer.
+    diffuse_bounces: int = 4
+    glossy_bounces: int = 4
+    caustics: bool = True  # reflective and refractive caustics
+    filter_glossy: float = 1.0  # blur of glossy paths after a diffuse bounce (0: none)
+    clamp_indirect: float = 10.0  # largest indirect sample value (0: no clamping)
+    light_tree: bool = True  # many-light sampling (lamps, ceiling lights, sun, sky)
+    path_guiding: bool = False  # Cycles' learnt guiding of paths (CPU only)
+    denoise_quality: str = "HIGH"  # OpenImageDenoise: HIGH, BALANCED or FAST
+    denoise_prefilter: str = "ACCURATE"  # of its albedo and normal guides: ACCURATE, FAST or NONE
     trajectory: str = "auto"  # a preset in trajectories/, or "auto": chosen by seed
     # How the frames are rendered, not what: tested to give identical ground truth.
     multiview: bool = False  # both views from one render call (Blender's multiview)
@@ -42,6 +55,11 @@ class RenderSettings:
             raise SettingsError(f"--samples must be at least 1, got {self.samples}")
         if self.fps <= 0:
             raise SettingsError(f"fps must be positive, got {self.fps}")
+        if self.denoise_quality not in DENOISE_QUALITIES:
+            raise SettingsError(f"denoise_quality must be one of {', '.join(DENOISE_QUALITIES)}, got {self.denoise_quality!r}")
+        if self.denoise_prefilter not in DENOISE_PREFILTERS:
+            raise SettingsError(f"denoise_prefilter must be one of {', '.join(DENOISE_PREFILTERS)}, "
+                                f"got {self.denoise_prefilter!r}")
         if self.device not in DEVICES:
             raise SettingsError(f"--device must be one of {', '.join(DEVICES)}, got {self.device!r}")
 
@@ -61,6 +79,8 @@ PRESETS: dict[str, RenderSettings] = {
     "preview": RenderSettings(width=320, height=180, n_frames=12, fps=30.0, samples=16),
     # The paper's setting: 1280x720, 300 frames at 30 fps.
     "paper": RenderSettings(width=1280, height=720, n_frames=300, fps=30.0, samples=64),
+    # The paper's size at the sampling the paper preset had before issue 22 measured what it buys.
+    "reference": RenderSettings(width=1280, height=720, n_frames=300, fps=30.0, samples=64),
 }
 
 

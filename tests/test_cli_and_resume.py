@@ -12,6 +12,7 @@ from dr_render.backends.blender.renderer import GPU_BACKENDS
 from dr_render.layout import FILE_KINDS, SequenceLayout
 from dr_render.pipeline import OutputConflict, plan_sequence, render_sequence
 from dr_render.sequence import Sequence
+from dr_render.settings import PRESETS
 from dr_render.spec import ANIMAL_CATEGORIES
 
 pytestmark = pytest.mark.render
@@ -107,6 +108,21 @@ def test_persistent_data_on_and_off_give_the_same_sequence(cli_sequence, tmp_pat
             assert np.abs(ours.astype(float) - theirs).max() <= tolerance, (view, kind, frame)
         else:
             assert np.array_equal(ours, theirs), (view, kind, frame)
+
+
+@pytest.mark.parametrize("preset", sorted(set(PRESETS) - {"preview"}))
+def test_ground_truth_is_the_same_at_every_preset(preset, cli_sequence, tmp_path):
+    """The presets differ in how the image is sampled (samples, bounces, caustics, clamping,
+    denoiser, guiding), never in what the ground truth is: it comes from the single-sample
+    layer's first hit. Same size and frames as the fixture, so every truth file must agree."""
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", *CLI_TINY, "--preset", preset,
+                             "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    other = Sequence(tmp_path)
+    assert other.metadata["settings"] != cli_sequence.metadata["settings"]
+    for frame, view, kind in array_files(3):
+        if kind not in ("rgb_exr", "rgb_png"):
+            assert np.array_equal(cli_sequence.load(view, kind, frame), other.load(view, kind, frame)), (view, kind, frame)
 
 
 def test_rerun_renders_only_missing_frames(tmp_path):

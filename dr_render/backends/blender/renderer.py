@@ -61,6 +61,26 @@ def _select_gpu(bpy, scene) -> str | None:
     return None
 
 
+def configure_sampling(scene, settings: RenderSettings) -> None:
+    """The levers of noise against time (samples, bounces, denoiser...): those of the image
+    layer only, so they can be set again between renders of one scene (bench/quality_curve.py)."""
+    cyc = scene.cycles
+    cyc.samples = settings.samples
+    cyc.use_adaptive_sampling = settings.adaptive_threshold > 0
+    if settings.adaptive_threshold > 0:
+        cyc.adaptive_threshold = settings.adaptive_threshold
+    cyc.diffuse_bounces, cyc.glossy_bounces = settings.diffuse_bounces, settings.glossy_bounces
+    cyc.caustics_reflective = cyc.caustics_refractive = settings.caustics
+    cyc.blur_glossy = settings.filter_glossy
+    cyc.sample_clamp_indirect = settings.clamp_indirect
+    cyc.use_light_tree = settings.light_tree
+    cyc.use_guiding = settings.path_guiding
+    cyc.use_denoising = settings.denoise
+    cyc.denoising_input_passes = "RGB_ALBEDO_NORMAL"
+    cyc.denoising_quality = settings.denoise_quality
+    cyc.denoising_prefilter = settings.denoise_prefilter
+
+
 def configure_cycles(bpy, scene, settings: RenderSettings) -> str:
     """Apply render settings; returns the compute device used ('CPU' or the GPU backend)."""
     scene.render.engine = "CYCLES"
@@ -70,11 +90,7 @@ def configure_cycles(bpy, scene, settings: RenderSettings) -> str:
     if device is None:
         device = scene.cycles.device = "CPU"
     cyc = scene.cycles
-    cyc.samples = settings.samples
-    cyc.use_adaptive_sampling = settings.adaptive_threshold > 0
-    if settings.adaptive_threshold > 0:
-        cyc.adaptive_threshold = settings.adaptive_threshold
-    cyc.use_denoising = settings.denoise
+    configure_sampling(scene, settings)
     cyc.denoiser = "OPENIMAGEDENOISE"
     cyc.seed = 0
     cyc.use_animated_seed = False
@@ -162,7 +178,8 @@ class BlenderRenderer:
         """Camera and actor paths as curves in the viewport (never rendered)."""
         draw_paths(self._bpy, self.scene, scene_data, path)
 
-    def render_frame(self, frame: int) -> dict[str, RenderedView]:
+    def render_frame(self, frame: int, views: tuple[str, ...] = VIEWS) -> dict[str, RenderedView]:
+        """Both views of ``frame`` (or those named: benches measuring one view)."""
         bpy, scene = self._bpy, self.scene
         for obj, actor in zip(self._actor_objects, self._actors):
             set_neighbour_positions(obj, actor, frame)
@@ -178,7 +195,7 @@ class BlenderRenderer:
             views["right"] = replace(views["right"], render_seconds=0.0)
             return views
         out = {}
-        for view in VIEWS:
+        for view in views:
             scene.camera = self._cameras[view]
             exr_path = tmp / f"{view}.exr"
             scene.render.filepath = str(exr_path)
@@ -207,6 +224,7 @@ def _decode(exr_path: Path) -> RenderedView:
         prev_position_world=decode_aov_vector(truth[PREV_ATTRIBUTE]),
         normal_world=decode_aov_vector(truth[NORMAL_AOV]),
         render_seconds=seconds,
+        image_trace_seconds=_seconds(header.get(f"cycles.{BEAUTY_LAYER}.render_time", "0")),
     )
 
 
