@@ -13,19 +13,22 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import tomllib
-from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from tqdm import tqdm
 
 from .errors import DrRenderError
 from .layout import SequenceLayout
+from .reading import reading
 from .settings import PRESETS
 from .spec import check_animal_sources, check_animals, known_scenes
 from .writer import write_json
@@ -89,6 +92,14 @@ def _render_args(table: dict, where: str) -> tuple[str, ...]:
     return tuple(args)
 
 
+def _whole(table: dict, key: str, default: int, minimum: int, where: str) -> int:
+    """``table[key]``, which must be a whole number of at least ``minimum`` (not NaN, 2.5 or "3")."""
+    value = table.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise JobError(f"{where}: {key} must be a whole number of {minimum} or more, got {value!r}")
+    return value
+
+
 def _check_keys(table: dict, allowed: set[str], where: str) -> None:
     unknown = sorted(set(table) - allowed)
     if unknown:
@@ -100,10 +111,8 @@ def load_job(path: str | Path) -> Job:
     scenes, first seed and (optional) own motion / character pools. Splits must not share
     scenes or seeds, so that they are disjoint as the paper's are."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as err:
-        raise JobError(f"{path}: {err}") from None
+    with reading(path, "job file (TOML)"):
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     _check_keys(data, {"name", "out", "render", "splits", "retries", "validate", "export"}, str(path))
     splits = data.get("splits", {})
     if not splits or set(splits) - set(SPLITS):
@@ -117,13 +126,11 @@ def load_job(path: str | Path) -> Job:
     for split, table in splits.items():
         where = f"{path} [splits.{split}]"
         scenes = table.get("scenes", [])
-        bad = [s for s in scenes if s not in known]
+        bad = [s for s in scenes if not isinstance(s, str) or s not in known] if isinstance(scenes, list) else [scenes]
         if not scenes or bad:
             raise JobError(f"{where}: scenes must list known scenes ({', '.join(sorted(known))}); got {scenes}")
-        count, frames = int(table.get("sequences", 1)), int(table.get("frames", 300))
-        first_seed = int(table.get("first_seed", 0))
-        if first_seed < 0:
-            raise JobError(f"{where}: first_seed must be 0 or more, got {first_seed}")
+        count, frames = _whole(table, "sequences", 1, 1, where), _whole(table, "frames", 300, 1, where)
+        first_seed = _whole(table, "first_seed", 0, 0, where)
         for other, names in used_scenes.items():
             if set(names) & set(scenes):
                 raise JobError(f"{where}: shares scenes {sorted(set(names) & set(scenes))} with split {other}; "
@@ -139,7 +146,7 @@ def load_job(path: str | Path) -> Job:
     out = Path(data.get("out", f"out/{data.get('name', path.stem)}"))
     if not out.is_absolute():
         out = (path.parent / out).resolve()
-    return Job(str(data.get("name", path.stem)), out, tuple(sequences), int(data.get("retries", 2)),
+    return Job(str(data.get("name", path.stem)), out, tuple(sequences), _whole(data, "retries", 2, 0, str(path)),
                bool(data.get("validate", False)), bool(data.get("export", False)))
 
 
@@ -262,20 +269,110 @@ def _register(job: Job) -> Manifest:
     return manifest
 
 
+PROGRESS_POLL_S = 5.0  # how often the progress bar counts the frames written so far
+
+
+def frames_written(root: Path, n_frames: int, known: int = 0) -> int:
+    """Leading frames of the sequence at ``root`` whose files are all there (from ``known`` on:
+    frames are written in order, so the count only grows)."""
+    layout = SequenceLayout(root)
+    while known < n_frames and layout.frame_complete(known, n_frames):
+        known += 1
+    return known
+
+
 def run_local(job: Job, workers: int, progress: bool = True) -> dict[str, dict]:
-    """Every sequence of the job, ``workers`` at a time (threads that each wait on one process)."""
+    """Every sequence of the job, ``workers`` at a time (threads that each wait on one process).
+    The progress bar counts frames as they are written, so its rate and ETA follow the render."""
     manifest = _register(job)
     results = {}
-    total = sum(s.frames for s in job.sequences)
+    written = {s.key: frames_written(job.out / s.key, s.frames) for s in job.sequences}
     with ThreadPoolExecutor(max_workers=workers) as pool, \
-            tqdm(total=total, unit="frame", disable=not progress, desc=job.name) as bar:
+            tqdm(total=sum(s.frames for s in job.sequences), initial=sum(written.values()), unit="frame",
+                 disable=not progress, desc=job.name) as bar:
         threads = max(1, (os.cpu_count() or 1) // workers)
         futures = {pool.submit(run_sequence, job, seq, manifest, threads): seq for seq in job.sequences}
-        for future in as_completed(futures):
-            seq = futures[future]
-            results[seq.key] = future.result()
-            bar.update(seq.frames)
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=PROGRESS_POLL_S, return_when=FIRST_COMPLETED)
+            for future in done:
+                results[futures[future].key] = future.result()
+            for seq in job.sequences:
+                written[seq.key] = frames_written(job.out / seq.key, seq.frames, written[seq.key])
+            bar.update(sum(written.values()) - bar.n)
     return results
+
+
+# ---- projected cost -----------------------------------------------------------------------
+
+CALIBRATION_FRAMES = 2
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """CPU seconds one sequence of a split costs: once (start-up, assembly, scene build) and
+    per stereo frame, measured on a short render with the split's settings."""
+
+    split: str
+    scene: str
+    cpu_per_frame_s: float
+    cpu_per_sequence_s: float
+
+
+def children_cpu_s() -> float:
+    """CPU seconds (user + system) of this process's finished child processes, so far."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def calibrate(seq: SequenceJob) -> Calibration | str:
+    """Render the first CALIBRATION_FRAMES frames of ``seq`` in a scratch folder and time the
+    process: CPU seconds (user + system) of the whole run, split by Cycles' share of its wall
+    time. A render that fails gives the reason instead (the job itself will report it too)."""
+    short = replace(seq, frames=CALIBRATION_FRAMES)
+    with tempfile.TemporaryDirectory(prefix="dr-render-calibration-") as tmp:
+        before, started = children_cpu_s(), time.perf_counter()
+        result = subprocess.run(short.command(Path(tmp) / "seq"), capture_output=True, text=True)
+        wall, cpu = time.perf_counter() - started, children_cpu_s() - before
+        if result.returncode != 0:
+            return (result.stderr.strip().splitlines() or [f"exit code {result.returncode}"])[-1]
+        status = json.loads(SequenceLayout(Path(tmp) / "seq").metadata_path.read_text())["status"]
+    per_frame = cpu * status["render_seconds_last_run"] / wall / CALIBRATION_FRAMES
+    return Calibration(seq.split, seq.scene, per_frame, max(cpu - CALIBRATION_FRAMES * per_frame, 0.0))
+
+
+@dataclass(frozen=True)
+class Projection:
+    core_hours: float
+    frames: int  # stereo frames still to render, in the splits that calibrated
+    sequences: int
+    calibrations: dict[str, Calibration | str]  # per split: the calibration, or why it failed
+
+    def describe(self, cores: int) -> str:
+        lines = [f"projected: {self.core_hours:.3g} core-hours for {self.frames} stereo frames in {self.sequences} "
+                 f"sequences (about {self.core_hours / max(cores, 1):.3g} h on this machine's {cores} cores)"]
+        for split, c in self.calibrations.items():
+            lines.append(f"  {split}: calibration render failed ({c}); not counted" if isinstance(c, str) else
+                         f"  {split}: {c.cpu_per_frame_s:.1f} CPU s per stereo frame + {c.cpu_per_sequence_s:.0f} s "
+                         f"per sequence (calibrated on {CALIBRATION_FRAMES} frames of {c.scene})")
+        return "\n".join(lines)
+
+
+def projected_cost(job: Job) -> Projection:
+    """Core-hours of what is still to render, from one calibration per split (on its first
+    unfinished sequence)."""
+    todo = [s for s in job.sequences if not is_complete(job.out / s.key)]
+    calibrations: dict[str, Calibration | str] = {}
+    for seq in todo:
+        if seq.split not in calibrations:
+            calibrations[seq.split] = calibrate(seq)
+    cpu, frames, sequences = 0.0, 0, 0
+    for seq in todo:
+        c = calibrations[seq.split]
+        if isinstance(c, Calibration):
+            left = seq.frames - frames_written(job.out / seq.key, seq.frames)
+            cpu, frames, sequences = cpu + left * c.cpu_per_frame_s + c.cpu_per_sequence_s, frames + left, sequences + 1
+    return Projection(cpu / 3600.0, frames, sequences, calibrations)
 
 
 RAY_TOKEN_HELP = ("run `ray get-auth-token` on the head node and put the token in ~/.ray/auth_token on this "

@@ -204,7 +204,7 @@ def _export(argv: list[str]) -> int:
 def _batch(argv: list[str]) -> int:
     import os
 
-    from .batch import finish, load_job, run_local, run_ray, summarize
+    from .batch import children_cpu_s, finish, load_job, projected_cost, run_local, run_ray, summarize
 
     p = argparse.ArgumentParser(prog="dr-render batch",
                                 description="Render every sequence of a job file (splits, scenes, seeds, settings), "
@@ -214,12 +214,20 @@ def _batch(argv: list[str]) -> int:
                    help="sequences rendered at once on this machine (default: cores / 2, at least 1)")
     p.add_argument("--ray-address", help="run the sequences as tasks on this Ray cluster instead (e.g. auto, HOST:PORT)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-estimate", action="store_true",
+                   help="start at once, without the calibration render that projects the job's cost")
     args = p.parse_args(argv)
     job = load_job(args.job)
+    projection = None if args.no_estimate else projected_cost(job)
+    if projection is not None:
+        print(projection.describe(os.cpu_count() or 1), flush=True)
     if args.ray_address:
         results = run_ray(job, args.ray_address)
     else:
+        before = children_cpu_s()
         results = run_local(job, args.workers or max(1, (os.cpu_count() or 2) // 2), progress=not args.quiet)
+        used = (children_cpu_s() - before) / 3600.0
+        print(f"used: {used:.3g} core-hours" + (f" (projected {projection.core_hours:.3g})" if projection else ""))
     finish(job, results)
     print(summarize(job, results))
     print(f"report: {job.out / 'report.md'}")

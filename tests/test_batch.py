@@ -35,9 +35,14 @@ def _job(path: Path, splits: str, extra: str = "") -> Path:
     return path
 
 
-def _batch(job: Path, *args: str, timeout: int = 600) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "dr_render.cli", "batch", str(job), "--quiet", *args],
-                          capture_output=True, text=True, timeout=timeout)
+def _batch(job: Path, *args: str, timeout: int = 600, estimate: bool = False) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "dr_render.cli", "batch", str(job), "--quiet", *args,
+                           *([] if estimate else ["--no-estimate"])], capture_output=True, text=True, timeout=timeout)
+
+
+def _core_hours(text: str, word: str) -> float:
+    line = next(x for x in text.splitlines() if x.startswith(word))
+    return float(line.split()[1])
 
 
 def _attempts(out: Path) -> dict[str, int]:
@@ -114,8 +119,14 @@ def test_a_small_job_completes_resumes_retries_and_reports(tmp_path):
               '[splits.test]\nsequences = 1\nframes = 2\nscenes = ["apartment_1"]\nfirst_seed = 200\n'
               f'characters = ["{tmp_path / "missing.glb"}"]\n')
     job = _job(tmp_path / "job.toml", splits, extra="retries = 1\nvalidate = true\nexport = true")
-    result = _batch(job, "--workers", "2")
+    result = _batch(job, "--workers", "2", estimate=True)
     assert result.returncode == 1, result.stderr  # the test split cannot render: reported, exit 1
+    # The projection came first, from a calibration per split; the split that cannot render is
+    # named and left out; what the rest used is of the same order as projected.
+    assert result.stdout.startswith("projected: ") and "3 sequences" in result.stdout.splitlines()[0]
+    assert "test: calibration render failed (" in result.stdout and "missing.glb" in result.stdout
+    projected, used = _core_hours(result.stdout, "projected:"), _core_hours(result.stdout, "used:")
+    assert 0.33 < projected / used < 3.0, result.stdout
     out = tmp_path / "out"
     manifest = json.loads((out / "manifest.json").read_text())
     states = {k: (v["state"], v["attempts"]) for k, v in manifest.items()}
@@ -150,7 +161,7 @@ def test_a_killed_batch_resumes_to_the_files_of_an_uninterrupted_one(tmp_path):
     (tmp_path / "b").mkdir()
     reference, killed = _job(tmp_path / "a" / "job.toml", splits), _job(tmp_path / "b" / "job.toml", splits)
     assert _batch(reference).returncode == 0
-    proc = subprocess.Popen([sys.executable, "-m", "dr_render.cli", "batch", str(killed), "--quiet"],
+    proc = subprocess.Popen([sys.executable, "-m", "dr_render.cli", "batch", str(killed), "--quiet", "--no-estimate"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     seq_dir = tmp_path / "b" / "out" / "train" / "room_2_seed4"
     layout = SequenceLayout(seq_dir)
@@ -172,7 +183,7 @@ def test_a_killed_batch_resumes_to_the_files_of_an_uninterrupted_one(tmp_path):
 def test_two_batches_on_one_output_share_the_work(tmp_path):
     splits = '[splits.train]\nsequences = 3\nframes = 1\nscenes = ["room_0", "room_1", "room_2"]\n'
     job = _job(tmp_path / "job.toml", splits)
-    run = [sys.executable, "-m", "dr_render.cli", "batch", str(job), "--quiet", "--workers", "1"]
+    run = [sys.executable, "-m", "dr_render.cli", "batch", str(job), "--quiet", "--workers", "1", "--no-estimate"]
     first, second = subprocess.Popen(run, stdout=subprocess.PIPE, text=True), \
         subprocess.Popen(run, stdout=subprocess.PIPE, text=True)
     outputs = [p.communicate(timeout=600)[0] for p in (first, second)]
@@ -205,7 +216,7 @@ def test_the_ray_path_runs_on_a_token_authenticated_local_ray_cluster(tmp_path):
     try:
         splits = '[splits.train]\nsequences = 2\nframes = 1\nscenes = ["room_0", "room_1"]\n'
         job = _job(tmp_path / "job.toml", splits)
-        command = [sys.executable, "-m", "dr_render.cli", "batch", str(job), "--quiet", "--ray-address",
+        command = [sys.executable, "-m", "dr_render.cli", "batch", str(job), "--quiet", "--no-estimate", "--ray-address",
                    f"127.0.0.1:{port}"]
         submitter = {**clean, "HOME": str(submit_home), "RAY_AUTH_MODE": "token"}
         for wrong in ({}, {"RAY_AUTH_TOKEN": "0" * len(token)}):
