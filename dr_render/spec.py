@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .errors import DrRenderError
 from .paths import SCENES_DIR
+from .reading import reading
 
 FURNITURE_KINDS = ("sofa", "table", "shelf", "cabinet", "bed", "desk", "chair", "armchair", "wardrobe", "nightstand",
                    "lamp", "plant", "kitchen_unit", "fridge", "filing_cabinet", "whiteboard")
@@ -229,11 +230,8 @@ def load_spec(name: str, scenes_dir: Path = SCENES_DIR) -> SceneSpec:
     path = scenes_dir / f"{name}.toml"
     if not path.is_file():
         raise UnknownSceneError(f"unknown scene {name!r}; known scenes: {', '.join(known_scenes(scenes_dir))}")
-    with path.open("rb") as fh:
-        try:
-            data = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise SpecError(f"{path}: not valid TOML: {exc}") from exc
+    with reading(path, "scene spec (TOML)"):
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     spec = parse_spec(data, str(path))
     if spec.name != name:
         raise SpecError(f"{path}: 'name' is {spec.name!r} but the file is named {name!r}")

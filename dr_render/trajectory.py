@@ -19,6 +19,7 @@ from .assembly.actors import sample_walk_loop
 from .assembly.locomotion import NoRoomError
 from .assembly.types import AssembledScene, OccupancyGrid
 from .cameras import Intrinsics, StereoCameraPath, look_at
+from .reading import reading
 from .errors import DrRenderError
 from .paths import TRAJECTORIES_DIR
 from .seeding import rng_for
@@ -76,8 +77,8 @@ def load_preset(name: str, folder: Path = TRAJECTORIES_DIR) -> TrajectoryPreset:
     if not path.is_file():
         raise TrajectoryError(f"unknown trajectory preset {name!r}; known presets: {', '.join(known_presets(folder))}"
                               f" (or '{AUTO}': chosen by seed)")
-    with path.open("rb") as fh:
-        data = tomllib.load(fh)
+    with reading(path, "trajectory preset (TOML)"):
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     allowed = {f.name for f in fields(TrajectoryPreset)}
     required = {f.name for f in fields(TrajectoryPreset) if f.default is not None} | set(MOTIONS.get(data.get("motion"), ()))
     unknown, missing = sorted(set(data) - allowed), sorted(required - set(data))
@@ -85,10 +86,31 @@ def load_preset(name: str, folder: Path = TRAJECTORIES_DIR) -> TrajectoryPreset:
         raise TrajectoryError(f"{path}: 'motion' must be one of {', '.join(MOTIONS)}")
     if unknown or missing:
         raise TrajectoryError(f"{path}: unknown keys {unknown}, missing keys {missing}")
-    values = {k: tuple(float(x) for x in v) if isinstance(v, list) else v for k, v in data.items()}
+    values = {k: _preset_value(path, k, v) for k, v in data.items()}
     if values["name"] != name:
         raise TrajectoryError(f"{path}: 'name' is {values['name']!r} but the file is named {name!r}")
     return TrajectoryPreset(**values)
+
+
+TEXT_KEYS = ("name", "description", "motion")
+
+
+def _preset_value(path: Path, key: str, value):
+    """A preset's text as it is; its numbers finite and not negative, ranges as [min, max] with
+    min <= max: a NaN would pass every comparison below and fly the camera off the map."""
+    if key in TEXT_KEYS:
+        if not isinstance(value, str):
+            raise TrajectoryError(f"{path}: '{key}' must be text, got {value!r}")
+        return value
+    numbers = value if isinstance(value, list) else [value]
+    if not numbers or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x) and x >= 0
+                              for x in numbers):
+        raise TrajectoryError(f"{path}: '{key}' must be a number >= 0 or a [min, max] range of them, got {value!r}")
+    if isinstance(value, list):
+        if len(value) != 2 or value[0] > value[1]:
+            raise TrajectoryError(f"{path}: '{key}' must be a [min, max] range with min <= max, got {value!r}")
+        return tuple(float(x) for x in value)
+    return float(value)
 
 
 def preset_candidates(name: str, seed: int) -> list[TrajectoryPreset]:

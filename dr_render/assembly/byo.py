@@ -26,6 +26,7 @@ from .motion_capture import USER_LICENCE, canonical_joint_names
 from .retarget import Motion
 from .types import Material, Mesh
 from ..errors import DrRenderError
+from ..reading import checked_array, reading
 
 Y_UP_TO_ACTOR = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # (left, up, forward) -> (fwd, left, up)
 
@@ -192,20 +193,28 @@ class SmplxModel:
     faces: np.ndarray  # (F, 3)
 
 
+SMPLX_FIX = "use the npz release of SMPLX_NEUTRAL/MALE/FEMALE"
+
+
 def read_smplx_model(path: str | Path) -> SmplxModel:
-    try:
+    """A SMPL-X model .npz, every array checked for shape and finite values."""
+    with reading(path, "SMPL-X model .npz", SMPLX_FIX):
         data = np.load(path, allow_pickle=False)
-        kintree = np.asarray(data["kintree_table"]).astype(np.int64)
-        parents = kintree[0].copy()
-        parents[0] = -1
+        v_template = checked_array(path, "v_template", data["v_template"], (None, 3))
+        n = len(v_template)
+        kintree = checked_array(path, "kintree_table", data["kintree_table"], (2, None), np.int64)
+        j = kintree.shape[1]
         j_regressor = data["J_regressor"]
-        if hasattr(j_regressor, "toarray"):
-            j_regressor = j_regressor.toarray()
-        return SmplxModel(np.asarray(data["v_template"], float), np.asarray(data["shapedirs"], float),
-                          np.asarray(j_regressor, float), np.asarray(data["weights"], float), parents,
-                          np.asarray(data["f"], np.int64))
-    except (KeyError, ValueError) as err:
-        raise SourceError(f"{path}: not a SMPL-X model .npz ({err}); use the npz release of SMPLX_NEUTRAL/MALE/FEMALE")
+        model = SmplxModel(v_template, checked_array(path, "shapedirs", data["shapedirs"], (n, 3, None)),
+                           checked_array(path, "J_regressor", j_regressor, (j, n)),
+                           checked_array(path, "weights", data["weights"], (n, j)), kintree[0].copy(),
+                           checked_array(path, "f", data["f"], (None, 3), np.int64))
+    model.parents[0] = -1
+    if model.faces.size and (model.faces.min() < 0 or model.faces.max() >= n):
+        raise SourceError(f"{path}: faces index vertices that do not exist; {SMPLX_FIX}")
+    if np.any(model.parents[1:] < 0) or np.any(model.parents[1:] >= j):
+        raise SourceError(f"{path}: kintree_table names parents that do not exist; {SMPLX_FIX}")
+    return model
 
 
 @dataclass(frozen=True, eq=False)
@@ -218,14 +227,19 @@ class AmassClip:
 
 
 def read_amass(path: str | Path) -> AmassClip:
-    data = np.load(path, allow_pickle=True)
-    try:
-        poses = np.asarray(data["poses"], float)
-        fps = float(data["mocap_frame_rate"] if "mocap_frame_rate" in data else data["mocap_framerate"])
-        return AmassClip(poses.reshape(len(poses), -1, 3), np.asarray(data["trans"], float),
-                         np.asarray(data["betas"], float), fps, str(path))
-    except KeyError as err:
-        raise SourceError(f"{path}: not an AMASS motion .npz (missing {err})") from None
+    """An AMASS motion .npz (no pickled objects are loaded), checked for shape and finite values."""
+    with reading(path, "AMASS motion .npz", "use the SMPL-X-G or SMPL+H npz of the AMASS release"):
+        data = np.load(path, allow_pickle=False)
+        poses = checked_array(path, "poses", data["poses"], (None, None))
+        if poses.shape[1] % 3 or poses.shape[1] < 66 or len(poses) == 0:
+            raise SourceError(f"{path}: 'poses' is {poses.shape}: expected frames x (3 x 22 or more joints)")
+        rate = data["mocap_frame_rate"] if "mocap_frame_rate" in data else data["mocap_framerate"]
+        fps = float(checked_array(path, "mocap_frame_rate", rate, ()))
+        if fps <= 0:
+            raise SourceError(f"{path}: the frame rate is {fps}: expected a positive number")
+        return AmassClip(poses.reshape(len(poses), -1, 3),
+                         checked_array(path, "trans", data["trans"], (len(poses), 3)),
+                         checked_array(path, "betas", data["betas"], (None,)), fps, str(path))
 
 
 def smplx_body(model: SmplxModel, betas: np.ndarray) -> tuple[DressedBody, np.ndarray]:

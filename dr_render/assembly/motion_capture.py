@@ -18,6 +18,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from ..errors import DrRenderError
+from ..reading import checked_array, read_text, reading
 from .human_body import package_folder
 
 CMU_BVH_FOLDER = Path("/usr/share/assimp/models/BVH")
@@ -95,11 +96,25 @@ class Clip:
                     Rotation.from_quat(out.reshape(-1, 4)), root, fps, self.up, self.hips)
 
 
+BVH_FIX = "export the clip as BVH again"
+
+
 def read_bvh(path: Path, licence: str, name: str | None = None) -> Clip:
-    """A BVH file (any joint names; the root must carry three position channels)."""
-    tokens = Path(path).read_text().split()
+    """A BVH file (any joint names; the root must carry three position channels); a damaged or
+    malformed one is named with what is wrong."""
+    tokens = read_text(path, "BVH file").split()
     if not tokens or tokens[0] != "HIERARCHY":
         raise MotionError(f"{path}: not a BVH file (no HIERARCHY header)")
+    with reading(path, "BVH file", BVH_FIX):
+        clip = _parse_bvh(tokens, path, licence, name)
+    if clip.fps <= 0 or not np.isfinite(clip.fps) or len(clip.root_position) == 0:
+        raise MotionError(f"{path}: no frames, or a frame time that is not positive; {BVH_FIX}")
+    if not (np.all(np.isfinite(clip.root_position)) and np.all(np.isfinite(clip.local.as_quat()))):
+        raise MotionError(f"{path}: the motion holds NaN or infinite values; {BVH_FIX}")
+    return clip
+
+
+def _parse_bvh(tokens: list[str], path: Path, licence: str, name: str | None) -> Clip:
     joints, parents, offsets, channels, ends = [], [], [], [], {}
     stack: list[int] = []
     i, pending, in_end = 1, None, False
@@ -192,7 +207,9 @@ def _deepmimic_skeleton() -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
 def read_deepmimic(path: Path, licence: str = DEEPMIMIC_LICENCE) -> Clip:
     """A DeepMimic humanoid clip: per frame a duration, root position, root quaternion (w x y z)
     and the joint rotations (quaternions, or an angle about z for knees and elbows)."""
-    frames = np.array(json.loads(Path(path).read_text())["Frames"], float)
+    with reading(path, "DeepMimic motion file (JSON with a 'Frames' list)"):
+        frames = checked_array(path, "Frames", json.loads(read_text(path, "DeepMimic motion file"))["Frames"],
+                               (None, 44))
     names, parents, offsets = _deepmimic_skeleton()
     T = len(frames)
     quats = np.tile([0.0, 0.0, 0.0, 1.0], (T, len(names), 1))  # x y z w

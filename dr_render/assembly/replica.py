@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from ..errors import DrRenderError
+from ..reading import reading
 from .types import AssetRecord, Material, Mesh, OccupancyGrid, StaticObject
 
 OCCUPANCY_CELL_M = 0.05
@@ -33,13 +34,14 @@ class ReplicaError(DrRenderError):
     pass
 
 
-def _read_ply(path: Path):
-    from plyfile import PlyData
+MAX_SCAN_SPAN_M = 100.0  # Replica's scans are rooms and flats of a few metres
 
-    try:
+
+def _read_ply(path: Path):
+    from plyfile import PlyData, PlyParseError
+
+    with reading(path, "PLY file", also=(PlyParseError,)):
         return PlyData.read(str(path))
-    except Exception as exc:  # plyfile raises several types for malformed files
-        raise ReplicaError(f"{path}: not a readable PLY file ({exc})") from exc
 
 
 def _faces(ply, path: Path) -> np.ndarray:
@@ -51,7 +53,10 @@ def _faces(ply, path: Path) -> np.ndarray:
     polygons = faces.data[name]
     tris = [(p[0], p[k], p[k + 1]) for p in polygons for k in range(1, len(p) - 1)]
     owner = np.array([i for i, p in enumerate(polygons) for _ in range(len(p) - 2)], np.int64)
-    return np.asarray(tris, np.int64).reshape(-1, 3), owner
+    tris = np.asarray(tris, np.int64).reshape(-1, 3)
+    if tris.size and (tris.min() < 0 or tris.max() >= len(ply["vertex"].data)):
+        raise ReplicaError(f"{path}: faces index vertices that do not exist; the file is damaged")
+    return tris, owner
 
 
 def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
@@ -66,6 +71,8 @@ def _semantics(root: Path, vertices: np.ndarray, faces: np.ndarray) -> tuple[np.
     ply = _read_ply(sem_path)
     v = ply["vertex"].data
     sem_vertices = np.column_stack([v["x"], v["y"], v["z"]]).astype(float)
+    if not np.all(np.isfinite(sem_vertices)):
+        raise ReplicaError(f"{sem_path}: NaN or infinite vertices; the file is damaged")
     sem_faces, owner = _faces(ply, sem_path)
     if "object_id" not in ply["face"].data.dtype.names:
         raise ReplicaError(f"{sem_path}: faces have no object_id")
@@ -76,8 +83,9 @@ def _semantics(root: Path, vertices: np.ndarray, faces: np.ndarray) -> tuple[np.
     classes: dict[int, str] = {}
     info = root / "habitat" / "info_semantic.json"
     if info.is_file():
-        data = json.loads(info.read_text())
-        classes = {int(o["id"]): str(o.get("class_name", "other")) for o in data.get("objects", [])}
+        with reading(info, "Replica info_semantic.json"):
+            data = json.loads(info.read_text(encoding="utf-8"))
+            classes = {int(o["id"]): str(o.get("class_name", "other")) for o in data.get("objects", [])}
     return ids, classes
 
 
@@ -110,6 +118,13 @@ def read_replica(root: str | Path):
     if not {"x", "y", "z"} <= set(names):
         raise ReplicaError(f"{mesh_path}: vertices have no x, y, z")
     vertices = np.column_stack([v["x"], v["y"], v["z"]]).astype(float)
+    if len(vertices) == 0 or not np.all(np.isfinite(vertices)):
+        raise ReplicaError(f"{mesh_path}: {'no vertices' if len(vertices) == 0 else 'NaN or infinite vertices'}; "
+                           "the file is damaged: copy it from the Replica release again")
+    span = float(np.max(vertices.max(axis=0) - vertices.min(axis=0)))
+    if span > MAX_SCAN_SPAN_M:
+        raise ReplicaError(f"{mesh_path}: the scan spans {span:.3g} m, more than a flat's {MAX_SCAN_SPAN_M:.0f} m "
+                           "(a damaged file, or not in metres)")
     if {"red", "green", "blue"} <= set(names):
         colors = _srgb_to_linear(np.column_stack([v["red"], v["green"], v["blue"]]).astype(float) / 255.0)
     else:
