@@ -273,8 +273,10 @@ def radiators(holes: tuple[Opening, ...], space: Space, rng: np.random.Generator
 
 def wall_fittings(holes: tuple[Opening, ...], space: Space, rng: np.random.Generator,
                   prefix: str) -> list[tuple[str, FurniturePiece]]:
-    """Light switches beside the doors and doorways (at 1.05 m, on the latch side) and power
-    sockets low on free wall (one per 3-4 m of wall): small plates 1 cm proud of the wall."""
+    """Light switches beside the doors and doorways (at 1.05 m, on the latch side), power
+    sockets low on free wall (one per 3-4 m of wall): small plates 1 cm proud of the wall; and
+    in most rooms one or two ventilation grilles high on a wall (slats in a frame), as the
+    scans' "vent" instances are."""
     white = Material(f"{prefix}fittings", "plastic", (0.9, 0.9, 0.88), (0.8, 0.8, 0.78), 0.4, 0.01)
     spots = []
     for o in holes:
@@ -286,17 +288,39 @@ def wall_fittings(holes: tuple[Opening, ...], space: Space, rng: np.random.Gener
         wall = int(rng.integers(4))
         spots.append((wall, float(rng.uniform(0.3, wall_length(wall, space.width, space.depth) - 0.3)),
                       float(rng.uniform(0.25, 0.35)), "socket"))
+    for _ in range(int(rng.choice([0, 1, 1, 2]))):
+        wall = int(rng.integers(4))
+        spots.append((wall, float(rng.uniform(0.4, wall_length(wall, space.width, space.depth) - 0.4)),
+                      float(space.height - rng.uniform(0.35, 0.6)), "vent"))
     out = []
     for wall, u, z, kind in spots:
-        w = 0.08 if kind == "switch" else float(rng.choice([0.08, 0.15]))
-        plate = meshes.box([-w / 2, -0.005, 0.0], [w / 2, 0.005, 0.08])
-        piece = FurniturePiece("wall_fitting", (w, 0.01, 0.08), plate, (white.name,), (white,))
+        if kind == "vent":
+            piece = _vent(float(rng.uniform(0.3, 0.5)), float(rng.uniform(0.15, 0.25)), int(rng.integers(5, 9)), white)
+            w = piece.size[0]
+        else:
+            w = 0.08 if kind == "switch" else float(rng.choice([0.08, 0.15]))
+            plate = meshes.box([-w / 2, -0.005, 0.0], [w / 2, 0.005, 0.08])
+            piece = FurniturePiece("wall_fitting", (w, 0.01, 0.08), plate, (white.name,), (white,))
         if not (0.05 < u - w / 2 and u + w / 2 < wall_length(wall, space.width, space.depth) - 0.05):
             continue
         placed = on_wall(piece, wall, u, z, 0.0, space.width, space.depth)
-        if space.claim(box_of(placed.mesh), avoid_openings=kind == "socket"):
+        if space.claim(box_of(placed.mesh), avoid_openings=kind != "switch"):
             out.append((f"{prefix}{kind}_{len(out) + 1}", placed))
     return out
+
+
+def _vent(w: float, h: float, slats: int, material: Material) -> FurniturePiece:
+    """A ventilation grille: a 2 cm frame around ``slats`` horizontal louvres, 1.5 cm deep
+    (local frame as the wall plates: back at y = -d / 2, facing +y, bottom at z = 0)."""
+    d, f = 0.015, 0.02
+    parts = [meshes.box([-w / 2, -d / 2, 0.0], [w / 2, d / 2, f]), meshes.box([-w / 2, -d / 2, h - f], [w / 2, d / 2, h]),
+             meshes.box([-w / 2, -d / 2, f], [-w / 2 + f, d / 2, h - f]), meshes.box([w / 2 - f, -d / 2, f], [w / 2, d / 2, h - f]),
+             meshes.box([-w / 2 + f, -d / 2, f], [w / 2 - f, -d / 2 + 0.002, h - f])]  # the back plate
+    pitch = (h - 2 * f) / slats
+    parts += [meshes.box([-w / 2 + f, -d / 2 + 0.002, f + k * pitch + 0.2 * pitch], [w / 2 - f, d / 2 - 0.003,
+                                                                                   f + k * pitch + 0.6 * pitch])
+              for k in range(slats)]
+    return FurniturePiece("wall_fitting", (w, d, h), meshes.merge(parts), (material.name,), (material,))
 
 
 # ---- catalogue pieces in the room ----------------------------------------------------------

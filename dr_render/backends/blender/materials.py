@@ -70,9 +70,9 @@ def _noise(nodes, links, coords, scale: float, detail: float):
 
 GRAIN_SIZE_M = 0.03  # of plaster, paper and paint: a few pixels across at the preview size
 # Peak-to-peak contrast of the grain, by material kind: plaster and paper show it most; paint
-# on wood or metal less; photographed textures (which have their own) only a touch, where
-# their pixels are coarser than the camera's.
-GRAIN_CONTRAST = {"plaster": 0.4, "wallpaper": 0.45, "paint": 0.3, "image": 0.2}
+# on wood or metal less; glazed tiles and photographed textures (which have their own) only a
+# touch, where their pixels are coarser than the camera's.
+GRAIN_CONTRAST = {"plaster": 0.4, "wallpaper": 0.45, "paint": 0.3, "tile": 0.2, "image": 0.2}
 
 
 def _grained(nodes, links, coords, colour, contrast: float):
@@ -122,7 +122,7 @@ def _pattern(nodes, links, material: Material, coords):
         brick.inputs["Color2"].default_value = (*[c * 0.9 for c in high], 1.0)
         brick.inputs["Mortar"].default_value = (*low, 1.0)
         links.new(coords, brick.inputs["Vector"])
-        return brick.outputs["Color"], brick.outputs["Factor"]
+        return _grained(nodes, links, coords, brick.outputs["Color"], GRAIN_CONTRAST[kind]), brick.outputs["Factor"]
     if kind == "plaster":  # painted plaster: broad mottling of the paint over the grain of the plaster
         mottle = _noise(nodes, links, coords, scale, 4.0)
         colour = _ramp(nodes, links, mottle, low, high, 0.3, 0.7)
