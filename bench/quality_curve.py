@@ -12,7 +12,8 @@ row each: Cycles seconds of the crop (image and ground-truth layers, from the EX
 the same estimated for the whole view (the image layer's tracing and denoising scaled by
 the pixels, the syncs and the single-sample layer counted once), PSNR and SSIM of the 8-bit sRGB image against the reference (one exposure for all: the
 reference's, as the pipeline picks it), then the medians over the scenes with the knee
-marked (the cheapest row within 1 dB of the best PSNR of its configuration).
+marked (per configuration, the cheapest row within KNEE_DB of its best PSNR), and the
+cheapest row at ``--min-psnr`` or more. ``--from-json`` prints and plots saved rows again.
 
 The crop is a border region rendered at full resolution (Cycles traces the same rays there
 as for the whole frame): ``--crop`` pixels centred on the first actor's chest, moved inside
@@ -52,6 +53,7 @@ CONFIGS: dict[str, dict] = {
     "prefilter_fast": {"denoise_prefilter": "FAST"},
     "lean": {"diffuse_bounces": 2, "glossy_bounces": 2, "caustics": False, "clamp_indirect": 3.0,
              "adaptive_threshold": 0.1},
+    "no_light_tree_prefilter_fast": {"light_tree": False, "denoise_prefilter": "FAST"},
 }
 
 
@@ -142,9 +144,12 @@ def full_frame_seconds(view, box: tuple[int, int, int, int], size: tuple[int, in
     return view.render_seconds + view.image_trace_seconds * (size[0] * size[1] / area - 1.0)
 
 
+KNEE_DB = 2.0  # doubling the samples buys 1.4-2.5 dB here: the knee is where little of that is left
+
+
 def medians(rows: list[dict]) -> list[dict]:
     """Per configuration and sample count, medians over the scenes; ``knee`` on the cheapest
-    row of each configuration within 1 dB of its best median PSNR."""
+    row of each configuration within KNEE_DB of its best median PSNR."""
     keys = sorted({(r["config"], r["samples"]) for r in rows}, key=lambda k: (list(CONFIGS).index(k[0]), k[1]))
     out = []
     for config, spp in keys:
@@ -154,7 +159,7 @@ def medians(rows: list[dict]) -> list[dict]:
     for config in {m["config"] for m in out}:
         mine = [m for m in out if m["config"] == config]
         best = max(m["psnr"] for m in mine)
-        min((m for m in mine if m["psnr"] >= best - 1.0), key=lambda m: m["frame_s"])["knee"] = True
+        min((m for m in mine if m["psnr"] >= best - KNEE_DB), key=lambda m: m["frame_s"])["knee"] = True
     return out
 
 
@@ -163,36 +168,49 @@ def cheapest(table: list[dict], min_psnr: float) -> dict | None:
     return min(ok, key=lambda m: m["frame_s"]) if ok else None
 
 
-def plot(table: list[dict], path: Path, title: str) -> None:
-    """PSNR against seconds (log scale), one line per configuration, drawn with OpenCV."""
-    w, h, pad = 900, 560, 70
+PALETTE = [(180, 60, 30), (30, 120, 30), (40, 40, 200), (0, 140, 200), (160, 0, 160), (90, 90, 90),
+           (0, 90, 160), (130, 100, 0), (200, 0, 90), (0, 0, 0), (60, 160, 120), (120, 40, 200)]  # BGR
+
+
+def plot(table: list[dict], path: Path, title: str, bar_db: float | None = None) -> None:
+    """PSNR against seconds per view (log scale), one line per configuration, knees circled,
+    the preset's bar dashed; drawn with OpenCV (no plotting library in the environment)."""
+    w, h, pad, legend = 1100, 560, 70, 290
     img = np.full((h, w, 3), 255, np.uint8)
     secs = np.log10([m["frame_s"] for m in table])
     db = np.array([m["psnr"] for m in table])
     sx0, sx1, dy0, dy1 = secs.min() - 0.05, secs.max() + 0.05, np.floor(db.min()) - 1, np.ceil(db.max()) + 1
+    right = w - legend
 
     def to_px(s, d):
-        return (int(pad + (s - sx0) / (sx1 - sx0) * (w - 2 * pad)), int(h - pad - (d - dy0) / (dy1 - dy0) * (h - 2 * pad)))
+        return (int(pad + (s - sx0) / (sx1 - sx0) * (right - 2 * pad)), int(h - pad - (d - dy0) / (dy1 - dy0) * (h - 2 * pad)))
 
-    cv2.rectangle(img, (pad, pad), (w - pad, h - pad), (0, 0, 0), 1)
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    cv2.rectangle(img, (pad, pad), (right - pad, h - pad), (0, 0, 0), 1)
     for d in range(int(dy0), int(dy1) + 1, 2):
-        cv2.putText(img, f"{d}", (pad - 35, to_px(sx0, d)[1] + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+        cv2.putText(img, f"{d}", (pad - 35, to_px(sx0, d)[1] + 5), font, 0.45, (0, 0, 0), 1)
     step = 0.25 if sx1 - sx0 > 1.0 else 0.1
     for s in np.arange(np.ceil(sx0 / step) * step, sx1, step):
-        cv2.putText(img, f"{10**s:.2g}", (to_px(s, dy0)[0] - 12, h - pad + 20), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
-                    (0, 0, 0), 1)
-    cv2.putText(img, title, (pad, pad - 25), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
-    cv2.putText(img, "Cycles s per view, full frame (log)  /  median PSNR dB", (pad, h - 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
-                (0, 0, 0), 1)
-    configs = list(dict.fromkeys(m["config"] for m in table))
-    for i, config in enumerate(configs):
-        colour = tuple(int(c) for c in cv2.applyColorMap(np.uint8([[int(255 * i / max(len(configs) - 1, 1))]]),
-                                                           cv2.COLORMAP_TURBO)[0, 0])
-        pts = [to_px(np.log10(m["frame_s"]), m["psnr"]) for m in table if m["config"] == config]
+        value = 10**s
+        cv2.putText(img, f"{value:.0f}" if value >= 10 else f"{value:.2g}", (to_px(s, dy0)[0] - 12, h - pad + 20), font,
+                    0.45, (0, 0, 0), 1)
+    if bar_db is not None and dy0 < bar_db < dy1:
+        y = to_px(sx0, bar_db)[1]
+        for x in range(pad, right - pad, 12):
+            cv2.line(img, (x, y), (min(x + 6, right - pad), y), (0, 0, 0), 1)
+        cv2.putText(img, f"{bar_db:g} dB", (right - pad - 60, y - 6), font, 0.45, (0, 0, 0), 1)
+    cv2.putText(img, title, (pad, pad - 25), font, 0.55, (0, 0, 0), 1)
+    cv2.putText(img, "Cycles s per view, full frame (log)  /  median PSNR dB (circles: knees)", (pad, h - 20), font,
+                0.5, (0, 0, 0), 1)
+    for i, config in enumerate(dict.fromkeys(m["config"] for m in table)):
+        colour = PALETTE[i % len(PALETTE)]
+        mine = [m for m in table if m["config"] == config]
+        pts = [to_px(np.log10(m["frame_s"]), m["psnr"]) for m in mine]
         cv2.polylines(img, [np.array(pts, np.int32)], False, colour, 2)
-        for m in (m for m in table if m["config"] == config and m.get("knee")):
-            cv2.circle(img, to_px(np.log10(m["frame_s"]), m["psnr"]), 6, colour, 2)
-        cv2.putText(img, config, (w - pad + 5 - 160, pad + 18 + 18 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1)
+        for m, pt in zip(mine, pts):
+            cv2.circle(img, pt, 6 if m.get("knee") else 2, colour, 2 if m.get("knee") else -1)
+        cv2.line(img, (right - 10, pad + 14 + 22 * i), (right + 20, pad + 14 + 22 * i), colour, 2)
+        cv2.putText(img, config, (right + 28, pad + 19 + 22 * i), font, 0.5, colour, 1)
     cv2.imwrite(str(path), img)
 
 
@@ -208,21 +226,26 @@ def main() -> None:
     p.add_argument("--reference-samples", type=int, default=1024)
     p.add_argument("--min-psnr", type=float, default=36.0, help="the preset's bar: cheapest row at or above it")
     p.add_argument("--device", default="auto", choices=DEVICES)
-    p.add_argument("--json", type=Path)
+    p.add_argument("--json", type=Path, help="write every row and the medians here")
+    p.add_argument("--from-json", type=Path, help="read the rows of an earlier run instead of rendering")
     p.add_argument("--plot", type=Path)
     args = p.parse_args()
     size, crop = parse_resolution(args.size), parse_resolution(args.crop)
-    print(f"{'scene':16s} {'config':14s} {'spp':>4s} {'crop s':>8s} {'frame s':>8s} {'PSNR':>7s} {'SSIM':>6s}")
-    rows = [r for scene in args.scenes
-            for r in measure_scene(scene, args.seed, args.frame, size, crop, args.samples, args.configs,
-                                   args.reference_samples, args.device)]
+    if args.from_json:
+        rows = json.loads(args.from_json.read_text())["rows"]
+        args.scenes, args.samples = sorted({r["scene"] for r in rows}), sorted({r["samples"] for r in rows})
+    else:
+        print(f"{'scene':16s} {'config':14s} {'spp':>4s} {'crop s':>8s} {'frame s':>8s} {'PSNR':>7s} {'SSIM':>6s}")
+        rows = [r for scene in args.scenes
+                for r in measure_scene(scene, args.seed, args.frame, size, crop, args.samples, args.configs,
+                                       args.reference_samples, args.device)]
     table = medians(rows)
     today64 = next((m for m in table if m["config"] == "today" and m["samples"] == max(args.samples)), None)
     print(f"\nmedians over {len(args.scenes)} scenes, {args.size}, crop {args.crop}, reference "
           f"{args.reference_samples} spp" + (f"; cost relative to today at {today64['samples']} spp" if today64 else ""))
     for m in table:
         rel = f"{m['frame_s'] / today64['frame_s']:6.3f}" if today64 else ""
-        print(f"{m['config']:14s} {m['samples']:4d} {m['cycles_s']:8.2f} {m['frame_s']:8.1f} {rel} {m['psnr']:7.2f} "
+        print(f"{m['config']:28s} {m['samples']:4d} {m['cycles_s']:8.2f} {m['frame_s']:8.1f} {rel} {m['psnr']:7.2f} "
               f"{m['ssim']:6.4f}"
               f"{'  <- knee' if m.get('knee') else ''}")
     choice = cheapest(table, args.min_psnr)
@@ -231,7 +254,8 @@ def main() -> None:
     if args.json:
         args.json.write_text(json.dumps({"rows": rows, "medians": table}, indent=1))
     if args.plot:
-        plot(table, args.plot, f"{args.size}, crop {args.crop}, {len(args.scenes)} scenes, vs {args.reference_samples} spp")
+        plot(table, args.plot, f"{args.size}, crop {args.crop}, {len(args.scenes)} scenes, vs {args.reference_samples} spp",
+             args.min_psnr)
 
 
 if __name__ == "__main__":

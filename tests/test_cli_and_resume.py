@@ -114,8 +114,11 @@ def test_persistent_data_on_and_off_give_the_same_sequence(cli_sequence, tmp_pat
 def test_ground_truth_is_the_same_at_every_preset(preset, cli_sequence, tmp_path):
     """The presets differ in how the image is sampled (samples, bounces, caustics, clamping,
     denoiser, guiding), never in what the ground truth is: it comes from the single-sample
-    layer's first hit. Same size and frames as the fixture, so every truth file must agree."""
-    result = subprocess.run([sys.executable, "-m", "dr_render.cli", *CLI_TINY, "--preset", preset,
+    layer's first hit. Same size and frames as the fixture, the preset's own samples and levers,
+    so every truth file must agree."""
+    at = CLI_TINY.index("--samples")
+    own_samples = CLI_TINY[:at] + CLI_TINY[at + 2:]
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", *own_samples, "--preset", preset,
                              "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     other = Sequence(tmp_path)
