@@ -77,9 +77,11 @@ class RenderSettings:
 PRESETS: dict[str, RenderSettings] = {
     # Finishes in a few minutes on 2 CPU cores.
     "preview": RenderSettings(width=320, height=180, n_frames=12, fps=30.0, samples=16),
-    # The paper's setting: 1280x720, 300 frames at 30 fps.
-    "paper": RenderSettings(width=1280, height=720, n_frames=300, fps=30.0, samples=64),
-    # The paper's size at the sampling the paper preset had before issue 22 measured what it buys.
+    # The paper's setting: 1280x720, 300 frames at 30 fps, at the cheapest sampling whose median
+    # PSNR against 1024 samples is 36 dB or more (bench/quality_curve.py, docs/PERFORMANCE.md):
+    # 16 samples without the light tree, 0.30 of the reference's Cycles time per view.
+    "paper": RenderSettings(width=1280, height=720, n_frames=300, fps=30.0, samples=16, light_tree=False),
+    # The paper's size at the sampling the paper preset had before that measurement (39.9 dB).
     "reference": RenderSettings(width=1280, height=720, n_frames=300, fps=30.0, samples=64),
 }
 
