@@ -75,8 +75,10 @@ class RenderSettings:
 
 
 PRESETS: dict[str, RenderSettings] = {
-    # Finishes in a few minutes on 2 CPU cores.
-    "preview": RenderSettings(width=320, height=180, n_frames=12, fps=30.0, samples=16),
+    # Finishes in a few minutes on 2 CPU cores: the cheapest sampling measured at 33 dB or more
+    # against 1024 samples at 320x180 (16 samples, light tree off: 34.8 dB median, 0.86 of the
+    # time with it on; 8 samples fell just short at 32.9 dB).
+    "preview": RenderSettings(width=320, height=180, n_frames=12, fps=30.0, samples=16, light_tree=False),
     # The paper's setting: 1280x720, 300 frames at 30 fps, at the cheapest sampling whose median
     # PSNR against 1024 samples is 36 dB or more (bench/quality_curve.py, docs/PERFORMANCE.md):
     # 16 samples without the light tree, 0.30 of the reference's Cycles time per view.
