@@ -126,7 +126,8 @@ def measure_scene(scene_name: str, seed: int, frame: int, size: tuple[int, int],
                 settings = replace(base, samples=spp, **CONFIGS[name])
                 view, wall = render(settings)
                 image = linear_to_srgb8(view.rgb_linear, ev)
-                rows.append({"scene": scene_name, "seed": seed, "frame": frame, "crop": box, "config": name,
+                rows.append({"scene": scene_name, "seed": seed, "frame": frame, "size": list(size), "crop": box,
+                             "reference_samples": reference_samples, "config": name,
                              "samples": spp, "cycles_s": view.render_seconds, "wall_s": wall,
                              "frame_s": full_frame_seconds(view, box, size),
                              "psnr": psnr(image, truth), "ssim": ssim(image, truth)})
@@ -234,6 +235,9 @@ def main() -> None:
     if args.from_json:
         rows = json.loads(args.from_json.read_text())["rows"]
         args.scenes, args.samples = sorted({r["scene"] for r in rows}), sorted({r["samples"] for r in rows})
+        x0, y0, x1, y1 = rows[0]["crop"]
+        args.size, args.crop = "{}x{}".format(*rows[0]["size"]), f"{x1 - x0}x{y1 - y0}"
+        args.reference_samples = rows[0]["reference_samples"]
     else:
         print(f"{'scene':16s} {'config':14s} {'spp':>4s} {'crop s':>8s} {'frame s':>8s} {'PSNR':>7s} {'SSIM':>6s}")
         rows = [r for scene in args.scenes
