@@ -75,14 +75,14 @@ class RenderSettings:
 
 
 PRESETS: dict[str, RenderSettings] = {
-    # Finishes in a few minutes on 2 CPU cores: the cheapest sampling measured at 33 dB or more
-    # against 1024 samples at 320x180 (16 samples, light tree off: 34.8 dB median, 0.86 of the
-    # time with it on; 8 samples fell just short at 32.9 dB).
-    "preview": RenderSettings(width=320, height=180, n_frames=12, fps=30.0, samples=16, light_tree=False),
-    # The paper's setting: 1280x720, 300 frames at 30 fps, at the cheapest sampling whose median
-    # PSNR against 1024 samples is 36 dB or more (bench/quality_curve.py, docs/PERFORMANCE.md):
-    # 16 samples without the light tree, 0.30 of the reference's Cycles time per view.
-    "paper": RenderSettings(width=1280, height=720, n_frames=300, fps=30.0, samples=16, light_tree=False),
+    # Finishes in a few minutes on 2 CPU cores. 16 samples: 34.3 dB median against 1024 samples
+    # at 320x180, where 8 fall short of 33 dB (docs/PERFORMANCE.md).
+    "preview": RenderSettings(width=320, height=180, n_frames=12, fps=30.0, samples=16),
+    # The paper's setting: 1280x720, 300 frames at 30 fps, at the cheapest robust sampling whose
+    # median PSNR against 1024 samples is 36 dB or more (bench/quality_curve.py,
+    # docs/PERFORMANCE.md): 16 samples, 0.34 of the reference's Cycles time per view. (Without
+    # the light tree it was 12% cheaper at 36.1 dB, but rooms with lamps got far noisier.)
+    "paper": RenderSettings(width=1280, height=720, n_frames=300, fps=30.0, samples=16),
     # The paper's size at the sampling the paper preset had before that measurement (39.9 dB).
     "reference": RenderSettings(width=1280, height=720, n_frames=300, fps=30.0, samples=64),
 }

@@ -35,6 +35,10 @@ PLANE_DEPTH_REL_ERR = 1e-3
 SGBM_WITHIN_1PX_MIN = 0.5
 SGBM_MIN_PIXELS = 500  # fewer textured pixels (tiny renders) say nothing about a matcher
 MIN_PIXELS = 20
+# Depth steps the cross-view shift estimate keeps away from: 0.2% of the inverse depth (6 mm at
+# 3 m), so that a door's raised panels or a frame standing 1-2 cm off its wall, nearly in one
+# plane, are not read as one surface (interpolating across them biased the estimate by 0.4 px).
+SHIFT_STEP_REL = 0.002
 SCENE_FLOW_VS_FLOW_PX = 0.01
 DISPARITY_CHANGE_ABS_PX = 1e-3
 OCCLUSION_AGREEMENT_MIN = 0.97
@@ -251,7 +255,7 @@ def _depth_shift(depth_dst: np.ndarray, uv: np.ndarray, z_pred: np.ndarray, keep
     map_x, map_y = uv[..., 0].astype(np.float32), uv[..., 1].astype(np.float32)
     sampled = cv2.remap(inv, map_x, map_y, cv2.INTER_LINEAR)
     g = cv2.remap(grad_x, map_x, map_y, cv2.INTER_LINEAR)
-    smooth_dst = ~depth_edges(depth_dst, radius_px=2)
+    smooth_dst = ~depth_edges(depth_dst, rel_step=SHIFT_STEP_REL, radius_px=2)
     keep = keep & (cv2.remap(smooth_dst.astype(np.uint8), map_x, map_y, cv2.INTER_NEAREST) > 0)
     keep &= np.abs(g) > 1e-4 * np.abs(sampled)  # slanted surfaces only: fronto-parallel ones carry no shift
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -340,7 +344,7 @@ def check_cameras(seq: Sequence) -> list[CheckResult]:
         depth = seq.load("left", "depth", frame)
         uv, z = project(unproject(depth, K, seq.cam2world("left", frame)), K, seq.world2cam("right", frame))
         inside = (uv[..., 0] > 1) & (uv[..., 0] < width - 2) & (uv[..., 1] > 1) & (uv[..., 1] < height - 2)
-        keep = (depth > 0) & ~depth_edges(depth, radius_px=2) & inside
+        keep = (depth > 0) & ~depth_edges(depth, rel_step=SHIFT_STEP_REL, radius_px=2) & inside
         shift, used = _depth_shift(seq.load("right", "depth", frame), uv, z, keep)
         if used:
             shifts.append((shift, used))

@@ -39,7 +39,7 @@ def test_deforming_actor_flow_matches_projected_vertex_motion(tmp_path):
             # The actor's own motion must matter: it differs from the static-scene flow.
             static_uv, _ = project(points, seq.K, seq.world2cam(view, other))
             own_motion = np.linalg.norm(uv - static_uv, axis=1)
-            assert own_motion.mean() > 0.2
+            assert own_motion.mean() > 0.1  # 10x the mean error allowed below
             good = dist < 1e-3
             assert err[good].mean() < 0.01, f"{view} {kind}: mean {err[good].mean():.4f} px"
             assert err[good].max() < 0.05

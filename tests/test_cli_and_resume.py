@@ -110,7 +110,12 @@ def test_persistent_data_on_and_off_give_the_same_sequence(cli_sequence, tmp_pat
             assert np.array_equal(ours, theirs), (view, kind, frame)
 
 
-@pytest.mark.parametrize("preset", sorted(set(PRESETS) - {"preview"}))
+def _sampling(preset: str) -> dict:
+    """What a preset sets beyond the size and length the fixture overrides."""
+    return {k: v for k, v in PRESETS[preset].to_dict().items() if k not in ("width", "height", "n_frames")}
+
+
+@pytest.mark.parametrize("preset", [p for p in sorted(PRESETS) if _sampling(p) != _sampling("preview")])
 def test_ground_truth_is_the_same_at_every_preset(preset, cli_sequence, tmp_path):
     """The presets differ in how the image is sampled (samples, bounces, caustics, clamping,
     denoiser, guiding), never in what the ground truth is: it comes from the single-sample
