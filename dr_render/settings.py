@@ -81,7 +81,7 @@ PRESETS: dict[str, RenderSettings] = {
     # The paper's setting: 1280x720, 300 frames at 30 fps, at the cheapest robust sampling whose
     # median PSNR against 1024 samples is 36 dB or more (bench/quality_curve.py,
     # docs/PERFORMANCE.md): 16 samples, 0.34 of the reference's Cycles time per view. (Without
-    # the light tree it was 12% cheaper at 36.1 dB, but room_1, with its lamps, lost 2.4 dB at 320x180.)
+    # the light tree it was 12% cheaper at 36.1 dB, but room_1 lost 2.4 dB at 320x180.)
     "paper": RenderSettings(width=1280, height=720, n_frames=300, fps=30.0, samples=16),
     # The paper's size at the sampling the paper preset had before that measurement (39.9 dB).
     "reference": RenderSettings(width=1280, height=720, n_frames=300, fps=30.0, samples=64),
