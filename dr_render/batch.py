@@ -112,7 +112,7 @@ def load_job(path: str | Path) -> Job:
     scenes or seeds, so that they are disjoint as the paper's are."""
     path = Path(path)
     with reading(path, "job file (TOML)"):
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     _check_keys(data, {"name", "out", "render", "splits", "retries", "validate", "export"}, str(path))
     splits = data.get("splits", {})
     if not splits or set(splits) - set(SPLITS):

@@ -45,12 +45,6 @@ def reading(path: str | Path, what: str, fix: str = "", also: tuple[type[Excepti
         raise UnreadableFile(f"{path}: not a readable {what} ({cause[:200]})" + (f"; {fix}" if fix else "")) from None
 
 
-def read_text(path: str | Path, what: str) -> str:
-    """The file as UTF-8 text (a binary or damaged file is named, not decoded into garbage)."""
-    with reading(path, what):
-        return Path(path).read_text(encoding="utf-8")
-
-
 def checked_array(path: str | Path, name: str, value, shape: tuple, dtype=float) -> np.ndarray:
     """``value`` as an array of ``shape`` (None: any length there), finite; else an error
     naming the file and the array. Catches what parses cleanly but cannot be right."""

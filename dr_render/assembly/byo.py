@@ -111,13 +111,10 @@ def read_gltf_character(path: str | Path, name: str) -> tuple[DressedBody, tuple
     path = Path(path)
     if path.suffix.lower() == ".fbx":
         path = fbx_to_glb(path)
-    try:
+    with reading(path, "glTF file", "export the character as .glb or .gltf again"):  # struct, JSON, key errors
         gltf = pygltflib.GLTF2().load(str(path))
         gltf.convert_buffers(pygltflib.BufferFormat.BINARYBLOB)
         blob = gltf.binary_blob()
-    except Exception as err:  # pygltflib raises struct, JSON, key and value errors for damaged files
-        raise SourceError(f"{path}: not a readable glTF file ({type(err).__name__}: {err}); "
-                          "export the character as .glb or .gltf again") from None
     if gltf is None or blob is None:
         raise SourceError(f"{path}: not a readable glTF file; export the character as .glb or .gltf again")
     if not gltf.skins:

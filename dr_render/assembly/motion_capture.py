@@ -18,7 +18,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from ..errors import DrRenderError
-from ..reading import checked_array, read_text, reading
+from ..reading import checked_array, reading
 from .human_body import package_folder
 
 CMU_BVH_FOLDER = Path("/usr/share/assimp/models/BVH")
@@ -102,10 +102,10 @@ BVH_FIX = "export the clip as BVH again"
 def read_bvh(path: Path, licence: str, name: str | None = None) -> Clip:
     """A BVH file (any joint names; the root must carry three position channels); a damaged or
     malformed one is named with what is wrong."""
-    tokens = read_text(path, "BVH file").split()
-    if not tokens or tokens[0] != "HIERARCHY":
-        raise MotionError(f"{path}: not a BVH file (no HIERARCHY header)")
     with reading(path, "BVH file", BVH_FIX):
+        tokens = Path(path).read_text(encoding="utf-8").split()
+        if not tokens or tokens[0] != "HIERARCHY":
+            raise MotionError(f"{path}: not a BVH file (no HIERARCHY header)")
         clip = _parse_bvh(tokens, path, licence, name)
     if clip.fps <= 0 or not np.isfinite(clip.fps) or len(clip.root_position) == 0:
         raise MotionError(f"{path}: no frames, or a frame time that is not positive; {BVH_FIX}")
@@ -208,8 +208,7 @@ def read_deepmimic(path: Path, licence: str = DEEPMIMIC_LICENCE) -> Clip:
     """A DeepMimic humanoid clip: per frame a duration, root position, root quaternion (w x y z)
     and the joint rotations (quaternions, or an angle about z for knees and elbows)."""
     with reading(path, "DeepMimic motion file (JSON with a 'Frames' list)"):
-        frames = checked_array(path, "Frames", json.loads(read_text(path, "DeepMimic motion file"))["Frames"],
-                               (None, 44))
+        frames = checked_array(path, "Frames", json.loads(Path(path).read_text(encoding="utf-8"))["Frames"], (None, 44))
     names, parents, offsets = _deepmimic_skeleton()
     T = len(frames)
     quats = np.tile([0.0, 0.0, 0.0, 1.0], (T, len(names), 1))  # x y z w
