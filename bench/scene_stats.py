@@ -11,6 +11,9 @@ per scene and seed, then the medians over all of them:
 - largest: share of the frame covered by its largest instance (a bare wall scores high);
 - s/frame: wall seconds of the first stereo frame (scene build and first sync) and the mean
   of the later ones (persistent data: only what moved is synced again).
+
+``--by-category`` also prints, over all frames, each category's share of the pixels and the
+share of those above the gradient threshold: where the untextured pixels are.
 """
 
 from __future__ import annotations
@@ -28,10 +31,25 @@ from dr_render.settings import settings_for
 from dr_render.spec import known_scenes
 
 
-def textured_share(srgb8: np.ndarray) -> float:
+def textured(srgb8: np.ndarray) -> np.ndarray:
+    """Where the grey-level gradient exceeds 0.01 (Sobel / 8 on the sRGB image)."""
     grey = cv2.cvtColor(srgb8, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
     gx, gy = cv2.Sobel(grey, cv2.CV_32F, 1, 0) / 8.0, cv2.Sobel(grey, cv2.CV_32F, 0, 1) / 8.0
-    return float(np.mean(np.hypot(gx, gy) > 0.01))
+    return np.hypot(gx, gy) > 0.01
+
+
+def by_category(seq: Sequence, ids: list[np.ndarray], rgb: list[np.ndarray]) -> dict[str, tuple[int, int]]:
+    """Category -> (pixels, textured pixels) over the frames; id 0 is 'sky'."""
+    category = {row["id"]: row["category"] for row in seq.metadata["instances"]}
+    counts: dict[str, list[int]] = {}
+    for i, x in zip(ids, rgb):
+        tex = textured(x)
+        for value in np.unique(i):
+            here = i == value
+            c = counts.setdefault("sky" if value == 0 else category.get(int(value), "?"), [0, 0])
+            c[0] += int(here.sum())
+            c[1] += int((here & tex).sum())
+    return {k: (v[0], v[1]) for k, v in counts.items()}
 
 
 def measure(scene: str, seed: int, frames: int) -> dict:
@@ -43,13 +61,14 @@ def measure(scene: str, seed: int, frames: int) -> dict:
         seq = Sequence(out)
         ids = [seq.load("left", "instance", f) for f in range(frames)]
         rgb = [seq.load("left", "rgb_png", f) for f in range(frames)]
+        categories = by_category(seq, ids, rgb)
     visible = [len(np.setdiff1d(np.unique(i), [0])) for i in ids]
     largest = [np.bincount(i[i > 0].ravel()).max() / i.size if (i > 0).any() else 0.0 for i in ids]
     steps = np.diff(stamps)
     return {"scene": scene, "seed": seed, "instances": len(plan.scene.objects) + len(plan.scene.actors),
-            "visible": float(np.median(visible)), "textured": float(np.median([textured_share(x) for x in rgb])),
+            "visible": float(np.median(visible)), "textured": float(np.median([textured(x).mean() for x in rgb])),
             "largest": float(np.median(largest)), "first_s": float(steps[0]),
-            "later_s": float(steps[1:].mean()) if len(steps) > 1 else float("nan")}
+            "later_s": float(steps[1:].mean()) if len(steps) > 1 else float("nan"), "categories": categories}
 
 
 def main() -> None:
@@ -57,6 +76,7 @@ def main() -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--scenes", nargs="+", default=None)
     p.add_argument("--frames", type=int, default=2)
+    p.add_argument("--by-category", action="store_true", help="also print each category's pixels and texture")
     args = p.parse_args()
     rows = []
     print(f"{'scene':16s} {'seed':>4s} {'instances':>9s} {'visible':>7s} {'textured':>8s} {'largest':>7s} "
@@ -71,6 +91,17 @@ def main() -> None:
                                                                   "first_s", "later_s")}
     print(f"{'median':16s} {'':4s} {med['instances']:9.0f} {med['visible']:7.1f} {med['textured']:8.1%} "
           f"{med['largest']:7.1%} {med['first_s']:7.1f} {med['later_s']:7.1f}")
+    if args.by_category:
+        total: dict[str, list[int]] = {}
+        for r in rows:
+            for k, (n, t) in r["categories"].items():
+                total.setdefault(k, [0, 0])
+                total[k][0] += n
+                total[k][1] += t
+        pixels = sum(n for n, _ in total.values())
+        print(f"\n{'category':16s} {'pixels':>7s} {'textured':>8s} {'untextured, of all':>18s}")
+        for k, (n, t) in sorted(total.items(), key=lambda kv: kv[1][0] - kv[1][1], reverse=True):
+            print(f"{k:16s} {n / pixels:7.1%} {t / n:8.1%} {(n - t) / pixels:18.1%}")
 
 
 if __name__ == "__main__":

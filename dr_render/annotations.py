@@ -24,7 +24,7 @@ SEMANTIC_CLASSES = (
     # Added with the lived-in interiors (appended: earlier ids keep their meaning).
     "armchair", "wardrobe", "nightstand", "kitchen_unit", "fridge", "filing_cabinet", "whiteboard", "curtain",
     "picture", "wall_decor", "wall_shelf", "books", "light_fixture", "clutter", "mirror", "cushion", "rug", "throw",
-    "radiator", "wall_fitting",
+    "radiator", "wall_fitting", "notice_board",
 )
 
 

@@ -65,7 +65,7 @@ def test_nothing_intersects_and_everything_rests_on_what_holds_it(scenes):
                     f"{where}: {a.name} overhangs {support}"
             elif a.category == "light_fixture":
                 assert abs(box[5] - height) < 1e-6 and box[2] >= 2.05 - 1e-6, f"{where}: {a.name} not on the ceiling"
-            elif a.category in ("picture", "mirror", "wall_decor", "wall_shelf", "wall_fitting", "radiator"):
+            elif a.category in ("picture", "mirror", "wall_decor", "wall_shelf", "wall_fitting", "radiator", "notice_board"):
                 gaps = [min(abs(box[:3] @ np.abs(p.normal) - off), abs(box[3:] @ np.abs(p.normal) - off))
                         for p in walls for off in (p.offset_m, p.offset_m + WALL_THICKNESS_M)]  # or the shared wall's far face
                 reach = 0.05 if a.category == "radiator" else 0.02  # radiators stand 4 cm off the wall

@@ -28,6 +28,7 @@ SURFACE_POOLS = {"table": "prop", "desk": "prop_desk", "kitchen_unit": "prop_kit
                  "nightstand": "prop_nightstand", "filing_cabinet": "prop_desk", "wall_shelf": "prop_cabinet"}
 WALL_SHELF_SHARE = 0.2  # of the wall decor
 MIRROR_SHARE, MAX_MIRRORS = 0.08, 1  # of the wall decor; at most one mirror a room
+NOTICE_BOARD_SHARE = 0.08  # of the wall decor
 
 
 @dataclass
@@ -151,6 +152,38 @@ def picture(rng: np.random.Generator, name: str, width: float, height: float) ->
     materials += [Material(f"{name}_field_{k}", "paint", tuple(float(c) for c in rgb), tuple(float(c) * 0.75 for c in rgb),
                            0.7, float(rng.uniform(0.01, 0.04))) for k, rgb in enumerate(palette)]
     return FurniturePiece("picture", (w, d, h), meshes.merge(parts), tuple(m.name for m in materials), tuple(materials))
+
+
+NOTE_COLOURS = ((0.95, 0.85, 0.25), (0.95, 0.55, 0.6), (0.45, 0.7, 0.9), (0.55, 0.85, 0.45), (0.95, 0.95, 0.93))
+
+
+def notice_board(rng: np.random.Generator, name: str, width: float, height: float) -> FurniturePiece:
+    """A cork board in a thin frame (local frame, front +y) with things pinned to it: printed
+    pages (lines of text), coloured notes and cards, each a sheet 1 mm in front of the one
+    before, so no two lie in one plane. One instance, as the scans' boards are."""
+    frame_w, d = float(rng.uniform(0.015, 0.03)), 0.04
+    parts = _moulding(width, height, d, frame_w)
+    x0, x1, z0, z1 = -width / 2 + frame_w, width / 2 - frame_w, frame_w, height - frame_w
+    parts.append(meshes.box([x0, -d / 2, z0], [x1, 0.0, z1], 1))  # the cork, its face 2 cm behind the frame's
+    sheets = [(0.21, 0.297, 2), (0.148, 0.21, 2), (0.076, 0.076, 3), (0.1, 0.15, 4), (0.127, 0.076, 4)]
+    for k in range(int(rng.integers(3, 11))):
+        sw, sh, m = sheets[int(rng.integers(len(sheets)))]
+        if rng.random() < 0.3:
+            sw, sh = sh, sw
+        if sw > x1 - x0 - 0.02 or sh > z1 - z0 - 0.02:
+            continue
+        cx, cz = float(rng.uniform(x0 + 0.01 + sw / 2, x1 - 0.01 - sw / 2)), float(rng.uniform(z0 + 0.01 + sh / 2,
+                                                                                                  z1 - 0.01 - sh / 2))
+        y = 0.001 * (k + 1)
+        parts.append(meshes.box([cx - sw / 2, y - 0.0008, cz - sh / 2], [cx + sw / 2, y, cz + sh / 2], m))
+    note, card = (NOTE_COLOURS[int(i)] for i in rng.choice(len(NOTE_COLOURS), 2, replace=False))
+    materials = (_frame_material(rng, name),
+                 Material(f"{name}_cork", "fabric", (0.55, 0.38, 0.22), (0.38, 0.25, 0.13), 0.9, 0.004),
+                 Material(f"{name}_page", "print", (0.92, 0.92, 0.9), (0.08, 0.08, 0.1), 0.8, float(rng.uniform(0.005, 0.009))),
+                 Material(f"{name}_note", "paint", note, tuple(c * 0.92 for c in note), 0.8, 0.02),
+                 Material(f"{name}_card", "paint", card, tuple(c * 0.8 for c in card), 0.6, 0.01))
+    return FurniturePiece("notice_board", (width, d, height), meshes.merge(parts), tuple(m.name for m in materials),
+                          materials)
 
 
 def wall_shelf(rng: np.random.Generator) -> tuple[FurniturePiece, bool]:
@@ -429,24 +462,64 @@ def _free_span(space: Space, wall: int, z0: float, z1: float, size: tuple[float,
     length = wall_length(wall, space.width, space.depth)
     if length < size[0] + 0.3 or z1 < z0:
         return None
-    u = float(rng.uniform(size[0] / 2 + 0.15, length - size[0] / 2 - 0.15))
-    placed = on_wall(piece, wall, u, float(rng.uniform(z0, z1)), gap, space.width, space.depth)
+    return _hang(space, wall, float(rng.uniform(size[0] / 2 + 0.15, length - size[0] / 2 - 0.15)),
+                 float(rng.uniform(z0, z1)), gap, piece)
+
+
+def _hang(space: Space, wall: int, u: float, z0: float, gap: float, piece: FurniturePiece,
+          ) -> tuple[FurniturePiece, np.ndarray] | None:
+    """``piece`` on ``wall`` centred at ``u``, its bottom at ``z0``, with the box it took; or None
+    where that is not free wall."""
+    length = wall_length(wall, space.width, space.depth)
+    if not (piece.size[0] / 2 + 0.05 <= u <= length - piece.size[0] / 2 - 0.05):
+        return None
+    placed = on_wall(piece, wall, u, z0, gap, space.width, space.depth)
     box = box_of_piece(placed)
     return (placed, box) if space.claim(box) else None
 
 
+GALLERY_SHARE = 0.45  # of the pictures: the first of a group of two to four hung side by side
+
+
+def _gallery(space: Space, wall: int, first: FurniturePiece, rng: np.random.Generator,
+             name: str) -> list[tuple[str, FurniturePiece]]:
+    """One to three smaller frames beside a picture just hung (``first``), level with its centre
+    or its top, 6-12 cm apart: the groups of photos and prints real walls carry."""
+    box = box_of_piece(first)
+    u_axis = 0 if wall in (0, 2) else 1
+    centre_u, centre_z, top = (box[u_axis] + box[u_axis + 3]) / 2, (box[2] + box[5]) / 2, box[5]
+    reach = [(box[u_axis + 3] - box[u_axis]) / 2] * 2  # how far the group reaches either way along the wall
+    out = []
+    for k in range(int(rng.integers(1, 4))):
+        side = k % 2
+        w = float(rng.uniform(0.2, 0.45))
+        h = float(np.clip(w * rng.choice([0.75, 1.0, 1.33]), 0.2, 0.6))
+        piece = picture(rng, f"{name}_{k + 2}", w, h)
+        gap = float(rng.uniform(0.06, 0.12))
+        u = centre_u + (1 if side == 0 else -1) * (reach[side] + gap + w / 2)
+        z0 = top - h if rng.random() < 0.5 else centre_z - h / 2
+        hung = _hang(space, wall, u, z0, 0.005, piece)
+        if hung is None:
+            break
+        reach[side] += gap + w
+        out.append((f"{name}_{k + 2}", hung[0]))
+    return out
+
+
 def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, prefix: str,
                ) -> list[tuple[str, FurniturePiece]]:
-    """Framed pictures (most) and catalogue wall pieces (clocks, a dart board, a flat TV, wall
-    lights, coat hooks) on free wall, about one per 1.5 m of wall."""
+    """Framed pictures (most, some in groups), wall shelves, notice boards, a mirror and catalogue
+    wall pieces (clocks, a dart board, a flat TV, wall lights, coat hooks) on free wall, about
+    one per 1.0-1.6 m of wall; what stands on the shelves and the group's further frames come
+    on top of that count."""
     perimeter = sum(wall_length(w, space.width, space.depth) for w in walls)
-    wanted = int(rng.integers(max(3, int(perimeter / 2.0)), max(4, int(perimeter / 1.2)) + 1))
+    wanted = int(rng.integers(max(3, int(perimeter / 1.6)), max(4, int(perimeter / 1.0)) + 1))
     hung = entries_for("wall_item")
-    out, mirrors = [], 0
+    out, mirrors, count = [], 0, 0
     for _ in range(8 * wanted):
-        if len(out) >= wanted:
+        if count >= wanted:
             break
-        name = f"{prefix}wall_decor_{len(out) + 1}"
+        name = f"{prefix}wall_decor_{count + 1}"
         wall = int(walls[int(rng.integers(len(walls)))])
         draw = rng.random()
         if draw < WALL_SHELF_SHARE:
@@ -454,6 +527,7 @@ def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, p
             hung_shelf = _free_span(space, wall, 1.1, 1.6, piece.size, 0.0, rng, piece)
             if hung_shelf is not None:
                 placed, box = hung_shelf
+                count += 1
                 out.append((name, placed))
                 out += [(f"books_on_{name}_{k + 1}", b) for k, b in enumerate(placed.contents)]
                 if not with_books:  # the box is the board's alone
@@ -465,7 +539,12 @@ def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, p
             piece = catalog_piece("wall_decor", entry, name, rng)
             z = entry.elevation_m
             spot = _free_span(space, wall, z, z + 0.15, piece.size, 0.005, rng, piece)
-        elif mirrors < MAX_MIRRORS and draw < WALL_SHELF_SHARE + 0.25 + MIRROR_SHARE:
+        elif draw < WALL_SHELF_SHARE + 0.25 + NOTICE_BOARD_SHARE:
+            w, h = float(rng.uniform(0.5, 1.2)), float(rng.uniform(0.4, 0.9))
+            piece = notice_board(rng, name, w, h)
+            lo = float(rng.uniform(1.0, 1.3))
+            spot = _free_span(space, wall, lo, min(lo + 0.1, space.height - 0.15 - h), piece.size, 0.005, rng, piece)
+        elif mirrors < MAX_MIRRORS and draw < WALL_SHELF_SHARE + 0.25 + NOTICE_BOARD_SHARE + MIRROR_SHARE:
             w, h = float(rng.uniform(0.4, 0.9)), float(rng.uniform(0.6, 1.1))
             piece = mirror(rng, name, w, h)
             lo = float(rng.uniform(0.9, 1.2))
@@ -479,7 +558,10 @@ def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, p
             lo = max(0.9, centre - h / 2)
             spot = _free_span(space, wall, lo, min(lo + 0.1, space.height - 0.15 - h), piece.size, 0.005, rng, piece)
         if spot is not None:
+            count += 1
             out.append((name, spot[0]))
+            if spot[0].kind == "picture" and rng.random() < GALLERY_SHARE:
+                out += _gallery(space, wall, spot[0], rng, name)
     return out
 
 

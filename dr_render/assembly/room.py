@@ -26,6 +26,8 @@ WALL_THICKNESS_M = 0.12
 OCCUPANCY_CELL_M = 0.05
 FOOTPRINT_GAP_M = 0.05
 MIN_FREE_FRACTION = 0.4  # of the floor, with walking clearance; furniture that would eat into it is dropped
+# Pieces against a wall take floor next to it, which people cross least: they may bring it down to this.
+MIN_FREE_FRACTION_AT_WALLS = 0.32
 WALK_CLEARANCE_M = 0.35
 
 
@@ -325,10 +327,11 @@ SEAT_HEIGHT_M = 0.52  # of the generated sofa, whose catalogue twin would say
 def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.Generator, placed: dict[str, int],
              taken: list[np.ndarray]):
     """Furniture of one room in its own frame: [(name, piece)], footprints, lamp bulbs (world),
-    and the top surfaces. Tables first so that chairs can go around them, then the rest;
+    and the top surfaces. Tables first so that chairs can go around them, then what stands
+    against a wall (which may take floor down to MIN_FREE_FRACTION_AT_WALLS), then the rest;
     doors, doorways, windows and the ``taken`` footprints (curtains) are kept clear."""
     width, depth = room.width, room.depth
-    order = sorted(counts, key=lambda k: (k != "table", k == "chair"))
+    order = sorted(counts, key=lambda k: (k != "table", k not in WALL_KINDS, k == "chair"))
     footprints: list[np.ndarray] = []
     keep_out = [keep_clear(o, width, depth) for o in room.holes] + list(taken)
     tables: list[np.ndarray] = []
@@ -345,7 +348,8 @@ def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.G
                 box = _footprint(piece, turns, centre)
                 if box[0] < 0 or box[1] < 0 or box[2] > width or box[3] > depth or _overlaps(box, footprints + keep_out):
                     continue
-                if _free_fraction(_occupancy(width, depth, footprints + [box])) < MIN_FREE_FRACTION:
+                floor_kept = MIN_FREE_FRACTION_AT_WALLS if kind in WALL_KINDS else MIN_FREE_FRACTION
+                if _free_fraction(_occupancy(width, depth, footprints + [box])) < floor_kept:
                     continue
                 break
             else:

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 MATERIAL_KINDS = ("paint", "plaster", "glass", "wallpaper", "wood", "tile", "fabric", "metal", "plastic", "skin", "hair", "emissive", "plain",
-                  "image", "vertex_color")
+                  "image", "vertex_color", "print")
 
 
 @dataclass(frozen=True)

@@ -111,6 +111,8 @@ def _pattern(nodes, links, material: Material, coords):
         wave.wave_profile = "SIN"
         stripes = _ramp(nodes, links, wave.outputs["Factor"], low, high, 0.45, 0.55)
         return _grained(nodes, links, coords, stripes, GRAIN_CONTRAST[kind]), wave.outputs["Factor"]
+    if kind == "print":  # a printed page: lines of words in ink (secondary colour) on paper (base colour)
+        return _printed(nodes, links, coords, material.pattern_scale_m, high, low)
     if kind == "tile":
         brick = nodes.new("ShaderNodeTexBrick")
         brick.offset = 0.0
@@ -138,6 +140,33 @@ def _pattern(nodes, links, material: Material, coords):
     if kind in GRAIN_CONTRAST:
         colour = _grained(nodes, links, coords, colour, GRAIN_CONTRAST[kind])
     return colour, noise.outputs["Factor"]
+
+
+def _math(nodes, links, operation: str, a, b: float):
+    node = nodes.new("ShaderNodeMath")
+    node.operation = operation
+    links.new(a, node.inputs[0])
+    node.inputs[1].default_value = b
+    return node.outputs["Value"]
+
+
+def _printed(nodes, links, coords, line_m: float, paper, ink):
+    """(colour, height) of text on a page hung upright: horizontal lines ``line_m`` apart, ink on
+    0.45 of each line's height, broken into words by a noise stretched along the line."""
+    z = nodes.new("ShaderNodeSeparateXYZ")
+    links.new(coords, z.inputs["Vector"])
+    phase = _math(nodes, links, "FRACT", _math(nodes, links, "MULTIPLY", z.outputs["Z"], 1.0 / line_m), 0.0)
+    on_line = _math(nodes, links, "LESS_THAN", phase, 0.45)
+    stretch = nodes.new("ShaderNodeVectorMath")
+    stretch.operation = "MULTIPLY"
+    stretch.inputs[1].default_value = (1.0 / (2.0 * line_m), 1.0 / (2.0 * line_m), 1.0 / (0.2 * line_m))
+    links.new(coords, stretch.inputs[0])
+    words = _math(nodes, links, "GREATER_THAN", _noise(nodes, links, stretch.outputs["Vector"], 1.0, 2.0), 0.42)
+    ink_here = nodes.new("ShaderNodeMath")
+    ink_here.operation = "MULTIPLY"
+    links.new(on_line, ink_here.inputs[0])
+    links.new(words, ink_here.inputs[1])
+    return _ramp(nodes, links, ink_here.outputs["Value"], paper, ink), ink_here.outputs["Value"]
 
 
 def _rest_position(nodes):
@@ -204,7 +233,8 @@ def build_material(bpy, material: Material):
     color, height = _pattern(nodes, links, material, _rest_position(nodes))
     links.new(color, bsdf.inputs["Base Color"])
     bump = nodes.new("ShaderNodeBump")
-    bump.inputs["Strength"].default_value = 0.15 if material.kind in ("paint", "plaster", "metal", "plastic") else 0.3
+    bump.inputs["Strength"].default_value = (0.0 if material.kind == "print" else  # ink lies flat on the paper
+                                             0.15 if material.kind in ("paint", "plaster", "metal", "plastic") else 0.3)
     bump.inputs["Distance"].default_value = 0.002
     links.new(height, bump.inputs["Height"])
     links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
