@@ -10,7 +10,9 @@ per scene and seed, then the medians over all of them:
   the sRGB PNG, as in the issue);
 - largest: share of the frame covered by its largest instance (a bare wall scores high);
 - s/frame: wall seconds of the first stereo frame (scene build and first sync) and the mean
-  of the later ones (persistent data: only what moved is synced again).
+  of the later ones (persistent data: only what moved is synced again);
+- sync s/view: Cycles' synchronisation time per view after the first frame (from the EXR
+  headers; the issue's bar is 0.2 s), with ``--frames`` 2 or more.
 
 ``--by-category`` also prints, over all frames, each category's share of the pixels and the
 share of those above the gradient threshold: where the untextured pixels are.
@@ -21,10 +23,12 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from pathlib import Path
 
 import cv2
 import numpy as np
 
+from dr_render.backends.blender.renderer import BlenderRenderer
 from dr_render.pipeline import plan_sequence, render_sequence
 from dr_render.sequence import Sequence
 from dr_render.settings import settings_for
@@ -55,9 +59,23 @@ def by_category(seq: Sequence, ids: list[np.ndarray], rgb: list[np.ndarray]) -> 
 def measure(scene: str, seed: int, frames: int) -> dict:
     settings = settings_for("preview", n_frames=frames)
     plan = plan_sequence(scene, seed, settings)
-    stamps = [time.perf_counter()]
-    with tempfile.TemporaryDirectory() as out:
-        render_sequence(plan, settings, out, progress=False, on_frame=lambda *_: stamps.append(time.perf_counter()))
+    stamps, syncs = [time.perf_counter()], []
+    with tempfile.TemporaryDirectory() as out, tempfile.TemporaryDirectory() as logs:
+        renderer = BlenderRenderer(plan.scene, plan.path, settings, Path(logs) / "render.log")
+        render_frame = renderer.render_frame
+
+        def timed(frame, **kw):
+            views = render_frame(frame, **kw)
+            if frame > 0:
+                syncs.extend(v.sync_seconds for v in views.values())
+            return views
+
+        renderer.render_frame = timed
+        try:
+            render_sequence(plan, settings, out, progress=False, renderer=renderer,
+                            on_frame=lambda *_: stamps.append(time.perf_counter()))
+        finally:
+            renderer.close()
         seq = Sequence(out)
         ids = [seq.load("left", "instance", f) for f in range(frames)]
         rgb = [seq.load("left", "rgb_png", f) for f in range(frames)]
@@ -68,7 +86,8 @@ def measure(scene: str, seed: int, frames: int) -> dict:
     return {"scene": scene, "seed": seed, "instances": len(plan.scene.objects) + len(plan.scene.actors),
             "visible": float(np.median(visible)), "textured": float(np.median([textured(x).mean() for x in rgb])),
             "largest": float(np.median(largest)), "first_s": float(steps[0]),
-            "later_s": float(steps[1:].mean()) if len(steps) > 1 else float("nan"), "categories": categories}
+            "later_s": float(steps[1:].mean()) if len(steps) > 1 else float("nan"),
+            "sync_s": float(np.median(syncs)) if syncs else float("nan"), "categories": categories}
 
 
 def main() -> None:
@@ -80,17 +99,17 @@ def main() -> None:
     args = p.parse_args()
     rows = []
     print(f"{'scene':16s} {'seed':>4s} {'instances':>9s} {'visible':>7s} {'textured':>8s} {'largest':>7s} "
-          f"{'first s':>7s} {'later s':>7s}")
+          f"{'first s':>7s} {'later s':>7s} {'sync s':>6s}")
     for scene in args.scenes or known_scenes():
         for seed in args.seeds:
             r = measure(scene, seed, args.frames)
             rows.append(r)
             print(f"{scene:16s} {seed:4d} {r['instances']:9d} {r['visible']:7.1f} {r['textured']:8.1%} "
-                  f"{r['largest']:7.1%} {r['first_s']:7.1f} {r['later_s']:7.1f}", flush=True)
+                  f"{r['largest']:7.1%} {r['first_s']:7.1f} {r['later_s']:7.1f} {r['sync_s']:6.3f}", flush=True)
     med = {k: float(np.median([r[k] for r in rows])) for k in ("instances", "visible", "textured", "largest",
-                                                                  "first_s", "later_s")}
+                                                                  "first_s", "later_s", "sync_s")}
     print(f"{'median':16s} {'':4s} {med['instances']:9.0f} {med['visible']:7.1f} {med['textured']:8.1%} "
-          f"{med['largest']:7.1%} {med['first_s']:7.1f} {med['later_s']:7.1f}")
+          f"{med['largest']:7.1%} {med['first_s']:7.1f} {med['later_s']:7.1f} {med['sync_s']:6.3f}")
     if args.by_category:
         total: dict[str, list[int]] = {}
         for r in rows:

@@ -51,6 +51,7 @@ class RenderedView:
     normal_world: np.ndarray  # (H, W, 3) geometric (unbumped) surface normal, world space
     render_seconds: float = 0.0  # Cycles' time for the view: sync and tracing of both layers
     image_trace_seconds: float = 0.0  # of it, path tracing and denoising of the image layer (grows with pixels)
+    sync_seconds: float = 0.0  # of it, Cycles' scene synchronisation, both layers (what persistent data saves)
 
 
 @dataclass(frozen=True, eq=False)

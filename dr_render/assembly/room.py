@@ -55,6 +55,7 @@ def _scaled(rgb, factor: float) -> tuple[float, float, float]:
 FLOOR_TEXTURE_SHARE = 0.7  # of wood and tile floors, where the texture catalogue is installed
 WALL_TEXTURES = (("plaster", 0.12), ("brick", 0.06))  # shares of rooms whose walls are roughcast or bricks
 FEATURE_WALL_SHARE, FEATURE_TEXTURE_SHARE = 0.6, 0.5  # seeds with one wall a room set apart; of those, stone or brick
+DADO_SHARE = 0.25  # of painted and papered walls: boards below a rail at about 1 m
 
 
 def _texture(name: str, entry: TextureEntry, roughness: float) -> Material:
@@ -87,10 +88,14 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> tuple[dict[str, Mat
             textures["wall_paint"] = choices[int(rng.integers(len(choices)))]
             break
         draw -= share
+    dado = {}
+    if rng.random() < DADO_SHARE:  # panelled lower wall: white, a deeper tone of the wall, or a muted colour
+        tones = [(0.82, 0.81, 0.78), _scaled(wall, 0.55), _color(rng, (0.35, 0.42, 0.4), 0.4)]
+        dado = {"dado_m": float(rng.uniform(0.85, 1.15)), "dado_color": tones[int(rng.integers(3))]}
     materials = {
         "wall_paint": (Material("wall_paint", "wallpaper", wall, _scaled(wall, float(rng.uniform(0.75, 0.9))), 0.85,
-                                float(rng.uniform(0.05, 0.15))) if rng.random() < 0.3 else
-                       Material("wall_paint", "plaster", wall, _scaled(wall, 0.9), 0.8, 0.5)),
+                                float(rng.uniform(0.05, 0.15)), **dado) if rng.random() < 0.3 else
+                       Material("wall_paint", "plaster", wall, _scaled(wall, 0.9), 0.8, 0.5, **dado)),
         "ceiling_paint": Material("ceiling_paint", "plaster", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.9, 0.6),
         "skirting": Material("skirting", "paint", (0.8, 0.8, 0.78), (0.75, 0.75, 0.73), 0.4, 0.3),
         "window_frame": Material("window_frame", "paint", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.35, 0.3),

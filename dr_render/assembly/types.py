@@ -42,6 +42,9 @@ class Material:
     emission_strength: float = 0.0
     texture: TextureRef | None = None  # kind "image": the colour comes from it, through the mesh's UVs
     transmission: float = 0.0  # kind "glass": the share of light it lets through
+    # Walls: below this height (m, 0 = none) tongue-and-groove boards in ``dado_color`` under a rail.
+    dado_m: float = 0.0
+    dado_color: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if (self.kind == "image") != (self.texture is not None):
@@ -51,6 +54,8 @@ class Material:
         for c in (*self.base_color, *self.secondary_color):
             if not 0.0 <= c <= 1.0:
                 raise ValueError(f"material {self.name!r}: colour components must be in [0, 1]")
+        if self.dado_m and (self.kind not in ("plaster", "wallpaper") or not 0.3 <= self.dado_m <= 1.8):
+            raise ValueError(f"material {self.name!r}: a dado (0.3-1.8 m) is for plaster and wallpaper walls")
         if self.pattern_scale_m <= 0:
             raise ValueError(f"material {self.name!r}: pattern_scale_m must be positive")
         if not 0.0 <= self.transmission <= 1.0 or (self.transmission > 0) != (self.kind == "glass"):

@@ -169,6 +169,47 @@ def _printed(nodes, links, coords, line_m: float, paper, ink):
     return _ramp(nodes, links, ink_here.outputs["Value"], paper, ink), ink_here.outputs["Value"]
 
 
+DADO_BOARD_M, DADO_RAIL_M = 0.11, 0.05  # width of a panelling board; height of the rail above them
+
+
+def _mixed(nodes, links, data_type: str, factor, a, b):
+    """``a`` where ``factor`` is 0, ``b`` where it is 1 (a socket each, or an RGB constant for ``b``)."""
+    mix = nodes.new("ShaderNodeMix")
+    mix.data_type = data_type
+    kind = "RGBA" if data_type == "RGBA" else "VALUE"
+    links.new(factor, mix.inputs["Factor"])
+    x, y = (s for s in mix.inputs if s.name in ("A", "B") and s.type == kind)
+    links.new(a, x)
+    if isinstance(b, tuple):
+        y.default_value = (*b, 1.0)
+    else:
+        links.new(b, y)
+    return next(s for s in mix.outputs if s.type == kind)
+
+
+def _dado(nodes, links, coords, upper_colour, upper_height, material: Material):
+    """The wall's (colour, height) with a panelled dado: below ``material.dado_m``, vertical
+    tongue-and-groove boards (dark 6 mm grooves, the fine grain of paint), topped by a rail a
+    shade lighter; above it the wall's own pattern. Shading only: the wall stays one plane."""
+    xyz = nodes.new("ShaderNodeSeparateXYZ")
+    links.new(coords, xyz.inputs["Vector"])
+    along = nodes.new("ShaderNodeMath")  # the wall's running coordinate (x on some walls, y on the others)
+    along.operation = "ADD"
+    links.new(xyz.outputs["X"], along.inputs[0])
+    links.new(xyz.outputs["Y"], along.inputs[1])
+    phase = _math(nodes, links, "FRACT", _math(nodes, links, "MULTIPLY", along.outputs["Value"], 1.0 / DADO_BOARD_M), 0.0)
+    groove = _math(nodes, links, "LESS_THAN", phase, 0.006 / DADO_BOARD_M)
+    rail = _math(nodes, links, "GREATER_THAN", xyz.outputs["Z"], material.dado_m - DADO_RAIL_M)
+    boards = _ramp(nodes, links, groove, material.dado_color, tuple(c * 0.45 for c in material.dado_color))
+    lighter = tuple(min(1.0, c * 1.1) for c in material.dado_color)
+    panelled = _mixed(nodes, links, "RGBA", rail, boards, lighter)
+    panelled = _grained(nodes, links, coords, panelled, GRAIN_CONTRAST["paint"])
+    below = _math(nodes, links, "LESS_THAN", xyz.outputs["Z"], material.dado_m)
+    relief = _math(nodes, links, "SUBTRACT", _math(nodes, links, "MULTIPLY", groove, -1.0), -1.0)  # 0 in a groove
+    return (_mixed(nodes, links, "RGBA", below, upper_colour, panelled),
+            _mixed(nodes, links, "FLOAT", below, upper_height, relief))
+
+
 def _rest_position(nodes):
     attr = nodes.new("ShaderNodeAttribute")
     attr.attribute_type = "GEOMETRY"
@@ -230,7 +271,10 @@ def build_material(bpy, material: Material):
         links.new(_grained(nodes, links, _rest_position(nodes), texture.outputs["Color"], GRAIN_CONTRAST["image"]),
                   bsdf.inputs["Base Color"])
         return mat
-    color, height = _pattern(nodes, links, material, _rest_position(nodes))
+    coords = _rest_position(nodes)
+    color, height = _pattern(nodes, links, material, coords)
+    if material.dado_m:
+        color, height = _dado(nodes, links, coords, color, height, material)
     links.new(color, bsdf.inputs["Base Color"])
     bump = nodes.new("ShaderNodeBump")
     bump.inputs["Strength"].default_value = (0.0 if material.kind == "print" else  # ink lies flat on the paper

@@ -225,6 +225,8 @@ def _decode(exr_path: Path) -> RenderedView:
         normal_world=decode_aov_vector(truth[NORMAL_AOV]),
         render_seconds=seconds,
         image_trace_seconds=_seconds(header.get(f"cycles.{BEAUTY_LAYER}.render_time", "0")),
+        sync_seconds=sum(_seconds(header.get(f"cycles.{layer}.synchronization_time", "0"))
+                         for layer in (BEAUTY_LAYER, TRUTH_LAYER)),
     )
 
 
