@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cameras import invert_rigid, pixel_grid, project, to_camera, unproject
+from .cameras import invert_rigid, project, to_camera, unproject
 from .geometry import occlusion_mask, pixel_neighbours
 
 # Semantic classes: stable ids across sequences (metadata "semantic_classes"); categories
@@ -144,16 +144,6 @@ def track_annotations(points_world: np.ndarray, point_instance: np.ndarray, K: n
             visible |= inside & (instance_id[r, c] == point_instance) & (np.abs(depth_m[r, c] - z) <= tol)
     return {"xy_px": xy.astype(np.float32), "depth_m": z.astype(np.float32), "xyz_world": points_world.astype(np.float32),
             "instance": np.asarray(point_instance, np.int32), "visible": visible}
-
-
-def flow_from_positions(points_then_world: np.ndarray, K: np.ndarray, world2cam_then: np.ndarray,
-                        valid: np.ndarray) -> np.ndarray:
-    """Optical flow (H, W, 2) to a neighbouring frame: where each pixel's surface point, at that
-    frame's position (the renderer's position AOVs), projects in that frame's camera, minus the
-    pixel centre; 0 where ``valid`` is false."""
-    uv, _ = project(points_then_world, K, world2cam_then)
-    flow = uv - pixel_grid(valid.shape[1], valid.shape[0])
-    return np.where(valid[..., None] & np.isfinite(flow), flow, 0.0).astype(np.float32)
 
 
 def scene_flow(points_now_cam: np.ndarray, points_then_world: np.ndarray, world2cam_then: np.ndarray,

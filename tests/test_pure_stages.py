@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from helpers import TINY
 
-from dr_render.annotations import disparity_from_depth, flow_from_positions, linear_to_srgb8
+from dr_render.annotations import disparity_from_depth, linear_to_srgb8
 from dr_render.assembly import assemble, scene_digest
-from dr_render.backends.blender.passes import decode_depth, decode_instance_ids
+from dr_render.backends.blender.passes import decode_depth, decode_flow, decode_instance_ids
 from dr_render.cameras import Intrinsics, invert_rigid, look_at, opencv_to_blender, project, unproject
 from dr_render.settings import SettingsError, parse_resolution, settings_for
 from dr_render.spec import SpecError, UnknownSceneError, known_scenes, load_spec, parse_spec
@@ -93,15 +93,13 @@ def test_camera_paths_are_rectified_in_range_and_in_free_space():
     assert min(baselines) >= 0.04 and max(baselines) <= 0.30 and max(baselines) - min(baselines) > 0.1
 
 
-def test_flow_from_positions_is_the_projected_motion_of_each_pixels_point():
-    # Points seen at every pixel centre 4 m ahead, moved 0.1 m right and 0.05 m down one frame
-    # later, seen by the same camera: flow = f * motion / z, zero where there is no surface.
-    K = np.array([[200.0, 0.0, 15.5], [0.0, 200.0, 11.5], [0.0, 0.0, 1.0]])
-    depth = np.full((24, 32), 4.0)
-    depth[0, 0] = 0.0
-    points = unproject(depth, K, np.eye(4))
-    flow = flow_from_positions(points + [0.1, 0.05, 0.0], K, np.eye(4), depth > 0)
-    assert np.allclose(flow[1:, 1:], [5.0, 2.5], atol=1e-6) and np.array_equal(flow[0, 0], [0.0, 0.0])
+def test_flow_decoder_signs_follow_cycles_vector_layout():
+    # A point moving right by 2 px and down by 1 px per frame (raster y up in Cycles):
+    # p(t-1) - p(t) = (-2, +1) in raster coordinates, p(t) - p(t+1) likewise.
+    vector = np.zeros((2, 3, 4), np.float32)
+    vector[...] = [-2.0, 1.0, -2.0, 1.0]
+    fwd, bwd = decode_flow(vector)
+    assert np.allclose(fwd, [2.0, 1.0]) and np.allclose(bwd, [-2.0, -1.0])
 
 
 def test_depth_and_id_decoders():

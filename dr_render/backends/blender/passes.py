@@ -14,6 +14,19 @@ from ...exr import read_exr_channels
 NO_HIT_DEPTH = 6.0e4
 
 
+def decode_flow(vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward (t -> t+1) and backward (t -> t-1) flow in pixels, u right and v down.
+
+    Cycles' Vector pass (H, W, 4) holds, in raster pixels with y pointing UP,
+    R,G = p(t-1) - p(t) and B,A = p(t) - p(t+1). Rows of the array are top to bottom.
+    """
+    if vector.ndim != 3 or vector.shape[2] != 4:
+        raise ValueError(f"vector pass must be (H, W, 4), got {vector.shape}")
+    flow_fwd = np.stack([-vector[..., 2], vector[..., 3]], axis=-1)
+    flow_bwd = np.stack([vector[..., 0], -vector[..., 1]], axis=-1)
+    return flow_fwd.astype(np.float32), flow_bwd.astype(np.float32)
+
+
 def decode_depth(z: np.ndarray) -> np.ndarray:
     """Planar depth in metres with pixels that hit nothing set to 0 (invalid)."""
     depth = np.asarray(z, np.float32).copy()

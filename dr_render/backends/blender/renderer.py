@@ -11,17 +11,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ...annotations import RenderedView, flow_from_positions
+from ...annotations import RenderedView
 from ...assembly.types import AssembledScene
-from ...cameras import VIEWS, StereoCameraPath, invert_rigid
+from ...cameras import VIEWS, StereoCameraPath
 from ...errors import DrRenderError
 from ...exr import read_exr_header
 from ...settings import RenderSettings
 from . import import_bpy
 from .materials import GROUND_TRUTH_AOVS, NEXT_ATTRIBUTE, NORMAL_AOV, PREV_ATTRIBUTE
-from .passes import decode_aov_vector, decode_depth, decode_instance_ids, read_cycles_exr
-from .scene_builder import (FRAME_OFFSET, MULTIVIEW_SUFFIX, add_render_camera, build_scene, draw_paths,
-                            pose_render_camera, set_neighbour_positions)
+from .passes import decode_aov_vector, decode_depth, decode_flow, decode_instance_ids, read_cycles_exr
+from .scene_builder import FRAME_OFFSET, MULTIVIEW_SUFFIX, build_scene, draw_paths, set_neighbour_positions
 
 GPU_BACKENDS = ("OPTIX", "CUDA", "HIP", "ONEAPI", "METAL")
 
@@ -106,8 +105,8 @@ def configure_cycles(bpy, scene, settings: RenderSettings) -> str:
     else:
         render.threads_mode = "AUTO"
     scene.view_settings.view_transform = "Standard"
-    # Only moving objects are synced again between calls (0.2-1 s saved per call on the
-    # furnished rooms, as long as every call renders the same view layer: _configure_layer).
+    # Only moving objects are synced again between calls (about 1 s saved per view layer and
+    # call on the furnished rooms); needs identical AOVs on both layers (see _configure_layers).
     render.use_persistent_data = settings.persistent_data
     # With persistent data Cycles would keep the viewport's dynamic (refitted) BVH, whose
     # images took 10-15% longer to trace here; a static one is rebuilt where something moved.
@@ -117,7 +116,7 @@ def configure_cycles(bpy, scene, settings: RenderSettings) -> str:
         render.views_format = "MULTIVIEW"
         for view in VIEWS:
             render.views[view].camera_suffix = MULTIVIEW_SUFFIX[view]
-    _configure_layer(scene)
+    _configure_layers(scene, settings)
     fmt = render.image_settings
     fmt.media_type = "MULTI_LAYER_IMAGE"  # Blender 5.0: choose the media type before the format
     fmt.file_format = "OPEN_EXR_MULTILAYER"
@@ -126,39 +125,29 @@ def configure_cycles(bpy, scene, settings: RenderSettings) -> str:
     return device
 
 
-LAYER = "ViewLayer"
+BEAUTY_LAYER, TRUTH_LAYER = "ViewLayer", "GroundTruth"
 
 
-def _configure_layer(scene) -> None:
-    """One view layer, rendered twice per view: the image with all samples, then the ground
-    truth from a single sample (``_single_sample``). Cycles' first sample passes through the
-    pixel centre, so depth, ids and AOVs there are exact at the pixel centre, silhouettes
-    included.
+def _configure_layers(scene, settings: RenderSettings) -> None:
+    """Two view layers rendered by one call: the beauty image with all samples, and the
+    ground truth from a single sample. Cycles' first sample passes through the pixel centre,
+    so depth, ids, vectors and AOVs there are exact at the pixel centre, silhouettes included
+    (vectors averaged over many samples would blend foreground and background motion).
 
-    Why one layer and no Vector pass: under persistent data Cycles keeps one synced scene, and
-    rendering another view layer syncs every mesh again (0.2-1 s per call in the furnished
-    rooms), as does the Vector pass on every call (it exports the motion of every object).
-    Flow comes from the neighbouring-frame position AOVs instead (``flow_from_positions``)."""
-    layer = scene.view_layers[0]
-    layer.name = LAYER
-    layer.use_pass_z = layer.use_pass_object_index = True
-    layer.use_pass_vector = False
-    for name in GROUND_TRUTH_AOVS:
-        aov = layer.aovs.add()
-        aov.name, aov.type = name, "COLOR"
-
-
-@contextlib.contextmanager
-def _single_sample(scene):
-    """The ground truth's sampling for the duration: one sample, no denoising; the image's
-    sampling (whatever ``configure_sampling`` last set) comes back afterwards."""
-    cyc = scene.cycles
-    saved = cyc.samples, cyc.use_adaptive_sampling, cyc.use_denoising
-    cyc.samples, cyc.use_adaptive_sampling, cyc.use_denoising = 1, False, False
-    try:
-        yield
-    finally:
-        cyc.samples, cyc.use_adaptive_sampling, cyc.use_denoising = saved
+    Both layers declare the same AOVs although only the ground truth's are read: with
+    persistent data, bpy 5.0.1 keeps the film's AOV layout of the first layer for the
+    second, so differing lists leave the truth's AOVs empty or scramble the beauty image."""
+    beauty = scene.view_layers[0]
+    beauty.name = BEAUTY_LAYER
+    beauty.use_pass_z = beauty.use_pass_vector = beauty.use_pass_object_index = False
+    truth = scene.view_layers.new(TRUTH_LAYER)
+    truth.samples = 1
+    truth.cycles.use_denoising = False
+    truth.use_pass_z = truth.use_pass_vector = truth.use_pass_object_index = True
+    for layer in (beauty, truth):
+        for name in GROUND_TRUTH_AOVS:
+            aov = layer.aovs.add()
+            aov.name, aov.type = name, "COLOR"
 
 
 class BlenderRenderer:
@@ -180,14 +169,8 @@ class BlenderRenderer:
             else:
                 self.scene = bpy.data.scenes.new(scene_name)
             self.device = configure_cycles(bpy, self.scene, settings)
-            viewport_caches = Path(self._tmp.name) if scene_name is not None else None  # the add-on scrubs
-            self._cameras, self._actor_objects = build_scene(bpy, self.scene, scene_data, path, viewport_caches)
-            if settings.multiview:  # Blender finds each view's camera by its name's suffix
-                self.scene.camera = self._cameras["left"]
-            else:
-                self._render_camera = add_render_camera(bpy, self.scene, self._cameras)
+            self._cameras, self._actor_objects = build_scene(bpy, self.scene, scene_data, path, Path(self._tmp.name))
         self._actors = scene_data.actors
-        self._path = path
         self._multiview = settings.multiview
         self.blender_version = bpy.app.version_string
 
@@ -197,56 +180,54 @@ class BlenderRenderer:
 
     def render_frame(self, frame: int, views: tuple[str, ...] = VIEWS) -> dict[str, RenderedView]:
         """Both views of ``frame`` (or those named: benches measuring one view)."""
-        scene = self.scene
+        bpy, scene = self._bpy, self.scene
         for obj, actor in zip(self._actor_objects, self._actors):
             set_neighbour_positions(obj, actor, frame)
         scene.frame_set(frame + FRAME_OFFSET)
-        if self._multiview:  # one call renders every view; Blender writes <name>_<view>.exr
-            image, truth = self._render_pair("frame")
-            out = {view: self._decode(image.with_name(f"{image.stem}_{view}.exr"),
-                                      truth.with_name(f"{truth.stem}_{view}.exr"), view, frame) for view in VIEWS}
+        tmp = Path(self._tmp.name)
+        if self._multiview:  # Blender writes <name>_<view>.exr for each view
+            scene.camera = self._cameras["left"]
+            scene.render.filepath = str(tmp / "frame.exr")
+            with _output_to(self._log_path):
+                bpy.ops.render.render(write_still=True, scene=scene.name)
+            views = {view: _decode(tmp / f"frame_{view}.exr") for view in VIEWS}
             # Each view's header carries the time of the whole call: count it once.
-            out["right"] = replace(out["right"], render_seconds=0.0, sync_seconds=0.0)
-            return out
+            views["right"] = replace(views["right"], render_seconds=0.0)
+            return views
         out = {}
         for view in views:
-            pose_render_camera(self._render_camera, self._cameras[view])
-            image, truth = self._render_pair(view)
-            out[view] = self._decode(image, truth, view, frame)
-        return out
-
-    def _render_pair(self, stem: str) -> tuple[Path, Path]:
-        """Render the image, then the single-sample ground truth; their EXR paths."""
-        bpy, scene, tmp = self._bpy, self.scene, Path(self._tmp.name)
-        paths = tmp / f"{stem}_image.exr", tmp / f"{stem}_truth.exr"
-        for path, sampling in zip(paths, (contextlib.nullcontext(), _single_sample(scene))):
-            scene.render.filepath = str(path)
-            with sampling, _output_to(self._log_path):
+            scene.camera = self._cameras[view]
+            exr_path = tmp / f"{view}.exr"
+            scene.render.filepath = str(exr_path)
+            with _output_to(self._log_path):
                 bpy.ops.render.render(write_still=True, scene=scene.name)
-        return paths
-
-    def _decode(self, image_exr: Path, truth_exr: Path, view: str, frame: int) -> RenderedView:
-        image, truth = read_cycles_exr(image_exr)[LAYER], read_cycles_exr(truth_exr)[LAYER]
-        headers = read_exr_header(image_exr), read_exr_header(truth_exr)
-        depth = decode_depth(truth["Depth"])
-        next_position, prev_position = decode_aov_vector(truth[NEXT_ATTRIBUTE]), decode_aov_vector(truth[PREV_ATTRIBUTE])
-        K, valid = self._path.intrinsics.K, depth > 0
-        return RenderedView(
-            rgb_linear=np.ascontiguousarray(image["Combined"][..., :3], dtype=np.float32),
-            depth_m=depth,
-            flow_fwd_px=flow_from_positions(next_position, K, invert_rigid(self._path.cam2world(view, frame + 1)), valid),
-            flow_bwd_px=flow_from_positions(prev_position, K, invert_rigid(self._path.cam2world(view, frame - 1)), valid),
-            instance_id=decode_instance_ids(truth["Object Index"]),
-            next_position_world=next_position,
-            prev_position_world=prev_position,
-            normal_world=decode_aov_vector(truth[NORMAL_AOV]),
-            render_seconds=sum(_seconds(h.get(f"cycles.{LAYER}.total_time", "0")) for h in headers),
-            image_trace_seconds=_seconds(headers[0].get(f"cycles.{LAYER}.render_time", "0")),
-            sync_seconds=sum(_seconds(h.get(f"cycles.{LAYER}.synchronization_time", "0")) for h in headers),
-        )
+            out[view] = _decode(exr_path)
+        return out
 
     def close(self) -> None:
         self._tmp.cleanup()
+
+
+def _decode(exr_path: Path) -> RenderedView:
+    layers = read_cycles_exr(exr_path)
+    beauty, truth = layers[BEAUTY_LAYER], layers[TRUTH_LAYER]
+    flow_fwd, flow_bwd = decode_flow(truth["Vector"])
+    header = read_exr_header(exr_path)
+    seconds = sum(_seconds(header.get(f"cycles.{layer}.total_time", "0")) for layer in (BEAUTY_LAYER, TRUTH_LAYER))
+    return RenderedView(
+        rgb_linear=np.ascontiguousarray(beauty["Combined"][..., :3], dtype=np.float32),
+        depth_m=decode_depth(truth["Depth"]),
+        flow_fwd_px=flow_fwd,
+        flow_bwd_px=flow_bwd,
+        instance_id=decode_instance_ids(truth["Object Index"]),
+        next_position_world=decode_aov_vector(truth[NEXT_ATTRIBUTE]),
+        prev_position_world=decode_aov_vector(truth[PREV_ATTRIBUTE]),
+        normal_world=decode_aov_vector(truth[NORMAL_AOV]),
+        render_seconds=seconds,
+        image_trace_seconds=_seconds(header.get(f"cycles.{BEAUTY_LAYER}.render_time", "0")),
+        sync_seconds=sum(_seconds(header.get(f"cycles.{layer}.synchronization_time", "0"))
+                         for layer in (BEAUTY_LAYER, TRUTH_LAYER)),
+    )
 
 
 def _seconds(duration: str) -> float:

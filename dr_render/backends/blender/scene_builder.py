@@ -53,18 +53,14 @@ def write_pc2(path: Path, frames: np.ndarray) -> None:
         fh.write(frames.tobytes())
 
 
-def _add_actor(bpy, collection, actor: Actor, materials: dict, cache_dir: Path | None):
-    """A deforming actor of constant topology: ``set_neighbour_positions`` poses its mesh for
-    each rendered frame. With a ``cache_dir`` (the add-on) a PC2 cache also animates it in the
-    viewport for scrubbing; renders never use it (an object under a deforming modifier is
-    synced again by Cycles on every render call)."""
+def _add_actor(bpy, collection, actor: Actor, materials: dict, cache_dir: Path):
+    """A deforming actor: its mesh is overwritten every frame from a PC2 cache, so the
+    topology is constant and Cycles' vector pass includes the deformation."""
     data = _mesh_data(bpy, actor.name, actor.rest, actor.rest.vertices, actor.vertex_frames[FRAME_OFFSET],
                       [materials[m] for m in actor.materials])
     obj = bpy.data.objects.new(actor.name, data)
     obj.pass_index = actor.instance_id
     collection.objects.link(obj)
-    if cache_dir is None:
-        return obj
     cache = cache_dir / f"{actor.name}.pc2"
     write_pc2(cache, actor.vertex_frames)
     mod = obj.modifiers.new("motion", "MESH_CACHE")
@@ -72,7 +68,6 @@ def _add_actor(bpy, collection, actor: Actor, materials: dict, cache_dir: Path |
     mod.filepath = str(cache)
     mod.frame_start = 0.0  # PC2 sample k is Blender frame k
     mod.forward_axis, mod.up_axis = "POS_Y", "POS_Z"  # identity: the cache is in Blender's world axes
-    mod.show_render = False
     return obj
 
 
@@ -168,26 +163,6 @@ def _add_cameras(bpy, scene, path: StereoCameraPath) -> dict[str, object]:
     return cams
 
 
-def add_render_camera(bpy, scene, cameras: dict[str, object]):
-    """The camera renders look through, posed per call (``pose_render_camera``): switching
-    ``scene.camera`` between the two views' cameras makes Cycles sync the whole scene again
-    (0.4-0.5 s a call in a furnished room), moving one camera costs nothing."""
-    obj = bpy.data.objects.new(f"{scene.name}_render_camera", cameras["left"].data)  # the views share intrinsics
-    obj.rotation_mode = "QUATERNION"
-    scene.collection.objects.link(obj)
-    scene.camera = obj
-    return obj
-
-
-def pose_render_camera(obj, view_camera) -> None:
-    """Put the render camera where ``view_camera`` is keyed at the current frame: its location
-    and quaternion themselves, so separate and multiview renders see through bit-identical
-    matrices."""
-    obj.location = view_camera.location
-    obj.rotation_quaternion = view_camera.rotation_quaternion
-    obj.scale = view_camera.scale  # 1 to rounding, as the matrices it was keyed from left it
-
-
 def _matrix(array: np.ndarray):
     from mathutils import Matrix
 
@@ -195,10 +170,9 @@ def _matrix(array: np.ndarray):
 
 
 def set_neighbour_positions(obj, actor: Actor, frame: int) -> None:
-    """Pose the actor's mesh at ``frame`` and point its next/previous-position attributes at
-    frames ``frame`` +- 1: Cycles syncs it again once per frame."""
+    """Point the actor's next/previous-position attributes at frames ``frame`` +- 1 (the mesh
+    cache moves the vertices; the attributes ride along on the base mesh)."""
     data = obj.data
-    data.vertices.foreach_set("co", actor.vertex_frames[frame + FRAME_OFFSET].astype(np.float32).ravel())
     data.attributes[NEXT_ATTRIBUTE].data.foreach_set(
         "vector", actor.vertex_frames[frame + 1 + FRAME_OFFSET].astype(np.float32).ravel())
     data.attributes[PREV_ATTRIBUTE].data.foreach_set(
@@ -207,9 +181,9 @@ def set_neighbour_positions(obj, actor: Actor, frame: int) -> None:
 
 
 def build_scene(bpy, scene, scene_data: AssembledScene, path: StereoCameraPath,
-                cache_dir: Path | None) -> tuple[dict[str, object], list]:
+                cache_dir: Path) -> tuple[dict[str, object], list]:
     """Fill ``scene`` (empty); returns the camera object per view and the actor objects (in
-    ``scene_data.actors`` order). With ``cache_dir``, actors also get viewport point caches."""
+    ``scene_data.actors`` order)."""
     materials = {name: build_material(bpy, m) for name, m in scene_data.materials.items()}
     collection = scene.collection
     for item in scene_data.objects:
