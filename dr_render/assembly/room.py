@@ -410,7 +410,7 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
     items += ceiling_fixtures(space, lights_xy, rng, room.prefix)
 
     def claim_floor(footprint: np.ndarray) -> bool:
-        if _free_fraction(_occupancy(width, depth, footprints + [footprint])) < MIN_FREE_FRACTION:
+        if _free_fraction(_occupancy(width, depth, footprints + [footprint])) < MIN_FREE_FRACTION_AT_WALLS:  # along walls
             return False
         footprints.append(footprint)
         return True
