@@ -42,17 +42,17 @@ def textured(srgb8: np.ndarray) -> np.ndarray:
     return np.hypot(gx, gy) > 0.01
 
 
-def by_category(seq: Sequence, ids: list[np.ndarray], rgb: list[np.ndarray]) -> dict[str, tuple[int, int]]:
-    """Category -> (pixels, textured pixels) over the frames; id 0 is 'sky'."""
+def by_category(seq: Sequence, ids: list[np.ndarray], tex: list[np.ndarray]) -> dict[str, tuple[int, int]]:
+    """Category -> (pixels, textured pixels) over the frames (``tex``: their ``textured`` masks);
+    id 0 is 'sky'."""
     category = {row["id"]: row["category"] for row in seq.metadata["instances"]}
     counts: dict[str, list[int]] = {}
-    for i, x in zip(ids, rgb):
-        tex = textured(x)
+    for i, mask in zip(ids, tex):
         for value in np.unique(i):
             here = i == value
             c = counts.setdefault("sky" if value == 0 else category.get(int(value), "?"), [0, 0])
             c[0] += int(here.sum())
-            c[1] += int((here & tex).sum())
+            c[1] += int((here & mask).sum())
     return {k: (v[0], v[1]) for k, v in counts.items()}
 
 
@@ -78,13 +78,13 @@ def measure(scene: str, seed: int, frames: int) -> dict:
             renderer.close()
         seq = Sequence(out)
         ids = [seq.load("left", "instance", f) for f in range(frames)]
-        rgb = [seq.load("left", "rgb_png", f) for f in range(frames)]
-        categories = by_category(seq, ids, rgb)
+        tex = [textured(seq.load("left", "rgb_png", f)) for f in range(frames)]
+        categories = by_category(seq, ids, tex)
     visible = [len(np.setdiff1d(np.unique(i), [0])) for i in ids]
     largest = [np.bincount(i[i > 0].ravel()).max() / i.size if (i > 0).any() else 0.0 for i in ids]
     steps = np.diff(stamps)
     return {"scene": scene, "seed": seed, "instances": len(plan.scene.objects) + len(plan.scene.actors),
-            "visible": float(np.median(visible)), "textured": float(np.median([textured(x).mean() for x in rgb])),
+            "visible": float(np.median(visible)), "textured": float(np.median([t.mean() for t in tex])),
             "largest": float(np.median(largest)), "first_s": float(steps[0]),
             "later_s": float(steps[1:].mean()) if len(steps) > 1 else float("nan"),
             "sync_s": float(np.median(syncs)) if syncs else float("nan"), "categories": categories}

@@ -26,7 +26,7 @@ WALL_THICKNESS_M = 0.12
 OCCUPANCY_CELL_M = 0.05
 FOOTPRINT_GAP_M = 0.05
 MIN_FREE_FRACTION = 0.4  # of the floor, with walking clearance; furniture that would eat into it is dropped
-# Pieces against a wall take floor next to it, which people cross least: they may bring it down to this.
+# Furniture and clutter along a wall take floor next to it, which people cross least: they may bring it down to this.
 MIN_FREE_FRACTION_AT_WALLS = 0.32
 WALK_CLEARANCE_M = 0.35
 
@@ -410,7 +410,7 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
     items += ceiling_fixtures(space, lights_xy, rng, room.prefix)
 
     def claim_floor(footprint: np.ndarray) -> bool:
-        if _free_fraction(_occupancy(width, depth, footprints + [footprint])) < MIN_FREE_FRACTION_AT_WALLS:  # along walls
+        if _free_fraction(_occupancy(width, depth, footprints + [footprint])) < MIN_FREE_FRACTION_AT_WALLS:  # it stands along a wall
             return False
         footprints.append(footprint)
         return True

@@ -142,11 +142,15 @@ def _pattern(nodes, links, material: Material, coords):
     return colour, noise.outputs["Factor"]
 
 
-def _math(nodes, links, operation: str, a, b: float):
+def _math(nodes, links, operation: str, a, b):
+    """``a`` (a socket) ``operation`` ``b`` (a socket or a number)."""
     node = nodes.new("ShaderNodeMath")
     node.operation = operation
     links.new(a, node.inputs[0])
-    node.inputs[1].default_value = b
+    if isinstance(b, (int, float)):
+        node.inputs[1].default_value = b
+    else:
+        links.new(b, node.inputs[1])
     return node.outputs["Value"]
 
 
@@ -162,11 +166,8 @@ def _printed(nodes, links, coords, line_m: float, paper, ink):
     stretch.inputs[1].default_value = (1.0 / (2.0 * line_m), 1.0 / (2.0 * line_m), 1.0 / (0.2 * line_m))
     links.new(coords, stretch.inputs[0])
     words = _math(nodes, links, "GREATER_THAN", _noise(nodes, links, stretch.outputs["Vector"], 1.0, 2.0), 0.42)
-    ink_here = nodes.new("ShaderNodeMath")
-    ink_here.operation = "MULTIPLY"
-    links.new(on_line, ink_here.inputs[0])
-    links.new(words, ink_here.inputs[1])
-    return _ramp(nodes, links, ink_here.outputs["Value"], paper, ink), ink_here.outputs["Value"]
+    ink_here = _math(nodes, links, "MULTIPLY", on_line, words)
+    return _ramp(nodes, links, ink_here, paper, ink), ink_here
 
 
 DADO_BOARD_M, DADO_RAIL_M = 0.11, 0.05  # width of a panelling board; height of the rail above them
@@ -193,11 +194,8 @@ def _dado(nodes, links, coords, upper_colour, upper_height, material: Material):
     shade lighter; above it the wall's own pattern. Shading only: the wall stays one plane."""
     xyz = nodes.new("ShaderNodeSeparateXYZ")
     links.new(coords, xyz.inputs["Vector"])
-    along = nodes.new("ShaderNodeMath")  # the wall's running coordinate (x on some walls, y on the others)
-    along.operation = "ADD"
-    links.new(xyz.outputs["X"], along.inputs[0])
-    links.new(xyz.outputs["Y"], along.inputs[1])
-    phase = _math(nodes, links, "FRACT", _math(nodes, links, "MULTIPLY", along.outputs["Value"], 1.0 / DADO_BOARD_M), 0.0)
+    along = _math(nodes, links, "ADD", xyz.outputs["X"], xyz.outputs["Y"])  # x on some walls, y on the others
+    phase = _math(nodes, links, "FRACT", _math(nodes, links, "MULTIPLY", along, 1.0 / DADO_BOARD_M), 0.0)
     groove = _math(nodes, links, "LESS_THAN", phase, 0.006 / DADO_BOARD_M)
     rail = _math(nodes, links, "GREATER_THAN", xyz.outputs["Z"], material.dado_m - DADO_RAIL_M)
     boards = _ramp(nodes, links, groove, material.dado_color, tuple(c * 0.45 for c in material.dado_color))
@@ -205,7 +203,7 @@ def _dado(nodes, links, coords, upper_colour, upper_height, material: Material):
     panelled = _mixed(nodes, links, "RGBA", rail, boards, lighter)
     panelled = _grained(nodes, links, coords, panelled, GRAIN_CONTRAST["paint"])
     below = _math(nodes, links, "LESS_THAN", xyz.outputs["Z"], material.dado_m)
-    relief = _math(nodes, links, "SUBTRACT", _math(nodes, links, "MULTIPLY", groove, -1.0), -1.0)  # 0 in a groove
+    relief = _math(nodes, links, "GREATER_THAN", phase, 0.006 / DADO_BOARD_M)  # 0 in a groove
     return (_mixed(nodes, links, "RGBA", below, upper_colour, panelled),
             _mixed(nodes, links, "FLOAT", below, upper_height, relief))
 
