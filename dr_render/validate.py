@@ -28,7 +28,11 @@ ACTOR_PHOTOMETRIC_MAX = 0.04  # mean abs sRGB difference in [0, 1]
 ACTOR_NO_WORSE_THAN_STILL = 0.002
 DISPARITY_REL_ERR = 1e-4
 STEREO_DEPTH_AGREEMENT_MIN = 0.85
-STEREO_PHOTOMETRIC_MAX = 0.02  # on textured pixels, where a misalignment by 2 px shows
+# On textured pixels, the image error with the disparity against that with the disparity off by
+# 2 px either way: how much better the ground truth aligns the views than a misalignment does
+# (an absolute error measures the scene's fine texture more than the alignment at tiny sizes).
+STEREO_PHOTOMETRIC_RATIO_MAX = 0.85
+STEREO_PHOTOMETRIC_PROBE_PX = 2.0
 CAMERA_TOL = 1e-6
 SUBPIXEL_OFFSET_MAX_PX = 0.05
 PLANE_DEPTH_REL_ERR = 1e-3
@@ -227,21 +231,25 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
             inside = np.isfinite(warp(depth, flow, cv2.INTER_NEAREST)) & valid & ~depth_edges(depth) & seen
             visible = visible_in_target(depth, flow, seq.load(other, "depth", frame)) & inside
             agree.append((visible.sum(), inside.sum()))
-            rgb = _rgb01(seq, view, frame)
-            diff = np.abs(warp(_rgb01(seq, other, frame), flow) - rgb).mean(axis=-1)
+            rgb, rgb_other = _rgb01(seq, view, frame), _rgb01(seq, other, frame)
+            diffs = [np.abs(warp(rgb_other, disparity_as_flow(disparity + shift, view)) - rgb).mean(axis=-1)
+                     for shift in (0.0, STEREO_PHOTOMETRIC_PROBE_PX, -STEREO_PHOTOMETRIC_PROBE_PX)]
             ids_there = warp(seq.load(other, "instance", frame).astype(np.float32), flow, cv2.INTER_NEAREST)
             seen_elsewhere = np.isin(seq.load(view, "instance", frame), view_dependent) | np.isin(ids_there, view_dependent)
-            photo.append(diff[visible & _textured(rgb) & ~seen_elsewhere])
+            keep = visible & _textured(rgb) & ~seen_elsewhere & np.isfinite(diffs[1]) & np.isfinite(diffs[2])
+            photo.append(np.stack([d[keep] for d in diffs]))
         rel = np.concatenate(rel_errs)
         share = sum(a for a, _ in agree) / max(sum(b for _, b in agree), 1)
         out.append(_result(seq, f"stereo_{view}", "max disparity vs fx*b/z rel error", rel.max() if len(rel) else 0.0,
                            "<=", DISPARITY_REL_ERR))
         out.append(_result(seq, f"stereo_{view}", "share of matches with equal depth", share, ">=",
                            STEREO_DEPTH_AGREEMENT_MIN))
-        err = np.concatenate(photo)
-        if len(err) >= MIN_PIXELS:
-            out.append(_result(seq, f"stereo_{view}", "photometric error on textured pixels", float(np.nanmean(err)),
-                               "<=", STEREO_PHOTOMETRIC_MAX, f"{len(err)} pixels"))
+        err = np.concatenate(photo, axis=1)
+        if err.shape[1] >= MIN_PIXELS:
+            aligned, *probes = np.nanmean(err, axis=1)
+            out.append(_result(seq, f"stereo_{view}", "photometric error on textured pixels / with 2 px off",
+                               aligned / max(min(probes), 1e-9), "<=", STEREO_PHOTOMETRIC_RATIO_MAX,
+                               f"{err.shape[1]} pixels, {aligned:.4f} vs {min(probes):.4f}"))
     return out
 
 

@@ -26,8 +26,12 @@ WALL_THICKNESS_M = 0.12
 OCCUPANCY_CELL_M = 0.05
 FOOTPRINT_GAP_M = 0.05
 MIN_FREE_FRACTION = 0.4  # of the floor, with walking clearance; furniture that would eat into it is dropped
-# Furniture and clutter along a wall take floor next to it, which people cross least: they may bring it down to this.
+# Furniture along a wall takes floor next to it, which people cross least: it may bring it down to this.
 MIN_FREE_FRACTION_AT_WALLS = 0.32
+# Floor clutter stands along walls too but comes last, and keeps more: over the trajectory test's 20
+# rooms the ar_glasses preset found a path in 16 with 0.32, 18 with 0.36, 19 with 0.40 (where clutter
+# stayed out of half the rooms; with 0.36 it is in 67-89% of them, seeds 0-2).
+MIN_FREE_FRACTION_FOR_CLUTTER = 0.36
 WALK_CLEARANCE_M = 0.35
 
 
@@ -410,7 +414,7 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
     items += ceiling_fixtures(space, lights_xy, rng, room.prefix)
 
     def claim_floor(footprint: np.ndarray) -> bool:
-        if _free_fraction(_occupancy(width, depth, footprints + [footprint])) < MIN_FREE_FRACTION_AT_WALLS:  # it stands along a wall
+        if _free_fraction(_occupancy(width, depth, footprints + [footprint])) < MIN_FREE_FRACTION_FOR_CLUTTER:
             return False
         footprints.append(footprint)
         return True
