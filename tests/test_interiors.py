@@ -200,8 +200,8 @@ def test_a_catalogue_texture_and_a_procedural_picture_reach_the_image(tmp_path):
     assert colours.std(axis=0).max() > 0.03, "the picture's colour fields all look alike"
 
 
-def _pane_at_2m(scene, tmp_path):
-    """``scene`` rendered from the origin looking along +y (64x48, two frames), with instance 2
+def _pane_at_2m(scene, tmp_path, size=(64, 48)):
+    """``scene`` rendered from the origin looking along +y (``size``, two frames), with instance 2
     a pane at y = 2 m filling the centre: its pixels there carry the pane's own id, depth and
     disparity (first surface). The sequence and the centre's mean colour."""
     from helpers import TINY, fixed_camera
@@ -210,11 +210,12 @@ def _pane_at_2m(scene, tmp_path):
     from dr_render.pipeline import SequencePlan, render_sequence
     from dr_render.sequence import Sequence
 
-    render_sequence(SequencePlan(scene, fixed_camera(Intrinsics.from_hfov(64, 48, 90.0), 2), {}), replace(TINY, n_frames=2),
-                    tmp_path / "seq", progress=False)
+    width, height = size
+    render_sequence(SequencePlan(scene, fixed_camera(Intrinsics.from_hfov(width, height, 90.0), 2), {}),
+                    replace(TINY, n_frames=2, width=width, height=height), tmp_path / "seq", progress=False)
     seq = Sequence(tmp_path / "seq")
     ids, depth, rgb = seq.load("left", "instance", 0), seq.load("left", "depth", 0), seq.load("left", "rgb_exr", 0)
-    centre = (slice(22, 26), slice(30, 34))
+    centre = (slice(height // 2 - 2, height // 2 + 2), slice(width // 2 - 2, width // 2 + 2))
     assert (ids[centre] == 2).all() and np.allclose(depth[centre], 2.0, atol=1e-3), depth[centre]
     assert np.allclose(seq.load("left", "disparity", 0)[centre], seq.K[0, 0] * seq.baseline_m / 2.0, rtol=1e-3)
     return seq, rgb[centre].reshape(-1, 3).mean(axis=0)
@@ -241,7 +242,8 @@ def test_a_mirror_carries_its_own_ground_truth_and_shows_the_reflection(tmp_path
     lamp = Light("key", "POINT", (0.8, -0.5, 1.0), 0.1, 200.0)  # off the mirror's axis: its reflection is off-centre
     scene = replace(base, objects=objects, lights=(lamp,),
                     materials={**base.materials, "red": RED, **{m.name: m for m in pane.materials}})
-    seq, red = _pane_at_2m(scene, tmp_path)
+    # At 128x96 the reflection (its virtual image 5.5 m away) is 2 px of disparity off the pane's.
+    seq, red = _pane_at_2m(scene, tmp_path, (128, 96))
     assert red[0] > 2 * red[1], f"the mirror does not reflect the ball: {red}"
     assert all(r.passed for r in validate.check_stereo(seq)), validate.format_table(validate.check_stereo(seq))
     monkeypatch.setattr(validate, "_view_dependent_ids", lambda _: [])  # judged as a matte surface, the reflection fails
