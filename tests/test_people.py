@@ -8,8 +8,11 @@ import pytest
 from helpers import TINY, locate_on_triangles, plan_cast
 from scipy.spatial.transform import Rotation
 
-from dr_render.assembly import assemble, clothing, frame_times, human_body, locomotion, motion_capture, retarget
+from dr_render.assembly import (assemble, clothing, frame_times, gait, human_body, locomotion, motion_capture,
+                                retarget)
+from dr_render.assembly.actors import posed_vertices
 from dr_render.cameras import pixel_grid, project, unproject
+from dr_render.motion_metrics import measure_gait, walking_frames
 from dr_render.spec import load_spec
 
 
@@ -134,23 +137,6 @@ Frame Time: 0.5
     assert np.allclose(retarget.source_axes(clip), [[0, 0, 1], [1, 0, 0], [0, 1, 0]])  # faces +z, left +x
 
 
-def _slide_per_step(actor, record, times):
-    """Horizontal travel of the sole vertices touching the floor, summed over each stance."""
-    walking = np.ones(len(times), bool)
-    for act in record["acts"]:
-        walking &= ~((times > act["start_s"] - 1.0) & (times < act["end_s"] + 1.0))
-    rest, frames = actor.rest.vertices, actor.vertex_frames
-    out = []
-    for side in (1, -1):
-        soles = np.flatnonzero((rest[:, 2] < 0.02) & (np.sign(rest[:, 1]) == side))
-        down = frames[:, soles, 2] < 0.005
-        both = down[1:] & down[:-1]
-        moved = np.linalg.norm(frames[1:, soles, :2] - frames[:-1, soles, :2], axis=2)
-        per_frame = (moved * both).sum(axis=1) / np.maximum(both.sum(axis=1), 1)
-        out += [per_frame[a:b].sum() for a, b in locomotion.runs(both.any(axis=1) & walking[1:]) if b - a >= 5]
-    return np.array(out)
-
-
 @pytest.fixture(scope="module")
 def long_scenes():
     people_only = replace(load_spec("apartment_0"), animal_share=0.0)
@@ -165,7 +151,8 @@ def test_people_stand_on_the_floor_with_planted_feet(long_scenes):
             lowest = actor.vertex_frames[:, :, 2].min(axis=1)
             assert lowest.min() > -0.005  # never sinks into the floor
             assert (lowest < 0.001).mean() > 0.75  # touches it unless jumping or kicking
-            steps.append(_slide_per_step(actor, record, times))
+            walking = walking_frames(times, record["acts"])
+            steps.append(measure_gait(actor.rest.vertices, actor.vertex_frames, walking, 30.0).slide_m)
     steps = np.concatenate(steps)
     assert len(steps) >= 10
     assert np.median(steps) < 0.05, f"feet slide {np.median(steps):.3f} m per step"
@@ -238,3 +225,60 @@ def _arm_vertex_mask(actor) -> np.ndarray:
     rest = actor.rest.vertices
     width = np.abs(rest[:, 1])
     return (width > np.percentile(width, 80)) & (rest[:, 2] > 0.8) & (rest[:, 2] < 1.45)
+
+
+def _walk(body, style, speed_ratio=1.0, seconds=12.0):
+    """The gait measured on ``body`` walking a 3 m circle for ``seconds`` in ``style`` (no acts)."""
+    times = frame_times(int(seconds * 30.0), 30.0)
+    angle = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    show = locomotion.walk_only(body.skeleton, style, speed_ratio, times, 30.0,
+                                3.0 * np.column_stack([np.cos(angle), np.sin(angle)]))
+    verts = posed_vertices(body, show.rotations, show.root)
+    return measure_gait(body.mesh.vertices, verts, np.ones(len(times), bool), 30.0)
+
+
+def test_gait_style_changes_the_measured_stride_cadence_and_arm_swing(body):
+    """The style's edits show in the skinned vertices: a longer stride at the same speed is
+    measured longer with a lower cadence, a wider arm swing as a wider fore-aft range of the
+    hands; the feet stay planted."""
+    plain = gait.GaitStyle(1.0, 1.0, 1.0, 0.0, 0.0, 0.0, "swing", 0.0)
+    long_stride = _walk(body, replace(plain, stride_scale=1.12))
+    short_stride = _walk(body, replace(plain, stride_scale=0.88))
+    assert np.median(long_stride.stride_m) > 1.15 * np.median(short_stride.stride_m)
+    assert np.median(long_stride.cadence_spm) < 0.9 * np.median(short_stride.cadence_spm)
+    wide, narrow = _walk(body, replace(plain, arm_swing=1.5)), _walk(body, replace(plain, arm_swing=0.5))
+    assert wide.arm_swing_m > 1.6 * narrow.arm_swing_m
+    faster = _walk(body, plain, speed_ratio=1.25)
+    assert np.median(faster.stride_m) > 1.05 * np.median(_walk(body, plain).stride_m)  # stride grows with speed
+    for g in (long_stride, short_stride, wide, narrow, faster):
+        assert np.median(g.slide_m) < 0.05
+
+
+def test_people_of_one_sequence_never_share_a_gait(long_scenes):
+    times = frame_times(300, 30.0)
+    for scene in long_scenes:
+        records = scene.params["actors"]
+        assert records[0]["gait"] != records[1]["gait"]
+        gaits = [measure_gait(a.rest.vertices, a.vertex_frames, walking_frames(times, r["acts"]), 30.0)
+                 for a, r in zip(scene.actors, records)]
+        swing = abs(gaits[0].arm_swing_m - gaits[1].arm_swing_m)
+        cadence = abs(np.median(gaits[0].cadence_spm) - np.median(gaits[1].cadence_spm))
+        assert swing > 0.03 or cadence > 4.0, (swing, cadence)
+    styles = [gait.sample_gait_style(np.random.default_rng(s)) for s in range(200)]
+    assert np.std([s.arm_swing for s in styles]) > 0.3 and np.std([s.stride_scale for s in styles]) > 0.05
+    assert 0.05 < np.mean([s.hands == "pockets" for s in styles]) < 0.25
+
+
+def test_a_mirrored_act_is_the_act_reflected_left_to_right(body):
+    """Joint positions of the mirrored motion are those of the captured one reflected in the
+    body's mid plane, the left hand where the right one was (the rest body is symmetric)."""
+    skeleton = body.skeleton
+    assert np.allclose(skeleton.heads * [1, -1, 1], skeleton.heads[[skeleton.index(retarget.mirror_name(n))
+                                                                   for n in skeleton.names]], atol=5e-3)
+    motion = retarget.retarget(locomotion.load_clip("deepmimic", "punch"), skeleton, 30.0)
+    mirrored = motion.mirrored(skeleton)
+    heads, heads_m = (retarget.joint_heads(skeleton, m.rotations, m.root) for m in (motion, mirrored))
+    left, right = skeleton.index("LeftHand"), skeleton.index("RightHand")
+    assert np.abs(heads_m[:, left] - heads[:, right] * [1, -1, 1]).max() < 0.01
+    assert np.abs(heads[:, left] - heads[:, right] * [1, -1, 1]).max() > 0.1  # the punch is one-sided
+    assert np.allclose(mirrored.mirrored(skeleton).rotations, motion.rotations)

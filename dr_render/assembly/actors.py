@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import animals, byo, clothing, fauna, human_body, locomotion, zeroad
+from . import animals, byo, clothing, fauna, gait, human_body, locomotion, zeroad
 from .locomotion import NoRoomError
 from .retarget import skin
 from ..errors import DrRenderError
@@ -23,6 +23,7 @@ from .types import Actor, AssetRecord, Material, OccupancyGrid
 PATH_CLEARANCE_M = 0.4
 MIN_ACTOR_GAP_M = 0.7
 CAST_SPREAD_M = 2.0  # loop centres of a cast stay this close to the first actor's
+PACE_RANGE = (0.7, 1.3)  # walking speed as a share of the captured walk's (0.91 m/s on a 1.75 m body)
 
 
 def _loop(centre: np.ndarray, radii: np.ndarray, tilt: float, n: int = 400) -> np.ndarray:
@@ -72,12 +73,20 @@ def _stock_body(rng: np.random.Generator, name: str):
     return body, clothing.outfit_materials(rng, name, params), info
 
 
+def posed_vertices(body, rotations: np.ndarray, root: np.ndarray) -> np.ndarray:
+    """(T, V, 3) skinned vertices of a body (``human_body`` or ``byo``), each frame lifted or
+    lowered so that its lowest sole point is on the floor while it stands."""
+    verts = skin(body.mesh.vertices, body.weights, body.skeleton, rotations, root)
+    verts[:, :, 2] += locomotion.floor_correction(verts[:, body.sole_vertices, 2].min(axis=1))[:, None]
+    return verts
+
+
 def build_person(rng: np.random.Generator, name: str, instance_id: int, occupancy: OccupancyGrid,
                  times: np.ndarray, near: np.ndarray | None, sources: PeopleSources = PeopleSources(),
-                 index: int = 0) -> tuple[Actor, tuple[Material, ...], dict, tuple]:
+                 index: int = 0, others: tuple[gait.GaitStyle, ...] = ()) -> tuple[Actor, tuple[Material, ...], dict, tuple]:
     """One person: body, clothes, materials and a performance. Stock people (or the user's
-    characters) walk a loop of free floor and act at stops; SMPL-X people perform their AMASS
-    clip where it fits."""
+    characters) walk a loop of free floor in a walking style unlike ``others`` (the people
+    cast before) and act at stops; SMPL-X people perform their AMASS clip where it fits."""
     fps = 1.0 / float(times[1] - times[0])
     used: list[tuple[str, str]] = []
     if sources.smplx_model:
@@ -101,17 +110,19 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
             body, materials, info = _stock_body(rng, name)
         acts = tuple(("bvh", p) for p in sources.motions) or locomotion.ACT_CLIPS
         loop = sample_walk_loop(occupancy, rng, near=near)
-        cycle = locomotion.walk_cycle(body.skeleton, fps)
-        speed = float(cycle.stride_m * fps / cycle.motion.frames * rng.uniform(0.75, 1.05))  # near the captured pace
+        captured = locomotion.walk_cycle(body.skeleton, fps)
+        pace = float(rng.uniform(*PACE_RANGE))  # strolling to hurrying, as a share of the captured pace
+        style = gait.sample_gait_style(rng, list(others))
+        cycle = locomotion.styled_cycle(captured, body.skeleton, style, pace)
+        speed = locomotion.captured_pace(captured) * pace
         show = locomotion.perform(body.skeleton, cycle, loop, times, speed, float(rng.uniform(0.0, 10.0)), rng, fps,
-                                  clearance=occupancy.clearance_at, acts=acts)
+                                  clearance=occupancy.clearance_at, acts=acts, style=style, towards=near)
         rotations, root, floor_xy = show.rotations, show.root, show.floor_xy
         used += list(show.sources)
-        info.update({"speed_mps": speed, "loop_centre": loop.mean(axis=0).tolist(),
+        info.update({"speed_mps": speed, "gait": style.record(), "stride_m": round(cycle.stride_m, 3),
+                     "loop_centre": loop.mean(axis=0).tolist(),
                      "acts": [{"start_s": round(a, 3), "end_s": round(b, 3), "clip": c} for a, b, c in show.acts]})
-    verts = skin(body.mesh.vertices, body.weights, body.skeleton, rotations, root)
-    lift = locomotion.floor_correction(verts[:, body.sole_vertices, 2].min(axis=1))
-    verts[:, :, 2] += lift[:, None]
+    verts = posed_vertices(body, rotations, root)
     roots = np.column_stack([floor_xy, np.zeros(len(times))])
     stature = float(body.mesh.vertices[:, 2].max())
     actor = Actor(name, "person", instance_id, body.mesh, tuple(m.name for m in materials), verts, roots,
@@ -162,7 +173,7 @@ def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id
     that has it) and a person otherwise, and the assets they use."""
     pool = _animal_pool(animal_pool, animal_sources) if animal_share > 0 else animal_pool
     for _attempt in range(50):
-        actors, materials, params, assets, animal_assets = [], {}, [], set(), []
+        actors, materials, params, assets, animal_assets, styles = [], {}, [], set(), [], []
         people = 0
         try:
             for i in range(count):
@@ -178,7 +189,9 @@ def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id
                         record["source"] = "procedural"
                 else:
                     actor, mats, record, used = build_person(rng, f"person_{i + 1}", first_id + i, occupancy, times,
-                                                             near, sources, people)
+                                                             near, sources, people, tuple(styles))
+                    if "gait" in record:  # SMPL-X people perform their clip as captured
+                        styles.append(gait.GaitStyle(**record["gait"]))
                     people += 1
                     assets.update(used)
                 actors.append(actor)

@@ -21,6 +21,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
+from . import gait
 from . import motion_capture as mc
 from .human_body import Skeleton
 from .retarget import Motion, joint_heads, retarget
@@ -29,6 +30,7 @@ WALK_CLIP = ("deepmimic", "walk")
 ACT_CLIPS = (("deepmimic", "dance_a"), ("deepmimic", "dance_b"), ("deepmimic", "punch"), ("deepmimic", "kick"),
              ("deepmimic", "spin"), ("cmu", "01_01"), ("cmu", "01_03"))
 BLEND_S = 0.6  # walk <-> act transitions
+MIRRORED_SHARE = 0.5  # of stock acts; a user's own motions play as given
 TURN_SLOWDOWN_M = 0.6  # walking speed / (1 + this * curvature): half speed on a 0.6 m radius
 ACT_MAX_END_M = 2.5  # an act may advance this far along the path (kicks and punches step forward)
 ACT_MAX_SIDEWAYS_M = 0.25  # ... and stray this far sideways of it
@@ -82,11 +84,12 @@ class WalkCycle:
 
     motion: Motion  # one period, frames 0..P-1
     stride_m: float  # distance covered by one period
+    limp: float = 0.0  # gait.limp_phase
 
     def at(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rotations (T, B, 3, 3) and root offsets (T, 3) at cycle phases in [0, 1)."""
         P = self.motion.frames
-        x = (np.asarray(phase) % 1.0) * P
+        x = (gait.limp_phase(np.asarray(phase) % 1.0, self.limp) % 1.0) * P
         i0 = np.floor(x).astype(int) % P
         i1 = (i0 + 1) % P
         w = x - np.floor(x)
@@ -105,6 +108,32 @@ def walk_cycle(skeleton: Skeleton, fps: float) -> WalkCycle:
     root = (m.root[:period] - m.root[0] - np.outer(t, travel)) @ undo.T
     rotations = undo @ m.rotations[:period]
     return WalkCycle(Motion(rotations, root, fps, m.sources), float(np.hypot(travel[0], travel[1])))
+
+
+def styled_cycle(cycle: WalkCycle, skeleton: Skeleton, style: gait.GaitStyle, speed_ratio: float) -> WalkCycle:
+    """The captured cycle walked in ``style`` at ``speed_ratio`` times the captured pace: the
+    legs swing as far as the stride asks, and the phase advances by that stride."""
+    stride = gait.stride_factor(style, speed_ratio)
+    return WalkCycle(gait.style_cycle(skeleton, cycle.motion, style, stride), cycle.stride_m * stride, style.limp)
+
+
+def captured_pace(cycle: WalkCycle) -> float:
+    """Walking speed (m/s) of the captured cycle."""
+    return cycle.stride_m * cycle.motion.fps / cycle.motion.frames
+
+
+def walk_only(skeleton: Skeleton, style: gait.GaitStyle, pace: float, times: np.ndarray, fps: float,
+              path: np.ndarray | None = None) -> Performance:
+    """Walking ``path`` (K, 2, closed; by default a straight line along +x from the origin) in
+    ``style`` at ``pace`` times the captured pace, without acts: a style on its own, for tests,
+    benches and figures."""
+    if path is None:  # out along y = 0 and back along y = 3 m, 60 m round: straight for any test's length
+        corners = np.array([[0.0, 0.0], [30.0, 0.0], [30.0, 3.0], [0.0, 3.0]])
+        path = np.concatenate([np.linspace(a, b, 300, endpoint=False) for a, b in zip(corners, np.roll(corners, -1, 0))])
+    captured = walk_cycle(skeleton, fps)
+    cycle = styled_cycle(captured, skeleton, style, pace)
+    return perform(skeleton, cycle, path, times, captured_pace(captured) * pace, 0.0, np.random.default_rng(0), fps,
+                   acts=(), style=style)
 
 
 def act_windows(motion: Motion, length: int, max_end_m: float, max_sideways_m: float) -> list[int]:
@@ -154,8 +183,10 @@ class ActLibrary:
             for length in (min(m.frames, int(rng.uniform(2.5, 5.0) * self.fps), longest), int(1.5 * self.fps)):
                 starts = act_windows(m, length, *limits) if length <= m.frames else []
                 if starts:
-                    return self._cut(m, int(starts[rng.integers(len(starts))]), length,
-                                     Path(self.clips[k][1]).stem)
+                    act = self._cut(m, int(starts[rng.integers(len(starts))]), length, Path(self.clips[k][1]).stem)
+                    if self.clips[k][0] != "bvh" and rng.random() < MIRRORED_SHARE:  # stock clips: the other hand
+                        act = Act(act.motion.mirrored(self.skeleton), f"{act.name} (mirrored)")
+                    return act
         return None
 
     def _cut(self, m: Motion, start: int, length: int, name: str) -> Act:
@@ -213,12 +244,16 @@ def blend_weight(times: np.ndarray, a: float, b: float) -> np.ndarray:
 def perform(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.ndarray, speed_mps: float,
             start_m: float, rng: np.random.Generator, fps: float,
             clearance: Callable[[np.ndarray], np.ndarray] | None = None,
-            acts: tuple[tuple[str, str], ...] = ACT_CLIPS) -> Performance:
+            acts: tuple[tuple[str, str], ...] = ACT_CLIPS, style: gait.GaitStyle | None = None,
+            towards: np.ndarray | None = None) -> Performance:
     """Walk the closed ``path`` (K, 2) at ``speed_mps`` at ``times`` (seconds), stopping every
     3-8 s for an act; an act's own progress moves the person along the path. With
     ``clearance`` (free distance at floor points), an act that would bring the body within
-    ``ACT_CLEARANCE_M`` of an obstacle is replaced by one that stays in place."""
+    ``ACT_CLEARANCE_M`` of an obstacle is replaced by one that stays in place. With a
+    ``style``, the head glances around while walking (towards the floor point ``towards``,
+    another person, where it can)."""
     library = ActLibrary(skeleton, fps, acts)
+    glances = None if style is None else (style, towards, int(rng.integers(2 ** 63)))
     plan: list[tuple[float, Act]] = []
     t = times[0] + rng.uniform(1.0, 6.0)
     while t < times[-1]:
@@ -227,7 +262,7 @@ def perform(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.nd
             break
         plan.append((t, chosen))
         t += (chosen.motion.frames - 1) / fps + rng.uniform(3.0, 8.0)
-    show, act_id = _compose(skeleton, cycle, path, times, speed_mps, start_m, fps, plan)
+    show, act_id = _compose(skeleton, cycle, path, times, speed_mps, start_m, fps, plan, glances)
     if clearance is not None:
         free = clearance(show.root[:, :2])
         crowded = {int(k) for k in np.unique(act_id[(act_id >= 0) & (free < ACT_CLEARANCE_M)])}
@@ -235,13 +270,15 @@ def perform(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.nd
             replaced = [(t, library.choose(rng, int(6 * fps), in_place=True)) if k in crowded else (t, a)
                         for k, (t, a) in enumerate(plan)]
             plan = [(t, a) for t, a in replaced if a is not None]
-            show, _ = _compose(skeleton, cycle, path, times, speed_mps, start_m, fps, plan)
+            show, _ = _compose(skeleton, cycle, path, times, speed_mps, start_m, fps, plan, glances)
     return show
 
 
 def _compose(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.ndarray, speed_mps: float,
-             start_m: float, fps: float, plan: list[tuple[float, Act]]) -> tuple[Performance, np.ndarray]:
-    """The performance of walking with the planned acts, and the act index of every frame (-1: walking)."""
+             start_m: float, fps: float, plan: list[tuple[float, Act]],
+             glances: tuple | None = None) -> tuple[Performance, np.ndarray]:
+    """The performance of walking with the planned acts, and the act index of every frame (-1: walking);
+    ``glances``: (style, towards, seed) of the head's turns while walking."""
     closed, arc = closed_path(path)
     n = len(times)
     weight = np.zeros(n)  # how much of an act shows
@@ -281,6 +318,10 @@ def _compose(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.n
     root = (1 - weight)[:, None] * root + weight[:, None] * residual
     turn = yaw(heading)
     world_rot = turn[:, None] @ rot
+    if glances is not None:
+        style, towards, seed = glances
+        head_yaw = gait.glance_yaw(times, heading, towards, xy, style, np.random.default_rng(seed))
+        world_rot = gait.turn_head(skeleton, world_rot, (1 - weight) * head_yaw)
     world_root = np.einsum("tij,tj->ti", turn, root) + np.column_stack([xy, np.zeros(n)])
     world_rot = plant_feet(skeleton, world_rot, world_root, fps)
     return Performance(world_rot, world_root, xy, tuple(stops), tuple(sources)), act_id

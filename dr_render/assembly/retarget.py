@@ -77,6 +77,25 @@ class Motion:
     def window(self, start: int, stop: int) -> "Motion":
         return Motion(self.rotations[start:stop], self.root[start:stop], self.fps, self.sources)
 
+    def mirrored(self, skeleton: Skeleton) -> "Motion":
+        """The motion reflected left to right (the actor frame's y): each bone takes its
+        partner's rotation, reflected. Rotations are deltas from a near-symmetric rest pose, so
+        a right-handed punch becomes a left-handed one."""
+        partner = [skeleton.index(mirror_name(n)) if mirror_name(n) in skeleton.names else b
+                   for b, n in enumerate(skeleton.names)]
+        flip = np.diag([1.0, -1.0, 1.0])
+        return Motion(flip @ self.rotations[:, partner] @ flip, self.root * [1.0, -1.0, 1.0], self.fps, self.sources)
+
+
+def mirror_name(name: str) -> str:
+    """The bone on the other side: LeftArm <-> RightArm, LHipJoint <-> RHipJoint."""
+    for a, b in (("Left", "Right"), ("Right", "Left")):
+        if name.startswith(a):
+            return b + name[len(a):]
+    if len(name) > 1 and name[0] in "LR" and name[1].isupper():
+        return {"L": "R", "R": "L"}[name[0]] + name[1:]
+    return name
+
 
 def source_axes(clip: Clip) -> np.ndarray:
     """Rows: the source's forward, left and up directions (the actor frame's x, y, z)."""
