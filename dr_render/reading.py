@@ -5,6 +5,7 @@ the file, what it should have been and what to do, never a traceback from deep i
 from __future__ import annotations
 
 import pickle
+import re
 import struct
 import tokenize
 import zipfile
@@ -42,6 +43,7 @@ def reading(path: str | Path, what: str, fix: str = "", also: tuple[type[Excepti
         raise
     except (*PARSE_ERRORS, *also) as exc:
         cause = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        cause = " ".join(re.sub(r"\x1b\[[0-9;]*m", "", cause).split())  # one line: no colour codes or line breaks
         raise UnreadableFile(f"{path}: not a readable {what} ({cause[:200]})" + (f"; {fix}" if fix else "")) from None
 
 

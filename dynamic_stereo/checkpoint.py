@@ -12,6 +12,8 @@ from pathlib import Path
 
 import torch
 
+from dr_render.reading import reading
+
 from .model import DynamicStereo, ModelConfig
 
 
@@ -27,12 +29,21 @@ def model_state(checkpoint: dict) -> dict[str, torch.Tensor]:
     return {k.removeprefix("module."): v for k, v in state.items()}
 
 
-def load_model(path: str | os.PathLike, device: str | torch.device = "cpu") -> DynamicStereo:
-    """A DynamicStereo in eval mode with the weights of ``path`` loaded strictly."""
+def read_checkpoint(path: str | os.PathLike, device: str | torch.device = "cpu", weights_only: bool = True):
+    """What ``torch.save`` wrote to ``path``; a missing, truncated or foreign file is one error
+    naming it (through dr_render's reading layer), not a traceback from the unpickler.
+    ``weights_only=False`` only for our own training checkpoints (they hold optimizer state)."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {path} does not exist")
-    checkpoint = torch.load(path, map_location=device, weights_only=True)
+    with reading(path, "PyTorch checkpoint", "pass a .pth written by torch.save (the released DynamicStereo "
+                 "checkpoints or dynamic_stereo's training)", also=(RuntimeError,)):
+        return torch.load(path, map_location=device, weights_only=weights_only)
+
+
+def load_model(path: str | os.PathLike, device: str | torch.device = "cpu") -> DynamicStereo:
+    """A DynamicStereo in eval mode with the weights of ``path`` loaded strictly."""
+    checkpoint = read_checkpoint(path, device)
     config = ModelConfig(**checkpoint["config"]) if isinstance(checkpoint, dict) and "config" in checkpoint else ModelConfig()
     model = DynamicStereo(config)
     load_state(model, model_state(checkpoint))

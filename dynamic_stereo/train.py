@@ -18,7 +18,7 @@ from torch.utils.data import DataLoader, Sampler
 
 from dr_render.data import MixedStereoDataset, RandomCrop, StereoVideoDataset, paper_augmentation
 
-from .checkpoint import load_state, model_state, save_checkpoint
+from .checkpoint import load_state, model_state, read_checkpoint, save_checkpoint
 from .losses import sequence_loss
 from .model import DynamicStereo
 
@@ -124,14 +124,14 @@ def train(config: TrainConfig, log=print, stop_at: int | None = None) -> dict[st
     step = 0
     resume = latest_checkpoint(out)
     if resume is not None:
-        checkpoint = torch.load(resume, map_location=device, weights_only=False)
+        checkpoint = read_checkpoint(resume, device, weights_only=False)
         load_state(model, model_state(checkpoint))
         optimizer.load_state_dict(checkpoint["optimizer"])
         scheduler.load_state_dict(checkpoint["scheduler"])
         step = int(checkpoint["step"])
         log(f"resuming from {resume} at step {step}")
     elif config.init:
-        load_state(model, model_state(torch.load(config.init, map_location=device, weights_only=True)))
+        load_state(model, model_state(read_checkpoint(config.init, device)))
         log(f"initialised from {config.init}")
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)

@@ -63,6 +63,28 @@ def test_a_checkpoint_of_another_architecture_is_refused_by_name(model, tmp_path
         load_model(tmp_path / "none.pth")
 
 
+def test_a_damaged_checkpoint_is_one_error_naming_the_file(model, tmp_path):
+    """Truncated, emptied and overwritten checkpoints, and one holding arbitrary objects, fail
+    with the file named (no unpickler traceback); the dynamic_stereo CLI prints it and exits 2."""
+    import subprocess
+    import sys
+
+    whole = tmp_path / "whole.pth"
+    torch.save(model.state_dict(), whole)
+    data = whole.read_bytes()
+    damaged = {"truncated": data[:5000], "empty": b"", "random": np.random.default_rng(0).bytes(4096)}
+    for name, content in damaged.items():
+        (tmp_path / f"{name}.pth").write_bytes(content)
+    torch.save({"model": Path("weights")}, tmp_path / "foreign.pth")  # not weights: refused by weights_only
+    for name in (*damaged, "foreign"):
+        with pytest.raises(ValueError, match=rf"{name}\.pth: not a readable PyTorch checkpoint \(.+\); pass a \.pth"):
+            load_model(tmp_path / f"{name}.pth")
+    result = subprocess.run([sys.executable, "-m", "dynamic_stereo.cli", "eval", str(tmp_path), "--checkpoint",
+                             str(tmp_path / "truncated.pth")], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "truncated.pth: not a readable PyTorch checkpoint" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
 def test_save_checkpoint_round_trip(model, tmp_path):
     save_checkpoint(tmp_path / "ours.pth", model, step=3)
     assert torch.load(tmp_path / "ours.pth", weights_only=True)["step"] == 3
