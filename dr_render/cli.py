@@ -120,10 +120,19 @@ def _validate(argv: list[str]) -> int:
                                 description="Check the ground truth of a sequence or of every sequence below a folder.")
     p.add_argument("path", type=Path, help="a sequence folder, or a folder holding sequences")
     p.add_argument("--json", type=Path, help="where to write the JSON report (default: PATH/validation.json)")
+    p.add_argument("--repair", action="store_true",
+                   help="re-render the frames whose files are missing or damaged, then check again")
     args = p.parse_args(argv)
     results = []
     for seq_dir in find_sequences(args.path):
-        results += validate_sequence(seq_dir)
+        checked = validate_sequence(seq_dir)
+        if args.repair and any(r.check == "completeness" and not r.passed for r in checked):
+            from .repair import repair_sequence
+
+            frames = repair_sequence(seq_dir)
+            print(f"{seq_dir}: re-rendered " + (f"frames {', '.join(map(str, frames))}" if frames else "cameras.json"))
+            checked = validate_sequence(seq_dir)
+        results += checked
     print(format_table(results))
     report = args.json or args.path / "validation.json"
     write_report(results, report)

@@ -112,12 +112,14 @@ def _foreground_ids(seq: Sequence) -> list[int]:
     return sorted(row["id"] for row in seq.metadata["instances"] if row["foreground"])
 
 
-def check_completeness(seq: Sequence) -> list[CheckResult]:
-    problems = []
+def file_problems(seq: Sequence) -> list[tuple[int | None, str]]:
+    """Every file of the sequence read in full: (frame, problem) for each missing, unreadable or
+    malformed one (frame None: cameras.json)."""
+    problems: list[tuple[int | None, str]] = []
     n_points: dict[str, int] = {}
     n, width, height = seq.n_frames, seq.metadata["width"], seq.metadata["height"]
     if len(seq.cameras.get("frames", [])) != n:
-        problems.append(f"cameras.json has {len(seq.cameras.get('frames', []))} frames, metadata says {n}")
+        problems.append((None, f"cameras.json has {len(seq.cameras.get('frames', []))} frames, metadata says {n}"))
     for frame in range(n):
         for view in VIEWS:
             for kind in SequenceLayout.kinds_for_frame(frame, n):
@@ -125,20 +127,28 @@ def check_completeness(seq: Sequence) -> list[CheckResult]:
                 try:
                     array = seq.load(view, kind, frame)
                 except SequenceError:
-                    problems.append(f"missing or unreadable {rel}")
+                    problems.append((frame, f"missing or unreadable {rel}"))
                     continue
                 if kind == "tracks":
-                    problems += _track_problems(array, str(rel), n_points.setdefault(view, len(array.get("visible", []))))
+                    problems += [(frame, p) for p in
+                                 _track_problems(array, str(rel), n_points.setdefault(view, len(array.get("visible", []))))]
                     continue
                 channels, dtype = SHAPES[kind]
                 shape = (height, width, channels) if channels else (height, width)
                 if array.shape != shape or array.dtype != dtype:
-                    problems.append(f"{rel}: {array.shape} {array.dtype}, expected {shape} {np.dtype(dtype)}")
+                    problems.append((frame, f"{rel}: {array.shape} {array.dtype}, expected {shape} {np.dtype(dtype)}"))
                 elif array.dtype.kind == "f" and not np.isfinite(array).all():
-                    problems.append(f"{rel}: NaN or inf")
+                    problems.append((frame, f"{rel}: NaN or inf"))
                 elif kind == "depth" and (array < 0).any():
-                    problems.append(f"{rel}: negative depth")
+                    problems.append((frame, f"{rel}: negative depth"))
+    return problems
+
+
+def check_completeness(seq: Sequence) -> list[CheckResult]:
+    problems = [p for _, p in file_problems(seq)]
     detail = "; ".join(problems[:5]) + (f"; and {len(problems) - 5} more" if len(problems) > 5 else "")
+    if problems:
+        detail += " (dr-render validate --repair re-renders damaged frames)"
     return [_result(seq, "completeness", "problems", len(problems), "<=", 0, detail)]
 
 

@@ -158,6 +158,23 @@ def test_cli_prints_table_writes_json_and_sets_exit_code(cli_sequence, broken, t
     assert report["passed"] is False
 
 
+def test_repair_re_renders_the_damaged_frames_and_the_sequence_passes_again(broken):
+    """A truncated PNG (a rerun would see it) and a depth EXR that opens but has the wrong shape
+    (only a full read sees it): validate --repair re-renders those two frames from the
+    metadata, with the same ground truth, and the sequence passes."""
+    depth_before = broken.load("left", "depth", 2)
+    png = broken.layout.path("left", "rgb_png", 1)
+    png.write_bytes(png.read_bytes()[:200])
+    write_exr(broken.layout.path("left", "depth", 2), {"Z": np.zeros((4, 4), np.float32)})
+    untouched = broken.layout.path("right", "depth", 0).stat().st_mtime_ns
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", "validate", str(broken.root), "--repair"],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert f"{broken.root}: re-rendered frames 1, 2" in result.stdout
+    assert np.abs(Sequence(broken.root).load("left", "depth", 2) - depth_before).max() < 1e-4
+    assert broken.layout.path("right", "depth", 0).stat().st_mtime_ns == untouched  # frame 0 was kept
+
+
 def test_half_pixel_principal_point_error_is_caught_by_known_planes(broken):
     """Both views shifted alike (a pixel-centre convention slip) is invisible to the stereo
     checks; the room's known planes expose it."""
