@@ -51,7 +51,8 @@ def load_model(path: str | os.PathLike, device: str | torch.device = "cpu") -> D
 
 
 def load_state(model: DynamicStereo, state: dict[str, torch.Tensor]) -> None:
-    """``load_state_dict(strict=True)`` with an error that lists what differs."""
+    """``load_state_dict(strict=True)`` with an error that lists what differs, and a refusal of
+    non-finite weights (a diverged training run's checkpoint would only output NaN)."""
     own = model.state_dict()
     missing, unexpected = sorted(set(own) - set(state)), sorted(set(state) - set(own))
     wrong = sorted(k for k in set(own) & set(state) if own[k].shape != state[k].shape)
@@ -62,6 +63,10 @@ def load_state(model: DynamicStereo, state: dict[str, torch.Tensor]) -> None:
                  f"{len(unexpected)} unexpected ({some(unexpected)})" if unexpected else "",
                  f"{len(wrong)} of another shape ({some(wrong)})" if wrong else ""]
         raise CheckpointError("checkpoint does not fit DynamicStereo: " + "; ".join(p for p in parts if p))
+    broken = sorted(k for k, v in state.items() if v.is_floating_point() and not torch.isfinite(v).all())
+    if broken:
+        raise CheckpointError(f"checkpoint holds NaN or infinite weights in {', '.join(broken[:5])}"
+                              + (f" and {len(broken) - 5} more" if len(broken) > 5 else ""))
     model.load_state_dict(state, strict=True)
 
 

@@ -65,7 +65,8 @@ def test_a_checkpoint_of_another_architecture_is_refused_by_name(model, tmp_path
 
 def test_a_damaged_checkpoint_is_one_error_naming_the_file(model, tmp_path):
     """Truncated, emptied and overwritten checkpoints, and one holding arbitrary objects, fail
-    with the file named (no unpickler traceback); the dynamic_stereo CLI prints it and exits 2."""
+    with the file named (no unpickler traceback), one with NaN weights names them; the
+    dynamic_stereo CLI prints it and exits 2."""
     import subprocess
     import sys
 
@@ -79,6 +80,11 @@ def test_a_damaged_checkpoint_is_one_error_naming_the_file(model, tmp_path):
     for name in (*damaged, "foreign"):
         with pytest.raises(ValueError, match=rf"{name}\.pth: not a readable PyTorch checkpoint \(.+\); pass a \.pth"):
             load_model(tmp_path / f"{name}.pth")
+    state = dict(model.state_dict())
+    state["fnet.conv1.bias"] = state["fnet.conv1.bias"].clone().fill_(float("nan"))
+    torch.save(state, tmp_path / "nan.pth")
+    with pytest.raises(CheckpointError, match=r"NaN or infinite weights in fnet\.conv1\.bias"):
+        load_model(tmp_path / "nan.pth")
     result = subprocess.run([sys.executable, "-m", "dynamic_stereo.cli", "eval", str(tmp_path), "--checkpoint",
                              str(tmp_path / "truncated.pth")], capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "truncated.pth: not a readable PyTorch checkpoint" in result.stderr
