@@ -18,8 +18,8 @@ import numpy as np
 
 from . import meshes
 from .human_body import Skeleton
-from .locomotion import blend_weight, closed_path, path_heading, path_point, rotation_between, two_bone_ik, yaw
-from .retarget import skin
+from .locomotion import blend_weight, closed_path, path_heading, path_point, two_bone_ik, yaw
+from .retarget import rotation_between, skin
 from .types import Actor, Material, Mesh
 
 

@@ -97,7 +97,7 @@ def scale_swing(local: np.ndarray, factor: float) -> np.ndarray:
     return (Rotation.from_rotvec(factor * deviation) * mean).as_matrix()
 
 
-def _flexed(skeleton: Skeleton, bone: int, degrees: float) -> np.ndarray:
+def flexed(skeleton: Skeleton, bone: int, degrees: float) -> np.ndarray:
     """Rotation (rest frame) that swings a bone forward (+x) about its head by ``degrees``."""
     d = skeleton.tails[bone] - skeleton.heads[bone]
     axis = np.cross(d, [1.0, 0.0, 0.0])
@@ -119,10 +119,10 @@ def style_cycle(skeleton: Skeleton, motion: Motion, style: GaitStyle, stride: fl
         for b in _bones(skeleton, (name,)):
             local[:, b] = scale_swing(local[:, b], style.arm_swing * (style.arm_balance if side < 0 else 1.0))
     for b in _bones(skeleton, FOREARMS):
-        local[:, b] = _flexed(skeleton, b, style.elbow_deg) @ local[:, b]
+        local[:, b] = flexed(skeleton, b, style.elbow_deg) @ local[:, b]
     if style.hands == "pockets":  # upper arms drawn back, so that the bent forearms bring the hands to the hips
         for b in _bones(skeleton, UPPER_ARMS):
-            local[:, b] = _flexed(skeleton, b, -POCKETS_ARM_BACK_DEG) @ local[:, b]
+            local[:, b] = flexed(skeleton, b, -POCKETS_ARM_BACK_DEG) @ local[:, b]
     lean = np.radians(style.lean_deg)
     for bones, amount in ((_bones(skeleton, TRUNK)[:1], 1.0), (_bones(skeleton, NECK)[:1], -0.7)):  # eyes stay ahead
         for b in bones:
@@ -157,16 +157,23 @@ def glance_yaw(times: np.ndarray, heading: np.ndarray, towards: np.ndarray | Non
     return np.clip(yaw, -np.radians(70), np.radians(70))
 
 
-def turn_head(skeleton: Skeleton, rotations: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """World rotations (T, B, 3, 3) with the neck and all it carries turned about the vertical
-    by ``yaw`` (T,) radians, pivoting at the neck's base."""
-    neck = _bones(skeleton, NECK)[:1]
-    carried = set(neck)
+def rotate_subtree(skeleton: Skeleton, rotations: np.ndarray, bone: int, turn: np.ndarray) -> np.ndarray:
+    """World rotations (T, B, 3, 3) with ``bone`` and all it carries turned by ``turn`` (T, 3, 3)
+    about the bone's head."""
+    carried = {bone}
     for b, p in enumerate(skeleton.parents):  # parent-first order: a bone follows its parent
         if p in carried:
             carried.add(b)
     turned = rotations.copy()
-    spin = Rotation.from_rotvec(np.outer(yaw, [0.0, 0.0, 1.0])).as_matrix()
     for b in sorted(carried):
-        turned[:, b] = spin @ rotations[:, b]
+        turned[:, b] = turn @ rotations[:, b]
     return turned
+
+
+def turn_head(skeleton: Skeleton, rotations: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """World rotations (T, B, 3, 3) with the neck and all it carries turned about the vertical
+    by ``yaw`` (T,) radians, pivoting at the neck's base."""
+    neck = _bones(skeleton, NECK)[:1]
+    if not neck:
+        return rotations
+    return rotate_subtree(skeleton, rotations, neck[0], Rotation.from_rotvec(np.outer(yaw, [0.0, 0.0, 1.0])).as_matrix())

@@ -3,7 +3,8 @@
 Walking replays a captured walk cycle in place while the root follows the path; the cycle's
 phase advances with the distance covered (one cycle per captured stride), so a foot on the
 ground stays put instead of sliding. At each stop the walk blends into an in-place window of
-another captured clip (dancing, boxing, gesturing, kicking, ...) and back; where the act itself
+another captured clip (dancing, boxing, gesturing, kicking, ...) or a gesture made here
+(looking around, a phone, pointing, waving: ``gestures``) and back; where the act itself
 steps forward, the path takes over that advance (acts are turned to advance along it and may
 stray only a little sideways, so they stay in the path's free corridor). Finally every frame
 is lifted or lowered so that the lowest sole point touches the floor whenever the person is
@@ -21,14 +22,15 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
-from . import gait
+from . import gait, gestures
 from . import motion_capture as mc
 from .human_body import Skeleton
-from .retarget import Motion, joint_heads, retarget
+from .retarget import Motion, joint_heads, retarget, rotation_between
 
 WALK_CLIP = ("deepmimic", "walk")
 ACT_CLIPS = (("deepmimic", "dance_a"), ("deepmimic", "dance_b"), ("deepmimic", "punch"), ("deepmimic", "kick"),
-             ("deepmimic", "spin"), ("cmu", "01_01"), ("cmu", "01_03"))
+             ("deepmimic", "spin"), ("cmu", "01_01"), ("cmu", "01_03"),
+             *(("gesture", name) for name in gestures.GESTURES))
 BLEND_S = 0.6  # walk <-> act transitions
 MIRRORED_SHARE = 0.5  # of stock acts; a user's own motions play as given
 TURN_SLOWDOWN_M = 0.6  # walking speed / (1 + this * curvature): half speed on a 0.6 m radius
@@ -171,16 +173,25 @@ class ActLibrary:
 
     def _motion(self, k: int) -> Motion:
         if k not in self._motions:
-            self._motions[k] = retarget(load_clip(*self.clips[k]), self.skeleton, self.fps)
+            kind, name = self.clips[k]
+            if kind == "gesture":  # made on the skeleton's standing pose, from its walk cycle
+                cycle = walk_cycle(self.skeleton, self.fps).motion
+                self._motions[k] = gestures.gesture(name, self.skeleton, cycle.rotations, float(cycle.root[:, 2].mean()),
+                                                    self.fps)
+            else:
+                self._motions[k] = retarget(load_clip(kind, name), self.skeleton, self.fps)
         return self._motions[k]
 
     def choose(self, rng: np.random.Generator, longest: int, in_place: bool = False) -> Act | None:
-        """A random clip cut to 2.5-5 s (shorter clips whole); ``in_place``: only windows that
+        """A random clip cut to 2.5-5 s (shorter clips and gestures whole); ``in_place``: only windows that
         stay within ``ACT_IN_PLACE_M`` of where they start. None when no clip has such a window."""
         limits = (ACT_IN_PLACE_M, ACT_IN_PLACE_M) if in_place else (ACT_MAX_END_M, ACT_MAX_SIDEWAYS_M)
         for k in rng.permutation(len(self.clips)):
             m = self._motion(int(k))
-            for length in (min(m.frames, int(rng.uniform(2.5, 5.0) * self.fps), longest), int(1.5 * self.fps)):
+            whole = self.clips[k][0] == "gesture"  # eased in and out: played whole
+            lengths = (min(m.frames, longest),) if whole else (min(m.frames, int(rng.uniform(2.5, 5.0) * self.fps), longest),
+                                                              int(1.5 * self.fps))
+            for length in lengths:
                 starts = act_windows(m, length, *limits) if length <= m.frames else []
                 if starts:
                     act = self._cut(m, int(starts[rng.integers(len(starts))]), length, Path(self.clips[k][1]).stem)
@@ -325,16 +336,6 @@ def _compose(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.n
     world_root = np.einsum("tij,tj->ti", turn, root) + np.column_stack([xy, np.zeros(n)])
     world_rot = plant_feet(skeleton, world_rot, world_root, fps)
     return Performance(world_rot, world_root, xy, tuple(stops), tuple(sources)), act_id
-
-
-def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(T, 3, 3) minimal rotations turning directions ``a`` onto ``b`` (T, 3)."""
-    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
-    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
-    axis = np.cross(a, b)
-    sin = np.linalg.norm(axis, axis=-1, keepdims=True)
-    angle = np.arctan2(sin, (a * b).sum(-1, keepdims=True))
-    return Rotation.from_rotvec(np.where(sin > 1e-12, axis / np.maximum(sin, 1e-12), 0.0) * angle).as_matrix()
 
 
 def two_bone_ik(root: np.ndarray, target: np.ndarray, l1: np.ndarray | float, l2: np.ndarray | float,

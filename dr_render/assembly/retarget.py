@@ -171,3 +171,13 @@ def skin(rest: np.ndarray, weights: np.ndarray, skeleton: Skeleton, rotations: n
         blended = (weights @ transforms[t]).reshape(-1, 3, 4)
         out[t] = np.einsum("vij,vj->vi", blended, homogeneous)
     return out
+
+
+def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) minimal rotations turning directions ``a`` onto ``b`` (T, 3)."""
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    axis = np.cross(a, b)
+    sin = np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = np.arctan2(sin, (a * b).sum(-1, keepdims=True))
+    return Rotation.from_rotvec(np.where(sin > 1e-12, axis / np.maximum(sin, 1e-12), 0.0) * angle).as_matrix()
