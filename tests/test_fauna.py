@@ -72,7 +72,8 @@ def _need_archive():
 def test_every_artist_animal_keeps_its_shape_and_walks_with_its_feet_still(category):
     """The archive's walks skinned with our reading keep edge lengths (a wrong quaternion order
     tears the mesh), and carried at the clip's measured ground speed along a straight path the
-    touching feet move far less than the body (a wrong facing or speed makes them skate)."""
+    vertices touching the floor move far less than the body (a wrong facing or speed makes them
+    skate)."""
     _need_archive()
     for species in fauna.SPECIES[category]:
         p = fauna.performer(species)
@@ -87,11 +88,10 @@ def test_every_artist_animal_keeps_its_shape_and_walks_with_its_feet_still(categ
         walking = np.ones(len(TIMES), bool)
         for a, b in record["stops_s"]:
             walking &= ~((TIMES > a - 0.05) & (TIMES < b + 0.05))
-        z = frames[:, :, 2]
-        feet = z.min(axis=0) < 0.03 * h
-        touch = (z[:, feet] < z[:, feet].min(axis=0) + 0.01 * h) & walking[:, None]
+        # Touching: a vertex within 1% of the height of the floor in two frames running, while walking.
+        touch = (frames[:, :, 2] < 0.01 * h) & walking[:, None]
         both = touch[1:] & touch[:-1]
-        slide = np.linalg.norm(np.diff(frames[:, feet, :2], axis=0), axis=2)[both]
+        slide = np.linalg.norm(np.diff(frames[:, :, :2], axis=0), axis=2)[both]
         step = record["speed_mps"] / 30.0
         assert np.median(slide) < 0.35 * step, f"{species.actor}: feet slide {np.median(slide) / step:.2f} of a step"
         assert asset.licence == "CC BY-SA 3.0" and "Wildfire Games" in asset.attribution
@@ -118,6 +118,35 @@ def test_an_artist_animal_faces_where_it_walks():
     # The horse's front half (ahead of the root) holds its head: the highest vertices.
     top = np.argsort(actor.rest.vertices[:, 2])[-20:]
     assert (ahead[:, top] > 0).mean() > 0.9, "the head trails: the model walks backwards"
+
+
+def test_stops_play_the_actors_idle_and_feeding_clips_that_stand():
+    """Each stop plays one of the clips the actor file lists for standing (idle, feeding), and
+    only those that stand: the mastiff's lying and sitting idles are left out. A grazing cow
+    lowers its head, not its rear."""
+    _need_archive()
+    assert [n for n, _, _ in fauna.performer(fauna.SPECIES["dog"][0]).stops] == ["mastiff_idle_shake"]
+    cow = fauna.performer(fauna.SPECIES["cow"][0])
+    assert {n for n, _, _ in cow.stops} == {"bovidae_idle_a", "bovidae_idle_b", "bovidae_idle_c", "bovidae_idle_d",
+                                          "bovidae_feeding"}
+    times = np.arange(900) / 30.0
+    actor, _, record, asset = fauna.build_actor("cow", np.random.default_rng(0), "cow", 7, times, LINE)
+    assert len(record["stop_clips"]) == len(record["stops_s"]) >= 3 and len(set(record["stop_clips"])) >= 2
+    assert "feeding" in asset.name
+    x = actor.rest.vertices[:, 0]
+    front, back = x > np.quantile(x, 2 / 3), x < np.quantile(x, 1 / 3)
+    walking = np.ones(len(times), bool)
+    for a, b in record["stops_s"]:
+        walking &= ~((times > a - 0.7) & (times < b + 0.7))
+    z = actor.vertex_frames[:, :, 2]
+    for (a, b), clip in zip(record["stops_s"], record["stop_clips"]):
+        middle = (times > a + 1.0) & (times < b - 1.0)
+        if clip == "bovidae_feeding" and middle.any():
+            assert z[middle][:, front].mean() < 0.8 * z[walking][:, front].mean()  # the head goes down
+            assert z[middle][:, back].mean() > 0.9 * z[walking][:, back].mean()  # the rear stays up
+            break
+    else:
+        pytest.fail(f"no feeding stop in {record['stop_clips']}: draw another seed")
 
 
 def test_the_horse_wears_its_mane_and_tail_on_its_own_skeleton():

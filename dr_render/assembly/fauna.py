@@ -4,9 +4,11 @@ Each category whose 0 A.D. walk clip keeps its feet planted maps to one or more 
 An animal is the actor's mesh in one of its coats (with the props that coat wears), scaled to
 a height drawn for the species, playing its walk clip (in place, as games store it) retimed
 so that its feet keep still on the floor while the body is carried along the locomotion
-planner's path, and its idle clip at the stops, the two cross-faded. The walk's own ground speed is measured from the clip (how fast its feet travel
-backwards while they touch the floor), and the planner's speed is drawn near it, so the
-retiming stays within what still looks like a walk.
+planner's path, and at each stop one of the idle and feeding clips its actor file lists (a cow
+grazes, a horse shifts its weight, a dog shakes itself), the two cross-faded. The walk's own
+ground speed is measured from the clip (how fast its feet travel backwards while they touch the
+floor), and the planner's speed is drawn near it, so the retiming stays within what still
+looks like a walk.
 """
 
 from __future__ import annotations
@@ -40,9 +42,14 @@ SPECIES: dict[str, tuple[Species, ...]] = {
     "fox": (Species("fox_red", (0.45, 0.55)),),
     "bird": (Species("chicken", (0.4, 0.5)),),
 }
-FOOT_SHARE, TOUCH_SHARE = 0.03, 0.01  # of the height: how near the floor a foot comes; how near its lowest it touches
+TOUCH_SHARE = 0.01  # of the height: how near the floor a touching foot is
 RETIME = (0.85, 1.15)  # the planner's speed, as a multiple of the clip's own
 IDLE_AFTER_S, STOP_S, BETWEEN_S = (2.0, 6.0), (2.0, 4.0), (3.0, 7.0)
+# Stop clips in which the rear comes below this share of its walking height lie or sit down (the
+# mastiff's long idles): a cross-fade from a walk into them would shrink the body, so only clips
+# that stand are played (feeding lowers the head, not the rear). Measured: standing clips 0.77-1.04,
+# lying and sitting 0.29-0.39.
+STANDING_REAR = 0.7
 
 
 def categories() -> tuple[str, ...]:
@@ -66,8 +73,7 @@ class Performer:
     rest: np.ndarray  # (V, 3), feet on z = 0, facing +x
     walk: np.ndarray  # (F, V, 3)
     walk_frame_s: float
-    idle: np.ndarray  # (G, V, 3)
-    idle_frame_s: float
+    stops: tuple[tuple[str, np.ndarray, float], ...]  # (clip name, (G, V, 3) frames, frame s): idle and feeding
     walk_speed: float  # model heights per second that the walk's feet travel
     height: float  # of the rest mesh
 
@@ -75,15 +81,15 @@ class Performer:
 def clip_ground_speed(frames: np.ndarray, frame_s: float) -> float:
     """How fast an in-place walk's feet travel backwards (along -x) while they touch the floor:
     the speed at which the body must be carried for them to stand still (negative: the model
-    faces -x). Feet: the vertices
-    that come within 3% of the model's height of the floor; a foot touches while it is within
-    1% of its own lowest point, in two frames running."""
+    faces -x). A vertex touches while it is within 1% of the model's height of the clip's floor,
+    in two frames running: the hoof or paw on the ground, not a fetlock that is merely near its
+    own lowest (counting those, which swing forwards, read the horse's walk 18% slow and its
+    planted hooves slid 0.57 of a step)."""
     z = frames[..., 2]
     height = float(np.ptp(frames[0, :, 2]))
-    feet = z.min(axis=0) < z.min() + FOOT_SHARE * height
-    touch = z[:, feet] < z[:, feet].min(axis=0) + TOUCH_SHARE * height
+    touch = z < z.min() + TOUCH_SHARE * height
     both = touch[1:] & touch[:-1]
-    dx = np.diff(frames[:, feet, 0], axis=0)[both]
+    dx = np.diff(frames[..., 0], axis=0)[both]
     return float(-np.median(dx) / frame_s) if both.any() else 0.0
 
 
@@ -97,31 +103,49 @@ def performer(species: Species, coat: int = 0) -> Performer:
     worn = tuple(p for p in look.props if len(zeroad.load_mesh(p.mesh).bind) == len(body.bind))
     parts = [body] + [zeroad.load_mesh(p.mesh) for p in worn]
     walk = zeroad.load_clip(actor.clips.get("walk", actor.clips.get("run")))
-    idle = zeroad.load_clip(actor.clips["idle"])
     turn = zeroad.MODEL_TO_OURS
     rest = np.concatenate([m.positions for m in parts]) @ turn.T
     walk_frames = np.concatenate([zeroad.skin(m, walk.poses) for m in parts], axis=1) @ turn.T
-    idle_frames = np.concatenate([zeroad.skin(m, idle.poses) for m in parts], axis=1) @ turn.T
+    stop_clips = [(member, zeroad.load_clip(member)) for member in actor.stop_clips or (actor.clips["idle"],)]
+    stop_clips = [(m, c) for m, c in stop_clips if c.poses.shape[1] == len(body.bind)]  # on this mesh's skeleton
+    stop_frames = [np.concatenate([zeroad.skin(m, c.poses) for m in parts], axis=1) @ turn.T for _, c in stop_clips]
     offsets = np.cumsum([0] + [len(m.positions) for m in parts[:-1]])
     faces = np.concatenate([m.faces + o for m, o in zip(parts, offsets)])
     part = np.concatenate([np.full(len(m.faces), k) for k, m in enumerate(parts)])
     floor = walk_frames[:, :len(body.positions), 2].min()  # the body's feet, not a trailing tail
     rest, walk_frames = rest - [0, 0, floor], walk_frames - [0, 0, floor]
-    idle_frames = idle_frames - [0, 0, idle_frames[:, :len(body.positions), 2].min()]
+    stop_frames = [f - [0, 0, f[:, :len(body.positions), 2].min()] for f in stop_frames]
     tri = rest[faces]
     if np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() < 0:  # outward, as ours
         faces = faces[:, ::-1]
     speed = clip_ground_speed(walk_frames[:, :len(body.positions)], walk.frame_s)
     if speed < 0:  # a model that faces the other way (its walk carries the feet forwards): turned round
         half_turn = np.diag([-1.0, -1.0, 1.0])
-        rest, walk_frames, idle_frames, speed = rest @ half_turn, walk_frames @ half_turn, idle_frames @ half_turn, -speed
+        rest, walk_frames, speed = rest @ half_turn, walk_frames @ half_turn, -speed
+        stop_frames = [f @ half_turn for f in stop_frames]
     height = float(rest[:, 2].max())
     speed /= height
     if not speed > 0:
         raise zeroad.ZeroADError(f"{species.actor}: its walk clip never puts a foot down")
     uv = np.concatenate([m.uv for m in parts])
-    return Performer(species, actor, look, worn, faces, part, uv, rest, walk_frames, walk.frame_s, idle_frames,
-                     idle.frame_s, speed, height)
+    stops = [(member.rsplit("/", 1)[-1].split(".")[0], f, c.frame_s) for (member, c), f in zip(stop_clips, stop_frames)]
+    if not stops:
+        raise zeroad.ZeroADError(f"{species.actor}: none of its idle clips fits its mesh's skeleton")
+    rear = _rear(rest[:len(body.positions)])
+    standing = [stop for stop in stops if _rear_height(stop[1], rear) >= STANDING_REAR * _rear_height(walk_frames, rear)]
+    stops = tuple(standing or stops[:1])
+    return Performer(species, actor, look, worn, faces, part, uv, rest, walk_frames, walk.frame_s, stops, speed, height)
+
+
+def _rear(body_rest: np.ndarray) -> np.ndarray:
+    """The vertices of the rear third of a body facing +x."""
+    x = body_rest[:, 0]
+    return np.flatnonzero(x < np.quantile(x, 1 / 3))
+
+
+def _rear_height(frames: np.ndarray, rear: np.ndarray) -> float:
+    """The lowest the rear third's mean height comes over a clip."""
+    return float(frames[:, rear, 2].mean(axis=1).min())
 
 
 def _sample(frames: np.ndarray, frame_s: float, t: np.ndarray) -> np.ndarray:
@@ -145,18 +169,23 @@ def build_actor(category: str, rng: np.random.Generator, name: str, instance_id:
     speed = float(rng.uniform(*RETIME)) * clip_speed
     n = len(times)
     idle = np.zeros(n)
-    stops, t = [], times[0] + rng.uniform(*IDLE_AFTER_S)
+    standing = np.zeros((n,) + p.rest.shape)  # the pose of the stop each frame is in
+    stops, played, t = [], [], times[0] + rng.uniform(*IDLE_AFTER_S)
     while t < times[-1]:
         length = rng.uniform(*STOP_S)
-        idle = np.maximum(idle, blend_weight(times, t, t + length))
+        weight = blend_weight(times, t, t + length)
+        clip, frames, frame_s = p.stops[int(rng.integers(len(p.stops)))]
+        inside = weight > 0
+        standing[inside] = _sample(frames, frame_s, times[inside] - t + float(rng.uniform(0, 10)))
+        idle = np.maximum(idle, weight)
         stops.append((float(t), float(t + length)))
+        played.append(clip)
         t += length + rng.uniform(*BETWEEN_S)
     dt = np.diff(times, prepend=times[0])
     closed, arc = closed_path(loop)
     s = float(rng.uniform(0, arc[-1])) + np.cumsum(speed * (1 - idle) * dt)
     clip_t = float(rng.uniform(0, 10)) + np.cumsum(speed / clip_speed * (1 - idle) * dt)  # walk time: feet stay put
-    pose = (1 - idle)[:, None, None] * _sample(p.walk, p.walk_frame_s, clip_t) \
-        + idle[:, None, None] * _sample(p.idle, p.idle_frame_s, times - times[0] + float(rng.uniform(0, 10)))
+    pose = (1 - idle)[:, None, None] * _sample(p.walk, p.walk_frame_s, clip_t) + idle[:, None, None] * standing
     xy = path_point(closed, arc, s)
     heading = path_heading(closed, arc, s, 0.3 * scale * float(np.ptp(p.rest[:, 0])) + 0.05)
     verts = np.einsum("tij,tvj->tvi", yaw(heading), pose * scale) + np.column_stack([xy, np.zeros(n)])[:, None]
@@ -170,8 +199,8 @@ def build_actor(category: str, rng: np.random.Generator, name: str, instance_id:
     record = {"name": name, "category": category, "source": "0ad", "model": species.actor,
               "coat": p.coat.texture.rsplit("/", 1)[-1], "props": [prop.mesh.rsplit("/", 1)[-1] for prop in worn],
               "height_m": round(p.height * scale, 3), "speed_mps": round(speed, 3),
-              "stops_s": [list(x) for x in stops], "loop_centre": loop.mean(axis=0).tolist()}
+              "stops_s": [list(x) for x in stops], "stop_clips": played, "loop_centre": loop.mean(axis=0).tolist()}
     files = "; ".join([p.actor.mesh, *(prop.mesh for prop in worn), *textures])
-    asset = AssetRecord(f"0 A.D. {species.actor} ({category}): mesh, walk and idle clips, coat",
+    asset = AssetRecord(f"0 A.D. {species.actor} ({category}): mesh, walk, idle and feeding clips, coat",
                         f"{zeroad.SOURCE}: {files}", zeroad.LICENCE, zeroad.ATTRIBUTION)
     return actor, materials, record, asset

@@ -34,9 +34,11 @@ SOURCE, LICENCE, ATTRIBUTION = "0ad-data (Debian)", "CC BY-SA 3.0", "Wildfire Ga
 NO_BONE = 0xFF
 
 
+STOP_KINDS = ("idle", "feeding")  # what an animal plays while it stands
+
+
 class ZeroADError(DrRenderError):
     """The 0 A.D. art is missing or not what its formats say."""
-
 
 @dataclass(frozen=True, eq=False)
 class SkinnedMesh:
@@ -158,13 +160,14 @@ class Coat:
 
 @dataclass(frozen=True)
 class Actor0AD:
-    """What an actor file chooses: its mesh, its coats (one is drawn per animal) and clips by
-    kind (walk, run, idle: archive members)."""
+    """What an actor file chooses: its mesh, its coats (one is drawn per animal), clips by
+    kind (walk, run, idle: archive members) and the clips it plays standing (idle, feeding)."""
 
     name: str
     mesh: str
     coats: tuple[Coat, ...]
     clips: dict
+    stop_clips: tuple[str, ...] = ()  # every idle and feeding clip the actor lists (archive members)
 
 
 def _member(z: zipfile.ZipFile, folder: str, name: str) -> str | None:
@@ -191,10 +194,10 @@ def _variants(z: zipfile.ZipFile, element: ET.Element, depth: int = 0):
 
 
 def _parse(z: zipfile.ZipFile, member: str):
-    """(mesh, [(textures, prop actor paths) per variant], clips by kind) of an actor file,
-    leaving out death variants."""
+    """(mesh, [(textures, prop actor paths) per variant], clips by kind (the first of each),
+    every idle and feeding clip in order) of an actor file, leaving out death variants."""
     root = ET.fromstring(z.read(member))
-    mesh, looks, clips = None, [], {}
+    mesh, looks, clips, stops = None, [], {}, []
     for group in root.iter("group"):
         for variant in group.findall("variant"):
             if variant.get("name", "").lower() in ("death", "dead", "corpse"):
@@ -210,8 +213,10 @@ def _parse(z: zipfile.ZipFile, member: str):
                     kind = anim.get("name", "").lower()
                     if kind in ("walk", "run", "idle") and anim.get("file"):
                         clips.setdefault(kind, anim.get("file"))
+                    if kind in STOP_KINDS and anim.get("file") and anim.get("file") not in stops:
+                        stops.append(anim.get("file"))
             looks.append((textures, props))
-    return mesh, looks, clips
+    return mesh, looks, clips, stops
 
 
 def _textures(z: zipfile.ZipFile, files) -> tuple[str, ...]:
@@ -220,7 +225,7 @@ def _textures(z: zipfile.ZipFile, files) -> tuple[str, ...]:
 
 def _prop(z: zipfile.ZipFile, actor: str) -> Prop | None:
     try:
-        mesh, looks, _ = _parse(z, f"art/actors/{actor}")
+        mesh, looks, _, _ = _parse(z, f"art/actors/{actor}")
     except KeyError:
         return None
     mesh_member = _member(z, "art/meshes", mesh) if mesh else None
@@ -230,7 +235,7 @@ def _prop(z: zipfile.ZipFile, actor: str) -> Prop | None:
 
 def read_actor(z: zipfile.ZipFile, member: str) -> Actor0AD:
     """The mesh, every coat of its variants (with the props each wears) and its walk and idle clips."""
-    mesh, looks, clips = _parse(z, member)
+    mesh, looks, clips, stops = _parse(z, member)
     if mesh is None:
         raise ZeroADError(f"{member}: names no mesh")
     coats: dict[str, Coat] = {}
@@ -242,7 +247,8 @@ def read_actor(z: zipfile.ZipFile, member: str) -> Actor0AD:
     found_clips = {k: m for k, m in ((k, _member(z, "art/animation", f)) for k, f in clips.items()) if m}
     if mesh_member is None or not coats or "idle" not in found_clips or not ({"walk", "run"} & set(found_clips)):
         raise ZeroADError(f"{member}: its mesh, a texture, a walk and an idle clip are not all in the archive")
-    return Actor0AD(member.rsplit("/", 1)[-1][:-4], mesh_member, tuple(coats.values()), found_clips)
+    stop_clips = tuple(m for m in (_member(z, "art/animation", f) for f in stops) if m)
+    return Actor0AD(member.rsplit("/", 1)[-1][:-4], mesh_member, tuple(coats.values()), found_clips, stop_clips)
 
 
 def archive_path() -> Path | None:
