@@ -129,9 +129,13 @@ def _validate(argv: list[str]) -> int:
         if args.repair and any(r.check == "completeness" and not r.passed for r in checked):
             from .repair import repair_sequence
 
-            frames = repair_sequence(seq_dir)
-            print(f"{seq_dir}: re-rendered " + (f"frames {', '.join(map(str, frames))}" if frames else "cameras.json"))
-            checked = validate_sequence(seq_dir)
+            try:
+                frames = repair_sequence(seq_dir)
+            except DrRenderError as exc:  # e.g. its metadata is damaged: it cannot be re-planned
+                print(f"{seq_dir}: cannot repair: {exc}")
+            else:
+                print(f"{seq_dir}: re-rendered " + (f"frames {', '.join(map(str, frames))}" if frames else "cameras.json"))
+                checked = validate_sequence(seq_dir)
         results += checked
     print(format_table(results))
     report = args.json or args.path / "validation.json"

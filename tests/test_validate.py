@@ -173,6 +173,14 @@ def test_repair_re_renders_the_damaged_frames_and_the_sequence_passes_again(brok
     assert f"{broken.root}: re-rendered frames 1, 2" in result.stdout
     assert np.abs(Sequence(broken.root).load("left", "depth", 2) - depth_before).max() < 1e-4
     assert broken.layout.path("right", "depth", 0).stat().st_mtime_ns == untouched  # frame 0 was kept
+    # A sequence whose metadata is damaged cannot be re-planned: said per sequence, and the next one is checked.
+    other = broken.root.parent / "zz_damaged"
+    shutil.copytree(broken.root, other)
+    (other / "metadata.json").write_text('{"scene": "apartm')
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", "validate", str(broken.root.parent), "--repair"],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 1 and f"{other}: cannot repair" in result.stdout, result.stdout + result.stderr
+    assert result.stdout.count("static_flow_fwd") >= 1  # the intact sequence was still checked in full
 
 
 def test_half_pixel_principal_point_error_is_caught_by_known_planes(broken):
