@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import binary_closing
 
+from .assembly.locomotion import runs
+
 SOLE_REST_Z_M = 0.02
 ON_FLOOR_M = 0.005  # a sole vertex this close to the floor touches it
 MIN_STANCE_FRAMES = 5
@@ -27,11 +29,6 @@ class Gait:
     cadence_spm: np.ndarray  # steps per minute over the same strides
     slide_m: np.ndarray  # horizontal travel of a foot's touching sole vertices over one stance
     arm_swing_m: float  # fore-aft range (5th to 95th percentile) of the hands relative to the body
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
-    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
 
 
 def walking_frames(times: np.ndarray, acts: list[dict], margin_s: float = 1.0) -> np.ndarray:
@@ -53,7 +50,7 @@ def measure_gait(rest: np.ndarray, frames: np.ndarray, walking: np.ndarray, fps:
         moved = np.linalg.norm(frames[1:, soles, :2] - frames[:-1, soles, :2], axis=2)
         per_frame = (moved * both).sum(axis=1) / np.maximum(both.sum(axis=1), 1)
         touching = binary_closing(both.any(axis=1), np.ones(MAX_LIFT_FRAMES + 2, bool), border_value=1)
-        stances = [(a, b) for a, b in _runs(touching & walking[1:]) if b - a >= MIN_STANCE_FRAMES]
+        stances = [(a, b) for a, b in runs(touching & walking[1:]) if b - a >= MIN_STANCE_FRAMES]
         slides += [per_frame[a:b].sum() for a, b in stances]
         strikes = [(a, frames[a + 1, soles[down[a + 1]], :2].mean(axis=0)) for a, _ in stances if down[a + 1].any()]
         for (a0, p0), (a1, p1) in zip(strikes, strikes[1:]):
