@@ -165,3 +165,34 @@ def test_image_textures_are_mapped_through_the_uvs(tmp_path):
     rgb = Sequence(tmp_path / "seq").load("left", "rgb_exr", 0)
     left, right = rgb[:, :24].mean(axis=(0, 1)), rgb[:, 40:].mean(axis=(0, 1))
     assert left[0] > 4 * left[2] and right[2] > 4 * right[0], (left, right)
+
+
+def test_simplified_models_keep_their_surface_texture_coordinates_and_seams():
+    # A dense sphere in two materials (upper and lower half), texture coordinates a planar
+    # projection: decimated, its vertices must stay on the sphere, keep the projection's
+    # coordinates, and the two halves must still meet (the sphere stays closed: no open edge).
+    from dr_render.assembly.meshes import uv_sphere
+    from dr_render.assembly.simplify import simplify_mesh
+
+    sphere = uv_sphere([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], n_rings=60, n_sides=120)
+    v, f = sphere.vertices, sphere.faces
+    material = (v[f].mean(axis=1)[:, 2] > 0).astype(np.int64)
+    uv = 0.5 + 0.5 * v[:, :2]
+    v2, f2, m2, uv2 = simplify_mesh(v, f, material, uv, max_faces=2000)
+    assert len(f2) < 0.5 * len(f) and set(np.unique(m2)) == {0, 1}
+    assert np.abs(np.linalg.norm(v2, axis=1) - 1.0).max() < 0.01
+    assert np.abs(uv2 - (0.5 + 0.5 * v2[:, :2])).max() < 0.05
+    edges = np.sort(np.concatenate([f2[:, [0, 1]], f2[:, [1, 2]], f2[:, [2, 0]]]), axis=1)
+    assert np.all(np.unique(edges, axis=0, return_counts=True)[1] == 2)
+    assert simplify_mesh(v, f, material, uv, max_faces=len(f))[1] is f  # within budget: untouched
+
+
+def test_catalogue_models_are_simplified_to_their_size_and_keep_their_box():
+    from dr_render.assembly.simplify import face_budget
+
+    for kind in ("prop", "prop_kitchen", "plant", "clutter"):
+        for entry in entries_for(kind):
+            model = load_model(entry)
+            assert np.allclose(np.ptp(model.vertices, axis=0), entry.size_m, atol=1e-9)
+            assert np.isclose(model.vertices[:, 2].min(), 0.0, atol=1e-12)
+            assert len(model.faces) <= max(3 * face_budget(entry.size_m), 30_000), entry.name

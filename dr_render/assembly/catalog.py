@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .obj import ObjMaterial, parse_mtl, parse_obj
+from .simplify import face_budget, simplify_mesh
 from .types import AssetRecord
 
 # Sweet Home 3D's own textures (Debian's ``sweethome3d``): floors and walls with their real sizes.
@@ -223,18 +224,23 @@ def _to_local(vertices_obj: np.ndarray, entry: CatalogEntry) -> np.ndarray:
     v = vertices_obj
     if entry.model_rotation is not None:
         v = v @ np.asarray(entry.model_rotation, float).reshape(3, 3).T
+    # A proper rotation: x_local = -x_obj keeps the model's left and right (no mirroring).
+    return _fit_box(np.column_stack([-v[:, 0], v[:, 2], v[:, 1]]), entry.size_m)
+
+
+def _fit_box(v: np.ndarray, size_m: tuple[float, float, float]) -> np.ndarray:
+    """``v`` scaled per axis to ``size_m`` (width, depth, height), footprint centred on the
+    origin, standing on z = 0."""
     lo, hi = v.min(axis=0), v.max(axis=0)
     extent = np.where(hi - lo > 1e-9, hi - lo, 1.0)
-    w, d, h = entry.size_m
     unit = (v - (lo + hi) / 2) / extent  # each axis in [-0.5, 0.5]
-    # A proper rotation: x_local = -x_obj keeps the model's left and right (no mirroring).
-    return np.column_stack([-unit[:, 0] * w, unit[:, 2] * d, (unit[:, 1] + 0.5) * h])
+    return unit * np.asarray(size_m) + [0.0, 0.0, 0.5 * size_m[2]]
 
 
 @lru_cache(maxsize=256)
 def load_model(entry: CatalogEntry) -> CatalogModel:
-    """The entry's mesh in the local furniture frame, with only the materials its faces use;
-    their ``texture`` is the archive member."""
+    """The entry's mesh in the local furniture frame, with only the materials its faces use
+    (their ``texture`` is the archive member), simplified to its size's face budget."""
     folder = entry.model.rsplit("/", 1)[0] + "/" if "/" in entry.model else ""
     with zipfile.ZipFile(entry.library) as z:
         obj_text = z.read(entry.model).decode("latin-1")
@@ -253,5 +259,9 @@ def load_model(entry: CatalogEntry) -> CatalogModel:
     used = np.unique(mesh.face_material)
     remap = np.full(len(mesh.materials), -1, np.int64)
     remap[used] = np.arange(len(used))
-    return CatalogModel(entry, _to_local(mesh.vertices, entry), mesh.faces, remap[mesh.face_material], mesh.uv,
+    # Simplified in metres (the decimator's error thresholds are absolute), then fitted again:
+    # the box must stay the catalogue's to the last vertex (supports, clearances).
+    vertices, faces, face_material, uv = simplify_mesh(_to_local(mesh.vertices, entry), mesh.faces,
+                                                       remap[mesh.face_material], mesh.uv, face_budget(entry.size_m))
+    return CatalogModel(entry, _fit_box(vertices, entry.size_m), faces, face_material, uv,
                         tuple(mesh.materials[i] for i in used))
