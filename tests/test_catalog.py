@@ -125,11 +125,14 @@ def test_the_installed_catalogue_has_every_kind():
 def test_scenes_credit_their_models(seed):
     """Every scene uses catalogue models and names their licences and creators (overlaps and
     support are checked for everything in tests/test_interiors.py)."""
+    simplified = []
     for name in known_scenes():
         scene = assemble(load_spec(name), seed, 2, 30.0)
         catalogued = [a for a in scene.assets if a.source.startswith("sweethome3d-furniture")]
         assert catalogued and all(a.licence for a in catalogued), name
         assert all(a.attribution for a in catalogued if "Attribution" in a.licence), name
+        simplified += [a.name for a in catalogued if "simplified from" in a.name]
+    assert simplified  # adapted models say so in their credit
 
 
 @pytest.mark.render

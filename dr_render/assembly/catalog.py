@@ -58,6 +58,7 @@ class CatalogModel:
     face_material: np.ndarray
     uv: np.ndarray | None
     materials: tuple[ObjMaterial, ...]
+    source_faces: int  # triangles of the archive's model, before its face budget
 
 
 def _properties(text: str) -> tuple[dict[str, str], dict[int, dict[str, str]]]:
@@ -264,4 +265,4 @@ def load_model(entry: CatalogEntry) -> CatalogModel:
     vertices, faces, face_material, uv = simplify_mesh(_to_local(mesh.vertices, entry), mesh.faces,
                                                        remap[mesh.face_material], mesh.uv, face_budget(entry.size_m))
     return CatalogModel(entry, _fit_box(vertices, entry.size_m), faces, face_material, uv,
-                        tuple(mesh.materials[i] for i in used))
+                        tuple(mesh.materials[i] for i in used), len(mesh.faces))

@@ -190,7 +190,10 @@ def catalog_piece(kind: str, entry: CatalogEntry, name: str, rng: np.random.Gene
     model = load_model(entry)
     materials = tuple(_catalog_material(f"{name}_{k}", entry, m, rng) for k, m in enumerate(model.materials))
     mesh = Mesh(model.vertices, model.faces, model.face_material, smooth=True, uv=model.uv, sharp_angle_deg=35.0)
-    asset = AssetRecord(f"{entry.name} ({kind})", entry.source, entry.licence, entry.creator)
+    # An adapted work: the credit says what was changed.
+    changed = f"; simplified from {model.source_faces} to {len(model.faces)} triangles" \
+        if len(model.faces) < model.source_faces else ""
+    asset = AssetRecord(f"{entry.name} ({kind}{changed})", entry.source, entry.licence, entry.creator)
     return FurniturePiece(kind, entry.size_m, mesh, tuple(m.name for m in materials), materials, asset,
                           entry.drop_on_top_m if entry.drop_on_top_m is not None else entry.size_m[2])
 
