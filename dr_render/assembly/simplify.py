@@ -1,6 +1,6 @@
-"""Face budgets for catalogue models: a 10 cm clock of 19,500 triangles costs Cycles sync time
-on every render call (it re-packs every mesh of the room) and BVH time, and shows nothing a
-few thousand would not. Quadric decimation (fast-simplification) per material, with the
+"""Face budgets for catalogue models: a 10 cm clock of 19,500 triangles costs sync time on
+every render call (Cycles' sync grows with the room's triangles) and BVH time, and shows
+nothing a few thousand would not. Quadric decimation (fast-simplification) per material, with the
 borders of each material's patch kept where they are, so that patches still meet without
 cracks and the shared vertices can be welded again."""
 
@@ -11,7 +11,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 # Triangles allowed per square metre of the model's bounding-box surface, and at least this
-# many: a cup (0.06 m2) keeps 2,000, a radio (0.26 m2) 2,600, a sofa (7 m2) all of its own.
+# many: a cup (0.06 m2) may keep 3,000, a radio (0.26 m2) 5,100, a sofa (7 m2) all of its own.
 FACES_PER_SQUARE_METRE = 20_000
 MIN_FACES = 3_000
 # Patches of a material smaller than this are left as they are.
@@ -34,7 +34,7 @@ def simplify_mesh(vertices: np.ndarray, faces: np.ndarray, face_material: np.nda
     new vertices take the texture coordinate of the nearest original vertex of their patch."""
     if len(faces) <= max_faces:
         return vertices, faces, face_material, uv
-    keep = max_faces / len(faces)
+    reduction = 1.0 - max_faces / len(faces)
     out_v, out_f, out_m, out_uv = [], [], [], []
     offset = 0
     for material in np.unique(face_material):
@@ -42,8 +42,7 @@ def simplify_mesh(vertices: np.ndarray, faces: np.ndarray, face_material: np.nda
         used, local = np.unique(patch, return_inverse=True)
         points, tris = vertices[used], local.reshape(-1, 3)
         if len(tris) >= MIN_PATCH_FACES:
-            target = max(1.0 - keep, 0.0)
-            new_points, new_tris = fast_simplification.simplify(points, tris, target_reduction=target,
+            new_points, new_tris = fast_simplification.simplify(points, tris, target_reduction=reduction,
                                                                 preserve_border=True, agg=AGGRESSION)
             if len(new_tris):
                 nearest = cKDTree(points).query(new_points)[1]
