@@ -89,14 +89,53 @@ def test_every_artist_animal_keeps_its_shape_and_walks_with_its_feet_still(categ
         for a, b in record["stops_s"]:
             walking &= ~((TIMES > a - 0.05) & (TIMES < b + 0.05))
         # Touching: a vertex within 1% of the height of the floor in two frames running, while walking.
-        touch = (frames[:, :, 2] < 0.01 * h) & walking[:, None]
-        both = touch[1:] & touch[:-1]
-        slide = np.linalg.norm(np.diff(frames[:, :, :2], axis=0), axis=2)[both]
-        step = record["speed_mps"] / 30.0
-        assert np.median(slide) < 0.35 * step, f"{species.actor}: feet slide {np.median(slide) / step:.2f} of a step"
+        slide = np.median(_slides_per_step(actor, h, walking))
+        assert slide < 0.35, f"{species.actor}: feet slide {slide:.2f} of a step"
         assert asset.licence == "CC BY-SA 3.0" and "Wildfire Games" in asset.attribution
         assert all(m.texture.member.endswith(".dds") for m in materials) and record["source"] == "0ad"
         assert len(materials) == 1 + len(record["props"]) == int(actor.rest.face_material.max()) + 1
+
+
+def _slides_per_step(actor, height, frames_in):
+    """The slides of the vertices touching the floor (within 1% of the height of it in two frames
+    running) over the frames ``frames_in``, each as a share of the body's own step that frame."""
+    frames = actor.vertex_frames
+    touch = (frames[:, :, 2] < 0.01 * height) & frames_in[:, None]
+    both = touch[1:] & touch[:-1]
+    step = np.linalg.norm(np.diff(actor.root_path[:, :2], axis=0), axis=1)
+    slide = np.linalg.norm(np.diff(frames[:, :, :2], axis=0), axis=2) / np.maximum(step, 1e-9)[:, None]
+    return slide[both]
+
+
+@pytest.mark.parametrize("category", sorted(c for c, options in fauna.SPECIES.items() if options[0].trot))
+def test_species_with_a_faster_clip_break_into_it_with_their_feet_still(category):
+    """Over a few seeds some stretches between stops are trotted: the body moves at the trot's
+    recorded speed there (measured on the root path), well above the walk's, and the trot's feet
+    hold as the walk's do; the blends in and out stay clear of the stops."""
+    _need_archive()
+    species = fauna.SPECIES[category][0]
+    slides, trotted = [], 0
+    for seed in range(12):
+        original = fauna.SPECIES[category]
+        fauna.SPECIES[category] = (species,)
+        try:
+            actor, _, record, asset = fauna.build_actor(category, np.random.default_rng(seed), category, 7, TIMES, LINE)
+        finally:
+            fauna.SPECIES[category] = original
+        assert record["trot_clip"] == species.trot and "trot" in asset.name
+        assert record["trot_mps"] > 1.2 * record["speed_mps"]
+        speed = np.linalg.norm(np.diff(actor.root_path[:, :2], axis=0), axis=1) * 30.0
+        trotting = np.zeros(len(TIMES), bool)
+        for a, b in record["trots_s"]:
+            assert all(b + 0.6 <= c or d + 0.6 <= a for c, d in record["stops_s"])
+            inside = (TIMES > a + 0.65) & (TIMES < b - 0.65)
+            assert np.allclose(speed[inside[1:]], record["trot_mps"], rtol=0.01)
+            trotting |= inside
+            trotted += 1
+        slides.append(_slides_per_step(actor, record["height_m"], trotting))
+    assert trotted >= 2
+    slide = np.median(np.concatenate(slides))
+    assert slide < 0.35, f"{species.actor}: feet slide {slide:.2f} of a step while trotting"
 
 
 def _build(category, species):

@@ -8,7 +8,10 @@ planner's path, and at each stop one of the idle and feeding clips its actor fil
 grazes, a horse shifts its weight, a dog shakes itself), the two cross-faded. The walk's own
 ground speed is measured from the clip (how fast its feet travel backwards while they touch the
 floor), and the planner's speed is drawn near it, so the retiming stays within what still
-looks like a walk.
+looks like a walk. Species with a faster clip whose feet also hold (the horse's trot, the fox's
+and the chicken's runs) break into it on some stretches between stops: the body speeds up to
+the faster clip's ground speed while the two clips cross-fade, each retimed to the body's speed
+of the moment, so a foot planted in either clip stays planted through the blend.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from functools import lru_cache
 import numpy as np
 
 from . import zeroad
-from .locomotion import blend_weight, closed_path, path_heading, path_point, yaw
+from .locomotion import BLEND_S, blend_weight, closed_path, path_heading, path_point, yaw
 from .types import Actor, AssetRecord, Material, Mesh, TextureRef
 
 
@@ -27,24 +30,29 @@ from .types import Actor, AssetRecord, Material, Mesh, TextureRef
 class Species:
     actor: str  # file under art/actors/fauna/, without .xml
     height_m: tuple[float, float]  # top of the standing model
+    trot: str | None = None  # a faster clip (under art/animation/quadraped/, without .dae.cached.psa) whose feet hold
 
 
 # The species whose walk keeps its feet still on the floor once carried at the clip's own ground
 # speed (median slide of a touching foot at most 0.3 of the body's step on a straight path,
 # docs/ANIMALS.md); 0 A.D.'s sheep, deer, bear, rabbit and peacock clips slide, so those
-# categories keep their procedural bodies until feet are planted by IK.
+# categories keep their procedural bodies until feet are planted by IK. Faster clips measured the
+# same way: horse_trot 0.07 (3.0 m/s at 2 m), fox_run 0.06 (1.5 m/s), chicken_run_01 0.06
+# (1.1 m/s); left out: the cow's run (0.36), the horse's gallop (9.5 m/s: no room holds it) and
+# pace (0.50), the pig's run (never two frames on the floor). The mastiff's walk is its run.
 SPECIES: dict[str, tuple[Species, ...]] = {
     "dog": (Species("mastiff", (0.75, 0.9)),),
-    "horse": (Species("horse", (1.9, 2.2)),),
+    "horse": (Species("horse", (1.9, 2.2), "horse_trot"),),
     "cow": (Species("cow", (1.45, 1.65)), Species("bull", (1.5, 1.7))),
     "pig": (Species("pig1", (0.7, 0.9)),),
     "goat": (Species("goat", (0.9, 1.1)),),
-    "fox": (Species("fox_red", (0.45, 0.55)),),
-    "bird": (Species("chicken", (0.4, 0.5)),),
+    "fox": (Species("fox_red", (0.45, 0.55), "fox_run"),),
+    "bird": (Species("chicken", (0.4, 0.5), "chicken_run_01"),),
 }
 TOUCH_SHARE = 0.01  # of the height: how near the floor a touching foot is
 RETIME = (0.85, 1.15)  # the planner's speed, as a multiple of the clip's own
 IDLE_AFTER_S, STOP_S, BETWEEN_S = (2.0, 6.0), (2.0, 4.0), (3.0, 7.0)
+TROT_CHANCE, TROT_S = 0.4, (1.5, 3.0)  # of a stretch between stops, for species with a faster clip
 # Stop clips in which the rear comes below this share of its walking height lie or sit down (the
 # mastiff's long idles): a cross-fade from a walk into them would shrink the body, so only clips
 # that stand are played (feeding lowers the head, not the rear). Measured: standing clips 0.77-1.04,
@@ -61,7 +69,7 @@ def categories() -> tuple[str, ...]:
 class Performer:
     """One species in one coat, ready to perform, in our frame (model units; scaled per animal):
     its rest mesh (the body and the props it wears, ``part`` per face: 0 the body, k the k-th
-    prop), the walk and idle clips as vertex frames on the floor, the walk's ground speed."""
+    prop), the walk, idle and faster clips as vertex frames on the floor, their ground speeds."""
 
     species: Species
     actor: zeroad.Actor0AD
@@ -76,6 +84,7 @@ class Performer:
     stops: tuple[tuple[str, np.ndarray, float], ...]  # (clip name, (G, V, 3) frames, frame s): idle and feeding
     walk_speed: float  # model heights per second that the walk's feet travel
     height: float  # of the rest mesh
+    trot: tuple[np.ndarray, float, float] | None = None  # (frames, frame s, speed as walk_speed) of the faster clip
 
 
 def clip_ground_speed(frames: np.ndarray, frame_s: float) -> float:
@@ -119,6 +128,7 @@ def performer(species: Species, coat: int = 0) -> Performer:
     if np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() < 0:  # outward, as ours
         faces = faces[:, ::-1]
     speed = clip_ground_speed(walk_frames[:, :len(body.positions)], walk.frame_s)
+    speed_sign = np.sign(speed)
     if speed < 0:  # a model that faces the other way (its walk carries the feet forwards): turned round
         half_turn = np.diag([-1.0, -1.0, 1.0])
         rest, walk_frames, speed = rest @ half_turn, walk_frames @ half_turn, -speed
@@ -134,7 +144,21 @@ def performer(species: Species, coat: int = 0) -> Performer:
     rear = _rear(rest[:len(body.positions)])
     standing = [stop for stop in stops if _rear_height(stop[1], rear) >= STANDING_REAR * _rear_height(walk_frames, rear)]
     stops = tuple(standing or stops[:1])
-    return Performer(species, actor, look, worn, faces, part, uv, rest, walk_frames, walk.frame_s, stops, speed, height)
+    trot = None
+    if species.trot:
+        clip = zeroad.load_clip(f"art/animation/quadraped/{species.trot}.dae.cached.psa")
+        if clip.poses.shape[1] != len(body.bind):
+            raise zeroad.ZeroADError(f"{species.actor}: its clip {species.trot} is of another skeleton")
+        frames = np.concatenate([zeroad.skin(m, clip.poses) for m in parts], axis=1) @ turn.T
+        frames = frames - [0, 0, frames[:, :len(body.positions), 2].min()]
+        if speed_sign < 0:
+            frames = frames @ np.diag([-1.0, -1.0, 1.0])
+        trot_speed = clip_ground_speed(frames[:, :len(body.positions)], clip.frame_s) / height
+        if not trot_speed > speed:
+            raise zeroad.ZeroADError(f"{species.actor}: its clip {species.trot} is not faster than its walk")
+        trot = (frames, clip.frame_s, trot_speed)
+    return Performer(species, actor, look, worn, faces, part, uv, rest, walk_frames, walk.frame_s, stops, speed, height,
+                     trot)
 
 
 def _rear(body_rest: np.ndarray) -> np.ndarray:
@@ -156,10 +180,25 @@ def _sample(frames: np.ndarray, frame_s: float, t: np.ndarray) -> np.ndarray:
     return (1 - f) * frames[k] + f * frames[(k + 1) % len(frames)]
 
 
+def _trots(rng: np.random.Generator, stops: list[tuple[float, float]], times: np.ndarray) -> list[tuple[float, float]]:
+    """Stretches of the faster gait: in ``TROT_CHANCE`` of the walks between stops (and before the
+    first and after the last) one of ``TROT_S``, its blends clear of the stops' blends."""
+    walks = zip([float(times[0]) - BLEND_S] + [b for _, b in stops], [a for a, _ in stops] + [float(times[-1]) + BLEND_S])
+    trots = []
+    for start, end in walks:
+        length = float(rng.uniform(*TROT_S))
+        room = end - start - 2 * BLEND_S - length
+        if rng.random() < TROT_CHANCE and room > 0:
+            a = start + BLEND_S + float(rng.uniform(0, room))
+            trots.append((a, a + length))
+    return trots
+
+
 def build_actor(category: str, rng: np.random.Generator, name: str, instance_id: int, times: np.ndarray,
                 loop: np.ndarray) -> tuple[Actor, tuple[Material, ...], dict, AssetRecord]:
     """One artist-modelled animal of ``category`` walking ``loop`` (closed, through free floor)
-    with stops, its materials (a coat of the actor's, and its props') and its asset record."""
+    with stops and, where its species has a faster clip, stretches of trotting; its materials (a
+    coat of the actor's, and its props') and its asset record."""
     options = SPECIES[category]
     species = options[int(rng.integers(len(options)))]
     coats = zeroad.load_actor(f"art/actors/fauna/{species.actor}.xml").coats
@@ -181,11 +220,24 @@ def build_actor(category: str, rng: np.random.Generator, name: str, instance_id:
         stops.append((float(t), float(t + length)))
         played.append(clip)
         t += length + rng.uniform(*BETWEEN_S)
+    retime = speed / clip_speed
+    trots = _trots(rng, stops, times) if p.trot else []
+    trot = np.zeros(n)
+    for a, b in trots:
+        trot = np.maximum(trot, blend_weight(times, a, b))
+    trot_speed = p.trot[2] * p.height * scale if p.trot else clip_speed
+    # The body's speed of the moment; each clip advances so that its planted feet keep still at it.
+    body_speed = retime * ((1 - trot) * clip_speed + trot * trot_speed) * (1 - idle)
     dt = np.diff(times, prepend=times[0])
     closed, arc = closed_path(loop)
-    s = float(rng.uniform(0, arc[-1])) + np.cumsum(speed * (1 - idle) * dt)
-    clip_t = float(rng.uniform(0, 10)) + np.cumsum(speed / clip_speed * (1 - idle) * dt)  # walk time: feet stay put
-    pose = (1 - idle)[:, None, None] * _sample(p.walk, p.walk_frame_s, clip_t) + idle[:, None, None] * standing
+    s = float(rng.uniform(0, arc[-1])) + np.cumsum(body_speed * dt)
+    clip_t = float(rng.uniform(0, 10)) + np.cumsum(body_speed / clip_speed * dt)
+    moving = _sample(p.walk, p.walk_frame_s, clip_t)
+    if trots:
+        frames, frame_s, _ = p.trot
+        trot_t = float(rng.uniform(0, 10)) + np.cumsum(body_speed / trot_speed * dt)
+        moving = (1 - trot)[:, None, None] * moving + trot[:, None, None] * _sample(frames, frame_s, trot_t)
+    pose = (1 - idle)[:, None, None] * moving + idle[:, None, None] * standing
     xy = path_point(closed, arc, s)
     heading = path_heading(closed, arc, s, 0.3 * scale * float(np.ptp(p.rest[:, 0])) + 0.05)
     verts = np.einsum("tij,tvj->tvi", yaw(heading), pose * scale) + np.column_stack([xy, np.zeros(n)])[:, None]
@@ -200,7 +252,10 @@ def build_actor(category: str, rng: np.random.Generator, name: str, instance_id:
               "coat": p.coat.texture.rsplit("/", 1)[-1], "props": [prop.mesh.rsplit("/", 1)[-1] for prop in worn],
               "height_m": round(p.height * scale, 3), "speed_mps": round(speed, 3),
               "stops_s": [list(x) for x in stops], "stop_clips": played, "loop_centre": loop.mean(axis=0).tolist()}
+    if p.trot:
+        record |= {"trot_clip": p.species.trot, "trot_mps": round(retime * trot_speed, 3),
+                   "trots_s": [[round(a, 3), round(b, 3)] for a, b in trots]}
     files = "; ".join([p.actor.mesh, *(prop.mesh for prop in worn), *textures])
-    asset = AssetRecord(f"0 A.D. {species.actor} ({category}): mesh, walk, idle and feeding clips, coat",
+    asset = AssetRecord(f"0 A.D. {species.actor} ({category}): mesh, walk{', trot' if p.trot else ''}, idle and feeding clips, coat",
                         f"{zeroad.SOURCE}: {files}", zeroad.LICENCE, zeroad.ATTRIBUTION)
     return actor, materials, record, asset
