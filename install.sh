@@ -22,6 +22,8 @@ ANNY="anny==0.6.2"
 # models (the CMU motion-capture BVH clips that people perform) and 0 A.D.'s art (its fauna:
 # rigged, animated animals, CC BY-SA 3.0; a 1.4 GB download, its archive read in place).
 SYSTEM_PACKAGES="libx11-6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 libxext6 libgl1 libegl1 sweethome3d-furniture sweethome3d assimp-testmodels 0ad-data"
+# The tests open `dr-render browse`'s site in a real headless browser.
+[ "$mode" = "--test" ] && SYSTEM_PACKAGES="$SYSTEM_PACKAGES chromium"
 missing=""
 for p in $SYSTEM_PACKAGES; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"

@@ -10,15 +10,16 @@ from .errors import DrRenderError
 from .settings import DEVICES, PRESETS, parse_resolution, settings_for
 from .spec import known_scenes
 
-SUBCOMMANDS = ("render", "scenes", "validate", "inspect", "export", "usd", "batch")
+SUBCOMMANDS = ("render", "scenes", "validate", "inspect", "export", "usd", "batch", "preview", "browse")
 
 
 def _render_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="dr-render",
         description="Render one stereo video with ground truth. "
-                    "Other commands: `dr-render scenes`, `dr-render validate DIR`, `dr-render inspect`, "
-                    "`dr-render export`, `dr-render usd`.",
+                    "Other commands: `dr-render scenes`, `dr-render validate DIR`, `dr-render preview SEQ`, "
+                    "`dr-render browse ROOT`, `dr-render inspect`, `dr-render export`, `dr-render usd`, "
+                    "`dr-render batch JOB`.",
     )
     p.add_argument("--scene", required=True, help="scene name (see `dr-render scenes`); with --replica-root, any name")
     p.add_argument("--seed", type=int, required=True, help="sequence seed: layout, cast, motion, camera path")
@@ -42,6 +43,7 @@ def _render_parser() -> argparse.ArgumentParser:
                    help="let Cycles rebuild the whole scene for every render call (same output, slower)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--validate", action="store_true", help="run `dr-render validate` on the sequence afterwards")
+    p.add_argument("--no-preview", action="store_true", help="do not write the preview video (preview.webm)")
     return p
 
 
@@ -100,7 +102,7 @@ def _render(argv: list[str]) -> int:
         raise DrRenderError(f"--out {out}: is a file, not a folder; name a folder (it is made if missing)")
     plan = plan_sequence(args.scene, args.seed, settings, n_actors=args.actors, replica_root=args.replica_root,
                          people=_people(args), **_cast(args))
-    report = render_sequence(plan, settings, out, progress=not args.quiet)
+    report = render_sequence(plan, settings, out, progress=not args.quiet, preview=not args.no_preview)
     total = report.frames_rendered + report.frames_skipped
     per_frame = report.wall_seconds / report.frames_rendered if report.frames_rendered else 0.0
     print(f"{report.out_dir}: {total} stereo frames ({report.frames_rendered} rendered, {report.frames_skipped} already "
@@ -247,6 +249,35 @@ def _batch(argv: list[str]) -> int:
     return 1 if any(r.get("state") == "failed" or r.get("validated") is False for r in results.values()) else 0
 
 
+def _preview(argv: list[str]) -> int:
+    from .preview import write_preview
+
+    p = argparse.ArgumentParser(prog="dr-render preview",
+                                description="Write a sequence's preview video: a grid per frame of both views, "
+                                            "disparity, flow, instance ids, masks and occlusions (docs/PREVIEW.md).")
+    p.add_argument("path", type=Path, help="a rendered sequence folder")
+    p.add_argument("--out", type=Path, help="video to write: .webm (VP8, plays in browsers), .mp4 (MPEG-4 Part 2) "
+                                            "or .avi (Motion JPEG); default PATH/preview.webm")
+    args = p.parse_args(argv)
+    path, frames = write_preview(args.path, args.out)
+    print(f"{path}: {frames} frames")
+    return 0
+
+
+def _browse(argv: list[str]) -> int:
+    from .browse import build_site
+
+    p = argparse.ArgumentParser(prog="dr-render browse",
+                                description="Write a static HTML site (opens from disk, no server) for a sequence or "
+                                            "every sequence below a folder (docs/PREVIEW.md).")
+    p.add_argument("root", type=Path, help="a sequence folder, or a folder holding sequences (a batch output)")
+    p.add_argument("--out", type=Path, help="folder for the site (default: ROOT/site)")
+    args = p.parse_args(argv)
+    index = build_site(args.root, args.out or args.root / "site")
+    print(f"open {index}")
+    return 0
+
+
 def _scenes(argv: list[str]) -> int:
     from .spec import load_spec
 
@@ -262,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     command = argv.pop(0) if argv and argv[0] in SUBCOMMANDS else "render"
     try:
         return {"render": _render, "scenes": _scenes, "validate": _validate, "inspect": _inspect,
-                "export": _export, "usd": _usd, "batch": _batch}[command](argv)
+                "export": _export, "usd": _usd, "batch": _batch, "preview": _preview, "browse": _browse}[command](argv)
     except DrRenderError as exc:
         print(f"dr-render: error: {exc}", file=sys.stderr)
         return 2

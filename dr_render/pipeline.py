@@ -27,6 +27,7 @@ from .cameras import VIEWS, StereoCameraPath, invert_rigid, other_view, unprojec
 from .errors import DrRenderError
 from .layout import FILE_KINDS, FORMAT_VERSION, SequenceLayout
 from .paths import REPO_ROOT
+from .preview import DEFAULT_NAME as PREVIEW_NAME, write_preview
 from .settings import RenderSettings
 from .spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, ANIMAL_SOURCES, PeopleSources, load_spec
 from .trajectory import sample_rig_path
@@ -244,11 +245,12 @@ def _stored_exposure(layout: SequenceLayout) -> float | None:
 
 
 def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str | Path, progress: bool = True,
-                    frames: list[int] | None = None, renderer=None, on_frame=None) -> RenderReport:
+                    frames: list[int] | None = None, renderer=None, on_frame=None, preview: bool = True) -> RenderReport:
     """Render the frames of ``plan`` (all, or just ``frames``) that are not yet complete in
     ``out_dir``; with ``renderer`` (a BlenderRenderer of this plan, e.g. the add-on's) it
     renders with that one and leaves it open. ``on_frame(frame)`` is called after each frame
-    is written (progress reporting, memory probes)."""
+    is written (progress reporting, memory probes). With ``preview``, a complete sequence gets
+    its preview video (``preview.webm``, docs/PREVIEW.md) when frames were rendered or it has none."""
     started = time.perf_counter()
     layout = SequenceLayout(out_dir)
     identity = _identity(plan, settings)
@@ -301,4 +303,6 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     status = {"complete": complete, "exposure_ev": ev, "frames_rendered_last_run": len(todo),
               "render_seconds_last_run": render_seconds, "wall_seconds_last_run": wall, "device_last_run": device}
     write_json(layout.metadata_path, _metadata(plan, settings, identity, status))
+    if preview and complete and (todo or not (layout.root / PREVIEW_NAME).is_file()):
+        write_preview(layout.root)
     return RenderReport(layout.root, len(todo), len(wanted) - len(todo), render_seconds, wall)

@@ -10,6 +10,8 @@ import numpy as np
 
 from dr_render.data.readers import DataError, open_sequences
 from dr_render.exr import write_exr
+from dr_render.video import write_video
+from dr_render.visualize import disparity_colours
 from dr_render.writer import atomic_write, save_png
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
@@ -70,12 +72,6 @@ def read_stereo_video(path: str | Path, limit: int | None = None) -> list[tuple[
     return out
 
 
-def colorize(disparity: np.ndarray, max_disparity: float) -> np.ndarray:
-    """(H, W) disparity -> (H, W, 3) uint8 RGB, turbo colour map over [0, max_disparity]."""
-    scaled = np.clip(disparity / max(max_disparity, 1e-6) * 255, 0, 255).astype(np.uint8)
-    return cv2.cvtColor(cv2.applyColorMap(scaled, cv2.COLORMAP_TURBO), cv2.COLOR_BGR2RGB)
-
-
 def write_disparity(folder: Path, frame: int, disparity: np.ndarray, png: bool = True) -> None:
     """``disparity/NNNNNN.exr`` (float32 pixels) and ``NNNNNN.png`` (uint16, disparity x 256, the KITTI convention)."""
     atomic_write(folder / f"{frame:06d}.exr", lambda p: write_exr(p, {"disparity": disparity}))
@@ -85,16 +81,8 @@ def write_disparity(folder: Path, frame: int, disparity: np.ndarray, png: bool =
 
 
 def write_preview(path: Path, left: np.ndarray, disparity: np.ndarray, fps: float = 30.0) -> None:
-    """Side-by-side video: the left view and its colour-coded disparity."""
+    """Side-by-side video: the left view and its colour-coded disparity (codec by suffix, see
+    ``dr_render.video``)."""
     vmax = float(np.percentile(disparity, 99)) if disparity.size else 1.0
-    h, w = left.shape[1:3]
-
-    def write(tmp: Path) -> None:
-        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (2 * w, h))
-        if not writer.isOpened():
-            raise OSError(f"could not open a video writer for {path}")
-        for image, disp in zip(left, disparity):
-            writer.write(cv2.cvtColor(np.concatenate([image, colorize(disp, vmax)], axis=1), cv2.COLOR_RGB2BGR))
-        writer.release()
-
-    atomic_write(path, write)
+    write_video(path, (np.concatenate([image, disparity_colours(disp, vmax)], axis=1)
+                       for image, disp in zip(left, disparity)), fps)
