@@ -413,7 +413,7 @@ def run_ray(job: Job, address: str) -> dict[str, dict]:
 
 def finish(job: Job, results: dict[str, dict]) -> dict:
     """After rendering: validation of each finished sequence and the Dynamic Replica export
-    (when the job asks for them), then the statistics report."""
+    (when the job asks for them), then the statistics report and the browsable site."""
     manifest = Manifest(job.out)
     done = [s for s in job.sequences if is_complete(job.out / s.key)]  # this run's and other batches'
     if job.validate:
@@ -431,9 +431,12 @@ def finish(job: Job, results: dict[str, dict]) -> dict:
 
         for split in sorted({s.split for s in done}):
             export_dynamic_replica(job.out / split, job.out / "dynamic_replica", split, with_tracks=False)
+    from .browse import build_site
     from .report import write_report
 
-    return write_report(job.out, [job.out / s.key for s in done])
+    report = write_report(job.out, [job.out / s.key for s in done])
+    build_site(job.out, job.out / "site", [job.out / s.key for s in done])
+    return report
 
 
 def summarize(job: Job, results: dict[str, dict]) -> str:

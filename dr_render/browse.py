@@ -15,6 +15,7 @@ from pathlib import Path
 
 import cv2
 
+from .errors import DrRenderError
 from .preview import DEFAULT_NAME as PREVIEW_NAME, write_preview
 from .sequence import Sequence
 from .validate import find_sequences
@@ -88,7 +89,7 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>\n{body}</tbody></table>"
 
 
-def _sequence_page(seq: Sequence, key: str, site: Path, video: Path, checks: list[dict] | None,
+def _sequence_page(seq: Sequence, key: str, site: Path, video: Path | None, checks: list[dict] | None,
                    status: tuple[str, str]) -> str:
     meta, pages = seq.metadata, site / "sequences"
     e = html.escape
@@ -97,7 +98,8 @@ def _sequence_page(seq: Sequence, key: str, site: Path, video: Path, checks: lis
              f"{meta.get('width')}x{meta.get('height')}, {float(meta.get('fps', 30)):g} fps, baseline "
              f"{float(meta.get('baseline_m', 0)) * 100:.1f} cm. Validation: <span class='{status[0]}'>"
              f"{e(status[1])}</span></p>",
-             f"<h2>Preview</h2><video controls loop muted autoplay src='{_link(video, pages)}'></video>",
+             f"<h2>Preview</h2><video controls loop muted autoplay src='{_link(video, pages)}'></video>" if video
+             else "<h2>Preview</h2><p class='none'>no frame rendered yet</p>",
              "<p>Rows: left and right RGB, disparity; forward flow (colour wheel), instance ids, foreground mask; "
              "occlusions (right view, t+1, t-1).</p>"]
     if seq.layout.topdown_path.is_file():
@@ -123,27 +125,29 @@ def _sequence_page(seq: Sequence, key: str, site: Path, video: Path, checks: lis
     return _page(key, "\n".join(parts), VIDEO_JS)
 
 
-def build_site(root: str | Path, out: str | Path) -> Path:
-    """Write the site for every sequence at or below ``root`` into ``out``; the index's path.
-    A sequence without a preview video gets one, written into the site (its own folder is left
-    as it is)."""
+def build_site(root: str | Path, out: str | Path, sequences: list[Path] | None = None) -> Path:
+    """Write the site for ``sequences`` (default: every sequence at or below ``root``) into
+    ``out``; the index's path. A sequence without a preview video gets one, written into the
+    site (its own folder is left as it is)."""
     root, out = Path(root), Path(out)
-    sequences = find_sequences(root)
     manifest = _manifest(root)
     rows = []
-    for seq_dir in sequences:
+    for seq_dir in find_sequences(root) if sequences is None else sequences:
         seq = Sequence(seq_dir)
         rel = seq_dir.relative_to(root) if seq_dir != root else Path(seq_dir.name)
         key = rel.as_posix()
         slug = key.replace("/", "__")
         entry = manifest.get(key, {})
         split = entry.get("split") or (rel.parts[0] if len(rel.parts) > 1 else "-")
-        video = seq_dir / PREVIEW_NAME
+        video: Path | None = seq_dir / PREVIEW_NAME
         if not video.is_file():
-            video, _ = write_preview(seq_dir, out / "videos" / f"{slug}.webm")
+            try:
+                video, _ = write_preview(seq_dir, out / "videos" / f"{slug}.webm")
+            except DrRenderError:  # no frame rendered yet: the page says so
+                video = None
         middle = seq.n_frames // 2
         thumb = out / "thumbs" / f"{slug}.png"
-        if seq.layout.path("left", "rgb_png", middle).is_file():
+        if seq.layout.path("left", "rgb_png", middle).is_file():  # else the row's image is missing
             image = cv2.cvtColor(seq.load("left", "rgb_png", middle), cv2.COLOR_RGB2BGR)
             save_png(thumb, cv2.resize(image, (320, int(round(320 * image.shape[0] / image.shape[1]))),
                                        interpolation=cv2.INTER_AREA))

@@ -245,7 +245,7 @@ def _batch(argv: list[str]) -> int:
         print(f"used: {used:.3g} core-hours" + (f" (projected {projection.core_hours:.3g})" if projection else ""))
     finish(job, results)
     print(summarize(job, results))
-    print(f"report: {job.out / 'report.md'}")
+    print(f"report: {job.out / 'report.md'}; browse: {job.out / 'site' / 'index.html'}")
     return 1 if any(r.get("state") == "failed" or r.get("validated") is False for r in results.values()) else 0
 
 

@@ -143,6 +143,10 @@ def test_a_small_job_completes_resumes_retries_and_reports(tmp_path):
     assert report["splits"]["valid"]["animals_by_source"] == {"cat (procedural)": 1}  # 0 A.D. has no cat
     assert (out / "report_train_disparity.png").is_file() and "| train | 2 | 4 |" in (out / "report.md").read_text()
     assert (out / "dynamic_replica" / "valid" / "frame_annotations_valid.jgz").is_file()
+    site = (out / "site" / "index.html").read_text()  # the browsable site of the finished sequences
+    assert site.count("class='ok'>passed") == 3 and "apartment_1" not in site
+    assert all((out / "site" / "sequences" / f"{k.replace('/', '__')}.html").is_file() for k in manifest
+               if manifest[k]["state"] == "done")
     before = _attempts(out)
     again = _batch(job, "--workers", "2")
     assert again.returncode == 1
