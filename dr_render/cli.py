@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .errors import DrRenderError
-from .settings import DEVICES, PRESETS, parse_resolution, settings_for
+from .settings import CAMERA_MODES, DEVICES, PRESETS, parse_resolution, settings_for
 from .spec import known_scenes
 
 SUBCOMMANDS = ("render", "scenes", "validate", "inspect", "export", "usd", "batch", "preview", "browse")
@@ -38,6 +38,9 @@ def _render_parser() -> argparse.ArgumentParser:
                    "mesh.ply (and habitat/mesh_semantic.ply for instance ids)")
     _people_options(p)
     p.add_argument("--no-denoise", action="store_true", help="keep the raw path-traced RGB")
+    p.add_argument("--camera", choices=CAMERA_MODES, default=None,
+                   help="phone (default): also write camera images (rgb_camera: sensor noise, auto exposure, white "
+                        "balance, tone curve, JPEG); clean: the clean render only. Ground truth is the same")
     p.add_argument("--multiview", action="store_true", help="render both views in one call (same ground truth)")
     p.add_argument("--no-persistent-data", action="store_true",
                    help="let Cycles rebuild the whole scene for every render call (same output, slower)")
@@ -91,7 +94,8 @@ def _render(argv: list[str]) -> int:
     settings = settings_for(args.preset, width=width, height=height, n_frames=args.frames, samples=args.samples,
                             device=args.device, threads=args.threads, denoise=False if args.no_denoise else None,
                             trajectory=args.trajectory, multiview=args.multiview or None,
-                            persistent_data=False if args.no_persistent_data else None)
+                            persistent_data=False if args.no_persistent_data else None,
+                            camera_effects=args.camera)
     if args.actors is not None and args.actors < 0:
         raise DrRenderError(f"--actors must be 0 or more, got {args.actors}")
     _check_seed(args.seed)

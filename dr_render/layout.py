@@ -29,9 +29,12 @@ FILE_KINDS: dict[str, tuple[str, str]] = {
     "occlusion_stereo": ("occlusion_stereo", "png"),
     "occlusion_fwd": ("occlusion_fwd", "png"),
     "occlusion_bwd": ("occlusion_bwd", "png"),
+    "rgb_camera": ("rgb_camera", "png"),
 }
 # Written after the frames they compare are rendered (flow occlusion needs the neighbour's depth).
-DERIVED_KINDS = ("occlusion_fwd", "occlusion_bwd")
+DERIVED_KINDS = ("occlusion_fwd", "occlusion_bwd", "rgb_camera")
+# Written only with camera effects on (settings.camera_effects == "phone"; camera_effects.py).
+CAMERA_KINDS = ("rgb_camera",)
 
 
 class SequenceLayout:
@@ -59,22 +62,25 @@ class SequenceLayout:
         return self.root / view / folder / f"{frame:0{FRAME_DIGITS}d}.{ext}"
 
     @staticmethod
-    def kinds_for_frame(frame: int, n_frames: int, derived: bool = True) -> list[str]:
+    def kinds_for_frame(frame: int, n_frames: int, derived: bool = True, camera: bool = False) -> list[str]:
         """Files a frame has: forward kinds (``*_fwd``) stop one frame before the end, backward
         kinds start one frame after the beginning (they would point at frames not in the
-        sequence); ``derived=False`` leaves out the kinds written after rendering."""
+        sequence); ``derived=False`` leaves out the kinds written after rendering, and the camera
+        images are counted only with ``camera`` (a sequence rendered with camera effects)."""
         return [kind for kind in FILE_KINDS
                 if not (kind.endswith("_fwd") and frame == n_frames - 1)
                 and not (kind.endswith("_bwd") and frame == 0)
-                and (derived or kind not in DERIVED_KINDS)]
+                and (derived or kind not in DERIVED_KINDS)
+                and (camera or kind not in CAMERA_KINDS)]
 
-    def frame_files(self, frame: int, n_frames: int, derived: bool = True) -> list[Path]:
-        return [self.path(view, kind, frame) for view in VIEWS for kind in self.kinds_for_frame(frame, n_frames, derived)]
+    def frame_files(self, frame: int, n_frames: int, derived: bool = True, camera: bool = False) -> list[Path]:
+        return [self.path(view, kind, frame) for view in VIEWS
+                for kind in self.kinds_for_frame(frame, n_frames, derived, camera)]
 
-    def frame_complete(self, frame: int, n_frames: int, derived: bool = True) -> bool:
+    def frame_complete(self, frame: int, n_frames: int, derived: bool = True, camera: bool = False) -> bool:
         """Every file of the frame is there and looks whole (``looks_whole``): a damaged one
         makes the frame count as not done, so a rerun renders it again."""
-        return all(looks_whole(p) for p in self.frame_files(frame, n_frames, derived))
+        return all(looks_whole(p) for p in self.frame_files(frame, n_frames, derived, camera))
 
     @staticmethod
     def relative_pattern(kind: str) -> str:

@@ -84,7 +84,7 @@ class Sequence:
         image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if image is None:
             raise SequenceError(f"{self.root.name}: unreadable {path.relative_to(self.root)}")
-        if kind == "rgb_png":
+        if kind in ("rgb_png", "rgb_camera"):
             return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
         if kind == "mask" or kind.startswith("occlusion"):
             return image > 127

@@ -9,6 +9,7 @@ from .errors import DrRenderError
 
 DEVICES = ("auto", "cpu", "gpu")  # auto: a GPU when Cycles finds one, else the CPU
 DENOISE_QUALITIES, DENOISE_PREFILTERS = ("HIGH", "BALANCED", "FAST"), ("ACCURATE", "FAST", "NONE")
+CAMERA_MODES = ("phone", "clean")  # camera images beside the clean render, or the clean render alone
 
 
 class SettingsError(DrRenderError):
@@ -42,6 +43,9 @@ class RenderSettings:
     denoise_quality: str = "HIGH"  # OpenImageDenoise: HIGH, BALANCED or FAST
     denoise_prefilter: str = "ACCURATE"  # of its albedo and normal guides: ACCURATE, FAST or NONE
     trajectory: str = "auto"  # a preset in trajectories/, or "auto": chosen by seed
+    # "phone": also write camera images (rgb_camera: noise, auto exposure, white balance, tone
+    # curve, JPEG; camera_effects.py); "clean": only the clean render. Ground truth is the same.
+    camera_effects: str = "phone"
     # How the frames are rendered, not what: tested to give identical ground truth.
     multiview: bool = False  # both views from one render call (Blender's multiview)
     persistent_data: bool = True  # Cycles keeps the scene between render calls (re-syncs what moved)
@@ -60,6 +64,8 @@ class RenderSettings:
         if self.denoise_prefilter not in DENOISE_PREFILTERS:
             raise SettingsError(f"denoise_prefilter must be one of {', '.join(DENOISE_PREFILTERS)}, "
                                 f"got {self.denoise_prefilter!r}")
+        if self.camera_effects not in CAMERA_MODES:
+            raise SettingsError(f"--camera must be one of {', '.join(CAMERA_MODES)}, got {self.camera_effects!r}")
         if self.device not in DEVICES:
             raise SettingsError(f"--device must be one of {', '.join(DEVICES)}, got {self.device!r}")
 

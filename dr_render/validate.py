@@ -55,7 +55,7 @@ SHAPES = {"rgb_png": (3, np.uint8), "rgb_exr": (3, np.float32), "depth": (0, np.
           "instance": (0, np.uint16), "mask": (0, np.bool_), "semantic": (0, np.uint16), "normal": (3, np.float32),
           "scene_flow_fwd": (3, np.float32), "scene_flow_bwd": (3, np.float32), "disparity_change_fwd": (0, np.float32),
           "disparity_change_bwd": (0, np.float32), "occlusion_stereo": (0, np.bool_), "occlusion_fwd": (0, np.bool_),
-          "occlusion_bwd": (0, np.bool_)}
+          "occlusion_bwd": (0, np.bool_), "rgb_camera": (3, np.uint8)}
 TRACK_KEYS = {"xy_px": 2, "depth_m": 0, "xyz_world": 3, "instance": 0, "visible": 0}
 
 
@@ -79,8 +79,13 @@ def _result(seq: Sequence, check: str, metric: str, value: float, op: str, limit
     return CheckResult(seq.root.name, check, metric, float(value), f"{op} {limit:g}", passed, detail)
 
 
+# Photometric checks read the clean render, never the phone camera's image (rgb_camera): its noise,
+# exposure drift and JPEG would hide what the checks look for. Their details say so.
+IMAGE_USED = "clean image (rgb_png)"
+
+
 def _rgb01(seq: Sequence, view: str, frame: int) -> np.ndarray:
-    """The view's PNG in sRGB [0, 1], brought back to the renderer's own exposure, where the
+    """The view's clean PNG in sRGB [0, 1], brought back to the renderer's own exposure, where the
     photometric thresholds were measured (a brighter image has larger differences)."""
     png = seq.load(view, "rgb_png", frame)
     ev = seq.metadata.get("status", {}).get("exposure_ev") or 0.0
@@ -118,11 +123,12 @@ def file_problems(seq: Sequence) -> list[tuple[int | None, str]]:
     problems: list[tuple[int | None, str]] = []
     n_points: dict[str, int] = {}
     n, width, height = seq.n_frames, seq.metadata["width"], seq.metadata["height"]
+    camera = seq.metadata.get("settings", {}).get("camera_effects") == "phone"
     if len(seq.cameras.get("frames", [])) != n:
         problems.append((None, f"cameras.json has {len(seq.cameras.get('frames', []))} frames, metadata says {n}"))
     for frame in range(n):
         for view in VIEWS:
-            for kind in SequenceLayout.kinds_for_frame(frame, n):
+            for kind in SequenceLayout.kinds_for_frame(frame, n, camera=camera):
                 rel = seq.layout.path(view, kind, frame).relative_to(seq.root)
                 try:
                     array = seq.load(view, kind, frame)
@@ -219,7 +225,7 @@ def check_actor_flow(seq: Sequence) -> list[CheckResult]:
             e_flow, e_still = float(np.nanmean(err)), float(np.nanmean(np.concatenate(without)))
             name = f"actor_flow_{kind[5:]}"
             out.append(_result(seq, name, "photometric error", e_flow, "<=", ACTOR_PHOTOMETRIC_MAX,
-                               f"{len(err)} actor pixels"))
+                               f"{len(err)} actor pixels of the {IMAGE_USED}"))
             out.append(_result(seq, name, "photometric error minus that of no motion", e_flow - e_still, "<=",
                                ACTOR_NO_WORSE_THAN_STILL, f"no motion: {e_still:.4f}"))
     return out
@@ -259,7 +265,7 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
             aligned, *probes = np.nanmean(err, axis=1)
             out.append(_result(seq, f"stereo_{view}", "photometric error on textured pixels / with 2 px off",
                                aligned / max(min(probes), 1e-9), "<=", STEREO_PHOTOMETRIC_RATIO_MAX,
-                               f"{err.shape[1]} pixels, {aligned:.4f} vs {min(probes):.4f}"))
+                               f"{err.shape[1]} pixels of the {IMAGE_USED}, {aligned:.4f} vs {min(probes):.4f}"))
     return out
 
 

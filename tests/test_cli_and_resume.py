@@ -25,7 +25,7 @@ SHAPES = {
     "normal": ((H, W, 3), np.float32), "scene_flow_fwd": ((H, W, 3), np.float32),
     "scene_flow_bwd": ((H, W, 3), np.float32), "disparity_change_fwd": ((H, W), np.float32),
     "disparity_change_bwd": ((H, W), np.float32), "occlusion_stereo": ((H, W), np.bool_),
-    "occlusion_fwd": ((H, W), np.bool_), "occlusion_bwd": ((H, W), np.bool_),
+    "occlusion_fwd": ((H, W), np.bool_), "occlusion_bwd": ((H, W), np.bool_), "rgb_camera": ((H, W, 3), np.uint8),
 }
 
 
@@ -44,7 +44,7 @@ def test_cli_writes_every_documented_file(cli_sequence):
     assert actor_ids and all(table[i]["category"] in ("person", *ANIMAL_CATEGORIES) for i in actor_ids)
     for frame in range(3):
         for view in ("left", "right"):
-            kinds = SequenceLayout.kinds_for_frame(frame, 3)
+            kinds = SequenceLayout.kinds_for_frame(frame, 3, camera=True)  # camera effects: on by default
             for kind in FILE_KINDS:
                 path = seq.layout.path(view, kind, frame)
                 assert path.is_file() == (kind in kinds), path

@@ -63,13 +63,14 @@ class StereoVideoDataset(Dataset):
     with validity and the left view's point tracks ``traj_2d`` (T, N, 2), ``traj_3d_world``
     (T, N, 3), ``traj_visible`` and ``traj_instance`` (T, N), and ``sequence``, ``frames``.
     Transforms see images and dense ground truth only; combine tracks with geometric
-    augmentations yourself."""
+    augmentations yourself. ``images="camera"`` reads dr-render sequences' phone-camera images
+    (``rgb_camera``: noise, auto exposure, white balance; docs/FORMAT.md) instead of the clean ones."""
 
     def __init__(self, roots: str | Path | list, sample_len: int | None = 5, mode: str = "train",
                  with_flow: bool = False, with_tracks: bool = False, transform=None, seed: int = 0,
-                 start_every: int = 3):
+                 start_every: int = 3, images: str = "clean"):
         roots = roots if isinstance(roots, (list, tuple)) else [roots]
-        self.sequences: list[SequenceReader] = [r for root in roots for r in open_sequences(root)]
+        self.sequences: list[SequenceReader] = [r for root in roots for r in open_sequences(root, images)]
         self.with_flow, self.with_tracks, self.transform, self.seed = with_flow, with_tracks, transform, seed
         self.index = [(i, frames) for i, seq in enumerate(self.sequences)
                       for frames in sample_windows(seq.n_frames, sample_len, mode, seed, seq.name, start_every)]

@@ -68,16 +68,24 @@ def _no_tracks_error(name: str) -> DataError:
     return DataError(f"sequence {name}: point tracks requested but this sequence has none")
 
 
+IMAGES = ("clean", "camera")  # the clean render (rgb_png) or the phone camera's image (rgb_camera)
+
+
 class DrRenderReader(SequenceReader):
-    def __init__(self, root: Path):
-        self.seq = Sequence(root)
+    def __init__(self, root: Path, images: str = "clean"):
+        if images not in IMAGES:
+            raise DataError(f"images must be one of {', '.join(IMAGES)}, got {images!r}")
+        self.seq, self.image_kind = Sequence(root), "rgb_png" if images == "clean" else "rgb_camera"
+        if images == "camera" and self.seq.metadata.get("settings", {}).get("camera_effects") != "phone":
+            raise DataError(f"sequence {self.seq.root.name} has no camera images: render it with --camera phone "
+                            "(the default), or read its clean images")
         self.name, self.n_frames, self.has_flow = self.seq.root.name, self.seq.n_frames, True
         self.fg = sorted(r["id"] for r in self.seq.metadata["instances"] if r["foreground"])
 
     def frame(self, index: int, with_flow: bool = False, with_tracks: bool = False) -> dict[str, np.ndarray]:
         seq = self.seq
         try:
-            out = {"img": np.stack([seq.load(v, "rgb_png", index) for v in VIEWS]),
+            out = {"img": np.stack([seq.load(v, self.image_kind, index) for v in VIEWS]),
                    "disp": np.stack([seq.load(v, "disparity", index) for v in VIEWS]),
                    "mask": np.stack([seq.load(v, "mask", index) for v in VIEWS]),
                    "K": np.stack([seq.K, seq.K]), "cam2world": np.stack([seq.cam2world(v, index) for v in VIEWS])}
@@ -256,17 +264,18 @@ def _scene_flow(root: Path, pass_name: str = "frames_cleanpass") -> list[Sequenc
     return readers
 
 
-def open_sequences(path: str | Path) -> list[SequenceReader]:
+def open_sequences(path: str | Path, images: str = "clean") -> list[SequenceReader]:
     """Every stereo sequence found under ``path``, whatever its layout: dr-render sequences
-    (``metadata.json``), Dynamic Replica splits (``frame_annotations_*.jgz``) and SceneFlow
-    trees (``frames_cleanpass`` with ``disparity`` beside it)."""
+    (``metadata.json``; ``images`` "clean" or "camera" chooses which of its images), Dynamic
+    Replica splits (``frame_annotations_*.jgz``) and SceneFlow trees (``frames_cleanpass`` with
+    ``disparity`` beside it)."""
     path = Path(path)
     if not path.exists():
         raise DataError(f"{path} does not exist")
     readers: list[SequenceReader] = []
     if (path / "metadata.json").is_file():
-        return [DrRenderReader(path)]
-    readers += [DrRenderReader(p.parent) for p in sorted(path.rglob("metadata.json"))]
+        return [DrRenderReader(path, images)]
+    readers += [DrRenderReader(p.parent, images) for p in sorted(path.rglob("metadata.json"))]
     for split_dir in sorted({p.parent for p in path.rglob("frame_annotations_*.jgz")}):
         readers += _dynamic_replica(split_dir)
     readers += _scene_flow(path)

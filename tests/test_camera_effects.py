@@ -1,0 +1,112 @@
+"""A phone camera's images (issue 26): sensor noise as the model says, auto exposure that lags,
+one image pipeline for both views with independent noise, and ground truth that does not
+change when the camera effects are on."""
+
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from helpers import CLI_TINY
+from dr_render.camera_effects import (RECORD_NAME, cast_matrix, develop, exposure_track, sample_camera, sensor,
+                                      tone)
+from dr_render.data import StereoVideoDataset
+from dr_render.data.readers import DataError, open_sequences
+from dr_render.layout import SequenceLayout
+from dr_render.sequence import Sequence
+
+FLAT = replace(sample_camera(0, 0.0), iso=800.0, full_well_e=6000.0, read_noise_e=3.0, ae_drift_ev=0.0,
+               ae_bias_ev=0.0, sharpen=0.0, jpeg_quality=0, wb_cct_k=6504.0)
+
+
+@pytest.mark.parametrize("level", [0.02, 0.18, 0.6])
+def test_sensor_noise_follows_the_shot_and_read_noise_model(level):
+    """On a flat grey field the signal keeps its mean and its variance is x / e + (r / e)^2
+    (e electrons per unit signal at the ISO, r the read noise in electrons), within 3%."""
+    rng = np.random.default_rng(0)
+    out = sensor(np.full((400, 400, 3), level, np.float32), FLAT, rng)
+    e = FLAT.electrons_per_unit
+    expected = level / e + (FLAT.read_noise_e / e) ** 2
+    assert abs(out.mean() - level) < 0.01 * level + 1e-4
+    assert abs(out.var() / expected - 1) < 0.03, (out.var(), expected)
+    high = replace(FLAT, iso=3200.0)  # four times the gain: a quarter of the electrons per unit
+    louder = sensor(np.full((400, 400, 3), level, np.float32), high, rng)
+    e = high.electrons_per_unit
+    expected = level / e + (high.read_noise_e / e) ** 2
+    if level > 4 * np.sqrt(expected):  # where clipping at black does not cut the noise
+        assert abs(louder.var() / expected - 1) < 0.03, (louder.var(), expected)
+    assert louder.var() > 3.5 * out.var()
+
+
+def test_the_developed_image_carries_the_noise_through_the_tone_curve():
+    """The 8-bit camera image of a flat grey wall: its spread is the sensor's, scaled by the slope
+    of the pipeline (cast, tone curve, sRGB) at that grey, measured by finite differences."""
+    grey = np.full((300, 300, 3), 0.12, np.float32)
+    image = develop(grey, FLAT, 0.0, 6504.0, np.random.default_rng(1)).astype(np.float64)
+
+    def pipeline(x):
+        return tone(np.array(x, np.float64) * (cast_matrix(6504.0) @ np.ones(3))[1], FLAT.tone_white) * 255
+
+    slope = (pipeline(0.1201) - pipeline(0.1199)) / 0.0002
+    e = FLAT.electrons_per_unit
+    expected_sd = slope * np.sqrt(0.12 / e + (FLAT.read_noise_e / e) ** 2)
+    measured = image[..., 1].std()
+    assert abs(measured / np.sqrt(expected_sd ** 2 + 1 / 12) - 1) < 0.1, (measured, expected_sd)  # + rounding
+
+
+def test_auto_exposure_follows_a_change_of_brightness_with_its_lag():
+    """A room that turns four times brighter at frame 30: the exposure settles at two stops less,
+    63% of the way there after the lag's time constant, not at once."""
+    fps = 30.0
+    camera = replace(FLAT, ae_lag_s=0.5)
+    metered = np.r_[np.full(30, 0.05), np.full(90, 0.2)]
+    ev = exposure_track(camera, metered, fps)
+    before, after = np.log2(0.18 / 0.05), np.log2(0.18 / 0.2)
+    assert np.allclose(ev[:30], before) and abs(ev[-1] - after) < 0.01
+    k = 30 + int(round(0.5 * fps))
+    assert abs((before - ev[k]) / (before - after) - (1 - np.exp(-1))) < 0.03
+    assert ev[30] > before - 0.2 * (before - after)  # one frame later it has barely moved
+
+
+def test_both_views_share_the_pipeline_and_have_their_own_noise():
+    grey = np.full((64, 64, 3), 0.2, np.float32)
+    same = [develop(grey, FLAT, 0.0, 6000.0, np.random.default_rng(5)) for _ in range(2)]
+    assert np.array_equal(*same)
+    left, right = (develop(grey, FLAT, 0.0, 6000.0, np.random.default_rng(s)) for s in (5, 6))
+    assert not np.array_equal(left, right)
+    assert abs(left.astype(float).mean() - right.astype(float).mean()) < 0.5  # same exposure, same white
+    warm = develop(grey, FLAT, 0.0, 4500.0, np.random.default_rng(5)).reshape(-1, 3).mean(axis=0)
+    neutral = left.reshape(-1, 3).mean(axis=0)
+    assert warm[0] > neutral[0] + 5 and warm[2] < neutral[2] - 10  # a warmer white: a warm cast
+
+
+def test_ground_truth_is_byte_identical_with_the_camera_effects_on_and_off(cli_sequence, tmp_path):
+    """The CLI's sequence (camera effects on, the default) and the same render with ``--camera
+    clean``: every ground-truth file and the clean images are the same bytes; only the phone
+    sequence has camera images (and camera.json), and the dataset API serves either kind."""
+    clean_dir = tmp_path / "clean"
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", *CLI_TINY, "--camera", "clean",
+                             "--out", str(clean_dir)], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    clean, phone = Sequence(clean_dir), cli_sequence
+    n = phone.n_frames
+    compared = 0
+    for frame in range(n):
+        kinds = SequenceLayout.kinds_for_frame(frame, n)
+        assert set(SequenceLayout.kinds_for_frame(frame, n, camera=True)) - set(kinds) == {"rgb_camera"}
+        for view in ("left", "right"):
+            for kind in kinds:
+                a, b = phone.layout.path(view, kind, frame), clean.layout.path(view, kind, frame)
+                assert a.read_bytes() == b.read_bytes(), f"{view} {kind} {frame} differs"
+                compared += 1
+            assert phone.layout.path(view, "rgb_camera", frame).is_file()
+            assert not clean.layout.path(view, "rgb_camera", frame).exists()
+    assert compared > 20 and (phone.root / RECORD_NAME).is_file() and not (clean.root / RECORD_NAME).exists()
+    camera = open_sequences(phone.root, images="camera")[0].frame(1)["img"]
+    assert np.array_equal(camera[0], phone.load("left", "rgb_camera", 1))
+    assert not np.array_equal(camera[0], phone.load("left", "rgb_png", 1))
+    assert StereoVideoDataset(phone.root, sample_len=2, images="camera")[0]["img"].shape[:2] == (2, 2)
+    with pytest.raises(DataError, match="--camera phone"):
+        open_sequences(clean.root, images="camera")
