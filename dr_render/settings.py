@@ -73,9 +73,10 @@ class RenderSettings:
         return asdict(self)
 
     def identity(self) -> dict:
-        """The settings that decide what the sequence is (not how fast it is made)."""
+        """The settings that decide what the sequence is (not how fast it is made, nor whether
+        camera images are developed from it: a rerun with another ``camera_effects`` adds them)."""
         d = self.to_dict()
-        for key in ("device", "threads", "multiview", "persistent_data"):
+        for key in ("device", "threads", "multiview", "persistent_data", "camera_effects"):
             d.pop(key)
         return d
 

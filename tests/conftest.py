@@ -39,6 +39,18 @@ def cli_sequence(tmp_path_factory) -> Sequence:
 
 
 @pytest.fixture(scope="session")
+def clean_cli_sequence(tmp_path_factory) -> Sequence:
+    """The CLI's sequence again with Cycles rebuilding its scene for every call and without
+    camera effects: what either changes must not reach the ground truth."""
+    out = tmp_path_factory.mktemp("cli_clean") / "seq"
+    cmd = [sys.executable, "-m", "dr_render.cli", *CLI_TINY, "--no-persistent-data", "--camera", "clean",
+           "--out", str(out)]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    return Sequence(out)
+
+
+@pytest.fixture(scope="session")
 def actor_settings():
     return replace(TINY, width=96, height=72)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from dr_render.assembly import meshes
@@ -9,6 +11,16 @@ from dr_render.assembly.types import AssembledScene, Light, Material, OccupancyG
 from dr_render.cameras import Intrinsics, StereoCameraPath, look_at
 from dr_render.layout import SequenceLayout
 from dr_render.settings import RenderSettings
+from dr_render.spec import known_scenes, load_spec
+
+@lru_cache(maxsize=3)
+def furnished_scenes(seed: int) -> tuple[AssembledScene, ...]:
+    """Every named scene assembled at ``seed`` (2 frames at 30 fps), once per test session: the
+    interiors, catalogue and determinism tests read the same assemblies (each costs ~1.5 s)."""
+    from dr_render.assembly import assemble
+
+    return tuple(assemble(load_spec(name), seed, 2, 30.0) for name in known_scenes())
+
 
 TINY = RenderSettings(width=64, height=48, n_frames=3, fps=30.0, samples=16, denoise=True, threads=2)
 # The real CLI on a tiny setting (96x72, 3 frames): apartment_0, seed 5, with its sampled actors.

@@ -2,20 +2,16 @@
 one image pipeline for both views with independent noise, and ground truth that does not
 change when the camera effects are on."""
 
-import subprocess
-import sys
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from helpers import CLI_TINY
 from dr_render.camera_effects import (RECORD_NAME, cast_matrix, develop, exposure_track, sample_camera, sensor,
                                       tone)
 from dr_render.data import StereoVideoDataset
 from dr_render.data.readers import DataError, open_sequences
 from dr_render.layout import SequenceLayout
-from dr_render.sequence import Sequence
 
 FLAT = replace(sample_camera(0, 0.0), iso=800.0, full_well_e=6000.0, read_noise_e=3.0, ae_drift_ev=0.0,
                ae_bias_ev=0.0, sharpen=0.0, jpeg_quality=0, wb_cct_k=6504.0)
@@ -82,22 +78,19 @@ def test_both_views_share_the_pipeline_and_have_their_own_noise():
     assert warm[0] > neutral[0] + 5 and warm[2] < neutral[2] - 10  # a warmer white: a warm cast
 
 
-def test_ground_truth_is_byte_identical_with_the_camera_effects_on_and_off(cli_sequence, tmp_path):
+def test_ground_truth_is_byte_identical_with_the_camera_effects_on_and_off(cli_sequence, clean_cli_sequence):
     """The CLI's sequence (camera effects on, the default) and the same render with ``--camera
-    clean``: every ground-truth file and the clean images are the same bytes; only the phone
-    sequence has camera images (and camera.json), and the dataset API serves either kind."""
-    clean_dir = tmp_path / "clean"
-    result = subprocess.run([sys.executable, "-m", "dr_render.cli", *CLI_TINY, "--camera", "clean",
-                             "--out", str(clean_dir)], capture_output=True, text=True, timeout=600)
-    assert result.returncode == 0, result.stderr
-    clean, phone = Sequence(clean_dir), cli_sequence
+    clean`` (and Cycles rebuilding its scene each call): every ground-truth file is the same
+    bytes; only the phone sequence has camera images (and camera.json), and the dataset API
+    serves either kind."""
+    clean, phone = clean_cli_sequence, cli_sequence
     n = phone.n_frames
     compared = 0
     for frame in range(n):
         kinds = SequenceLayout.kinds_for_frame(frame, n)
         assert set(SequenceLayout.kinds_for_frame(frame, n, camera=True)) - set(kinds) == {"rgb_camera"}
         for view in ("left", "right"):
-            for kind in kinds:
+            for kind in set(kinds) - {"rgb_exr", "rgb_png"}:  # images: to float rounding (test_cli_and_resume)
                 a, b = phone.layout.path(view, kind, frame), clean.layout.path(view, kind, frame)
                 assert a.read_bytes() == b.read_bytes(), f"{view} {kind} {frame} differs"
                 compared += 1

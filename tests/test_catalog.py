@@ -6,10 +6,11 @@ import zipfile
 import numpy as np
 import pytest
 
-from dr_render.assembly import assemble
+from helpers import furnished_scenes
+
 from dr_render.assembly.catalog import KIND_PATTERNS, entries_for, load_catalog, load_model, read_library
 from dr_render.assembly.obj import parse_mtl, parse_obj
-from dr_render.spec import known_scenes, load_spec
+from dr_render.spec import known_scenes
 
 OBJ = """mtllib m.mtl
 v 0 0 0
@@ -126,8 +127,7 @@ def test_scenes_credit_their_models(seed):
     """Every scene uses catalogue models and names their licences and creators (overlaps and
     support are checked for everything in tests/test_interiors.py)."""
     simplified = []
-    for name in known_scenes():
-        scene = assemble(load_spec(name), seed, 2, 30.0)
+    for name, scene in zip(known_scenes(), furnished_scenes(seed)):
         catalogued = [a for a in scene.assets if a.source.startswith("sweethome3d-furniture")]
         assert catalogued and all(a.licence for a in catalogued), name
         assert all(a.attribution for a in catalogued if "Attribution" in a.licence), name

@@ -7,9 +7,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from helpers import furnished_scenes
+
 from dr_render.assembly import assemble
 from dr_render.assembly.room import WALL_THICKNESS_M
-from dr_render.spec import known_scenes, load_spec
+from dr_render.spec import load_spec
 
 SHELL = ("floor", "ceiling", "wall", "window", "door")
 TOL = 0.01  # m: boxes may touch, not cut into each other
@@ -34,7 +36,7 @@ def _support_name(obj_name: str) -> str | None:
 
 @pytest.fixture(scope="module", params=[0, 1, 2])
 def scenes(request):
-    return [assemble(load_spec(name), request.param, 2, 30.0) for name in known_scenes()]
+    return furnished_scenes(request.param)
 
 
 def test_nothing_intersects_and_everything_rests_on_what_holds_it(scenes):

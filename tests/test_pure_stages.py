@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import TINY
+from helpers import TINY, furnished_scenes
 
 from dr_render.annotations import disparity_from_depth, linear_to_srgb8
 from dr_render.assembly import assemble, scene_digest
@@ -52,12 +52,11 @@ def test_data_flows_one_way():
 
 
 def test_every_named_scene_assembles_deterministically():
+    """Assembled again, each scene is the same to the last digit; another seed gives another."""
     assert len(known_scenes()) == 18
-    for name in known_scenes():
-        a = assemble(load_spec(name), 11, 4, 30.0)
-        b = assemble(load_spec(name), 11, 4, 30.0)
-        assert scene_digest(a) == scene_digest(b), name
-        assert scene_digest(assemble(load_spec(name), 12, 4, 30.0)) != scene_digest(a), name
+    for name, a, other in zip(known_scenes(), furnished_scenes(0), furnished_scenes(1)):
+        assert scene_digest(assemble(load_spec(name), 0, 2, 30.0)) == scene_digest(a), name
+        assert scene_digest(other) != scene_digest(a), name
 
 
 def test_seed_changes_layout_cast_path_and_baseline():
