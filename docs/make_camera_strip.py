@@ -1,8 +1,9 @@
-"""Render docs/camera_strip.png: one frame of a rendered sequence as the clean render, as the
-sequence's phone camera developed it, at ISO 3200, and with the exposure 0.7 stops off and a
-warm white (what auto exposure drift and white balance do), 2x2 at twice the render's size.
+"""Render docs/camera_strip.png: one frame of a sequence rendered clean (``--camera clean``) and
+with camera effects (the default): the clean render, the blurred render as the phone camera
+developed it, the same at ISO 3200, and with the exposure 0.7 stops off and a warm white (what
+auto exposure drift and white balance do), 2x2 at twice the render's size.
 
-Usage: .venv/bin/python docs/make_camera_strip.py SEQUENCE [--frame 3] [--out docs/camera_strip.png]
+Usage: .venv/bin/python docs/make_camera_strip.py PHONE_SEQUENCE CLEAN_SEQUENCE [--frame 3]
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from dr_render.visualize import label
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("sequence", type=Path, help="a sequence rendered with camera effects (the default)")
+    parser.add_argument("clean", type=Path, help="the same sequence rendered with --camera clean")
     parser.add_argument("--frame", type=int, default=3)
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "camera_strip.png")
     args = parser.parse_args()
@@ -33,8 +35,9 @@ def main() -> None:
     linear = seq.load("left", "rgb_exr", args.frame)
     rng = rng_for(int(seq.metadata["seed"]), f"sensor-left-{args.frame}")
     ev, white = frame["exposure_ev"], frame["white_cct_k"]
-    tiles = [(seq.load("left", "rgb_png", args.frame), "clean render"),
-             (seq.load("left", "rgb_camera", args.frame), f"phone camera (ISO {camera.iso:.0f})"),
+    tiles = [(Sequence(args.clean).load("left", "rgb_png", args.frame), "clean render"),
+             (seq.load("left", "rgb_camera", args.frame),
+              f"phone: 1/{1 / record['shutter_s']:.0f} s, ISO {camera.iso:.0f}"),
              (develop(linear, replace(camera, iso=3200.0), ev, white, rng), "ISO 3200"),
              (develop(linear, camera, ev + 0.7, 4700.0, rng), "exposure +0.7 EV, white 4700 K")]
     out = []

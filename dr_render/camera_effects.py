@@ -64,6 +64,16 @@ class PhoneCamera:
         return asdict(self)
 
 
+SHUTTER_S = (1 / 200, 1 / 30)  # exposure times of a phone indoors (log-uniform)
+
+
+def shutter_s(seed: int) -> float:
+    """The sequence's exposure time: its image is blurred over it (the renderer's motion blur),
+    centred on the frame's time, at which the ground truth stays exact."""
+    lo, hi = np.log(SHUTTER_S)
+    return float(np.exp(rng_for(seed, "phone-shutter").uniform(lo, hi)))
+
+
 def sample_camera(seed: int, base_ev: float) -> PhoneCamera:
     """The sequence's camera. ``base_ev`` (the clean images' exposure: more stops for a darker
     room) raises the ISO as a phone's auto exposure does once its shutter is as long as it goes."""
@@ -174,6 +184,7 @@ def write_camera_images(layout: SequenceLayout, seed: int, base_ev: float) -> No
         for view in VIEWS:
             image = develop(linear[view], camera, float(evs[k]), float(whites[k]), rng_for(seed, f"sensor-{view}-{k}"))
             save_png(layout.path(view, "rgb_camera", k), image[..., ::-1])
-    write_json(layout.root / RECORD_NAME, {"camera": camera.to_dict(), "frames": [
+    write_json(layout.root / RECORD_NAME, {"camera": camera.to_dict(), "shutter_s": shutter_s(seed),
+                                           "shutter_frames": shutter_s(seed) * fps, "frames": [
         {"frame": k, "metered_luminance": float(m), "exposure_ev": float(e), "white_cct_k": float(w)}
         for k, (m, e, w) in enumerate(zip(metered, evs, whites))]})

@@ -39,8 +39,9 @@ def _render_parser() -> argparse.ArgumentParser:
     _people_options(p)
     p.add_argument("--no-denoise", action="store_true", help="keep the raw path-traced RGB")
     p.add_argument("--camera", choices=CAMERA_MODES, default=None,
-                   help="phone (default): also write camera images (rgb_camera: sensor noise, auto exposure, white "
-                        "balance, tone curve, JPEG); clean: the clean render only. Ground truth is the same")
+                   help="phone (default): motion blur over a sampled shutter, and camera images too (rgb_camera: "
+                        "sensor noise, auto exposure, white balance, tone curve, JPEG); clean: a pinhole's instant, "
+                        "no camera images. Ground truth is the same")
     p.add_argument("--multiview", action="store_true", help="render both views in one call (same ground truth)")
     p.add_argument("--no-persistent-data", action="store_true",
                    help="let Cycles rebuild the whole scene for every render call (same output, slower)")

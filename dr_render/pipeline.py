@@ -23,7 +23,7 @@ from .annotations import SEMANTIC_CLASSES, ViewGeometry, complete_view, exposure
 from .geometry import occlusion_mask
 from .assembly import assemble, assemble_replica, scene_digest
 from .assembly.types import AssembledScene
-from .camera_effects import write_camera_images
+from .camera_effects import shutter_s, write_camera_images
 from .cameras import VIEWS, StereoCameraPath, invert_rigid, other_view, unproject
 from .errors import DrRenderError
 from .layout import FILE_KINDS, FORMAT_VERSION, SequenceLayout
@@ -304,7 +304,9 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     if complete and settings.camera_effects == "phone" and (
             todo or not all(layout.frame_complete(f, n, camera=True) for f in range(n))):
         write_camera_images(layout, plan.scene.seed, ev)
-    status = {"complete": complete, "exposure_ev": ev, "frames_rendered_last_run": len(todo),
+    status = {"complete": complete, "exposure_ev": ev,
+              "shutter_s": shutter_s(plan.scene.seed) if settings.camera_effects == "phone" else None,
+              "frames_rendered_last_run": len(todo),
               "render_seconds_last_run": render_seconds, "wall_seconds_last_run": wall, "device_last_run": device}
     write_json(layout.metadata_path, _metadata(plan, settings, identity, status))
     if preview and complete and (todo or not (layout.root / PREVIEW_NAME).is_file()):

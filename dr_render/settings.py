@@ -43,8 +43,9 @@ class RenderSettings:
     denoise_quality: str = "HIGH"  # OpenImageDenoise: HIGH, BALANCED or FAST
     denoise_prefilter: str = "ACCURATE"  # of its albedo and normal guides: ACCURATE, FAST or NONE
     trajectory: str = "auto"  # a preset in trajectories/, or "auto": chosen by seed
-    # "phone": also write camera images (rgb_camera: noise, auto exposure, white balance, tone
-    # curve, JPEG; camera_effects.py); "clean": only the clean render. Ground truth is the same.
+    # "phone": the image is exposed over a phone's shutter (motion blur) and also developed as
+    # the phone would (rgb_camera: noise, auto exposure, white balance, tone curve, JPEG;
+    # camera_effects.py); "clean": a pinhole's instant, no camera images. Ground truth is the same.
     camera_effects: str = "phone"
     # How the frames are rendered, not what: tested to give identical ground truth.
     multiview: bool = False  # both views from one render call (Blender's multiview)
@@ -73,10 +74,9 @@ class RenderSettings:
         return asdict(self)
 
     def identity(self) -> dict:
-        """The settings that decide what the sequence is (not how fast it is made, nor whether
-        camera images are developed from it: a rerun with another ``camera_effects`` adds them)."""
+        """The settings that decide what the sequence is (not how fast it is made)."""
         d = self.to_dict()
-        for key in ("device", "threads", "multiview", "persistent_data", "camera_effects"):
+        for key in ("device", "threads", "multiview", "persistent_data"):
             d.pop(key)
         return d
 

@@ -26,6 +26,11 @@ STATIC_FLOW_MEAN_PX = 0.05
 STATIC_FLOW_P99_PX = 0.5
 ACTOR_PHOTOMETRIC_MAX = 0.04  # mean abs sRGB difference in [0, 1]
 ACTOR_NO_WORSE_THAN_STILL = 0.002
+# Point tracks (mesh vertices, projected with the cameras) moved by the flow sampled where they
+# are must land on their own positions in the neighbouring frame: median error in px, on tracks
+# whose 3x3 neighbourhood shows their own instance (flow sampled across a silhouette mixes two
+# motions). Measured: 0.02 px at 96x72, 0.06-0.08 at 320x180.
+ACTOR_TRACK_MEDIAN_PX = 0.2
 DISPARITY_REL_ERR = 1e-4
 STEREO_DEPTH_AGREEMENT_MIN = 0.85
 # On textured pixels, the image error with the disparity against that with the disparity off by
@@ -79,9 +84,13 @@ def _result(seq: Sequence, check: str, metric: str, value: float, op: str, limit
     return CheckResult(seq.root.name, check, metric, float(value), f"{op} {limit:g}", passed, detail)
 
 
-# Photometric checks read the clean render, never the phone camera's image (rgb_camera): its noise,
-# exposure drift and JPEG would hide what the checks look for. Their details say so.
-IMAGE_USED = "clean image (rgb_png)"
+# Photometric checks read the render (rgb_png), never the phone camera's image (rgb_camera): its
+# noise, exposure drift and JPEG would hide what the checks look for. Their details say so, and
+# whether the render is motion-blurred (camera effects on); actor_tracks checks the actors' flow
+# without the image.
+def _image_used(seq: Sequence) -> str:
+    shutter = seq.metadata.get("status", {}).get("shutter_s")
+    return f"render (rgb_png, blurred over 1/{1 / shutter:.0f} s)" if shutter else "render (rgb_png)"
 
 
 def _rgb01(seq: Sequence, view: str, frame: int) -> np.ndarray:
@@ -225,9 +234,43 @@ def check_actor_flow(seq: Sequence) -> list[CheckResult]:
             e_flow, e_still = float(np.nanmean(err)), float(np.nanmean(np.concatenate(without)))
             name = f"actor_flow_{kind[5:]}"
             out.append(_result(seq, name, "photometric error", e_flow, "<=", ACTOR_PHOTOMETRIC_MAX,
-                               f"{len(err)} actor pixels of the {IMAGE_USED}"))
+                               f"{len(err)} actor pixels of the {_image_used(seq)}"))
             out.append(_result(seq, name, "photometric error minus that of no motion", e_flow - e_still, "<=",
                                ACTOR_NO_WORSE_THAN_STILL, f"no motion: {e_still:.4f}"))
+    return out
+
+
+def check_actor_tracks(seq: Sequence) -> list[CheckResult]:
+    """The actors' flow checked geometrically, whatever the image shows (blurred, noisy): every
+    track visible in both frames, on its own surface, moved by the flow lands where it is."""
+    out, n = [], seq.n_frames
+    for kind, step in (("flow_fwd", 1), ("flow_bwd", -1)):
+        errors, motion = [], []
+        for view in VIEWS:
+            for frame in range(max(0, -step), min(n, n - step)):
+                here, there = seq.load(view, "tracks", frame), seq.load(view, "tracks", frame + step)
+                ids = seq.load(view, "instance", frame)
+                both = here["visible"] & there["visible"]
+                xy, instance = here["xy_px"][both], here["instance"][both]
+                rows, cols = np.rint(xy[:, 1]).astype(int), np.rint(xy[:, 0]).astype(int)
+                own = np.ones(len(xy), bool)
+                for dr in (-1, 0, 1):
+                    for dc in (-1, 0, 1):
+                        own &= ids[np.clip(rows + dr, 0, ids.shape[0] - 1), np.clip(cols + dc, 0, ids.shape[1] - 1)] == instance
+                if not own.any():
+                    continue
+                flow = seq.load(view, kind, frame)
+                at = xy[own].astype(np.float32)
+                sampled = np.stack([cv2.remap(flow[..., c], at[:, 0:1], at[:, 1:2], cv2.INTER_LINEAR)[:, 0]
+                                    for c in range(2)], axis=1)
+                moved = there["xy_px"][both][own] - xy[own]
+                errors.append(np.linalg.norm(moved - sampled, axis=1))
+                motion.append(np.linalg.norm(moved, axis=1))
+        if sum(len(e) for e in errors) >= MIN_PIXELS:
+            err, moved = np.concatenate(errors), np.concatenate(motion)
+            out.append(_result(seq, f"actor_tracks_{kind[5:]}", "median px error of tracks moved by the flow",
+                               float(np.median(err)), "<=", ACTOR_TRACK_MEDIAN_PX,
+                               f"{len(err)} track points, median motion {np.median(moved):.2f} px"))
     return out
 
 
@@ -265,7 +308,7 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
             aligned, *probes = np.nanmean(err, axis=1)
             out.append(_result(seq, f"stereo_{view}", "photometric error on textured pixels / with 2 px off",
                                aligned / max(min(probes), 1e-9), "<=", STEREO_PHOTOMETRIC_RATIO_MAX,
-                               f"{err.shape[1]} pixels of the {IMAGE_USED}, {aligned:.4f} vs {min(probes):.4f}"))
+                               f"{err.shape[1]} pixels of the {_image_used(seq)}, {aligned:.4f} vs {min(probes):.4f}"))
     return out
 
 
@@ -535,6 +578,7 @@ CHECKS = {
     "completeness": check_completeness,
     "static_flow": check_static_flow,
     "actor_flow": check_actor_flow,
+    "actor_tracks": check_actor_tracks,
     "stereo": check_stereo,
     "cameras": check_cameras,
     "ids": check_ids,

@@ -40,8 +40,8 @@ def cli_sequence(tmp_path_factory) -> Sequence:
 
 @pytest.fixture(scope="session")
 def clean_cli_sequence(tmp_path_factory) -> Sequence:
-    """The CLI's sequence again with Cycles rebuilding its scene for every call and without
-    camera effects: what either changes must not reach the ground truth."""
+    """The CLI's sequence again without camera effects (no motion blur, no camera images), and
+    with Cycles rebuilding its scene for every call: neither may reach the ground truth."""
     out = tmp_path_factory.mktemp("cli_clean") / "seq"
     cmd = [sys.executable, "-m", "dr_render.cli", *CLI_TINY, "--no-persistent-data", "--camera", "clean",
            "--out", str(out)]

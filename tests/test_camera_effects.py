@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dr_render.camera_effects import (RECORD_NAME, cast_matrix, develop, exposure_track, sample_camera, sensor,
-                                      tone)
+                                      shutter_s, tone)
 from dr_render.data import StereoVideoDataset
 from dr_render.data.readers import DataError, open_sequences
 from dr_render.layout import SequenceLayout
@@ -103,3 +103,54 @@ def test_ground_truth_is_byte_identical_with_the_camera_effects_on_and_off(cli_s
     assert StereoVideoDataset(phone.root, sample_len=2, images="camera")[0]["img"].shape[:2] == (2, 2)
     with pytest.raises(DataError, match="--camera phone"):
         open_sequences(clean.root, images="camera")
+
+
+@pytest.mark.render
+def test_motion_blur_is_the_flow_times_the_shutter_and_leaves_the_ground_truth(tmp_path):
+    """A red ball (an actor: a deforming mesh) crossing a grey wall at 0.25 m a frame, filmed
+    still, with the phone's shutter (seed 1: 0.78 of a frame) and without. The blurred row
+    through the ball is the sharp row smeared by a box whose length, fitted independently, is
+    the ground-truth flow times the shutter fraction (within 15%); ground truth is identical."""
+    from helpers import TINY, fixed_camera, moving_ball_scene
+
+    from dr_render.cameras import Intrinsics
+    from dr_render.pipeline import SequencePlan, render_sequence
+    from dr_render.sequence import Sequence
+
+    settings = replace(TINY, width=128, height=96, n_frames=3, samples=32)
+    intr = Intrinsics.from_hfov(128, 96, 60.0)
+    scene = replace(moving_ball_scene(np.array([-0.1, 3.0, 0.0]), np.array([0.25, 0.0, 0.0]), 0.35), seed=1)
+    runs = {}
+    for mode in ("phone", "clean"):
+        out = tmp_path / mode
+        render_sequence(SequencePlan(scene, fixed_camera(intr, n_frames=3), {}),
+                        replace(settings, camera_effects=mode), out, progress=False, preview=False)
+        runs[mode] = Sequence(out)
+    fraction = shutter_s(1) * 30.0
+    assert fraction > 0.6
+    blurred, sharp = (runs[m].load("left", "rgb_exr", 1)[..., 0] - runs[m].load("left", "rgb_exr", 1)[..., 1]
+                      for m in ("phone", "clean"))  # red minus green: the ball on the grey wall
+    mask = runs["clean"].load("left", "mask", 1)
+    flow = runs["clean"].load("left", "flow_fwd", 1)
+    assert np.allclose(flow[mask][:, 1], 0, atol=0.05) and flow[mask][:, 0].mean() > 8  # sideways, > 8 px a frame
+    lengths = np.linspace(0.0, 20.0, 201)
+    ratios = []
+    for row in np.flatnonzero(mask.sum(axis=1) > 0.8 * mask.sum(axis=1).max()):  # rows through the ball's middle
+        fine = np.interp(np.arange(0, 128, 0.1), np.arange(128), sharp[row])  # the sharp row at 0.1 px
+
+        def smeared(length):
+            """The sharp row convolved with a box of ``length`` px, sampled at the pixels."""
+            box = np.ones(max(1, int(round(length / 0.1))))
+            return np.convolve(fine, box / box.sum(), mode="same")[::10]
+
+        fitted = lengths[np.argmin([np.sum((smeared(L) - blurred[row]) ** 2) for L in lengths])]
+        ratios.append(fitted / (float(flow[row][mask[row]][:, 0].mean()) * fraction))
+    # Measured 0.87-0.93 (median 0.90) here: Cycles' blur comes out a tenth shorter than the nominal
+    # shutter; without blur the fit reads 0, with a whole frame's shutter it would read 1.28.
+    assert len(ratios) >= 5 and abs(np.median(ratios) - 1) < 0.15, ratios
+    for frame in range(3):
+        for view in ("left", "right"):
+            for kind in SequenceLayout.kinds_for_frame(frame, 3):
+                if kind not in ("rgb_exr", "rgb_png"):
+                    a, b = (runs[m].layout.path(view, kind, frame).read_bytes() for m in ("phone", "clean"))
+                    assert a == b, (view, kind, frame)

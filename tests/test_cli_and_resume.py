@@ -91,11 +91,14 @@ def test_actor_pixels_move(cli_sequence):
     assert moving and max(moving) > 0.05
 
 
-def test_persistent_data_on_and_off_give_the_same_sequence(cli_sequence, clean_cli_sequence):
+def test_persistent_data_on_and_off_give_the_same_sequence(cli_sequence, tmp_path):
     """Cycles keeping its scene between calls (the default) changes nothing that is written:
     the deforming cast, the moving cameras and every ground-truth file agree exactly; the
     images agree to float rounding (a scrambled film would differ by whole units)."""
-    rebuilt = clean_cli_sequence
+    result = subprocess.run([sys.executable, "-m", "dr_render.cli", *CLI_TINY, "--no-persistent-data",
+                             "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    rebuilt = Sequence(tmp_path)
     assert rebuilt.metadata["identity"] == cli_sequence.metadata["identity"]
     assert cli_sequence.metadata["settings"]["persistent_data"] and not rebuilt.metadata["settings"]["persistent_data"]
     for frame, view, kind in array_files(3):

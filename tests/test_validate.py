@@ -48,7 +48,8 @@ def test_a_real_render_passes_every_check(cli_sequence, static_sequence):
         checks = {r.check for r in results}
         assert {"completeness", "static_flow_fwd", "static_flow_bwd", "stereo_left", "stereo_right", "cameras",
                 "ids", "sgbm"} <= checks
-    assert {"actor_flow_fwd", "actor_flow_bwd"} <= {r.check for r in validate_sequence(cli_sequence.root)}
+    assert {"actor_flow_fwd", "actor_flow_bwd", "actor_tracks_fwd", "actor_tracks_bwd"} <= \
+        {r.check for r in validate_sequence(cli_sequence.root)}
 
 
 def test_sgbm_agrees_on_a_real_render_and_catches_scaled_disparity(sgbm_sequence, tmp_path):
@@ -79,6 +80,8 @@ def test_flipped_actor_flow_fails_actor_check_only(broken):
     _rewrite_flow(broken, "flow_bwd", flip_on_actors)
     failed = _failed(validate_sequence(broken.root))
     assert "actor_flow_bwd" in failed and "static_flow_bwd" not in failed
+    # ... and the geometric check of the point tracks, which does not look at the image.
+    assert "actor_tracks_bwd" in failed and "actor_tracks_fwd" not in failed
 
 
 def test_scaled_disparity_fails_stereo(broken):

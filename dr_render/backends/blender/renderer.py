@@ -13,6 +13,7 @@ import numpy as np
 
 from ...annotations import RenderedView
 from ...assembly.types import AssembledScene
+from ...camera_effects import shutter_s
 from ...cameras import VIEWS, StereoCameraPath
 from ...errors import DrRenderError
 from ...exr import read_exr_header
@@ -172,6 +173,10 @@ class BlenderRenderer:
             self._cameras, self._actor_objects = build_scene(bpy, self.scene, scene_data, path, Path(self._tmp.name))
         self._actors = scene_data.actors
         self._multiview = settings.multiview
+        # With camera effects the image is exposed over the phone's shutter (motion blur) in a
+        # call of its own; the ground truth, from a second call without blur, stays that of the
+        # frame's centre (Cycles has no vector pass under motion blur).
+        self.shutter_frames = shutter_s(scene_data.seed) * settings.fps if settings.camera_effects == "phone" else 0.0
         self.blender_version = bpy.app.version_string
 
     def draw_paths(self, scene_data: AssembledScene, path: StereoCameraPath) -> None:
@@ -180,39 +185,53 @@ class BlenderRenderer:
 
     def render_frame(self, frame: int, views: tuple[str, ...] = VIEWS) -> dict[str, RenderedView]:
         """Both views of ``frame`` (or those named: benches measuring one view)."""
-        bpy, scene = self._bpy, self.scene
+        scene = self.scene
         for obj, actor in zip(self._actor_objects, self._actors):
             set_neighbour_positions(obj, actor, frame)
         scene.frame_set(frame + FRAME_OFFSET)
         tmp = Path(self._tmp.name)
         if self._multiview:  # Blender writes <name>_<view>.exr for each view
             scene.camera = self._cameras["left"]
-            scene.render.filepath = str(tmp / "frame.exr")
-            with _output_to(self._log_path):
-                bpy.ops.render.render(write_still=True, scene=scene.name)
-            views = {view: _decode(tmp / f"frame_{view}.exr") for view in VIEWS}
+            stems = self._render_calls(tmp, "frame")
+            views = {view: _decode([tmp / f"{stem}_{view}.exr" for stem in stems]) for view in VIEWS}
             # Each view's header carries the time of the whole call: count it once.
             views["right"] = replace(views["right"], render_seconds=0.0)
             return views
         out = {}
         for view in views:
             scene.camera = self._cameras[view]
-            exr_path = tmp / f"{view}.exr"
-            scene.render.filepath = str(exr_path)
+            out[view] = _decode([tmp / f"{stem}.exr" for stem in self._render_calls(tmp, view)])
+        return out
+
+    def _render_calls(self, folder: Path, name: str) -> list[str]:
+        """Render the frame into ``folder``: both layers in one call, or, with motion blur, the
+        image blurred and then the ground truth sharp; the file stems written."""
+        bpy, scene = self._bpy, self.scene
+        image, truth = scene.view_layers[BEAUTY_LAYER], scene.view_layers[TRUTH_LAYER]
+        calls = [(name, True, True, 0.0)] if not self.shutter_frames else [
+            (f"{name}_image", True, False, self.shutter_frames), (f"{name}_truth", False, True, 0.0)]
+        for stem, with_image, with_truth, shutter in calls:
+            image.use, truth.use = with_image, with_truth
+            scene.render.use_motion_blur = shutter > 0
+            if shutter > 0:
+                scene.render.motion_blur_shutter, scene.render.motion_blur_position = shutter, "CENTER"
+            scene.render.filepath = str(folder / f"{stem}.exr")
             with _output_to(self._log_path):
                 bpy.ops.render.render(write_still=True, scene=scene.name)
-            out[view] = _decode(exr_path)
-        return out
+        return [stem for stem, *_ in calls]
 
     def close(self) -> None:
         self._tmp.cleanup()
 
 
-def _decode(exr_path: Path) -> RenderedView:
-    layers = read_cycles_exr(exr_path)
+def _decode(exr_paths: list[Path]) -> RenderedView:
+    """One view from the EXR(s) of its render calls (the layers may come in separate files)."""
+    layers, header = {}, {}
+    for path in exr_paths:
+        layers |= read_cycles_exr(path)
+        header |= read_exr_header(path)
     beauty, truth = layers[BEAUTY_LAYER], layers[TRUTH_LAYER]
     flow_fwd, flow_bwd = decode_flow(truth["Vector"])
-    header = read_exr_header(exr_path)
     seconds = sum(_seconds(header.get(f"cycles.{layer}.total_time", "0")) for layer in (BEAUTY_LAYER, TRUTH_LAYER))
     return RenderedView(
         rgb_linear=np.ascontiguousarray(beauty["Combined"][..., :3], dtype=np.float32),
