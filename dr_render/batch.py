@@ -29,13 +29,13 @@ from tqdm import tqdm
 from .errors import DrRenderError
 from .layout import SequenceLayout
 from .reading import reading
-from .settings import PRESETS
+from .settings import CAMERA_MODES, PRESETS
 from .spec import check_animal_sources, check_animals, known_scenes
 from .writer import write_json
 
 SPLITS = ("train", "valid", "test")
 RENDER_KEYS = {"preset", "resolution", "samples", "trajectory", "actors", "threads", "motions", "characters",
-               "animal_share", "animals", "animal_sources"}
+               "animal_share", "animals", "animal_sources", "camera"}
 SPLIT_KEYS = RENDER_KEYS | {"sequences", "frames", "scenes", "first_seed"}
 
 
@@ -81,6 +81,10 @@ def _render_args(table: dict, where: str) -> tuple[str, ...]:
             if key == "preset" and table[key] not in PRESETS:
                 raise JobError(f"{where}: unknown preset {table[key]!r}; known: {', '.join(sorted(PRESETS))}")
             args += [flag, str(table[key])]
+    if "camera" in table:
+        if table["camera"] not in CAMERA_MODES:
+            raise JobError(f"{where}: camera must be one of {', '.join(CAMERA_MODES)}, got {table['camera']!r}")
+        args += ["--camera", table["camera"]]
     for path in table.get("motions", []):
         args += ["--motion", path]
     for path in table.get("characters", []):

@@ -25,6 +25,7 @@ from dr_render.sequence import Sequence
 RENDER = """[render]
 resolution = "64x48"
 samples = 16
+camera = "clean"
 actors = 1
 threads = 1
 """
@@ -67,6 +68,9 @@ def test_job_files_are_checked_with_the_reason(tmp_path):
         load_job(_job(tmp_path / "c.toml", good, extra="workers = 3"))
     with pytest.raises(DrRenderError, match="unknown animal categories"):
         load_job(_job(tmp_path / "d.toml", good + 'animals = ["unicorn"]\n'))
+    with pytest.raises(JobError, match="camera must be one of phone, clean"):
+        load_job(_job(tmp_path / "e.toml", good + 'camera = "dslr"\n'))
+    assert "--camera" in job.sequences[0].args and "clean" in job.sequences[0].args  # from [render]
     pooled = load_job(_job(tmp_path / "e.toml", good + 'animals = ["dog", "cat"]\nmotions = ["a.bvh"]\n'))
     assert "--animals" in pooled.sequences[0].args and "dog,cat" in pooled.sequences[0].args
 
