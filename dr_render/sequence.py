@@ -51,6 +51,11 @@ class Sequence:
         return int(self.metadata["n_frames"])
 
     @property
+    def has_camera_images(self) -> bool:
+        """Rendered with camera effects (``rgb_camera`` files, ``camera.json``)."""
+        return self.metadata.get("settings", {}).get("camera_effects") == "phone"
+
+    @property
     def K(self) -> np.ndarray:
         return np.array(self.cameras["K"])
 

@@ -29,7 +29,7 @@ ACTOR_NO_WORSE_THAN_STILL = 0.002
 # Point tracks (mesh vertices, projected with the cameras) moved by the flow sampled where they
 # are must land on their own positions in the neighbouring frame: median error in px, on tracks
 # whose 3x3 neighbourhood shows their own instance (flow sampled across a silhouette mixes two
-# motions). Measured: 0.02 px at 96x72, 0.06-0.08 at 320x180.
+# motions). Measured: 0.007-0.01 px at 96x72, 0.03-0.06 at 320x180.
 ACTOR_TRACK_MEDIAN_PX = 0.2
 DISPARITY_REL_ERR = 1e-4
 STEREO_DEPTH_AGREEMENT_MIN = 0.85
@@ -94,7 +94,7 @@ def _image_used(seq: Sequence) -> str:
 
 
 def _rgb01(seq: Sequence, view: str, frame: int) -> np.ndarray:
-    """The view's clean PNG in sRGB [0, 1], brought back to the renderer's own exposure, where the
+    """The view's rendered PNG in sRGB [0, 1], brought back to the renderer's own exposure, where the
     photometric thresholds were measured (a brighter image has larger differences)."""
     png = seq.load(view, "rgb_png", frame)
     ev = seq.metadata.get("status", {}).get("exposure_ev") or 0.0
@@ -132,7 +132,7 @@ def file_problems(seq: Sequence) -> list[tuple[int | None, str]]:
     problems: list[tuple[int | None, str]] = []
     n_points: dict[str, int] = {}
     n, width, height = seq.n_frames, seq.metadata["width"], seq.metadata["height"]
-    camera = seq.metadata.get("settings", {}).get("camera_effects") == "phone"
+    camera = seq.has_camera_images
     if len(seq.cameras.get("frames", [])) != n:
         problems.append((None, f"cameras.json has {len(seq.cameras.get('frames', []))} frames, metadata says {n}"))
     for frame in range(n):

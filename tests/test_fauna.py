@@ -116,12 +116,7 @@ def test_species_with_a_faster_clip_break_into_it_with_their_feet_still(category
     species = fauna.SPECIES[category][0]
     slides, trotted = [], 0
     for seed in range(12):
-        original = fauna.SPECIES[category]
-        fauna.SPECIES[category] = (species,)
-        try:
-            actor, _, record, asset = fauna.build_actor(category, np.random.default_rng(seed), category, 7, TIMES, LINE)
-        finally:
-            fauna.SPECIES[category] = original
+        actor, _, record, asset = _build(category, species, seed)
         assert record["trot_clip"] == species.trot and "trot" in asset.name
         assert record["trot_mps"] > 1.2 * record["speed_mps"]
         speed = np.linalg.norm(np.diff(actor.root_path[:, :2], axis=0), axis=1) * 30.0
@@ -138,11 +133,11 @@ def test_species_with_a_faster_clip_break_into_it_with_their_feet_still(category
     assert slide < 0.35, f"{species.actor}: feet slide {slide:.2f} of a step while trotting"
 
 
-def _build(category, species):
+def _build(category, species, seed=1):
     original = fauna.SPECIES[category]
     fauna.SPECIES[category] = (species,)
     try:
-        return fauna.build_actor(category, np.random.default_rng(1), category, 7, TIMES, LINE)
+        return fauna.build_actor(category, np.random.default_rng(seed), category, 7, TIMES, LINE)
     finally:
         fauna.SPECIES[category] = original
 

@@ -76,7 +76,7 @@ class DrRenderReader(SequenceReader):
         if images not in IMAGES:
             raise DataError(f"images must be one of {', '.join(IMAGES)}, got {images!r}")
         self.seq, self.image_kind = Sequence(root), "rgb_png" if images == "clean" else "rgb_camera"
-        if images == "camera" and self.seq.metadata.get("settings", {}).get("camera_effects") != "phone":
+        if images == "camera" and not self.seq.has_camera_images:
             raise DataError(f"sequence {self.seq.root.name} has no camera images: render it with --camera phone "
                             "(the default), or read its clean images")
         self.name, self.n_frames, self.has_flow = self.seq.root.name, self.seq.n_frames, True
