@@ -29,13 +29,15 @@ from tqdm import tqdm
 from .errors import DrRenderError
 from .layout import SequenceLayout
 from .reading import reading
+from .sequence import Sequence
 from .settings import CAMERA_MODES, PRESETS
 from .spec import check_animal_sources, check_animals, known_scenes
+from .storage import PRECISIONS, StorageError, bytes_per_stereo_frame, describe_bytes, stored_kinds
 from .writer import write_json
 
 SPLITS = ("train", "valid", "test")
 RENDER_KEYS = {"preset", "resolution", "samples", "trajectory", "actors", "threads", "motions", "characters",
-               "animal_share", "animals", "animal_sources", "camera"}
+               "animal_share", "animals", "animal_sources", "camera", "store", "precision"}
 SPLIT_KEYS = RENDER_KEYS | {"sequences", "frames", "scenes", "first_seed"}
 
 
@@ -85,6 +87,18 @@ def _render_args(table: dict, where: str) -> tuple[str, ...]:
         if table["camera"] not in CAMERA_MODES:
             raise JobError(f"{where}: camera must be one of {', '.join(CAMERA_MODES)}, got {table['camera']!r}")
         args += ["--camera", table["camera"]]
+    if "store" in table:
+        store = table["store"]
+        text = ",".join(store) if isinstance(store, list) else str(store)
+        try:
+            stored_kinds(text)
+        except StorageError as err:
+            raise JobError(f"{where}: store: {err}") from None
+        args += ["--store", text]
+    if "precision" in table:
+        if table["precision"] not in PRECISIONS:
+            raise JobError(f"{where}: precision must be one of {', '.join(PRECISIONS)}, got {table['precision']!r}")
+        args += ["--precision", table["precision"]]
     for path in table.get("motions", []):
         args += ["--motion", path]
     for path in table.get("characters", []):
@@ -221,12 +235,11 @@ def claim(lock: Path) -> bool:
 
 def is_complete(root: Path) -> bool:
     """Quick completeness check: the metadata says complete and every frame's files exist."""
-    layout = SequenceLayout(root)
-    if not layout.metadata_path.is_file():
+    if not SequenceLayout(root).metadata_path.is_file():
         return False
-    meta = json.loads(layout.metadata_path.read_text())
-    n = int(meta["n_frames"])
-    return bool(meta.get("status", {}).get("complete")) and all(layout.frame_complete(f, n) for f in range(n))
+    seq = Sequence(root)
+    n = seq.n_frames
+    return bool(seq.metadata.get("status", {}).get("complete")) and all(seq.layout.frame_complete(f, n) for f in range(n))
 
 
 # ---- running ------------------------------------------------------------------------------
@@ -279,8 +292,10 @@ PROGRESS_POLL_S = 5.0  # how often the progress bar counts the frames written so
 def frames_written(root: Path, n_frames: int, known: int = 0) -> int:
     """Leading frames of the sequence at ``root`` whose files are all there (from ``known`` on:
     frames are written in order, so the count only grows)."""
-    layout = SequenceLayout(root)
-    while known < n_frames and layout.frame_complete(known, n_frames):
+    if not SequenceLayout(root).metadata_path.is_file():
+        return known
+    layout = Sequence(root).layout
+    while known < n_frames and layout.frame_rendered(known, n_frames):
         known += 1
     return known
 
@@ -321,6 +336,7 @@ class Calibration:
     scene: str
     cpu_per_frame_s: float
     cpu_per_sequence_s: float
+    bytes_per_frame: dict[str, float]  # per stored kind, per stereo frame
 
 
 def children_cpu_s() -> float:
@@ -340,9 +356,11 @@ def calibrate(seq: SequenceJob) -> Calibration | str:
         wall, cpu = time.perf_counter() - started, children_cpu_s() - before
         if result.returncode != 0:
             return (result.stderr.strip().splitlines() or [f"exit code {result.returncode}"])[-1]
-        status = json.loads(SequenceLayout(Path(tmp) / "seq").metadata_path.read_text())["status"]
+        calibrated = Sequence(Path(tmp) / "seq")
+        status = calibrated.metadata["status"]
+        sizes = bytes_per_stereo_frame(calibrated.layout, CALIBRATION_FRAMES)
     per_frame = cpu * status["render_seconds_last_run"] / wall / CALIBRATION_FRAMES
-    return Calibration(seq.split, seq.scene, per_frame, max(cpu - CALIBRATION_FRAMES * per_frame, 0.0))
+    return Calibration(seq.split, seq.scene, per_frame, max(cpu - CALIBRATION_FRAMES * per_frame, 0.0), sizes)
 
 
 @dataclass(frozen=True)
@@ -351,14 +369,17 @@ class Projection:
     frames: int  # stereo frames still to render, in the splits that calibrated
     sequences: int
     calibrations: dict[str, Calibration | str]  # per split: the calibration, or why it failed
+    bytes: float = 0.0  # what those frames will write
 
     def describe(self, cores: int) -> str:
         lines = [f"projected: {self.core_hours:.3g} core-hours for {self.frames} stereo frames in {self.sequences} "
-                 f"sequences (about {self.core_hours / max(cores, 1):.3g} h on this machine's {cores} cores)"]
+                 f"sequences (about {self.core_hours / max(cores, 1):.3g} h on this machine's {cores} cores), "
+                 f"{self.bytes / 1e9:.3g} GB on disk"]
         for split, c in self.calibrations.items():
             lines.append(f"  {split}: calibration render failed ({c}); not counted" if isinstance(c, str) else
                          f"  {split}: {c.cpu_per_frame_s:.1f} CPU s per stereo frame + {c.cpu_per_sequence_s:.0f} s "
-                         f"per sequence (calibrated on {CALIBRATION_FRAMES} frames of {c.scene})")
+                         f"per sequence, {describe_bytes(c.bytes_per_frame)} "
+                         f"(calibrated on {CALIBRATION_FRAMES} frames of {c.scene})")
         return "\n".join(lines)
 
 
@@ -370,13 +391,14 @@ def projected_cost(job: Job) -> Projection:
     for seq in todo:
         if seq.split not in calibrations:
             calibrations[seq.split] = calibrate(seq)
-    cpu, frames, sequences = 0.0, 0, 0
+    cpu, frames, sequences, size = 0.0, 0, 0, 0.0
     for seq in todo:
         c = calibrations[seq.split]
         if isinstance(c, Calibration):
             left = seq.frames - frames_written(job.out / seq.key, seq.frames)
             cpu, frames, sequences = cpu + left * c.cpu_per_frame_s + c.cpu_per_sequence_s, frames + left, sequences + 1
-    return Projection(cpu / 3600.0, frames, sequences, calibrations)
+            size += left * sum(c.bytes_per_frame.values())
+    return Projection(cpu / 3600.0, frames, sequences, calibrations, size)
 
 
 RAY_TOKEN_HELP = ("run `ray get-auth-token` on the head node and put the token in ~/.ray/auth_token on this "

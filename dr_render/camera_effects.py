@@ -19,6 +19,7 @@ they are (``rgb_camera`` is a separate file kind, derived after rendering):
 
 from __future__ import annotations
 
+import json
 import warnings
 from dataclasses import asdict, dataclass
 from functools import lru_cache
@@ -27,9 +28,9 @@ import cv2
 import numpy as np
 
 from .cameras import VIEWS
-from .layout import SequenceLayout
+from .layout import SequenceLayout, looks_whole
 from .seeding import rng_for
-from .sequence import Sequence
+from .sequence import Sequence, SequenceError
 from .writer import save_png, write_json
 
 RECORD_NAME = "camera.json"
@@ -171,20 +172,35 @@ def develop(rgb_linear: np.ndarray, camera: PhoneCamera, ev: float, cct_k: float
 
 def write_camera_images(layout: SequenceLayout, seed: int, base_ev: float) -> None:
     """After rendering: the camera image of every view and frame (``rgb_camera``) from the
-    stored linear RGB, and ``camera.json`` (the camera, and each frame's exposure and white).
-    The exposure's lag makes each frame depend on the ones before it, so all are developed
-    again, which gives the same files as before where nothing changed."""
+    linear RGB (stored, or kept in the work folder until the sequence is complete), and
+    ``camera.json`` (the camera, and each frame's exposure and white). The exposure's lag makes
+    each frame depend on the ones before it: frames whose linear RGB is gone are metered from
+    the previous camera.json and keep their images; the others are developed (again), which
+    gives the same files as before where nothing changed."""
     seq = Sequence(layout.root)
     n, fps = seq.n_frames, float(seq.metadata["fps"])
     camera = sample_camera(seed, base_ev)
-    metered = np.array([metered_luminance([seq.load(view, "rgb_exr", k) for view in VIEWS]) for k in range(n)])
+    record = layout.root / RECORD_NAME
+    before = json.loads(record.read_text())["frames"] if record.is_file() else []
+    linear_kept = [all(looks_whole(layout.path(view, "rgb_exr", k)) for view in VIEWS) for k in range(n)]
+    metered = np.array([metered_luminance([seq.load(view, "rgb_exr", k) for view in VIEWS]) if linear_kept[k]
+                        else _recorded(before, k, "metered_luminance", record) for k in range(n)])
     evs, whites = exposure_track(camera, metered, fps), white_track(camera, n, fps)
     for k in range(n):
+        if not linear_kept[k]:
+            continue
         linear = {view: seq.load(view, "rgb_exr", k) for view in VIEWS}
         for view in VIEWS:
             image = develop(linear[view], camera, float(evs[k]), float(whites[k]), rng_for(seed, f"sensor-{view}-{k}"))
             save_png(layout.path(view, "rgb_camera", k), image[..., ::-1])
-    write_json(layout.root / RECORD_NAME, {"camera": camera.to_dict(), "shutter_s": shutter_s(seed),
-                                           "shutter_frames": shutter_s(seed) * fps, "frames": [
+    write_json(record, {"camera": camera.to_dict(), "shutter_s": shutter_s(seed),
+                        "shutter_frames": shutter_s(seed) * fps, "frames": [
         {"frame": k, "metered_luminance": float(m), "exposure_ev": float(e), "white_cct_k": float(w)}
         for k, (m, e, w) in enumerate(zip(metered, evs, whites))]})
+
+
+def _recorded(frames: list[dict], frame: int, key: str, record) -> float:
+    if frame < len(frames) and key in frames[frame]:
+        return float(frames[frame][key])
+    raise SequenceError(f"{record}: no {key} for frame {frame}, whose linear RGB is not kept; delete the "
+                        "sequence's rgb_camera folders and render it again")

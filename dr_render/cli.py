@@ -9,6 +9,7 @@ from pathlib import Path
 from .errors import DrRenderError
 from .settings import CAMERA_MODES, DEVICES, PRESETS, parse_resolution, settings_for
 from .spec import known_scenes
+from .storage import PRECISIONS, STORE_SETS
 
 SUBCOMMANDS = ("render", "scenes", "validate", "inspect", "export", "usd", "batch", "preview", "browse")
 
@@ -42,6 +43,12 @@ def _render_parser() -> argparse.ArgumentParser:
                    help="phone (default): motion blur over a sampled shutter, and camera images too (rgb_camera: "
                         "sensor noise, auto exposure, white balance, tone curve, JPEG); clean: a pinhole's instant, "
                         "no camera images. Ground truth is the same")
+    p.add_argument("--store", default=None, metavar="SET|KIND,KIND",
+                   help=f"what to store: a set ({', '.join(STORE_SETS)}; default full) or kinds separated by commas "
+                        "(docs/FORMAT.md); readers compute disparity from depth where it is not stored")
+    p.add_argument("--precision", choices=PRECISIONS, default=None,
+                   help="float ground truth: float24 (default, relative error <= 2^-16), float32 (lossless) or "
+                        "half (<= 2^-11, the released dataset's)")
     p.add_argument("--multiview", action="store_true", help="render both views in one call (same ground truth)")
     p.add_argument("--no-persistent-data", action="store_true",
                    help="let Cycles rebuild the whole scene for every render call (same output, slower)")
@@ -96,7 +103,7 @@ def _render(argv: list[str]) -> int:
                             device=args.device, threads=args.threads, denoise=False if args.no_denoise else None,
                             trajectory=args.trajectory, multiview=args.multiview or None,
                             persistent_data=False if args.no_persistent_data else None,
-                            camera_effects=args.camera)
+                            camera_effects=args.camera, store=args.store, precision=args.precision)
     if args.actors is not None and args.actors < 0:
         raise DrRenderError(f"--actors must be 0 or more, got {args.actors}")
     _check_seed(args.seed)

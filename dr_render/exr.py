@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 
+from .storage import PRECISIONS
+
 
 def read_exr_channels(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Every channel of every part, keyed by channel name (RGB(A) may come interleaved)."""
@@ -24,12 +26,14 @@ def read_exr_header(path: str | os.PathLike) -> dict:
         return dict(exr.parts[0].header)
 
 
-def write_exr(path: str | os.PathLike, channels: dict[str, np.ndarray], half: bool = False) -> None:
-    """Write named (H, W) channels, or an (H, W, 3/4) array under 'RGB'/'RGBA', ZIP-compressed."""
-    dtype = np.float16 if half else np.float32
+def write_exr(path: str | os.PathLike, channels: dict[str, np.ndarray], precision: str = "float32") -> None:
+    """Write named (H, W) channels, or an (H, W, 3/4) array under 'RGB'/'RGBA', at one of
+    ``storage.PRECISIONS`` (float32: lossless; float24: PXR24; half: float16)."""
+    compression, pixel_type, _ = PRECISIONS[precision]
+    dtype = np.dtype(pixel_type)
     limit = np.finfo(dtype).max  # half floats overflow at 65504 (a sun disc seen through a window)
     data = {name: np.ascontiguousarray(np.clip(arr, -limit, limit), dtype=dtype) for name, arr in channels.items()}
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    header = {"compression": getattr(OpenEXR, f"{compression}_COMPRESSION"), "type": OpenEXR.scanlineimage}
     with OpenEXR.File(header, data) as exr:
         exr.write(str(Path(path)))
 

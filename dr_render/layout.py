@@ -31,15 +31,34 @@ FILE_KINDS: dict[str, tuple[str, str]] = {
     "occlusion_bwd": ("occlusion_bwd", "png"),
     "rgb_camera": ("rgb_camera", "png"),
 }
-# Written after the frames they compare are rendered (flow occlusion needs the neighbour's depth).
-DERIVED_KINDS = ("occlusion_fwd", "occlusion_bwd", "rgb_camera")
-# Written only with camera effects on (settings.camera_effects == "phone"; camera_effects.py).
+# Written after the frames they compare are rendered (flow occlusion needs the neighbour's depth;
+# the camera's exposure follows the frames before), and the kinds each is made from. A source
+# that is not stored is kept in the sequence's work folder until the sequence is complete.
+DERIVED_FROM: dict[str, tuple[str, ...]] = {
+    "occlusion_fwd": ("depth", "scene_flow_fwd"),
+    "occlusion_bwd": ("depth", "scene_flow_bwd"),
+    "rgb_camera": ("rgb_exr",),
+}
+DERIVED_KINDS = tuple(DERIVED_FROM)
+# Stored only with camera effects on (settings.camera_effects == "phone"; camera_effects.py).
 CAMERA_KINDS = ("rgb_camera",)
 
 
+WORK_FOLDER = ".work"  # sources of derived kinds that are not stored, removed once the sequence is complete
+
+
 class SequenceLayout:
-    def __init__(self, root: str | Path):
+    """Where each file of a sequence lives. ``stored``: the kinds the sequence keeps (default: all
+    but the camera images); ``work``: kinds written only to make stored ones from, kept under
+    WORK_FOLDER until the sequence is complete; ``precision`` of its float ground truth
+    (dr_render.storage)."""
+
+    def __init__(self, root: str | Path, stored: tuple[str, ...] | None = None, work: tuple[str, ...] = (),
+                 precision: str = "float32"):
         self.root = Path(root)
+        self.stored = tuple(k for k in FILE_KINDS if k not in CAMERA_KINDS) if stored is None else tuple(stored)
+        self.work = tuple(work)
+        self.precision = precision
 
     @property
     def metadata_path(self) -> Path:
@@ -57,30 +76,52 @@ class SequenceLayout:
     def log_path(self) -> Path:
         return self.root / "render.log"
 
+    @property
+    def work_root(self) -> Path:
+        return self.root / WORK_FOLDER
+
     def path(self, view: str, kind: str, frame: int) -> Path:
         folder, ext = FILE_KINDS[kind]
-        return self.root / view / folder / f"{frame:0{FRAME_DIGITS}d}.{ext}"
+        base = self.work_root if kind in self.work else self.root
+        return base / view / folder / f"{frame:0{FRAME_DIGITS}d}.{ext}"
 
-    @staticmethod
-    def kinds_for_frame(frame: int, n_frames: int, derived: bool = True, camera: bool = False) -> list[str]:
+    def kinds_for_frame(self, frame: int, n_frames: int, derived: bool = True) -> list[str]:
         """Files a frame has: forward kinds (``*_fwd``) stop one frame before the end, backward
         kinds start one frame after the beginning (they would point at frames not in the
-        sequence); ``derived=False`` leaves out the kinds written after rendering, and the camera
-        images are counted only with ``camera`` (a sequence rendered with camera effects)."""
-        return [kind for kind in FILE_KINDS
-                if not (kind.endswith("_fwd") and frame == n_frames - 1)
-                and not (kind.endswith("_bwd") and frame == 0)
-                and (derived or kind not in DERIVED_KINDS)
-                and (camera or kind not in CAMERA_KINDS)]
+        sequence). ``derived=True``: every stored kind; ``derived=False``: what rendering writes
+        (the stored kinds not made after rendering, and the work kinds)."""
+        kinds = self.stored if derived else [k for k in FILE_KINDS if (k in self.stored and k not in DERIVED_KINDS)
+                                             or k in self.work]
+        return [kind for kind in FILE_KINDS if kind in kinds
+                and not (kind.endswith("_fwd") and frame == n_frames - 1)
+                and not (kind.endswith("_bwd") and frame == 0)]
 
-    def frame_files(self, frame: int, n_frames: int, derived: bool = True, camera: bool = False) -> list[Path]:
+    def frame_files(self, frame: int, n_frames: int, derived: bool = True) -> list[Path]:
         return [self.path(view, kind, frame) for view in VIEWS
-                for kind in self.kinds_for_frame(frame, n_frames, derived, camera)]
+                for kind in self.kinds_for_frame(frame, n_frames, derived)]
 
-    def frame_complete(self, frame: int, n_frames: int, derived: bool = True, camera: bool = False) -> bool:
+    def frame_complete(self, frame: int, n_frames: int, derived: bool = True) -> bool:
         """Every file of the frame is there and looks whole (``looks_whole``): a damaged one
         makes the frame count as not done, so a rerun renders it again."""
-        return all(looks_whole(p) for p in self.frame_files(frame, n_frames, derived, camera))
+        return all(looks_whole(p) for p in self.frame_files(frame, n_frames, derived))
+
+    def frame_rendered(self, frame: int, n_frames: int) -> bool:
+        """Nothing of the frame needs rendering again: its stored rendered kinds are whole, and so
+        is each work kind, unless everything made from it is already whole at this frame (the
+        work folder is gone once a sequence is done)."""
+        stored = [k for k in self.kinds_for_frame(frame, n_frames) if k not in DERIVED_KINDS]
+        if not all(looks_whole(self.path(v, k, frame)) for v in VIEWS for k in stored):
+            return False
+        kinds = self.kinds_for_frame(frame, n_frames)
+        for work in self.kinds_for_frame(frame, n_frames, derived=False):
+            if work not in self.work:
+                continue
+            made = [d for d in kinds if work in DERIVED_FROM.get(d, ())]
+            for view in VIEWS:
+                if not looks_whole(self.path(view, work, frame)) and not all(
+                        looks_whole(self.path(view, d, frame)) for d in made):
+                    return False
+        return True
 
     @staticmethod
     def relative_pattern(kind: str) -> str:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import platform
+import shutil
 import subprocess
 import time
 from dataclasses import dataclass, replace
@@ -26,10 +27,11 @@ from .assembly.types import AssembledScene
 from .camera_effects import shutter_s, write_camera_images
 from .cameras import VIEWS, StereoCameraPath, invert_rigid, other_view, unproject
 from .errors import DrRenderError
-from .layout import FILE_KINDS, FORMAT_VERSION, SequenceLayout
+from .layout import FORMAT_VERSION, SequenceLayout, looks_whole
 from .paths import REPO_ROOT
 from .preview import DEFAULT_NAME as PREVIEW_NAME, write_preview
 from .settings import RenderSettings
+from .storage import DERIVABLE, layout_for, relative_error
 from .spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, ANIMAL_SOURCES, PeopleSources, load_spec
 from .trajectory import sample_rig_path
 from .topdown import write_topdown
@@ -130,13 +132,15 @@ def write_flow_occlusions(layout: SequenceLayout, n_frames: int, K: np.ndarray) 
     for frame in range(n_frames):
         for view in VIEWS:
             for kind, step in (("occlusion_fwd", 1), ("occlusion_bwd", -1)):
-                target = layout.path(view, kind, frame)
-                other = frame + step
-                if (target.is_file() or not 0 <= other < n_frames or not layout.frame_complete(frame, n_frames, False)
-                        or not layout.frame_complete(other, n_frames, False)):
+                if kind not in layout.stored:
+                    continue
+                target, other = layout.path(view, kind, frame), frame + step
+                flow = f"scene_flow_{kind[-3:]}"
+                if target.is_file() or not 0 <= other < n_frames or not all(
+                        looks_whole(layout.path(view, k, f)) for k, f in (("depth", frame), (flow, frame), ("depth", other))):
                     continue  # done, or this frame or its neighbour is not rendered yet
                 depth = seq.load(view, "depth", frame)
-                points = unproject(depth, K, np.eye(4)) + seq.load(view, f"scene_flow_{kind[-3:]}", frame)
+                points = unproject(depth, K, np.eye(4)) + seq.load(view, flow, frame)
                 write_mask(target, occlusion_mask(points, K, seq.load(view, "depth", other), depth > 0))
 
 
@@ -186,6 +190,7 @@ def _software() -> dict:
 
 def _metadata(plan: SequencePlan, settings: RenderSettings, identity: dict, status: dict) -> dict:
     scene, path = plan.scene, plan.path
+    layout = layout_for(".", settings)
     n = settings.n_frames
     return {
         "format": FORMAT_VERSION,
@@ -206,7 +211,10 @@ def _metadata(plan: SequencePlan, settings: RenderSettings, identity: dict, stat
                              for p in scene.reference_planes],
         "assets": [vars(a) for a in scene.assets],
         "software": _software(),
-        "files": {kind: SequenceLayout.relative_pattern(kind) for kind in FILE_KINDS},
+        "files": {kind: SequenceLayout.relative_pattern(kind) for kind in layout.stored},
+        "storage": {"store": settings.store, "precision": settings.precision,
+                    "max_relative_error": relative_error(settings.precision),
+                    "derived_by_readers": [k for k in DERIVABLE if k not in layout.stored]},
         "flow_fwd_frames": [0, n - 2] if n > 1 else None,
         "flow_bwd_frames": [1, n - 1] if n > 1 else None,
         "conventions": {
@@ -253,14 +261,14 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     is written (progress reporting, memory probes). With ``preview``, a complete sequence gets
     its preview video (``preview.webm``, docs/PREVIEW.md) when frames were rendered or it has none."""
     started = time.perf_counter()
-    layout = SequenceLayout(out_dir)
+    layout = layout_for(out_dir, settings)
     identity = _identity(plan, settings)
     _check_output(layout, identity)
     layout.root.mkdir(parents=True, exist_ok=True)
     remove_partial_files(layout)
     n = settings.n_frames
     wanted = range(n) if frames is None else sorted(set(frames))
-    todo = [f for f in wanted if not layout.frame_complete(f, n, derived=False)]
+    todo = [f for f in wanted if not layout.frame_rendered(f, n)]
     write_json(layout.cameras_path, cameras_record(plan.path))
     write_topdown(plan, layout.topdown_path)
     # One exposure for the whole sequence, fixed by the first frame rendered and kept on resume.
@@ -299,11 +307,13 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
             if own_renderer:
                 renderer.close()
     write_flow_occlusions(layout, n, plan.path.intrinsics.K)
+    if "rgb_camera" in layout.stored and all(layout.frame_rendered(f, n) for f in range(n)) and (
+            todo or not all(layout.frame_complete(f, n) for f in range(n))):
+        write_camera_images(layout, plan.scene.seed, ev)
     wall = time.perf_counter() - started
     complete = all(layout.frame_complete(f, n) for f in range(n))
-    if complete and settings.camera_effects == "phone" and (
-            todo or not all(layout.frame_complete(f, n, camera=True) for f in range(n))):
-        write_camera_images(layout, plan.scene.seed, ev)
+    if complete:
+        shutil.rmtree(layout.work_root, ignore_errors=True)  # what derived kinds were made from
     status = {"complete": complete, "exposure_ev": ev,
               "shutter_s": shutter_s(plan.scene.seed) if settings.camera_effects == "phone" else None,
               "frames_rendered_last_run": len(todo),

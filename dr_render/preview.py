@@ -30,7 +30,7 @@ def _percentile(seq: Sequence, kind: str, magnitude, floor: float) -> float:
     n = seq.n_frames
     values = []
     for frame in np.unique(np.linspace(0, n - 1, min(n, SCALE_FRAMES)).round().astype(int)):
-        if seq.layout.path("left", kind, int(frame)).is_file():
+        if seq.has("left", kind, int(frame)):
             values.append(magnitude(seq.load("left", kind, int(frame))).ravel())
     finite = np.concatenate(values) if values else np.zeros(1)
     finite = finite[np.isfinite(finite)]
@@ -50,7 +50,7 @@ class PreviewGrid:
         self.text = self.tile[0] / 640
 
     def _load(self, view: str, kind: str, frame: int) -> np.ndarray | None:
-        if not self.seq.layout.path(view, kind, frame).is_file():
+        if not self.seq.has(view, kind, frame):
             return None
         return self.seq.load(view, kind, frame)
 

@@ -13,6 +13,7 @@ import numpy as np
 from .errors import DrRenderError
 from .exr import read_exr
 from .layout import SequenceLayout
+from .storage import sequence_layout
 
 
 class SequenceError(DrRenderError):
@@ -21,17 +22,34 @@ class SequenceError(DrRenderError):
 
 class Sequence:
     def __init__(self, root: str | Path):
-        self.layout = SequenceLayout(root)
-        if not self.layout.metadata_path.is_file():
+        self.root = Path(root)
+        if not SequenceLayout(root).metadata_path.is_file():
             raise SequenceError(f"{root} holds no dr-render sequence (no metadata.json)")
 
+    @cached_property
+    def layout(self) -> SequenceLayout:
+        """What this sequence stores, and where (sequences from before storage choices hold every
+        kind, float32)."""
+        settings = self.metadata.get("settings", {})
+        return sequence_layout(self.root, settings.get("store", "full"), self.has_camera_images,
+                               settings.get("precision", "float32"))
+
     @property
-    def root(self) -> Path:
-        return self.layout.root
+    def precision(self) -> str:
+        return self.layout.precision
+
+    def stores(self, kind: str) -> bool:
+        return kind in self.layout.stored
+
+    def has(self, view: str, kind: str, frame: int) -> bool:
+        """Whether ``load`` can give this file: it is there, or it is computed from one that is."""
+        if kind == "disparity" and not self.stores(kind):
+            kind = "depth"
+        return (self.stores(kind) or kind in self.layout.work) and self.layout.path(view, kind, frame).is_file()
 
     @cached_property
     def metadata(self) -> dict:
-        return self._json(self.layout.metadata_path)
+        return self._json(SequenceLayout(self.root).metadata_path)
 
     @cached_property
     def cameras(self) -> dict:
@@ -74,7 +92,17 @@ class Sequence:
         disparity (H, W) float32, flow_* (H, W, 2) float32, instance (H, W) uint16, mask (H, W) bool,
         tracks: dict of arrays (see ``annotations.track_annotations``), semantic (H, W) uint16,
         normal and scene_flow_* (H, W, 3) float32, disparity_change_* (H, W) float32,
-        occlusion_* (H, W) bool."""
+        occlusion_* (H, W) bool. Disparity that is not stored is computed from depth
+        (fx * baseline / depth, 0 where depth is); other kinds not stored raise SequenceError
+        naming the sequence's store."""
+        if kind not in self.layout.stored and kind not in self.layout.work:
+            if kind == "disparity" and self.stores("depth"):
+                depth = self.load(view, "depth", frame)
+                return np.where(depth > 0, self.K[0, 0] * self.baseline_m / np.where(depth > 0, depth, 1.0),
+                                0.0).astype(np.float32)
+            raise SequenceError(f"{self.root.name}: {kind} is not stored (store "
+                                f"{self.metadata.get('settings', {}).get('store', 'full')!r}); render it with "
+                                f"--store full, or a --store list that names {kind}")
         path = self.layout.path(view, kind, frame)
         if not path.is_file():
             raise SequenceError(f"{self.root.name}: missing {path.relative_to(self.root)}")

@@ -6,6 +6,7 @@ import re
 from dataclasses import asdict, dataclass, replace
 
 from .errors import DrRenderError
+from .storage import DEFAULT_PRECISION, DEFAULT_STORE, check_precision, stored_kinds
 
 DEVICES = ("auto", "cpu", "gpu")  # auto: a GPU when Cycles finds one, else the CPU
 DENOISE_QUALITIES, DENOISE_PREFILTERS = ("HIGH", "BALANCED", "FAST"), ("ACCURATE", "FAST", "NONE")
@@ -47,6 +48,11 @@ class RenderSettings:
     # the phone would (rgb_camera: noise, auto exposure, white balance, tone curve, JPEG;
     # camera_effects.py); "clean": a pinhole's instant, no camera images. Ground truth is the same.
     camera_effects: str = "phone"
+    # What is stored: a set of dr_render.storage.STORE_SETS or kinds separated by commas; and the
+    # precision of the float ground truth (float32 lossless, float24 or half, each with its
+    # stated bound: docs/FORMAT.md).
+    store: str = DEFAULT_STORE
+    precision: str = DEFAULT_PRECISION
     # How the frames are rendered, not what: tested to give identical ground truth.
     multiview: bool = False  # both views from one render call (Blender's multiview)
     persistent_data: bool = True  # Cycles keeps the scene between render calls (re-syncs what moved)
@@ -67,6 +73,8 @@ class RenderSettings:
                                 f"got {self.denoise_prefilter!r}")
         if self.camera_effects not in CAMERA_MODES:
             raise SettingsError(f"--camera must be one of {', '.join(CAMERA_MODES)}, got {self.camera_effects!r}")
+        stored_kinds(self.store)
+        check_precision(self.precision)
         if self.device not in DEVICES:
             raise SettingsError(f"--device must be one of {', '.join(DEVICES)}, got {self.device!r}")
 

@@ -18,8 +18,8 @@ from .errors import DrRenderError
 from .annotations import linear_to_srgb8, semantic_lut, srgb8_to_linear
 from .geometry import (depth_edges, disparity_as_flow, reprojection_flow, silhouette_edges, splat_visibility,
                        visible_in_target, warp)
-from .layout import SequenceLayout
 from .sequence import Sequence, SequenceError
+from .storage import DERIVABLE, relative_error
 
 # Thresholds (docs/VALIDATION.md explains each).
 STATIC_FLOW_MEAN_PX = 0.05
@@ -84,6 +84,14 @@ def _result(seq: Sequence, check: str, metric: str, value: float, op: str, limit
     return CheckResult(seq.root.name, check, metric, float(value), f"{op} {limit:g}", passed, detail)
 
 
+SKIPPED = "skipped: not stored"
+
+
+def _skipped(seq: Sequence, check: str, missing: list[str]) -> CheckResult:
+    """A check whose inputs the sequence does not store (its store set): passed, and says so."""
+    return CheckResult(seq.root.name, check, "-", 0.0, "-", True, f"{SKIPPED} ({', '.join(missing)})")
+
+
 # Photometric checks read the render (rgb_png), never the phone camera's image (rgb_camera): its
 # noise, exposure drift and JPEG would hide what the checks look for. Their details say so, and
 # whether the render is motion-blurred (camera effects on); actor_tracks checks the actors' flow
@@ -132,12 +140,11 @@ def file_problems(seq: Sequence) -> list[tuple[int | None, str]]:
     problems: list[tuple[int | None, str]] = []
     n_points: dict[str, int] = {}
     n, width, height = seq.n_frames, seq.metadata["width"], seq.metadata["height"]
-    camera = seq.has_camera_images
     if len(seq.cameras.get("frames", [])) != n:
         problems.append((None, f"cameras.json has {len(seq.cameras.get('frames', []))} frames, metadata says {n}"))
     for frame in range(n):
         for view in VIEWS:
-            for kind in SequenceLayout.kinds_for_frame(frame, n, camera=camera):
+            for kind in seq.layout.kinds_for_frame(frame, n):
                 rel = seq.layout.path(view, kind, frame).relative_to(seq.root)
                 try:
                     array = seq.load(view, kind, frame)
@@ -299,8 +306,10 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
             photo.append(np.stack([d[keep] for d in diffs]))
         rel = np.concatenate(rel_errs)
         share = sum(a for a, _ in agree) / max(sum(b for _, b in agree), 1)
-        out.append(_result(seq, f"stereo_{view}", "max disparity vs fx*b/z rel error", rel.max() if len(rel) else 0.0,
-                           "<=", DISPARITY_REL_ERR))
+        if seq.stores("disparity"):  # else it is computed from the depth, and equal by construction
+            # both files rounded to the sequence's precision: each by up to its relative error
+            out.append(_result(seq, f"stereo_{view}", "max disparity vs fx*b/z rel error", rel.max() if len(rel) else 0.0,
+                               "<=", DISPARITY_REL_ERR + 2 * relative_error(seq.precision)))
         out.append(_result(seq, f"stereo_{view}", "share of matches with equal depth", share, ">=",
                            STEREO_DEPTH_AGREEMENT_MIN))
         err = np.concatenate(photo, axis=1)
@@ -480,7 +489,7 @@ def _cam_points(seq: Sequence, view: str, frame: int) -> np.ndarray:
 def check_scene_flow(seq: Sequence) -> list[CheckResult]:
     """Scene flow agrees with optical flow (project P_t + scene flow) and with disparity change."""
     out = []
-    fx_b = seq.K[0, 0] * seq.baseline_m
+    fx_b, q = seq.K[0, 0] * seq.baseline_m, relative_error(seq.precision)
     for direction, step in (("fwd", 1), ("bwd", -1)):
         flow_err, dchange_err = [], []
         for view in VIEWS:
@@ -495,9 +504,15 @@ def check_scene_flow(seq: Sequence) -> list[CheckResult]:
                 grid = pixel_grid(depth.shape[1], depth.shape[0])
                 keep = valid & (z > 0)
                 flow = seq.load(view, f"flow_{direction}", frame)
-                flow_err.append(np.linalg.norm(uv - grid - flow, axis=-1)[keep])
-                expected = fx_b / np.where(keep, z, 1.0) - fx_b / np.where(keep, depth, 1.0)
-                dchange_err.append(np.abs(seq.load(view, f"disparity_change_{direction}", frame) - expected)[keep])
+                # Less what rounding to the stored precision can make: the flow's and the scene
+                # flow's (which moves the projection by about as much), and in the disparity
+                # change the rounding of both disparities it compares and of the change itself.
+                flow_err.append(np.maximum(np.linalg.norm(uv - grid - flow, axis=-1)
+                                           - 2 * q * np.linalg.norm(flow, axis=-1), 0.0)[keep])
+                disp_now, disp_then = fx_b / np.where(keep, depth, 1.0), fx_b / np.where(keep, z, 1.0)
+                change = seq.load(view, f"disparity_change_{direction}", frame)
+                dchange_err.append(np.maximum(np.abs(change - (disp_then - disp_now))
+                                              - 3 * q * (disp_now + disp_then + np.abs(change)), 0.0)[keep])
         if flow_err:
             err = np.concatenate(flow_err)
             out.append(_result(seq, f"scene_flow_{direction}", "projected scene flow vs flow mean px", err.mean(), "<=",
@@ -513,6 +528,10 @@ def check_occlusion(seq: Sequence) -> list[CheckResult]:
     out = []
     cases = [("occlusion_stereo", 0, None)] + [(f"occlusion_{d}", s, d) for d, s in (("fwd", 1), ("bwd", -1))]
     for kind, step, direction in cases:
+        missing = [k for k in (kind, f"scene_flow_{direction}" if direction else kind) if not seq.stores(k)]
+        if missing:
+            out.append(_skipped(seq, kind, list(dict.fromkeys(missing))))
+            continue
         agree, total = 0, 0
         for view in VIEWS:
             target_view = other_view(view) if direction is None else view
@@ -590,6 +609,24 @@ CHECKS = {
 }
 
 
+# What each check reads (besides the cameras); a check whose inputs the sequence does not store
+# is reported as skipped. The occlusion check runs on the masks stored and says which it skipped.
+CHECK_INPUTS: dict[str, tuple[str, ...]] = {
+    "static_flow": ("depth", "instance", "flow_fwd", "flow_bwd"),
+    "actor_flow": ("depth", "instance", "flow_fwd", "flow_bwd", "rgb_png"),
+    "actor_tracks": ("instance", "tracks", "flow_fwd", "flow_bwd"),
+    "stereo": ("depth", "disparity", "instance", "rgb_png"),
+    "cameras": ("depth", "instance"),
+    "ids": ("instance", "mask"),
+    "sgbm": ("depth", "disparity", "instance", "rgb_png"),
+    "scene_flow": ("depth", "flow_fwd", "flow_bwd", "scene_flow_fwd", "scene_flow_bwd", "disparity_change_fwd",
+                   "disparity_change_bwd"),
+    "occlusion": ("depth",),
+    "normals": ("depth", "normal", "instance"),
+    "semantic": ("instance", "semantic"),
+}
+
+
 def validate_sequence(root: str | Path) -> list[CheckResult]:
     """All checks of one sequence; with files missing or damaged only completeness runs, and a
     sequence whose metadata or cameras cannot be read fails completeness with the reason."""
@@ -603,8 +640,10 @@ def validate_sequence(root: str | Path) -> list[CheckResult]:
     if not results[0].passed:
         return results
     for name, check in CHECKS.items():
-        if name != "completeness":
-            results += check(seq)
+        if name == "completeness":
+            continue
+        missing = [k for k in CHECK_INPUTS[name] if not seq.stores(k) and k not in DERIVABLE]
+        results += [_skipped(seq, name, missing)] if missing else check(seq)
     return results
 
 
@@ -622,7 +661,8 @@ def format_table(results: list[CheckResult]) -> str:
     rows = [("sequence", "check", "metric", "value", "threshold", "result")]
     for r in results:
         rows.append((r.sequence, r.check, r.metric, f"{r.value:.4g}", r.threshold,
-                     ("ok" if r.passed else "FAIL") + (f"  {r.detail}" if r.detail else "")))
+                     ("skipped" if r.detail.startswith(SKIPPED) else "ok" if r.passed else "FAIL")
+                     + (f"  {r.detail}" if r.detail else "")))
     widths = [max(len(row[i]) for row in rows) for i in range(5)]
     return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(row[:5], widths)) + "  " + row[5] for row in rows)
 

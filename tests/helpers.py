@@ -38,7 +38,7 @@ def array_files(n_frames: int):
     """(frame, view, kind) of every array file a sequence of ``n_frames`` holds (tracks, a
     dict of arrays, left out)."""
     return [(frame, view, kind) for frame in range(n_frames) for view in ("left", "right")
-            for kind in SequenceLayout.kinds_for_frame(frame, n_frames) if kind != "tracks"]
+            for kind in SequenceLayout(".").kinds_for_frame(frame, n_frames) if kind != "tracks"]
 
 
 GREY = Material("grey", "paint", (0.5, 0.5, 0.5), (0.4, 0.4, 0.4), 0.8, 0.3)

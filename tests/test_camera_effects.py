@@ -87,8 +87,8 @@ def test_ground_truth_is_byte_identical_with_the_camera_effects_on_and_off(cli_s
     n = phone.n_frames
     compared = 0
     for frame in range(n):
-        kinds = SequenceLayout.kinds_for_frame(frame, n)
-        assert set(SequenceLayout.kinds_for_frame(frame, n, camera=True)) - set(kinds) == {"rgb_camera"}
+        kinds = clean.layout.kinds_for_frame(frame, n)
+        assert set(phone.layout.kinds_for_frame(frame, n)) - set(kinds) == {"rgb_camera"}
         for view in ("left", "right"):
             for kind in set(kinds) - {"rgb_exr", "rgb_png"}:  # images: to float rounding (test_cli_and_resume)
                 a, b = phone.layout.path(view, kind, frame), clean.layout.path(view, kind, frame)
@@ -150,7 +150,7 @@ def test_motion_blur_is_the_flow_times_the_shutter_and_leaves_the_ground_truth(t
     assert len(ratios) >= 5 and abs(np.median(ratios) - 1) < 0.15, ratios
     for frame in range(3):
         for view in ("left", "right"):
-            for kind in SequenceLayout.kinds_for_frame(frame, 3):
+            for kind in runs["clean"].layout.kinds_for_frame(frame, 3):
                 if kind not in ("rgb_exr", "rgb_png"):
                     a, b = (runs[m].layout.path(view, kind, frame).read_bytes() for m in ("phone", "clean"))
                     assert a == b, (view, kind, frame)

@@ -44,7 +44,7 @@ def test_cli_writes_every_documented_file(cli_sequence):
     assert actor_ids and all(table[i]["category"] in ("person", *ANIMAL_CATEGORIES) for i in actor_ids)
     for frame in range(3):
         for view in ("left", "right"):
-            kinds = SequenceLayout.kinds_for_frame(frame, 3, camera=True)  # camera effects: on by default
+            kinds = seq.layout.kinds_for_frame(frame, 3)  # camera effects: on by default, so rgb_camera too
             for kind in FILE_KINDS:
                 path = seq.layout.path(view, kind, frame)
                 assert path.is_file() == (kind in kinds), path

@@ -106,7 +106,7 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> tuple[dict[str, Mat
         "skirting": Material("skirting", "paint", (0.8, 0.8, 0.78), (0.75, 0.75, 0.73), 0.4, 0.3),
         "window_frame": Material("window_frame", "paint", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.35, 0.3),
         "door_paint": Material("door_paint", "wood" if max(door_color) < 0.5 else "paint", door_color,
-                               _scaled(door_color, 0.8 if max(door_color) < 0.5 else 0.86), 0.45, 0.4),
+                               _scaled(door_color, 0.8 if max(door_color) < 0.5 else 0.78), 0.45, 0.4),
         "floor": Material("floor", floor_kind, floor_base, _scaled(floor_base, 0.6 if floor_kind != "tile" else 0.4),
                           0.35 if floor_kind != "fabric" else 0.9, float(floor_scale)),
         "wood": Material("wood", "wood", wood, _scaled(wood, 0.6), 0.45, float(rng.uniform(0.05, 0.12))),

@@ -15,6 +15,7 @@ from __future__ import annotations
 import gzip
 import json
 import re
+import warnings
 from collections import defaultdict
 from pathlib import Path
 
@@ -79,8 +80,12 @@ class DrRenderReader(SequenceReader):
         if images == "camera" and not self.seq.has_camera_images:
             raise DataError(f"sequence {self.seq.root.name} has no camera images: render it with --camera phone "
                             "(the default), or read its clean images")
-        self.name, self.n_frames, self.has_flow = self.seq.root.name, self.seq.n_frames, True
+        self.name, self.n_frames = self.seq.root.name, self.seq.n_frames
+        self.has_flow = self.seq.stores("flow_fwd") and self.seq.stores("flow_bwd")
         self.fg = sorted(r["id"] for r in self.seq.metadata["instances"] if r["foreground"])
+        if not self.seq.stores("disparity"):  # the store set left it out: Sequence.load computes it
+            warnings.warn(f"sequence {self.name}: disparity is not stored; computed from depth and the baseline",
+                          stacklevel=2)
 
     def frame(self, index: int, with_flow: bool = False, with_tracks: bool = False) -> dict[str, np.ndarray]:
         seq = self.seq
@@ -91,10 +96,13 @@ class DrRenderReader(SequenceReader):
                    "K": np.stack([seq.K, seq.K]), "cam2world": np.stack([seq.cam2world(v, index) for v in VIEWS])}
             out["disp_valid"] = (out["disp"] > 0) & (out["disp"] < MAX_DISPARITY)
             if with_flow:
+                if not self.has_flow:
+                    raise DataError(f"sequence {self.name}: flow requested but it is not stored (store "
+                                    f"{seq.metadata['settings'].get('store')!r}); render with --store full, dr or flow")
                 for kind in ("flow_fwd", "flow_bwd"):
                     flows, valid = [], []
                     for v in VIEWS:
-                        if seq.layout.path(v, kind, index).is_file():
+                        if seq.has(v, kind, index):
                             flows.append(seq.load(v, kind, index))
                             valid.append(seq.load(v, "depth", index) > 0)
                         else:  # no flow into frames outside the sequence

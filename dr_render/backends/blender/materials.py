@@ -70,9 +70,9 @@ def _noise(nodes, links, coords, scale: float, detail: float):
 
 GRAIN_SIZE_M = 0.03  # of plaster, paper and paint: a few pixels across at the preview size
 # Peak-to-peak contrast of the grain, by material kind: plaster and paper show it most; paint
-# on wood or metal less; glazed tiles and photographed textures (which have their own) only a
+# on wood or metal and the pores of bare wood less; glazed tiles and photographed textures (which have their own) only a
 # touch, where their pixels are coarser than the camera's.
-GRAIN_CONTRAST = {"plaster": 0.4, "wallpaper": 0.45, "paint": 0.3, "tile": 0.2, "image": 0.2}
+GRAIN_CONTRAST = {"plaster": 0.4, "wallpaper": 0.45, "paint": 0.3, "wood": 0.2, "tile": 0.2, "image": 0.2}
 
 
 def _grained(nodes, links, coords, colour, contrast: float):
@@ -101,7 +101,10 @@ def _pattern(nodes, links, material: Material, coords):
     if kind in ("wood", "hair"):  # wood grain along x; hair: fine strands running down the head
         wave = _bands(nodes, links, coords, "X" if kind == "wood" else "Y", scale, 6.0 if kind == "wood" else 2.0,
                       3.0 if kind == "wood" else 4.0)
-        return _ramp(nodes, links, wave.outputs["Factor"], low, high), wave.outputs["Factor"]
+        colour = _ramp(nodes, links, wave.outputs["Factor"], low, high)
+        if kind == "wood":  # the pores and fibres between the growth rings
+            colour = _grained(nodes, links, coords, colour, GRAIN_CONTRAST[kind])
+        return colour, wave.outputs["Factor"]
     if kind == "wallpaper":  # vertical stripes on every wall: bands across x + y, none along z
         flat = nodes.new("ShaderNodeVectorMath")
         flat.operation = "MULTIPLY"
