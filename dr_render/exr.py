@@ -29,7 +29,7 @@ def read_exr_header(path: str | os.PathLike) -> dict:
 def write_exr(path: str | os.PathLike, channels: dict[str, np.ndarray], precision: str = "float32") -> None:
     """Write named (H, W) channels, or an (H, W, 3/4) array under 'RGB'/'RGBA', at one of
     ``storage.PRECISIONS`` (float32: lossless; float24: PXR24; half: float16)."""
-    compression, pixel_type, _ = PRECISIONS[precision]
+    compression, pixel_type, *_ = PRECISIONS[precision]
     dtype = np.dtype(pixel_type)
     limit = np.finfo(dtype).max  # half floats overflow at 65504 (a sun disc seen through a window)
     data = {name: np.ascontiguousarray(np.clip(arr, -limit, limit), dtype=dtype) for name, arr in channels.items()}

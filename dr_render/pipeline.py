@@ -31,7 +31,7 @@ from .layout import FORMAT_VERSION, SequenceLayout, looks_whole
 from .paths import REPO_ROOT
 from .preview import DEFAULT_NAME as PREVIEW_NAME, write_preview
 from .settings import RenderSettings
-from .storage import DERIVABLE, layout_for, relative_error
+from .storage import DERIVABLE, absolute_error, layout_for, relative_error
 from .spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, ANIMAL_SOURCES, PeopleSources, load_spec
 from .trajectory import sample_rig_path
 from .topdown import write_topdown
@@ -214,6 +214,7 @@ def _metadata(plan: SequencePlan, settings: RenderSettings, identity: dict, stat
         "files": {kind: SequenceLayout.relative_pattern(kind) for kind in layout.stored},
         "storage": {"store": settings.store, "precision": settings.precision,
                     "max_relative_error": relative_error(settings.precision),
+                    "max_absolute_error": absolute_error(settings.precision),
                     "derived_by_readers": [k for k in DERIVABLE if k not in layout.stored]},
         "flow_fwd_frames": [0, n - 2] if n > 1 else None,
         "flow_bwd_frames": [1, n - 1] if n > 1 else None,

@@ -29,13 +29,14 @@ STORE_SETS: dict[str, tuple[str, ...]] = {
 FLOAT_KINDS = ("depth", "disparity", "flow_fwd", "flow_bwd", "normal", "scene_flow_fwd", "scene_flow_bwd",
                "disparity_change_fwd", "disparity_change_bwd")
 
-# precision -> (OpenEXR compression name, pixel type, largest relative rounding error).
-# float32 is lossless; float24 is OpenEXR's PXR24 (float32 rounded to 15 mantissa bits, read by
-# every OpenEXR reader since 2004); half is IEEE float16, the released dataset's precision.
-PRECISIONS: dict[str, tuple[str, str, float]] = {
-    "float32": ("ZIP", "float32", 0.0),
-    "float24": ("PXR24", "float32", 2.0**-16),
-    "half": ("ZIP", "float16", 2.0**-11),
+# precision -> (OpenEXR compression name, pixel type, largest relative rounding error, and the
+# absolute one below the type's normal range). float32 is lossless; float24 is OpenEXR's PXR24
+# (float32 rounded to 15 mantissa bits, read by every OpenEXR reader since 2004); half is IEEE
+# float16, the released dataset's precision (values under 6.1e-5 are subnormal: steps of 2^-24).
+PRECISIONS: dict[str, tuple[str, str, float, float]] = {
+    "float32": ("ZIP", "float32", 0.0, 0.0),
+    "float24": ("PXR24", "float32", 2.0**-16, 0.0),
+    "half": ("ZIP", "float16", 2.0**-11, 2.0**-25),
 }
 DEFAULT_STORE, DEFAULT_PRECISION = "full", "float24"
 # Kinds the readers compute when a sequence does not store them (Sequence.load).
@@ -64,8 +65,14 @@ def check_precision(precision: str) -> str:
 
 
 def relative_error(precision: str) -> float:
-    """The largest relative error rounding to ``precision`` makes (|stored - exact| <= this * |exact|)."""
+    """The largest relative error rounding to ``precision`` makes: |stored - exact| <= this *
+    |exact| + ``absolute_error(precision)``."""
     return PRECISIONS[precision][2]
+
+
+def absolute_error(precision: str) -> float:
+    """The largest error rounding to ``precision`` makes on values below its normal range."""
+    return PRECISIONS[precision][3]
 
 
 def work_kinds(stored: tuple[str, ...]) -> tuple[str, ...]:

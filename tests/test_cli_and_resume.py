@@ -10,6 +10,7 @@ from helpers import CLI_TINY, TINY, array_files
 
 from dr_render.backends.blender.renderer import GPU_BACKENDS
 from dr_render.layout import FILE_KINDS, SequenceLayout
+from dr_render.storage import relative_error
 from dr_render.pipeline import OutputConflict, plan_sequence, render_sequence
 from dr_render.sequence import Sequence
 from dr_render.settings import PRESETS
@@ -61,7 +62,9 @@ def test_cli_writes_every_documented_file(cli_sequence):
             # Only the sky through a window has no surface: depth 0 exactly where the id is 0.
             assert np.array_equal(depth > 0, ids > 0), "depth and ids disagree on where a surface is"
             disparity = seq.load(view, "disparity", frame)
-            assert np.allclose(disparity[depth > 0], seq.K[0, 0] * seq.baseline_m / depth[depth > 0], rtol=1e-5)
+            rounding = 2 * relative_error(seq.precision)  # both files rounded to the stored precision
+            assert np.allclose(disparity[depth > 0], seq.K[0, 0] * seq.baseline_m / depth[depth > 0],
+                               rtol=1e-6 + rounding, atol=0)
             assert (disparity[depth == 0] == 0).all()
             assert set(np.unique(ids)) <= set(table) | {0}  # 0: the sky through a window
             assert np.array_equal(seq.load(view, "mask", frame), np.isin(ids, sorted(actor_ids)))
