@@ -1,6 +1,6 @@
 """Statistics of a rendered dataset, like the paper's dataset table: per split the sequence
 and frame counts, resolutions, baselines, disparities, actors and their categories, the
-animals' categories by source (artist model or procedural), as
+animals' categories by source (artist model or procedural), bytes per stereo frame by kind, as
 ``report.json``, a Markdown table (``report.md``) and histogram plots (``report_*.png``)."""
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 
 from .sequence import Sequence
+from .storage import bytes_per_stereo_frame, describe_bytes
 from .writer import save_png, write_json
 
 DISPARITY_FRAMES = 5  # frames per sequence sampled for the disparity histogram
@@ -31,7 +32,8 @@ def sequence_stats(root: Path) -> dict:
             "actors": len(actors), "categories": [row["category"] for row in actors],
             "animals": [f"{r['category']} ({r['source']})" for r in meta.get("sampled", {}).get("scene", {}).get("actors", [])
                         if "source" in r],  # each animal's category and source (0ad, procedural)
-            "disparity": np.concatenate(disparities) if disparities else np.zeros(0)}
+            "disparity": np.concatenate(disparities) if disparities else np.zeros(0),
+            "bytes_per_stereo_frame": bytes_per_stereo_frame(seq.layout, seq.n_frames)}
 
 
 def _histogram_png(path: Path, values: np.ndarray, bins: np.ndarray, title: str) -> None:
@@ -68,6 +70,8 @@ def write_report(out: Path, sequences: list[Path]) -> dict:
             "actors_per_sequence": dict(sorted(Counter(s["actors"] for s in rows).items())),
             "categories": dict(sorted(Counter(c for s in rows for c in s["categories"]).items())),
             "animals_by_source": dict(sorted(Counter(a for s in rows for a in s["animals"]).items())),
+            "bytes_per_stereo_frame": {k: float(np.mean([s["bytes_per_stereo_frame"].get(k, 0.0) for s in rows]))
+                                       for k in sorted({k for s in rows for k in s["bytes_per_stereo_frame"]})},
         }
         _histogram_png(out / f"report_{split}_baseline.png", baselines, np.linspace(0.04, 0.30, 14), f"{split} baseline m")
         top = max(float(np.percentile(disparity, 99)) if disparity.size else 1.0, 1.0)
@@ -84,5 +88,6 @@ def write_report(out: Path, sequences: list[Path]) -> dict:
         lines.append(f"| {split} | {row['sequences']} | {row['frames']} | {', '.join(row['resolutions'])} | "
                      f"{b['min']:.3f} / {b['mean']:.3f} / {b['max']:.3f} | {d['p5']:.1f} / {d['median']:.1f} / "
                      f"{d['p95']:.1f} | {row['actors']} | {cats} | {animals} |")
+    lines += [""] + [f"- {split}: {describe_bytes(row['bytes_per_stereo_frame'])}" for split, row in splits.items()]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return report

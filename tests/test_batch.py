@@ -121,7 +121,7 @@ def test_a_small_job_completes_resumes_retries_and_reports(tmp_path):
     # over them (an animal of 60 pixels, the shading of one catalogue rug varying between runs).
     splits = ('[splits.train]\nsequences = 2\nframes = 2\nscenes = ["room_0", "room_1"]\nfirst_seed = 6\n'
               '[splits.valid]\nsequences = 1\nframes = 2\nscenes = ["room_2"]\nfirst_seed = 100\n'
-              'animal_share = 1.0\nanimals = ["cat"]\n'
+              'animal_share = 1.0\nanimals = ["cat"]\nstore = "dr"\nprecision = "half"\n'
               '[splits.test]\nsequences = 1\nframes = 2\nscenes = ["apartment_1"]\nfirst_seed = 200\n'
               f'characters = ["{tmp_path / "missing.glb"}"]\n')
     job = _job(tmp_path / "job.toml", splits, extra="retries = 1\nvalidate = true\nexport = true")
@@ -146,6 +146,15 @@ def test_a_small_job_completes_resumes_retries_and_reports(tmp_path):
     assert report["splits"]["valid"]["categories"] == {"cat": 1}  # the split's own animal pool
     assert report["splits"]["valid"]["animals_by_source"] == {"cat (procedural)": 1}  # 0 A.D. has no cat
     assert (out / "report_train_disparity.png").is_file() and "| train | 2 | 4 |" in (out / "report.md").read_text()
+    # The valid split stores the dr set at half precision: no disparity files, a smaller frame,
+    # and a projected size of the order of what was written.
+    assert not (out / "valid" / "room_2_seed100" / "left" / "disparity").exists()
+    sizes = {split: sum(report["splits"][split]["bytes_per_stereo_frame"].values()) for split in ("train", "valid")}
+    assert 0 < sizes["valid"] < 0.6 * sizes["train"], sizes
+    assert "MB per stereo frame (" in (out / "report.md").read_text()
+    written = (2 * sizes["train"] + sizes["valid"]) * 2 / 1e9  # GB: two frames per sequence
+    projected_gb = float(result.stdout.splitlines()[0].split(", ")[-1].split(" GB")[0])
+    assert 0.5 < projected_gb / written < 2.0, (projected_gb, written)
     assert (out / "dynamic_replica" / "valid" / "frame_annotations_valid.jgz").is_file()
     site = (out / "site" / "index.html").read_text()  # the browsable site of the finished sequences
     assert site.count("class='ok'>passed") == 3 and "apartment_1" not in site

@@ -11,7 +11,6 @@ from dr_render.camera_effects import (RECORD_NAME, cast_matrix, develop, exposur
                                       shutter_s, tone)
 from dr_render.data import StereoVideoDataset
 from dr_render.data.readers import DataError, open_sequences
-from dr_render.layout import SequenceLayout
 
 FLAT = replace(sample_camera(0, 0.0), iso=800.0, full_well_e=6000.0, read_noise_e=3.0, ae_drift_ev=0.0,
                ae_bias_ev=0.0, sharpen=0.0, jpeg_quality=0, wb_cct_k=6504.0)
