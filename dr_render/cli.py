@@ -47,8 +47,8 @@ def _render_parser() -> argparse.ArgumentParser:
                    help=f"what to store: a set ({', '.join(STORE_SETS)}; default full) or kinds separated by commas "
                         "(docs/FORMAT.md); readers compute disparity from depth where it is not stored")
     p.add_argument("--precision", choices=PRECISIONS, default=None,
-                   help="float ground truth: float24 (default, relative error <= 2^-16), float32 (lossless) or "
-                        "half (<= 2^-11, the released dataset's)")
+                   help="float ground truth: float24 (relative error <= 2^-16; the default, but half with "
+                        "--store dr), float32 (lossless) or half (<= 2^-11, the released dataset's)")
     p.add_argument("--multiview", action="store_true", help="render both views in one call (same ground truth)")
     p.add_argument("--no-persistent-data", action="store_true",
                    help="let Cycles rebuild the whole scene for every render call (same output, slower)")

@@ -6,7 +6,7 @@ import re
 from dataclasses import asdict, dataclass, replace
 
 from .errors import DrRenderError
-from .storage import DEFAULT_PRECISION, DEFAULT_STORE, check_precision, stored_kinds
+from .storage import DEFAULT_STORE, check_precision, default_precision, stored_kinds
 
 DEVICES = ("auto", "cpu", "gpu")  # auto: a GPU when Cycles finds one, else the CPU
 DENOISE_QUALITIES, DENOISE_PREFILTERS = ("HIGH", "BALANCED", "FAST"), ("ACCURATE", "FAST", "NONE")
@@ -50,9 +50,9 @@ class RenderSettings:
     camera_effects: str = "phone"
     # What is stored: a set of dr_render.storage.STORE_SETS or kinds separated by commas; and the
     # precision of the float ground truth (float32 lossless, float24 or half, each with its
-    # stated bound: docs/FORMAT.md).
+    # stated bound: docs/FORMAT.md); "" takes the store's default (storage.default_precision).
     store: str = DEFAULT_STORE
-    precision: str = DEFAULT_PRECISION
+    precision: str = ""
     # How the frames are rendered, not what: tested to give identical ground truth.
     multiview: bool = False  # both views from one render call (Blender's multiview)
     persistent_data: bool = True  # Cycles keeps the scene between render calls (re-syncs what moved)
@@ -74,6 +74,8 @@ class RenderSettings:
         if self.camera_effects not in CAMERA_MODES:
             raise SettingsError(f"--camera must be one of {', '.join(CAMERA_MODES)}, got {self.camera_effects!r}")
         stored_kinds(self.store)
+        if not self.precision:
+            object.__setattr__(self, "precision", default_precision(self.store))  # frozen: set once, here
         check_precision(self.precision)
         if self.device not in DEVICES:
             raise SettingsError(f"--device must be one of {', '.join(DEVICES)}, got {self.device!r}")
@@ -111,7 +113,11 @@ def parse_resolution(text: str) -> tuple[int, int]:
 
 
 def settings_for(preset: str, **overrides) -> RenderSettings:
-    """A preset with the given fields replaced (None values are ignored)."""
+    """A preset with the given fields replaced (None values are ignored); another store without a
+    precision takes that store's default precision."""
     if preset not in PRESETS:
         raise SettingsError(f"unknown preset {preset!r}; known presets: {', '.join(PRESETS)}")
-    return replace(PRESETS[preset], **{k: v for k, v in overrides.items() if v is not None})
+    overrides = {k: v for k, v in overrides.items() if v is not None}
+    if "store" in overrides:
+        overrides.setdefault("precision", "")
+    return replace(PRESETS[preset], **overrides)

@@ -39,6 +39,9 @@ PRECISIONS: dict[str, tuple[str, str, float, float]] = {
     "half": ("ZIP", "float16", 2.0**-11, 2.0**-25),
 }
 DEFAULT_STORE, DEFAULT_PRECISION = "full", "float24"
+# The dr set comes at the released dataset's own precision: at 1280x720 it then weighs 7.8 MB
+# per stereo frame against the released training split's 12.4 (12.9 at float24; PERFORMANCE.md).
+SET_PRECISION = {"dr": "half"}
 # Kinds the readers compute when a sequence does not store them (Sequence.load).
 DERIVABLE = ("disparity",)
 
@@ -56,6 +59,11 @@ def stored_kinds(store: str) -> tuple[str, ...]:
     if any(k.startswith("occlusion_") and k != "occlusion_stereo" for k in kinds):
         kinds.append("depth")
     return tuple(k for k in FILE_KINDS if k in kinds)
+
+
+def default_precision(store: str) -> str:
+    """The precision a sequence storing ``store`` gets unless one is asked for."""
+    return SET_PRECISION.get(store, DEFAULT_PRECISION)
 
 
 def check_precision(precision: str) -> str:

@@ -29,6 +29,9 @@ def test_store_names_sets_or_kinds_and_refuses_unknown_ones():
     assert work_kinds(stored_kinds("full")) == ()
     with pytest.raises(StorageError, match="unknown kinds dpth.*full, dr, stereo, flow"):
         stored_kinds("depth,dpth")
+    assert settings_for("preview").precision == "float24"
+    assert settings_for("preview", store="dr").precision == "half"  # the released dataset's, unless asked
+    assert settings_for("preview", store="dr", precision="float32").precision == "float32"
     with pytest.raises(StorageError, match="precision must be one of float32, float24, half"):
         settings_for("preview", precision="float8")
     result = subprocess.run([sys.executable, "-m", "dr_render.cli", "--scene", "room_0", "--seed", "0",
@@ -61,7 +64,7 @@ def dr_sequence(tmp_path_factory) -> Sequence:
     """The CLI's tiny sequence with the released dataset's kinds (``dr``) at half precision,
     camera effects on (their linear RGB is not stored: it is kept only until the end)."""
     out = tmp_path_factory.mktemp("dr_set") / "seq"
-    cmd = [sys.executable, "-m", "dr_render.cli", *CLI_TINY, "--store", "dr", "--precision", "half", "--out", str(out)]
+    cmd = [sys.executable, "-m", "dr_render.cli", *CLI_TINY, "--store", "dr", "--out", str(out)]  # half: dr's default
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     return Sequence(out)
