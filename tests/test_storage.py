@@ -140,3 +140,23 @@ def test_a_damaged_frame_of_a_dr_sequence_is_repaired(dr_sequence, tmp_path):
     assert not (copy / WORK_FOLDER).exists()
     assert json.loads((copy / "metadata.json").read_text())["status"]["complete"]
     assert all(r.passed for r in validate_sequence(copy))
+
+
+@pytest.mark.parametrize("store", ["stereo", "flow"])
+def test_the_task_sets_validate(tmp_path, store):
+    """A tiny render of each task's set (the person walking in room_0, seed 5): only its kinds
+    are written, and validate passes on them, skipping what needs the others."""
+    from dataclasses import replace
+
+    from dr_render.pipeline import plan_sequence, render_sequence
+    from helpers import TINY
+
+    settings = replace(TINY, store=store, precision="")
+    render_sequence(plan_sequence("room_0", 5, settings, n_actors=1), settings, tmp_path, progress=False, preview=False)
+    seq = Sequence(tmp_path)
+    assert {p.name for p in (tmp_path / "left").iterdir()} == {seq.layout.path("left", k, 1).parent.name
+                                                                for k in STORE_SETS[store]}
+    results = validate_sequence(tmp_path)
+    assert all(r.passed for r in results), [r for r in results if not r.passed]
+    checked = {r.check for r in results if not r.detail.startswith(SKIPPED)}
+    assert ("stereo_left" in checked) and (("static_flow_fwd" in checked) == (store == "flow"))
