@@ -21,8 +21,9 @@ from dr_render.annotations import ViewFrame, linear_to_srgb8
 from dr_render.cameras import VIEWS, Intrinsics, StereoCameraPath, look_at
 from dr_render.data import StereoVideoDataset, paper_augmentation
 from dr_render.export import export_dynamic_replica
-from dr_render.layout import SequenceLayout
-from dr_render.writer import cameras_record, write_json, write_view_frame
+from dr_render.io.layout import SequenceLayout
+from dr_render.io.files import write_json
+from dr_render.writer import cameras_record, write_view_frame
 
 W, H = 1280, 720
 

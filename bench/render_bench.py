@@ -29,7 +29,7 @@ from multiprocessing import get_context
 import numpy as np
 
 from dr_render.pipeline import plan_sequence, render_sequence
-from dr_render.sequence import Sequence
+from dr_render.io.sequence import Sequence
 from dr_render.settings import DEVICES, settings_for
 
 MODES = {"default": {}, "multiview": {"multiview": True}, "naive": {"persistent_data": False}}

@@ -30,7 +30,7 @@ import numpy as np
 
 from dr_render.backends.blender.renderer import BlenderRenderer
 from dr_render.pipeline import plan_sequence, render_sequence
-from dr_render.sequence import Sequence
+from dr_render.io.sequence import Sequence
 from dr_render.settings import settings_for
 from dr_render.spec import known_scenes
 

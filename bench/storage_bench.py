@@ -31,9 +31,9 @@ import OpenEXR
 
 from dr_render.cameras import VIEWS
 from dr_render.data.readers import DrRenderReader
-from dr_render.exr import read_exr_channels, write_exr
-from dr_render.sequence import Sequence
-from dr_render.storage import FLOAT_KINDS, PRECISIONS, STORE_SETS, bytes_per_stereo_frame, relative_error
+from dr_render.io.exr import read_exr_channels, write_exr
+from dr_render.io.sequence import Sequence
+from dr_render.io.storage import FLOAT_KINDS, PRECISIONS, STORE_SETS, bytes_per_stereo_frame, relative_error
 
 RELEASED_MB = 1.8e12 / 145_200 / 1e6  # the released training split per stereo frame
 COMPRESSORS = ("ZIP", "ZIPS", "PIZ", "ZSTD", "HTJ2K256", "HTJ2K32", "PXR24")

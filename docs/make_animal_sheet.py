@@ -21,7 +21,7 @@ from dr_render.assembly.actors import sample_walk_loop
 from dr_render.assembly.locomotion import NoRoomError
 from dr_render.pipeline import SequencePlan, render_sequence
 from dr_render.seeding import rng_for
-from dr_render.sequence import Sequence
+from dr_render.io.sequence import Sequence
 from dr_render.settings import parse_resolution, settings_for
 from dr_render.spec import load_spec
 from dr_render.trajectory import sample_rig_path

@@ -18,7 +18,7 @@ import numpy as np
 
 from dr_render.camera_effects import RECORD_NAME, PhoneCamera, develop
 from dr_render.seeding import rng_for
-from dr_render.sequence import Sequence
+from dr_render.io.sequence import Sequence
 from dr_render.visualize import label
 
 

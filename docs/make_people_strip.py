@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from dr_render.pipeline import plan_sequence, render_sequence
-from dr_render.sequence import Sequence
+from dr_render.io.sequence import Sequence
 from dr_render.settings import settings_for
 
 

@@ -27,13 +27,13 @@ from pathlib import Path
 from tqdm import tqdm
 
 from .errors import DrRenderError
-from .layout import SequenceLayout
-from .reading import reading
-from .sequence import Sequence
+from .io.layout import SequenceLayout
+from .io.reading import reading
+from .io.sequence import Sequence
 from .settings import CAMERA_MODES, PRESETS
 from .spec import check_animal_sources, check_animals, known_scenes
-from .storage import PRECISIONS, StorageError, bytes_per_stereo_frame, describe_bytes, stored_kinds
-from .writer import write_json
+from .io.storage import PRECISIONS, StorageError, bytes_per_stereo_frame, describe_bytes, stored_kinds
+from .io.files import write_json
 
 SPLITS = ("train", "valid", "test")
 RENDER_KEYS = {"preset", "resolution", "samples", "trajectory", "actors", "threads", "motions", "characters",

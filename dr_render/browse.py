@@ -17,9 +17,8 @@ import cv2
 
 from .errors import DrRenderError
 from .preview import DEFAULT_NAME as PREVIEW_NAME, write_preview
-from .sequence import Sequence
-from .validate import find_sequences
-from .writer import atomic_write, save_png
+from .io.sequence import Sequence, find_sequences
+from .io.files import atomic_write, save_png
 
 STYLE = """body{font-family:sans-serif;margin:1.5em;color:#222}table{border-collapse:collapse}
 td,th{border:1px solid #ccc;padding:4px 8px;text-align:left;vertical-align:top}th{background:#eee}

@@ -28,10 +28,10 @@ import cv2
 import numpy as np
 
 from .cameras import VIEWS
-from .layout import SequenceLayout, looks_whole
+from .io.layout import SequenceLayout, looks_whole
 from .seeding import rng_for
-from .sequence import Sequence, SequenceError
-from .writer import save_png, write_json
+from .io.sequence import Sequence, SequenceError
+from .io.files import save_png, write_json
 
 RECORD_NAME = "camera.json"
 

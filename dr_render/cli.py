@@ -9,7 +9,7 @@ from pathlib import Path
 from .errors import DrRenderError
 from .settings import CAMERA_MODES, DEVICES, PRESETS, parse_resolution, settings_for
 from .spec import known_scenes
-from .storage import PRECISIONS, STORE_SETS
+from .io.storage import PRECISIONS, STORE_SETS
 
 SUBCOMMANDS = ("render", "scenes", "validate", "inspect", "export", "usd", "batch", "preview", "browse")
 
@@ -128,7 +128,8 @@ def _check_seed(seed: int | None) -> None:
 
 
 def _validate(argv: list[str]) -> int:
-    from .validate import find_sequences, format_table, validate_sequence, write_report
+    from .io.sequence import find_sequences
+    from .validate import format_table, validate_sequence, write_report
 
     p = argparse.ArgumentParser(prog="dr-render validate",
                                 description="Check the ground truth of a sequence or of every sequence below a folder.")
@@ -310,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dr-render: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # a folder made or a file opened outside the writer's own checks
-        from .writer import UNWRITABLE, output_error
+        from .io.files import UNWRITABLE, output_error
 
         if exc.errno not in UNWRITABLE or not exc.filename:
             raise

@@ -13,8 +13,8 @@ import numpy as np
 
 from .cameras import VIEWS, opencv_to_pytorch3d
 from .errors import DrRenderError
-from .sequence import Sequence
-from .writer import save_png
+from .io.sequence import Sequence
+from .io.files import save_png
 
 FORMATS = ("dynamic-replica",)
 
@@ -93,7 +93,7 @@ def export_sequence(seq: Sequence, split_dir: Path, name: str, with_tracks: bool
 def export_dynamic_replica(src: str | Path, dst: str | Path, split: str = "train", with_tracks: bool = True) -> Path:
     """Export every sequence under ``src`` into ``dst/<split>/`` and write the split's
     annotation list ``frame_annotations_<split>.jgz``; returns that file."""
-    from .validate import find_sequences
+    from .io.sequence import find_sequences
 
     sequences = find_sequences(src)
     split_dir = Path(dst) / split

@@ -27,15 +27,16 @@ from .assembly.types import AssembledScene
 from .camera_effects import shutter_s, write_camera_images
 from .cameras import VIEWS, StereoCameraPath, invert_rigid, other_view, unproject
 from .errors import DrRenderError
-from .layout import FORMAT_VERSION, SequenceLayout, looks_whole
+from .io.layout import FORMAT_VERSION, SequenceLayout, looks_whole
 from .paths import REPO_ROOT
 from .preview import DEFAULT_NAME as PREVIEW_NAME, write_preview
 from .settings import RenderSettings
-from .storage import DERIVABLE, absolute_error, layout_for, relative_error
+from .io.storage import DERIVABLE, absolute_error, layout_for, relative_error
 from .spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, ANIMAL_SOURCES, PeopleSources, load_spec
 from .trajectory import sample_rig_path
 from .topdown import write_topdown
-from .writer import cameras_record, remove_partial_files, write_json, write_mask, write_view_frame
+from .io.files import write_json, write_mask
+from .writer import cameras_record, remove_partial_files, write_view_frame
 
 
 class OutputConflict(DrRenderError):
@@ -60,6 +61,17 @@ class RenderReport:
     wall_seconds: float
 
 
+def prepare_people(people: PeopleSources) -> PeopleSources:
+    """``people`` with each FBX character converted to glTF by the Blender backend (in a child
+    process), so that assembly reads glTF only and never starts Blender."""
+    if not any(Path(c).suffix.lower() == ".fbx" for c in people.characters):
+        return people
+    from .backends.blender.convert_character import fbx_to_glb
+
+    return replace(people, readable=tuple(str(fbx_to_glb(Path(c))) if Path(c).suffix.lower() == ".fbx" else c
+                                          for c in people.characters))
+
+
 def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors: int | None = None,
                   replica_root: str | Path | None = None, people: PeopleSources | None = None,
                   animal_share: float | None = None, animals: tuple[str, ...] | None = None,
@@ -74,13 +86,15 @@ def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors
         cast["animals"] = tuple(animals)
     if animal_sources is not None:
         cast["animal_sources"] = tuple(animal_sources)
+    cast_people = prepare_people(people) if people is not None else None
     if replica_root is not None:
         scene = assemble_replica(Path(replica_root).resolve(), scene_name, seed, settings.n_frames, settings.fps, n_actors,
-                                 people, cast.get("animal_share", ANIMAL_SHARE), cast.get("animals", ANIMAL_CATEGORIES),
-                                 cast.get("animal_sources", ANIMAL_SOURCES))
+                                 cast_people, cast.get("animal_share", ANIMAL_SHARE),
+                                 cast.get("animals", ANIMAL_CATEGORIES), cast.get("animal_sources", ANIMAL_SOURCES))
     else:
-        scene = assemble(replace(load_spec(scene_name), **cast), seed, settings.n_frames, settings.fps,
-                         n_actors=n_actors, people=people)
+        spec = load_spec(scene_name)
+        scene = assemble(replace(spec, people=prepare_people(spec.people), **cast), seed, settings.n_frames,
+                         settings.fps, n_actors=n_actors, people=cast_people)
     path, camera_params = sample_rig_path(scene, seed, settings.width, settings.height, settings.trajectory)
     sampled = {"scene": scene.params, "camera": camera_params, "n_actors": len(scene.actors)}
     if replica_root is not None:
@@ -126,7 +140,7 @@ def write_flow_occlusions(layout: SequenceLayout, n_frames: int, K: np.ndarray) 
     """Flow occlusion masks of every frame that lacks them: the surface point of each pixel,
     moved by its scene flow into the neighbouring frame's camera, tested against that frame's
     depth. Runs after rendering because it needs the neighbour's depth."""
-    from .sequence import Sequence
+    from .io.sequence import Sequence
 
     seq = Sequence(layout.root)
     for frame in range(n_frames):

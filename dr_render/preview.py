@@ -14,8 +14,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .sequence import Sequence, SequenceError
-from .video import write_video
+from .io.sequence import Sequence, SequenceError
+from .io.video import write_video
 from .visualize import colour_bar, disparity_colours, flow_colours, flow_wheel_legend, id_colours, label, overlay
 
 DEFAULT_NAME = "preview.webm"

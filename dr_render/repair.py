@@ -7,7 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .pipeline import plan_from_metadata, render_sequence
-from .sequence import Sequence
+from .io.sequence import Sequence
 from .settings import RenderSettings
 from .validate import file_problems
 

@@ -11,9 +11,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .sequence import Sequence
-from .storage import bytes_per_stereo_frame, describe_bytes
-from .writer import save_png, write_json
+from .io.sequence import Sequence
+from .io.storage import bytes_per_stereo_frame, describe_bytes
+from .io.files import save_png, write_json
 
 DISPARITY_FRAMES = 5  # frames per sequence sampled for the disparity histogram
 

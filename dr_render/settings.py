@@ -6,7 +6,7 @@ import re
 from dataclasses import asdict, dataclass, replace
 
 from .errors import DrRenderError
-from .storage import DEFAULT_STORE, check_precision, default_precision, stored_kinds
+from .io.storage import DEFAULT_STORE, check_precision, default_precision, stored_kinds
 
 DEVICES = ("auto", "cpu", "gpu")  # auto: a GPU when Cycles finds one, else the CPU
 DENOISE_QUALITIES, DENOISE_PREFILTERS = ("HIGH", "BALANCED", "FAST"), ("ACCURATE", "FAST", "NONE")
@@ -48,7 +48,7 @@ class RenderSettings:
     # the phone would (rgb_camera: noise, auto exposure, white balance, tone curve, JPEG;
     # camera_effects.py); "clean": a pinhole's instant, no camera images. Ground truth is the same.
     camera_effects: str = "phone"
-    # What is stored: a set of dr_render.storage.STORE_SETS or kinds separated by commas; and the
+    # What is stored: a set of dr_render.io.storage.STORE_SETS or kinds separated by commas; and the
     # precision of the float ground truth (float32 lossless, float24 or half, each with its
     # stated bound: docs/FORMAT.md); "" takes the store's default (storage.default_precision).
     store: str = DEFAULT_STORE

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .errors import DrRenderError
 from .paths import SCENES_DIR
-from .reading import reading
+from .io.reading import reading
 
 FURNITURE_KINDS = ("sofa", "table", "shelf", "cabinet", "bed", "desk", "chair", "armchair", "wardrobe", "nightstand",
                    "lamp", "plant", "kitchen_unit", "fridge", "filing_cabinet", "whiteboard")
@@ -57,6 +57,13 @@ class PeopleSources:
     characters: tuple[str, ...] = ()  # rigged .glb / .gltf / .fbx characters: the bodies
     smplx_model: str | None = None  # SMPL-X model .npz ...
     amass: tuple[str, ...] = ()  # ... and the AMASS motion .npz files its people perform
+    # The glTF each character is read from, where it is not the character file itself (an FBX
+    # converted before assembly: pipeline.prepare_people); not part of what the user named.
+    readable: tuple[str, ...] = ()
+
+    def character_file(self, index: int) -> str:
+        """The glTF file to read character ``index`` from."""
+        return (self.readable or self.characters)[index]
 
     def __post_init__(self) -> None:
         for path in (*self.motions, *self.characters, *self.amass, *([self.smplx_model] if self.smplx_model else [])):

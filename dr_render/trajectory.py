@@ -21,7 +21,7 @@ from .assembly.types import AssembledScene, OccupancyGrid
 from .cameras import Intrinsics, StereoCameraPath, look_at
 from .errors import DrRenderError
 from .paths import TRAJECTORIES_DIR
-from .reading import reading
+from .io.reading import reading
 from .seeding import rng_for
 
 MIN_ACTOR_VISIBILITY = 0.9  # share of frames in which every actor's focus point is in the image

@@ -14,12 +14,11 @@ import cv2
 import numpy as np
 
 from .cameras import VIEWS, other_view, pixel_grid, project, to_camera, unproject
-from .errors import DrRenderError
 from .annotations import linear_to_srgb8, semantic_lut, srgb8_to_linear
 from .geometry import (depth_edges, disparity_as_flow, reprojection_flow, silhouette_edges, splat_visibility,
                        visible_in_target, warp)
-from .sequence import Sequence, SequenceError
-from .storage import DERIVABLE, relative_error
+from .io.sequence import Sequence, SequenceError
+from .io.storage import DERIVABLE, relative_error
 
 # Thresholds (docs/VALIDATION.md explains each).
 STATIC_FLOW_MEAN_PX = 0.05
@@ -73,10 +72,6 @@ class CheckResult:
     threshold: str  # e.g. "<= 0.05"
     passed: bool
     detail: str = ""
-
-
-class ValidationError(DrRenderError):
-    pass
 
 
 def _result(seq: Sequence, check: str, metric: str, value: float, op: str, limit: float, detail: str = "") -> CheckResult:
@@ -645,16 +640,6 @@ def validate_sequence(root: str | Path) -> list[CheckResult]:
         missing = [k for k in CHECK_INPUTS[name] if not seq.stores(k) and k not in DERIVABLE]
         results += [_skipped(seq, name, missing)] if missing else check(seq)
     return results
-
-
-def find_sequences(path: str | Path) -> list[Path]:
-    path = Path(path)
-    if (path / "metadata.json").is_file():
-        return [path]
-    found = sorted(p.parent for p in path.rglob("metadata.json"))
-    if not found:
-        raise ValidationError(f"{path} holds no dr-render sequence (no metadata.json below it)")
-    return found
 
 
 def format_table(results: list[CheckResult]) -> str:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import torch
 
-from dr_render.reading import reading
+from dr_render.io.reading import reading
 
 from .model import DynamicStereo, ModelConfig
 

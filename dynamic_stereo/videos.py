@@ -9,10 +9,10 @@ import cv2
 import numpy as np
 
 from dr_render.data.readers import DataError, open_sequences
-from dr_render.exr import write_exr
-from dr_render.video import write_video
+from dr_render.io.exr import write_exr
+from dr_render.io.video import write_video
 from dr_render.visualize import disparity_colours
-from dr_render.writer import atomic_write, save_png
+from dr_render.io.files import atomic_write, save_png
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm"}
@@ -82,7 +82,7 @@ def write_disparity(folder: Path, frame: int, disparity: np.ndarray, png: bool =
 
 def write_preview(path: Path, left: np.ndarray, disparity: np.ndarray, fps: float = 30.0) -> None:
     """Side-by-side video: the left view and its colour-coded disparity (codec by suffix, see
-    ``dr_render.video``)."""
+    ``dr_render.io.video``)."""
     vmax = float(np.percentile(disparity, 99)) if disparity.size else 1.0
     write_video(path, (np.concatenate([image, disparity_colours(disp, vmax)], axis=1)
                        for image, disp in zip(left, disparity)), fps)

@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from helpers import CLI_TINY, TINY, moving_camera  # noqa: E402
 
 from dr_render.pipeline import SequencePlan, plan_sequence, render_sequence  # noqa: E402
-from dr_render.sequence import Sequence  # noqa: E402
+from dr_render.io.sequence import Sequence  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -9,7 +9,7 @@ import numpy as np
 from dr_render.assembly import meshes
 from dr_render.assembly.types import AssembledScene, Light, Material, OccupancyGrid, StaticObject
 from dr_render.cameras import Intrinsics, StereoCameraPath, look_at
-from dr_render.layout import SequenceLayout
+from dr_render.io.layout import SequenceLayout
 from dr_render.settings import RenderSettings
 from dr_render.spec import known_scenes, load_spec
 

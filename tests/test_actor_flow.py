@@ -9,7 +9,7 @@ from helpers import TINY, locate_on_triangles
 
 from dr_render.cameras import pixel_grid, project, unproject
 from dr_render.pipeline import plan_sequence, render_sequence
-from dr_render.sequence import Sequence
+from dr_render.io.sequence import Sequence
 
 pytestmark = pytest.mark.render
 

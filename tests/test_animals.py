@@ -94,7 +94,7 @@ def test_the_cast_mixes_people_and_animals_in_free_space():
 def test_animal_deformation_flow_matches_projected_vertex_motion(tmp_path):
     from dr_render.cameras import pixel_grid, project, unproject
     from dr_render.pipeline import render_sequence
-    from dr_render.sequence import Sequence
+    from dr_render.io.sequence import Sequence
 
     settings = replace(TINY, width=120, height=90, samples=4)
     plan = plan_cast("room_0", 3, settings, 1, animal_share=1.0)
@@ -130,7 +130,7 @@ def test_every_category_renders_at_tiny_resolution(tmp_path):
     from dr_render.assembly.actors import sample_walk_loop
     from dr_render.cameras import Intrinsics, StereoCameraPath, look_at
     from dr_render.pipeline import SequencePlan, render_sequence
-    from dr_render.sequence import Sequence
+    from dr_render.io.sequence import Sequence
 
     settings = replace(TINY, width=96, height=72, n_frames=1, samples=2)
     room = assemble(load_spec("apartment_0"), 1, 1, 30.0, n_actors=0)

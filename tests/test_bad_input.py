@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from dr_render.layout import SequenceLayout
+from dr_render.io.layout import SequenceLayout
 
 TINY = ["--frames", "2", "--resolution", "64x48", "--samples", "2", "--threads", "2", "--quiet", "--actors", "1"]
 
@@ -96,7 +96,7 @@ def test_every_file_kind_damaged_is_named_by_validate(rendered, tmp_path, damage
     """Each kind of file of a frame, damaged in one of four ways, makes completeness fail with the
     file named; no check raises. (A zeroed block inside an EXR can be invisible: OpenEXR keeps a
     chunk uncompressed when compression does not pay, and has no checksum; PNG and NPZ do.)"""
-    from dr_render.layout import FILE_KINDS
+    from dr_render.io.layout import FILE_KINDS
     from dr_render.validate import validate_sequence
 
     rng = np.random.default_rng(1)
@@ -143,7 +143,7 @@ def test_a_full_or_read_only_disk_gets_one_line_and_the_rerun_finishes(small_dis
     """The disk fills during the first frame: one line naming the folder, no temporary file
     left; with space again the same command finishes a complete sequence; a read-only disk
     gets one line too."""
-    from dr_render.sequence import Sequence
+    from dr_render.io.sequence import Sequence
     from dr_render.validate import check_completeness
 
     out = small_disk / "room_0_seed1"

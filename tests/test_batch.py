@@ -17,8 +17,8 @@ from helpers import array_files
 
 from dr_render.batch import JobError, claim, load_job
 from dr_render.errors import DrRenderError
-from dr_render.layout import SequenceLayout
-from dr_render.sequence import Sequence
+from dr_render.io.layout import SequenceLayout
+from dr_render.io.sequence import Sequence
 
 # 16 samples: at 64x48, 4 leave the lived-in rooms' fine detail (book spines, floor textures) noisy
 # enough that stereo photometry reads 0.021-0.027, over validate's 0.02 (16 read 0.015-0.017).

@@ -66,7 +66,7 @@ def test_operators_assemble_and_render_a_frame_like_the_cli(addon, cli_sequence,
     scene.frame_set(2)  # sequence frame 1
     with bpy.context.temp_override(scene=scene):
         assert bpy.ops.dr_render.render_frame() == {"FINISHED"}
-    from dr_render.sequence import Sequence
+    from dr_render.io.sequence import Sequence
 
     ours = Sequence(tmp_path / "apartment_0_seed5")
     assert ours.metadata["identity"] == cli_sequence.metadata["identity"]

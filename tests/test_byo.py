@@ -12,6 +12,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from dr_render.assembly import assemble, byo, clothing, human_body, locomotion, motion_capture, retarget
+from dr_render.pipeline import prepare_people
 from dr_render.spec import PeopleSources, SpecError, load_spec
 
 SMPLX_PARENTS = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 15, 15, 15] + \
@@ -34,7 +35,8 @@ def character(tmp_path_factory):
 @pytest.mark.parametrize("name, tol", [("character.glb", 1e-5), ("character.fbx", 1e-4)])
 def test_rigged_character_reads_back_its_rig_and_skin(character, name, tol):
     source = np.load(character / "character_source.npz")
-    body, materials = byo.read_gltf_character(character / name, "guest")
+    people = prepare_people(PeopleSources(characters=(str(character / name),)))  # FBX: converted by Blender first
+    body, materials = byo.read_gltf_character(people.character_file(0), "guest")
     names = list(source["names"])
     assert set(names) <= set(body.skeleton.names)  # Mixamo names came back as the CMU ones
     floor = source["vertices"][:, 2].min()
@@ -50,6 +52,9 @@ def test_rigged_character_reads_back_its_rig_and_skin(character, name, tol):
                               body.skeleton, walk.rotations, walk.root)[0]
     assert np.percentile(np.linalg.norm(ours - reference, axis=1), 99) < 0.005
     assert materials[0].base_color == pytest.approx((0.2, 0.4, 0.6), abs=1e-3)
+    if name.endswith(".fbx"):  # assembly itself never starts Blender
+        with pytest.raises(byo.SourceError, match="converted to glTF before assembly"):
+            byo.read_gltf_character(character / name, "guest")
 
 
 def test_characters_join_the_cast_and_are_recorded(character):

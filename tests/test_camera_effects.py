@@ -114,7 +114,7 @@ def test_motion_blur_is_the_flow_times_the_shutter_and_leaves_the_ground_truth(t
 
     from dr_render.cameras import Intrinsics
     from dr_render.pipeline import SequencePlan, render_sequence
-    from dr_render.sequence import Sequence
+    from dr_render.io.sequence import Sequence
 
     settings = replace(TINY, width=128, height=96, n_frames=3, samples=32)
     intr = Intrinsics.from_hfov(128, 96, 60.0)

@@ -147,7 +147,7 @@ def test_image_textures_are_mapped_through_the_uvs(tmp_path):
     from dr_render.assembly.types import Material, Mesh, StaticObject, TextureRef
     from dr_render.cameras import Intrinsics
     from dr_render.pipeline import SequencePlan, render_sequence
-    from dr_render.sequence import Sequence
+    from dr_render.io.sequence import Sequence
 
     image = np.zeros((8, 16, 3), np.uint8)
     image[:, :8] = (0, 0, 255)   # BGR red, left half (u < 0.5)

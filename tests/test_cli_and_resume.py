@@ -9,10 +9,10 @@ import pytest
 from helpers import CLI_TINY, TINY, array_files
 
 from dr_render.backends.blender.renderer import GPU_BACKENDS
-from dr_render.layout import FILE_KINDS, SequenceLayout
-from dr_render.storage import relative_error
+from dr_render.io.layout import FILE_KINDS, SequenceLayout
+from dr_render.io.storage import relative_error
 from dr_render.pipeline import OutputConflict, plan_sequence, render_sequence
-from dr_render.sequence import Sequence
+from dr_render.io.sequence import Sequence
 from dr_render.settings import PRESETS
 from dr_render.spec import ANIMAL_CATEGORIES
 

@@ -8,7 +8,7 @@ from helpers import TINY, fixed_camera, moving_ball_scene, wall_scene
 from dr_render.cameras import Intrinsics, pixel_grid, unproject
 from dr_render.geometry import depth_edges, splat_visibility, warp
 from dr_render.pipeline import SequencePlan, render_sequence
-from dr_render.sequence import Sequence
+from dr_render.io.sequence import Sequence
 
 pytestmark = pytest.mark.render
 

@@ -14,7 +14,7 @@ import torch
 from torch.utils.data import default_collate
 
 from dr_render.data import StereoVideoDataset
-from dr_render.exr import read_exr
+from dr_render.io.exr import read_exr
 from dynamic_stereo import DynamicStereo, load_model, save_checkpoint
 from dynamic_stereo.train import TrainConfig, optimizer_and_schedule, train, train_step
 

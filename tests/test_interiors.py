@@ -178,7 +178,7 @@ def test_a_catalogue_texture_and_a_procedural_picture_reach_the_image(tmp_path):
     from dr_render.assembly.types import StaticObject
     from dr_render.cameras import Intrinsics
     from dr_render.pipeline import SequencePlan, render_sequence
-    from dr_render.sequence import Sequence
+    from dr_render.io.sequence import Sequence
 
     rng = np.random.default_rng(3)
     art = picture(rng, "art", 0.9, 0.9)
@@ -210,7 +210,7 @@ def _pane_at_2m(scene, tmp_path, size=(64, 48)):
 
     from dr_render.cameras import Intrinsics
     from dr_render.pipeline import SequencePlan, render_sequence
-    from dr_render.sequence import Sequence
+    from dr_render.io.sequence import Sequence
 
     width, height = size
     render_sequence(SequencePlan(scene, fixed_camera(Intrinsics.from_hfov(width, height, 90.0), 2), {}),

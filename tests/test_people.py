@@ -183,7 +183,7 @@ def test_deforming_arm_flow_matches_projected_skinned_vertices(tmp_path):
     """Flow on a person's arm, rendered by Cycles, against the skinned arm surface projected
     at t and t+1 (an independent oracle), with the arm's motion relative to the body mattering."""
     from dr_render.pipeline import render_sequence
-    from dr_render.sequence import Sequence
+    from dr_render.io.sequence import Sequence
 
     settings = replace(TINY, width=160, height=120, samples=4)
     plan = plan_cast("room_0", 5, settings, 1, animal_share=0.0)

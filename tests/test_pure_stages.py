@@ -21,7 +21,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "dr_render"
 
 
 def test_pure_stages_import_without_bpy():
-    code = ("import sys, dr_render.pipeline, dr_render.cli, dr_render.geometry, dr_render.sequence, "
+    code = ("import sys, dr_render.pipeline, dr_render.cli, dr_render.geometry, dr_render.io.sequence, "
             "dr_render.backends.blender.passes; assert 'bpy' not in sys.modules, 'bpy was imported'")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
 

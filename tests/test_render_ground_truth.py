@@ -7,7 +7,7 @@ from helpers import TINY, fixed_camera, wall_scene
 from dr_render.cameras import Intrinsics, project
 from dr_render.geometry import depth_edges, disparity_as_flow, reprojection_flow, visible_in_target, warp
 from dr_render.pipeline import SequencePlan, render_sequence
-from dr_render.sequence import Sequence
+from dr_render.io.sequence import Sequence
 
 pytestmark = pytest.mark.render
 

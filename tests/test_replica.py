@@ -10,7 +10,7 @@ import pytest
 from plyfile import PlyData, PlyElement
 
 from dr_render.assembly.replica import ReplicaError, read_replica
-from dr_render.sequence import Sequence
+from dr_render.io.sequence import Sequence
 from dr_render.validate import validate_sequence
 
 OFFSET = np.array([-2.0, -1.5, -1.2])  # Replica scans are not at the origin

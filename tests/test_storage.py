@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from dr_render.data.readers import DrRenderReader
-from dr_render.exr import read_exr, write_exr
-from dr_render.layout import FILE_KINDS, WORK_FOLDER
+from dr_render.io.exr import read_exr, write_exr
+from dr_render.io.layout import FILE_KINDS, WORK_FOLDER
 from dr_render.repair import repair_sequence
-from dr_render.sequence import Sequence, SequenceError
+from dr_render.io.sequence import Sequence, SequenceError
 from dr_render.settings import settings_for
-from dr_render.storage import (FLOAT_KINDS, PRECISIONS, STORE_SETS, StorageError, absolute_error, relative_error,
+from dr_render.io.storage import (FLOAT_KINDS, PRECISIONS, STORE_SETS, StorageError, absolute_error, relative_error,
                                stored_kinds, work_kinds)
 from dr_render.validate import SKIPPED, validate_sequence
 from helpers import CLI_TINY

@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from dr_render.exr import write_exr
-from dr_render.sequence import Sequence
+from dr_render.io.exr import write_exr
+from dr_render.io.sequence import Sequence
 from dr_render.validate import validate_sequence
 
 pytestmark = pytest.mark.render
@@ -201,7 +201,7 @@ def test_half_pixel_principal_point_error_is_caught_by_known_planes(broken):
 def test_broken_complete_ground_truth_fails_its_checks(broken):
     import cv2
 
-    from dr_render.exr import write_exr
+    from dr_render.io.exr import write_exr
 
     for frame in range(broken.n_frames):
         occ = broken.load("left", "occlusion_stereo", frame)

@@ -102,8 +102,9 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
         info = {"body": sources.smplx_model, "motion": clip.source}
     else:
         if sources.characters:
-            path = sources.characters[index % len(sources.characters)]
-            body, materials = byo.read_gltf_character(path, name)
+            k = index % len(sources.characters)
+            path = sources.characters[k]
+            body, materials = byo.read_gltf_character(sources.character_file(k), name)
             info = {"body": path}
             used.append((path, byo.USER_LICENCE))
         else:

@@ -10,10 +10,6 @@ assembly.
 
 from __future__ import annotations
 
-import hashlib
-import subprocess
-import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,7 +22,7 @@ from .motion_capture import USER_LICENCE, canonical_joint_names
 from .retarget import Motion
 from .types import Material, Mesh
 from ..errors import DrRenderError
-from ..reading import checked_array, reading
+from ..io.reading import checked_array, reading
 
 Y_UP_TO_ACTOR = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # (left, up, forward) -> (fwd, left, up)
 
@@ -109,8 +105,9 @@ def read_gltf_character(path: str | Path, name: str) -> tuple[DressedBody, tuple
     import pygltflib
 
     path = Path(path)
-    if path.suffix.lower() == ".fbx":
-        path = fbx_to_glb(path)
+    if path.suffix.lower() == ".fbx":  # pipeline.prepare_people converts FBX to glTF before assembly
+        raise SourceError(f"{path}: an FBX character must be converted to glTF before assembly "
+                          "(dr_render.pipeline.prepare_people)")
     with reading(path, "glTF file", "export the character as .glb or .gltf again"):  # struct, JSON, key errors
         gltf = pygltflib.GLTF2().load(str(path))
         gltf.convert_buffers(pygltflib.BufferFormat.BINARYBLOB)
@@ -158,18 +155,6 @@ def read_gltf_character(path: str | Path, name: str) -> tuple[DressedBody, tuple
                     skeleton)
     materials = tuple(Material(f"{name}_{k}", "plain", c, c, 0.6) for k, c in enumerate(colours))
     return body, materials
-
-
-def fbx_to_glb(path: Path) -> Path:
-    """The FBX converted to glTF binary by Blender in a child process (cached by content)."""
-    digest = hashlib.sha1(path.read_bytes()).hexdigest()[:16]
-    out = Path(tempfile.gettempdir()) / f"dr-render-character-{digest}.glb"
-    if not out.is_file():
-        result = subprocess.run([sys.executable, "-m", "dr_render.backends.blender.convert_character", str(path),
-                                 str(out)], capture_output=True, text=True)
-        if result.returncode != 0 or not out.is_file():
-            raise SourceError(f"{path}: Blender could not convert it to glTF: {result.stderr.strip()[-400:]}")
-    return out
 
 
 # ---- SMPL-X bodies with AMASS motion ------------------------------------------------------

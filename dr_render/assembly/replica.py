@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from ..errors import DrRenderError
-from ..reading import reading
+from ..io.reading import reading
 from .types import AssetRecord, Material, Mesh, OccupancyGrid, StaticObject
 
 OCCUPANCY_CELL_M = 0.05

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..cameras import VIEWS, invert_rigid, pytorch3d_to_opencv
 from ..errors import DrRenderError
-from ..sequence import Sequence, SequenceError
+from ..io.sequence import Sequence, SequenceError
 
 MAX_DISPARITY = 512.0  # the released loader's validity bound
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...exr import read_exr_channels
+from ...io.exr import read_exr_channels
 
 # Cycles writes 1e10 (65504 once stored as half float) where a camera ray hits nothing.
 NO_HIT_DEPTH = 6.0e4

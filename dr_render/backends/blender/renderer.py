@@ -16,7 +16,7 @@ from ...assembly.types import AssembledScene
 from ...camera_effects import shutter_s
 from ...cameras import VIEWS, StereoCameraPath
 from ...errors import DrRenderError
-from ...exr import read_exr_header
+from ...io.exr import read_exr_header
 from ...settings import RenderSettings
 from . import import_bpy
 from .materials import GROUND_TRUTH_AOVS, NEXT_ATTRIBUTE, NORMAL_AOV, PREV_ATTRIBUTE

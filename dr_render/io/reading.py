@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DrRenderError
+from ..errors import DrRenderError
 
 
 class UnreadableFile(DrRenderError, ValueError):

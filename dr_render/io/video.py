@@ -15,8 +15,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .errors import DrRenderError
-from .writer import atomic_write
+from ..errors import DrRenderError
+from .files import atomic_write
 
 CODECS = {".webm": ("VP80", "WebM, VP8"), ".mp4": ("mp4v", "MP4, MPEG-4 Part 2"), ".avi": ("MJPG", "AVI, Motion JPEG")}
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .errors import DrRenderError
+from ..errors import DrRenderError
 from .exr import read_exr
 from .layout import SequenceLayout
 from .storage import sequence_layout
@@ -122,3 +122,14 @@ class Sequence:
         if kind == "mask" or kind.startswith("occlusion"):
             return image > 127
         return image
+
+
+def find_sequences(path: str | Path) -> list[Path]:
+    """The sequence at ``path``, or every sequence below it (folders holding a metadata.json)."""
+    path = Path(path)
+    if (path / "metadata.json").is_file():
+        return [path]
+    found = sorted(p.parent for p in path.rglob("metadata.json"))
+    if not found:
+        raise SequenceError(f"{path} holds no dr-render sequence (no metadata.json below it)")
+    return found

@@ -4,8 +4,8 @@ the settings (checking what a user asks for), the layout, the writer, the reader
 
 from __future__ import annotations
 
-from .cameras import VIEWS
-from .errors import DrRenderError
+from ..cameras import VIEWS
+from ..errors import DrRenderError
 from .layout import CAMERA_KINDS, DERIVED_FROM, FILE_KINDS, SequenceLayout
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .cameras import VIEWS
+from ..cameras import VIEWS
 
 FORMAT_VERSION = "dr-render/1"
 FRAME_DIGITS = 6
