@@ -1,4 +1,7 @@
-"""Annotation types shared by the backend, the writer and the readers, with units.
+"""Annotation types shared by the backend, the writer and the readers, with units; the ground
+truth computed from the rendered views (disparity, scene flow, occlusion, point tracks), and
+the flow occlusion masks made after rendering from the written files (they need the
+neighbouring frame's depth).
 
 Conventions (docs/FORMAT.md): depth is planar camera z in metres, 0 where invalid;
 disparity is ``fx * baseline / depth`` in pixels, positive, 0 where invalid: a left pixel
@@ -12,8 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cameras import invert_rigid, project, to_camera, unproject
+from .assembly.types import AssembledScene
+from .cameras import VIEWS, invert_rigid, project, to_camera, unproject
 from .geometry import occlusion_mask, pixel_neighbours
+from .io.files import write_mask
+from .io.layout import SequenceLayout, looks_whole
+from .io.sequence import Sequence
 
 # Semantic classes: stable ids across sequences (metadata "semantic_classes"); categories
 # not listed map to "other".
@@ -200,3 +207,45 @@ def complete_view(rendered: RenderedView, geometry: ViewGeometry, foreground_ids
         disparity_change_bwd_px=disparity_change(points_cam, sf_bwd, fx, geometry.baseline_m, valid),
         occlusion_stereo=stereo,
     )
+
+
+def write_flow_occlusions(layout: SequenceLayout, n_frames: int, K: np.ndarray) -> None:
+    """Flow occlusion masks of every frame that lacks them: the surface point of each pixel,
+    moved by its scene flow into the neighbouring frame's camera, tested against that frame's
+    depth. Runs after rendering because it needs the neighbour's depth."""
+    seq = Sequence(layout.root)
+    for frame in range(n_frames):
+        for view in VIEWS:
+            for kind, step in (("occlusion_fwd", 1), ("occlusion_bwd", -1)):
+                if kind not in layout.stored:
+                    continue
+                target, other = layout.path(view, kind, frame), frame + step
+                flow = f"scene_flow_{kind[-3:]}"
+                if target.is_file() or not 0 <= other < n_frames or not all(
+                        looks_whole(layout.path(view, k, f)) for k, f in (("depth", frame), (flow, frame), ("depth", other))):
+                    continue  # done, or this frame or its neighbour is not rendered yet
+                depth = seq.load(view, "depth", frame)
+                points = unproject(depth, K, np.eye(4)) + seq.load(view, flow, frame)
+                write_mask(target, occlusion_mask(points, K, seq.load(view, "depth", other), depth > 0))
+
+
+TRACK_POINTS_PER_ACTOR = 256
+
+
+def track_point_indices(scene: AssembledScene) -> list[np.ndarray]:
+    """Per actor, the vertices whose motion the point tracks follow: an even spread over the
+    mesh (every k-th vertex), the same for every frame."""
+    out = []
+    for actor in scene.actors:
+        n = len(actor.rest.vertices)
+        out.append(np.linspace(0, n - 1, min(n, TRACK_POINTS_PER_ACTOR)).round().astype(int))
+    return out
+
+
+def track_points(scene: AssembledScene, indices: list[np.ndarray], frame: int) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (N, 3) of the tracked points at ``frame`` and their instance ids (N,)."""
+    if not scene.actors:
+        return np.zeros((0, 3)), np.zeros(0, np.int32)
+    points = np.concatenate([a.vertex_frames[frame + 1][idx] for a, idx in zip(scene.actors, indices)])
+    ids = np.concatenate([np.full(len(idx), a.instance_id, np.int32) for a, idx in zip(scene.actors, indices)])
+    return points, ids

@@ -20,14 +20,14 @@ import numpy as np
 from tqdm import tqdm
 
 from . import __version__
-from .annotations import SEMANTIC_CLASSES, ViewGeometry, complete_view, exposure_ev, semantic_lut, track_annotations
-from .geometry import occlusion_mask
+from .annotations import (SEMANTIC_CLASSES, ViewGeometry, complete_view, exposure_ev, semantic_lut, track_annotations,
+                          track_point_indices, track_points, write_flow_occlusions)
 from .assembly import assemble, assemble_replica, scene_digest
 from .assembly.types import AssembledScene
 from .camera_effects import shutter_s, write_camera_images
-from .cameras import VIEWS, StereoCameraPath, invert_rigid, other_view, unproject
+from .cameras import VIEWS, StereoCameraPath, invert_rigid, other_view
 from .errors import DrRenderError
-from .io.layout import FORMAT_VERSION, SequenceLayout, looks_whole
+from .io.layout import FORMAT_VERSION, SequenceLayout
 from .paths import REPO_ROOT
 from .preview import DEFAULT_NAME as PREVIEW_NAME, write_preview
 from .settings import RenderSettings
@@ -35,7 +35,7 @@ from .io.storage import DERIVABLE, absolute_error, layout_for, relative_error
 from .spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, ANIMAL_SOURCES, PeopleSources, load_spec
 from .trajectory import sample_rig_path
 from .topdown import write_topdown
-from .io.files import write_json, write_mask
+from .io.files import write_json
 from .writer import cameras_record, remove_partial_files, write_view_frame
 
 
@@ -134,50 +134,6 @@ def _view_geometry(path: StereoCameraPath, view: str, frame: int) -> ViewGeometr
                         world2cam_prev=invert_rigid(path.cam2world(view, frame - 1)),
                         world2cam_next=invert_rigid(path.cam2world(view, frame + 1)),
                         world2cam_other=invert_rigid(path.cam2world(other_view(view), frame)))
-
-
-def write_flow_occlusions(layout: SequenceLayout, n_frames: int, K: np.ndarray) -> None:
-    """Flow occlusion masks of every frame that lacks them: the surface point of each pixel,
-    moved by its scene flow into the neighbouring frame's camera, tested against that frame's
-    depth. Runs after rendering because it needs the neighbour's depth."""
-    from .io.sequence import Sequence
-
-    seq = Sequence(layout.root)
-    for frame in range(n_frames):
-        for view in VIEWS:
-            for kind, step in (("occlusion_fwd", 1), ("occlusion_bwd", -1)):
-                if kind not in layout.stored:
-                    continue
-                target, other = layout.path(view, kind, frame), frame + step
-                flow = f"scene_flow_{kind[-3:]}"
-                if target.is_file() or not 0 <= other < n_frames or not all(
-                        looks_whole(layout.path(view, k, f)) for k, f in (("depth", frame), (flow, frame), ("depth", other))):
-                    continue  # done, or this frame or its neighbour is not rendered yet
-                depth = seq.load(view, "depth", frame)
-                points = unproject(depth, K, np.eye(4)) + seq.load(view, flow, frame)
-                write_mask(target, occlusion_mask(points, K, seq.load(view, "depth", other), depth > 0))
-
-
-TRACK_POINTS_PER_ACTOR = 256
-
-
-def track_point_indices(scene: AssembledScene) -> list[np.ndarray]:
-    """Per actor, the vertices whose motion the point tracks follow: an even spread over the
-    mesh (every k-th vertex), the same for every frame."""
-    out = []
-    for actor in scene.actors:
-        n = len(actor.rest.vertices)
-        out.append(np.linspace(0, n - 1, min(n, TRACK_POINTS_PER_ACTOR)).round().astype(int))
-    return out
-
-
-def track_points(scene: AssembledScene, indices: list[np.ndarray], frame: int) -> tuple[np.ndarray, np.ndarray]:
-    """World positions (N, 3) of the tracked points at ``frame`` and their instance ids (N,)."""
-    if not scene.actors:
-        return np.zeros((0, 3)), np.zeros(0, np.int32)
-    points = np.concatenate([a.vertex_frames[frame + 1][idx] for a, idx in zip(scene.actors, indices)])
-    ids = np.concatenate([np.full(len(idx), a.instance_id, np.int32) for a, idx in zip(scene.actors, indices)])
-    return points, ids
 
 
 def _path_digest(path: StereoCameraPath) -> str:
