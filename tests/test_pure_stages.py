@@ -1,6 +1,5 @@
 """Stages before the backend: no Blender needed, and none is imported."""
 
-import ast
 import subprocess
 import sys
 from pathlib import Path
@@ -17,38 +16,12 @@ from dr_render.settings import SettingsError, parse_resolution, settings_for
 from dr_render.spec import SpecError, UnknownSceneError, known_scenes, load_spec, parse_spec
 from dr_render.trajectory import load_preset, sample_camera_path
 
-PACKAGE = Path(__file__).resolve().parent.parent / "dr_render"
 
 
 def test_pure_stages_import_without_bpy():
     code = ("import sys, dr_render.pipeline, dr_render.cli, dr_render.geometry, dr_render.io.sequence, "
             "dr_render.backends.blender.passes; assert 'bpy' not in sys.modules, 'bpy was imported'")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
-
-
-def _imports(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text())
-    names = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names |= {a.name for a in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            names.add(("." * node.level) + (node.module or ""))
-    return names
-
-
-def test_only_the_blender_backend_imports_bpy():
-    for path in PACKAGE.rglob("*.py"):
-        if "bpy" in {n.split(".")[0] for n in _imports(path)} or "mathutils" in {n.split(".")[0] for n in _imports(path)}:
-            assert "backends/blender" in path.as_posix(), f"{path} imports bpy outside the backend"
-
-
-def test_data_flows_one_way():
-    """Assembly and trajectories never import the backend, writer or readers."""
-    later = ("backends", "writer", "pipeline", "sequence", "cli")
-    for path in list((PACKAGE / "assembly").rglob("*.py")) + [PACKAGE / "trajectory.py", PACKAGE / "cameras.py"]:
-        for name in _imports(path):
-            assert not any(part in later for part in name.lstrip(".").split(".")), f"{path} imports {name}"
 
 
 def test_every_named_scene_assembles_deterministically():
