@@ -15,7 +15,8 @@ import time
 
 import numpy as np
 
-from dr_render.assembly import assemble, clothing, frame_times, gait, human_body, locomotion
+from dr_render.assembly import assemble, frame_times, locomotion
+from dr_render.assembly.people import clothing, gait, human_body
 from dr_render.assembly.actors import PACE_RANGE, build_person, posed_vertices
 from dr_render.motion_metrics import measure_gait, walking_frames
 from dr_render.spec import load_spec

@@ -16,7 +16,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from dr_render.assembly import animals, assemble, fauna, frame_times
+from dr_render.assembly.animals import procedural, artist
+from dr_render.assembly import assemble, frame_times
 from dr_render.assembly.actors import sample_walk_loop
 from dr_render.assembly.locomotion import NoRoomError
 from dr_render.pipeline import SequencePlan, render_sequence
@@ -33,7 +34,7 @@ def tiles(scene_name: str, seed: int, category: str, source: str, width: int, he
     from ``source`` ("0ad" or "procedural") walking through the room."""
     settings = settings_for("preview", width=width, height=height, n_frames=8 * (frames - 1) + 1, samples=24,
                             trajectory="static")
-    size = animals.CATEGORIES[category].length_m[1]
+    size = procedural.CATEGORIES[category].length_m[1]
     for room_seed in range(seed, seed + 10):  # the first seed whose floor has room for the animal's loop
         room = assemble(load_spec(scene_name), room_seed, settings.n_frames, settings.fps, n_actors=0)
         rng = rng_for(seed, f"sheet-{category}")
@@ -46,9 +47,9 @@ def tiles(scene_name: str, seed: int, category: str, source: str, width: int, he
         raise NoRoomError(f"{scene_name}: no seed from {seed} has room for a {category}")
     times = frame_times(settings.n_frames, settings.fps)
     if source == "0ad":
-        actor, materials, _, _ = fauna.build_actor(category, rng, category, len(room.objects) + 1, times, loop)
+        actor, materials, _, _ = artist.build_actor(category, rng, category, len(room.objects) + 1, times, loop)
     else:
-        actor, materials, _ = animals.build_animal_actor(category, rng, category, len(room.objects) + 1, times, loop)
+        actor, materials, _ = procedural.build_animal_actor(category, rng, category, len(room.objects) + 1, times, loop)
     scene = replace(room, actors=(actor,), materials={**room.materials, **{m.name: m for m in materials}})
     path, camera = sample_rig_path(scene, room_seed, width, height, settings.trajectory)
     with tempfile.TemporaryDirectory() as out:
@@ -68,17 +69,17 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=2)
     parser.add_argument("--size", default="640x360")
     parser.add_argument("--strip", default="horse", help="the category whose artist model walks along the last row")
-    parser.add_argument("--categories", nargs="+", default=list(animals.CATEGORIES))
+    parser.add_argument("--categories", nargs="+", default=list(procedural.CATEGORIES))
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "animal_sheet.jpg")
     args = parser.parse_args()
     width, height = parse_resolution(args.size)
     blank = np.zeros((height, width, 3), np.uint8)
     rows = []
     for category in args.categories:
-        artist = tiles(args.scene, args.seed, category, "0ad", width, height)[0] if category in fauna.categories() \
+        model = tiles(args.scene, args.seed, category, "0ad", width, height)[0] if category in artist.categories() \
             else blank
-        rows.append(np.concatenate([artist, tiles(args.scene, args.seed, category, "procedural", width, height)[0]], 1))
-    if args.strip in fauna.categories():
+        rows.append(np.concatenate([model, tiles(args.scene, args.seed, category, "procedural", width, height)[0]], 1))
+    if args.strip in artist.categories():
         strip = tiles(args.scene, args.seed, args.strip, "0ad", width // 2, height // 2, frames=4)
         rows.append(np.concatenate(strip, axis=1))
     cv2.imwrite(str(args.out), np.concatenate(rows, axis=0), [cv2.IMWRITE_JPEG_QUALITY, 85])

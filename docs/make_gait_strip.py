@@ -13,7 +13,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from dr_render.assembly import clothing, frame_times, gait, human_body, locomotion
+from dr_render.assembly.people import clothing, gait, human_body
+from dr_render.assembly import frame_times, locomotion
 from dr_render.assembly.actors import PACE_RANGE, posed_vertices
 
 FPS = 30.0

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dr_render.assembly import clothing, human_body
+from dr_render.assembly.people import clothing, human_body
 
 CMU_TO_MIXAMO = {"LowerBack": "Spine", "Spine": "Spine1", "Spine1": "Spine2"}
 

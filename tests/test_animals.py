@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from helpers import TINY, locate_on_triangles, plan_cast
 
-from dr_render.assembly import animals, assemble
+from dr_render.assembly.animals import procedural
+from dr_render.assembly import assemble
 from dr_render.spec import load_spec
 
 LOOP = np.stack([2 + 1.2 * np.cos(np.linspace(0, 2 * np.pi, 400, endpoint=False)),
@@ -18,24 +19,24 @@ TIMES = np.arange(-1, 301) / 30.0
 def test_the_paper_categories_are_all_there():
     from dr_render.spec import ANIMAL_CATEGORIES
 
-    assert tuple(animals.CATEGORIES) == ANIMAL_CATEGORIES  # the spec's list is what we build
-    assert len(animals.CATEGORIES) >= 13
+    assert tuple(procedural.CATEGORIES) == ANIMAL_CATEGORIES  # the spec's list is what we build
+    assert len(procedural.CATEGORIES) >= 13
     assert {"dog", "cat", "horse", "sheep", "cow", "pig", "goat", "deer", "chimp", "bear", "fox", "rabbit",
-            "bird"} <= set(animals.CATEGORIES)
+            "bird"} <= set(procedural.CATEGORIES)
 
 
-@pytest.mark.parametrize("name", sorted(animals.CATEGORIES))
+@pytest.mark.parametrize("name", sorted(procedural.CATEGORIES))
 def test_every_category_builds_and_walks_with_planted_feet(name):
-    category = animals.CATEGORIES[name]
-    bodies = [animals.build_animal(category, np.random.default_rng(s)) for s in (0, 0, 1, 2)]
+    category = procedural.CATEGORIES[name]
+    bodies = [procedural.build_animal(category, np.random.default_rng(s)) for s in (0, 0, 1, 2)]
     assert np.array_equal(bodies[0].mesh.vertices, bodies[1].mesh.vertices)  # deterministic
     assert len({round(b.leg_length_m, 4) for b in bodies[1:]}) == 3  # sizes vary by seed
     for seed, body in zip((1, 2), bodies[2:]):
         assert np.allclose(body.weights.sum(axis=1), 1.0)
         assert body.mesh.vertices[:, 2].min() == pytest.approx(0.0, abs=1e-9)
         rng = np.random.default_rng(seed)
-        show = animals.animate(body, LOOP, TIMES, rng)
-        frames = animals.skin(body.mesh.vertices, body.weights, body.skeleton, show.rotations, show.root)
+        show = procedural.animate(body, LOOP, TIMES, rng)
+        frames = procedural.skin(body.mesh.vertices, body.weights, body.skeleton, show.rotations, show.root)
         assert np.isfinite(frames).all()
         assert frames[:, :, 2].min() > -0.01  # nothing sinks into the floor
         for leg, ids in enumerate(body.foot_vertices):
@@ -53,10 +54,10 @@ def test_every_category_builds_and_walks_with_planted_feet(name):
 
 def test_gaits_have_their_footfall_patterns():
     rng = np.random.default_rng(0)
-    dog = animals.build_animal(animals.CATEGORIES["dog"], rng)
+    dog = procedural.build_animal(procedural.CATEGORIES["dog"], rng)
     seen = set()
     for seed in range(8):
-        show = animals.animate(dog, LOOP, TIMES, np.random.default_rng(seed))
+        show = procedural.animate(dog, LOOP, TIMES, np.random.default_rng(seed))
         moving = np.ones(len(TIMES), bool)
         for a, b in show.stops:
             moving &= ~((TIMES > a - 1) & (TIMES < b + 1))
@@ -135,10 +136,10 @@ def test_every_category_renders_at_tiny_resolution(tmp_path):
     settings = replace(TINY, width=96, height=72, n_frames=1, samples=2)
     room = assemble(load_spec("apartment_0"), 1, 1, 30.0, n_actors=0)
     actors, materials = [], dict(room.materials)
-    for k, category in enumerate(animals.CATEGORIES):
+    for k, category in enumerate(procedural.CATEGORIES):
         rng = np.random.default_rng(k)
         loop = sample_walk_loop(room.occupancy, rng, clearance_m=0.4)
-        actor, mats, _ = animals.build_animal_actor(category, rng, category, len(room.objects) + 1 + k,
+        actor, mats, _ = procedural.build_animal_actor(category, rng, category, len(room.objects) + 1 + k,
                                                     frame_times(1, 30.0), loop)
         actors.append(actor)
         materials.update({m.name: m for m in mats})
@@ -151,7 +152,7 @@ def test_every_category_renders_at_tiny_resolution(tmp_path):
                     tmp_path, progress=False)
     seq = Sequence(tmp_path)
     rows = {r["id"]: r for r in seq.metadata["instances"]}
-    assert {rows[a.instance_id]["category"] for a in actors} == set(animals.CATEGORIES)
+    assert {rows[a.instance_id]["category"] for a in actors} == set(procedural.CATEGORIES)
     assert all(rows[a.instance_id]["foreground"] for a in actors)
     seen = np.unique(seq.load("left", "instance", 0))
     visible = [a.category for a in actors if a.instance_id in seen]

@@ -11,7 +11,8 @@ import pytest
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from dr_render.assembly import assemble, byo, clothing, human_body, locomotion, motion_capture, retarget
+from dr_render.assembly import assemble, locomotion
+from dr_render.assembly.people import byo, clothing, human_body, motion_capture, retarget
 from dr_render.pipeline import prepare_people
 from dr_render.spec import PeopleSources, SpecError, load_spec
 

@@ -8,8 +8,8 @@ import pytest
 
 from helpers import furnished_scenes
 
-from dr_render.assembly.catalog import KIND_PATTERNS, entries_for, load_catalog, load_model, read_library
-from dr_render.assembly.obj import parse_mtl, parse_obj
+from dr_render.assembly.rooms.catalog import KIND_PATTERNS, entries_for, load_catalog, load_model, read_library
+from dr_render.assembly.rooms.obj import parse_mtl, parse_obj
 from dr_render.spec import known_scenes
 
 OBJ = """mtllib m.mtl
@@ -175,7 +175,7 @@ def test_simplified_models_keep_their_surface_texture_coordinates_and_seams():
     # projection: decimated, its vertices must stay on the sphere, keep the projection's
     # coordinates, and the two halves must still meet (the sphere stays closed: no open edge).
     from dr_render.assembly.meshes import uv_sphere
-    from dr_render.assembly.simplify import simplify_mesh
+    from dr_render.assembly.rooms.simplify import simplify_mesh
 
     sphere = uv_sphere([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], n_rings=60, n_sides=120)
     v, f = sphere.vertices, sphere.faces
@@ -191,7 +191,7 @@ def test_simplified_models_keep_their_surface_texture_coordinates_and_seams():
 
 
 def test_catalogue_models_are_simplified_to_their_size_and_keep_their_box():
-    from dr_render.assembly.simplify import face_budget
+    from dr_render.assembly.rooms.simplify import face_budget
 
     for kind in ("prop", "prop_kitchen", "plant", "clutter"):
         for entry in entries_for(kind):

@@ -16,8 +16,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from plyfile import PlyData, PlyElement
 
-from dr_render.assembly import byo, motion_capture, replica
-from dr_render.assembly.human_body import package_folder
+from dr_render.assembly.people import byo, motion_capture
+from dr_render.assembly.rooms import replica
+from dr_render.assembly.people.human_body import package_folder
 from dr_render.batch import load_job
 from dr_render.errors import DrRenderError
 from dr_render.paths import SCENES_DIR, TRAJECTORIES_DIR

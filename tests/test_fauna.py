@@ -8,7 +8,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from dr_render.assembly import assemble, fauna, zeroad
+from dr_render.assembly import assemble
+from dr_render.assembly.animals import artist, zeroad
 from dr_render.spec import SpecError, load_spec
 
 LINE = np.stack([np.linspace(0.0, 200.0, 2000), np.zeros(2000)], axis=1)
@@ -68,15 +69,15 @@ def _need_archive():
         pytest.fail("0 A.D.'s art is missing: install.sh installs Debian's 0ad-data")
 
 
-@pytest.mark.parametrize("category", sorted(fauna.SPECIES))
+@pytest.mark.parametrize("category", sorted(artist.SPECIES))
 def test_every_artist_animal_keeps_its_shape_and_walks_with_its_feet_still(category):
     """The archive's walks skinned with our reading keep edge lengths (a wrong quaternion order
     tears the mesh), and carried at the clip's measured ground speed along a straight path the
     vertices touching the floor move far less than the body (a wrong facing or speed makes them
     skate)."""
     _need_archive()
-    for species in fauna.SPECIES[category]:
-        p = fauna.performer(species)
+    for species in artist.SPECIES[category]:
+        p = artist.performer(species)
         edges = np.concatenate([p.faces[:, [0, 1]], p.faces[:, [1, 2]], p.faces[:, [2, 0]]])
         rest_len = np.linalg.norm(np.diff(p.rest[edges], axis=1)[:, 0], axis=1)
         walk_len = np.linalg.norm(np.diff(p.walk[:, edges], axis=2)[:, :, 0], axis=2)
@@ -107,13 +108,13 @@ def _slides_per_step(actor, height, frames_in):
     return slide[both]
 
 
-@pytest.mark.parametrize("category", sorted(c for c, options in fauna.SPECIES.items() if options[0].trot))
+@pytest.mark.parametrize("category", sorted(c for c, options in artist.SPECIES.items() if options[0].trot))
 def test_species_with_a_faster_clip_break_into_it_with_their_feet_still(category):
     """Over a few seeds some stretches between stops are trotted: the body moves at the trot's
     recorded speed there (measured on the root path), well above the walk's, and the trot's feet
     hold as the walk's do; the blends in and out stay clear of the stops."""
     _need_archive()
-    species = fauna.SPECIES[category][0]
+    species = artist.SPECIES[category][0]
     slides, trotted = [], 0
     for seed in range(12):
         actor, _, record, asset = _build(category, species, seed)
@@ -134,19 +135,19 @@ def test_species_with_a_faster_clip_break_into_it_with_their_feet_still(category
 
 
 def _build(category, species, seed=1):
-    original = fauna.SPECIES[category]
-    fauna.SPECIES[category] = (species,)
+    original = artist.SPECIES[category]
+    artist.SPECIES[category] = (species,)
     try:
-        return fauna.build_actor(category, np.random.default_rng(seed), category, 7, TIMES, LINE)
+        return artist.build_actor(category, np.random.default_rng(seed), category, 7, TIMES, LINE)
     finally:
-        fauna.SPECIES[category] = original
+        artist.SPECIES[category] = original
 
 
 def test_an_artist_animal_faces_where_it_walks():
     """Its head leads: walking a straight line, the highest vertices (ears, poll) stay ahead of
     the root along the way it goes."""
     _need_archive()
-    actor, _, record, _ = _build("horse", fauna.SPECIES["horse"][0])
+    actor, _, record, _ = _build("horse", artist.SPECIES["horse"][0])
     way = actor.root_path[-1, :2] - actor.root_path[0, :2]
     ahead = (actor.vertex_frames[:, :, :2] - actor.root_path[:, None, :2]) @ (way / np.linalg.norm(way))
     # The horse's front half (ahead of the root) holds its head: the highest vertices.
@@ -159,12 +160,12 @@ def test_stops_play_the_actors_idle_and_feeding_clips_that_stand():
     only those that stand: the mastiff's lying and sitting idles are left out. A grazing cow
     lowers its head, not its rear."""
     _need_archive()
-    assert [n for n, _, _ in fauna.performer(fauna.SPECIES["dog"][0]).stops] == ["mastiff_idle_shake"]
-    cow = fauna.performer(fauna.SPECIES["cow"][0])
+    assert [n for n, _, _ in artist.performer(artist.SPECIES["dog"][0]).stops] == ["mastiff_idle_shake"]
+    cow = artist.performer(artist.SPECIES["cow"][0])
     assert {n for n, _, _ in cow.stops} == {"bovidae_idle_a", "bovidae_idle_b", "bovidae_idle_c", "bovidae_idle_d",
                                           "bovidae_feeding"}
     times = np.arange(900) / 30.0
-    actor, _, record, asset = fauna.build_actor("cow", np.random.default_rng(0), "cow", 7, times, LINE)
+    actor, _, record, asset = artist.build_actor("cow", np.random.default_rng(0), "cow", 7, times, LINE)
     assert len(record["stop_clips"]) == len(record["stops_s"]) >= 3 and len(set(record["stop_clips"])) >= 2
     assert "feeding" in asset.name
     x = actor.rest.vertices[:, 0]
@@ -185,8 +186,8 @@ def test_stops_play_the_actors_idle_and_feeding_clips_that_stand():
 
 def test_the_horse_wears_its_mane_and_tail_on_its_own_skeleton():
     _need_archive()
-    for coat in range(len(fauna.zeroad.load_actor("art/actors/fauna/horse.xml").coats)):
-        p = fauna.performer(fauna.SPECIES["horse"][0], coat)
+    for coat in range(len(artist.zeroad.load_actor("art/actors/fauna/horse.xml").coats)):
+        p = artist.performer(artist.SPECIES["horse"][0], coat)
         assert [x.mesh.rsplit("/", 1)[-1].split(".")[0] for x in p.props] == ["hair_mane_01", "hair_tail_01"]
         mane, body = p.part == 1, p.part == 0
         # The mane rides the neck: over the walk it stays within a few percent of the height of the body's top.

@@ -10,7 +10,7 @@ import pytest
 from helpers import furnished_scenes
 
 from dr_render.assembly import assemble
-from dr_render.assembly.room import WALL_THICKNESS_M
+from dr_render.assembly.rooms.room import WALL_THICKNESS_M
 from dr_render.spec import load_spec
 
 SHELL = ("floor", "ceiling", "wall", "window", "door")
@@ -105,8 +105,8 @@ def test_rooms_hold_decor_and_clutter_of_many_kinds(scenes):
 def test_catalogue_bookcases_hold_books_clear_of_their_uprights_and_on_their_boards():
     """Every catalogue shelf, filled: each book is clear of the model's surface (its triangles,
     densely sampled) and stands on an up-facing triangle of the model just beneath it."""
-    from dr_render.assembly.catalog import entries_for
-    from dr_render.assembly.furniture import catalog_piece, filled_shelf
+    from dr_render.assembly.rooms.catalog import entries_for
+    from dr_render.assembly.rooms.furniture import catalog_piece, filled_shelf
 
     rng, filled = np.random.default_rng(3), 0
     for k, entry in enumerate(entries_for("shelf")):
@@ -131,7 +131,7 @@ def test_catalogue_bookcases_hold_books_clear_of_their_uprights_and_on_their_boa
 
 
 def test_floors_and_walls_show_catalogue_textures_at_their_true_size(scenes):
-    from dr_render.assembly.catalog import load_textures
+    from dr_render.assembly.rooms.catalog import load_textures
 
     if not load_textures():
         pytest.fail("no Sweet Home 3D textures: install.sh installs Debian's sweethome3d")
@@ -172,9 +172,9 @@ def test_a_catalogue_texture_and_a_procedural_picture_reach_the_image(tmp_path):
     both show up in the instance ids, and the picture's colour fields differ from each other."""
     from helpers import TINY, fixed_camera, wall_scene
 
-    from dr_render.assembly.catalog import entries_for
-    from dr_render.assembly.decor import picture
-    from dr_render.assembly.furniture import catalog_piece
+    from dr_render.assembly.rooms.catalog import entries_for
+    from dr_render.assembly.rooms.decor import picture
+    from dr_render.assembly.rooms.furniture import catalog_piece
     from dr_render.assembly.types import StaticObject
     from dr_render.cameras import Intrinsics
     from dr_render.pipeline import SequencePlan, render_sequence
@@ -232,8 +232,8 @@ def test_a_mirror_carries_its_own_ground_truth_and_shows_the_reflection(tmp_path
 
     from dr_render import validate
     from dr_render.assembly import meshes
-    from dr_render.assembly.decor import mirror
-    from dr_render.assembly.furniture import moved
+    from dr_render.assembly.rooms.decor import mirror
+    from dr_render.assembly.rooms.furniture import moved
     from dr_render.assembly.types import Light, StaticObject
 
     pane = moved(mirror(np.random.default_rng(0), "mirror", 1.2, 1.2), 2, (0.0, 2.009, -0.6))  # pane face at y = 2

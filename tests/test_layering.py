@@ -95,7 +95,7 @@ def project_files() -> dict[str, tuple[str, bool]]:
 
 def test_every_package_keeps_its_layer():
     files = project_files()
-    assert {"dr_render.io.layout", "dr_render.assembly.byo", "dynamic_stereo.videos", "blender_addons.dr_render_addon"
+    assert {"dr_render.io.layout", "dr_render.assembly.people.byo", "dynamic_stereo.videos", "blender_addons.dr_render_addon"
             } <= set(files)
     assert violations(files) == []
 
@@ -104,8 +104,8 @@ def test_every_package_keeps_its_layer():
     ("dr_render.io.sequence", "from ..writer import write_view_frame", "rule of dr_render.io"),
     ("dr_render.spec", "from .assembly import assemble", "rule of dr_render.spec"),
     ("dr_render.settings", "from .pipeline import plan_sequence", "rule of dr_render.settings"),
-    ("dr_render.assembly.room", "from ..backends.blender import renderer", "rule of dr_render.assembly"),
-    ("dr_render.assembly.byo", "from ..io.sequence import Sequence", "rule of dr_render.assembly"),
+    ("dr_render.assembly.rooms.room", "from ..backends.blender import renderer", "rule of dr_render.assembly"),
+    ("dr_render.assembly.people.byo", "from ..io.sequence import Sequence", "rule of dr_render.assembly"),
     ("dr_render.trajectory", "from .writer import write_view_frame", "rule of dr_render.trajectory"),
     ("dr_render.annotations", "from .pipeline import render_sequence", "rule of dr_render.annotations"),
     ("dr_render.backends.blender.renderer", "from ...writer import write_view_frame", "rule of dr_render.backends"),
@@ -115,7 +115,7 @@ def test_every_package_keeps_its_layer():
     ("blender_addons.dr_render_addon", "from dr_render.validate import validate_sequence", "rule of blender_addons"),
     ("dr_render.cameras", "from .annotations import ViewFrame", "rule of dr_render.cameras"),
     ("dr_render.preview", "import bpy", "Blender outside the backend"),
-    ("dr_render.assembly.byo",
+    ("dr_render.assembly.people.byo",
      "import subprocess, sys\nsubprocess.run([sys.executable, '-m', 'dr_render.backends.blender.convert_character'])",
      "starts the backend as a process"),
 ])

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from plyfile import PlyData, PlyElement
 
-from dr_render.assembly.replica import ReplicaError, read_replica
+from dr_render.assembly.rooms.replica import ReplicaError, read_replica
 from dr_render.io.sequence import Sequence
 from dr_render.validate import validate_sequence
 

@@ -9,7 +9,7 @@ import numpy as np
 from ..seeding import rng_for
 from ..spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, ANIMAL_SOURCES, PeopleSources, SceneSpec
 from .actors import CastError, place_cast
-from .room import build_room
+from .rooms.room import build_room
 from .types import AssembledScene, AssetRecord
 
 GENERATED_ASSET = AssetRecord(
@@ -79,7 +79,7 @@ def assemble_replica(root, name: str, seed: int, n_frames: int, fps: float, n_ac
                      animals: tuple[str, ...] = ANIMAL_CATEGORIES,
                      animal_sources: tuple[str, ...] = ANIMAL_SOURCES) -> AssembledScene:
     """A scene from the user's Replica scan at ``root`` with our actors (assembly/replica.py)."""
-    from .replica import read_replica
+    from .rooms.replica import read_replica
 
     objects, materials, occupancy, (width, depth, height), asset = read_replica(root)
     cast_rng = rng_for(seed, "cast")

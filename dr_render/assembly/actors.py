@@ -13,9 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import animals, byo, clothing, fauna, gait, human_body, locomotion, zeroad
+from .animals import artist, procedural, zeroad
+from .people import byo, clothing, gait, human_body
+from . import locomotion
 from .locomotion import NoRoomError
-from .retarget import skin
+from .people.retarget import skin
 from ..errors import DrRenderError
 from ..spec import ANIMAL_SOURCES, PeopleSources
 from .types import Actor, AssetRecord, Material, OccupancyGrid
@@ -137,7 +139,7 @@ def _animal_with_room(occupancy: OccupancyGrid, rng: np.random.Generator, near: 
     """A category from the pool and a loop it fits: large animals need more free floor, so
     where the drawn one does not fit, the next category in a random order is tried."""
     for category in rng.permutation(list(pool)):
-        clearance = max(PATH_CLEARANCE_M, 0.75 * animals.CATEGORIES[str(category)].length_m[1])
+        clearance = max(PATH_CLEARANCE_M, 0.75 * procedural.CATEGORIES[str(category)].length_m[1])
         try:
             return str(category), sample_walk_loop(occupancy, rng, near=near, clearance_m=clearance)
         except NoRoomError:
@@ -148,7 +150,7 @@ def _animal_with_room(occupancy: OccupancyGrid, rng: np.random.Generator, near: 
 def animal_source(category: str, animal_sources: tuple[str, ...]) -> str | None:
     """The first of ``animal_sources`` that has ``category`` here, or None."""
     for source in animal_sources:
-        if source == "procedural" or category in fauna.categories():
+        if source == "procedural" or category in artist.categories():
             return source
     return None
 
@@ -160,13 +162,13 @@ def _animal_pool(pool: tuple[str, ...], animal_sources: tuple[str, ...]) -> tupl
         if zeroad.archive_path() is None:
             zeroad.open_archive()  # raises the one-line error naming the package
         raise CastError(f"none of the animal categories {', '.join(pool)} comes from {', '.join(animal_sources)}; "
-                        f"0 A.D. has {', '.join(fauna.SPECIES)}")
+                        f"0 A.D. has {', '.join(artist.SPECIES)}")
     return kept
 
 
 def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id: int, rng: np.random.Generator,
                sources: PeopleSources = PeopleSources(), animal_share: float = 0.0,
-               animal_pool: tuple[str, ...] = tuple(animals.CATEGORIES),
+               animal_pool: tuple[str, ...] = tuple(procedural.CATEGORIES),
                animal_sources: tuple[str, ...] = ANIMAL_SOURCES,
                ) -> tuple[list[Actor], dict[str, Material], list[dict], list[AssetRecord]]:
     """``count`` actors that keep their distance from each other, each an animal of a category
@@ -183,10 +185,10 @@ def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id
                     category, loop = _animal_with_room(occupancy, rng, near, pool)
                     name = f"{category}_{i + 1}"
                     if animal_source(category, animal_sources) == "0ad":
-                        actor, mats, record, asset = fauna.build_actor(category, rng, name, first_id + i, times, loop)
+                        actor, mats, record, asset = artist.build_actor(category, rng, name, first_id + i, times, loop)
                         animal_assets.append(asset)
                     else:
-                        actor, mats, record = animals.build_animal_actor(category, rng, name, first_id + i, times, loop)
+                        actor, mats, record = procedural.build_animal_actor(category, rng, name, first_id + i, times, loop)
                         record["source"] = "procedural"
                 else:
                     actor, mats, record, used = build_person(rng, f"person_{i + 1}", first_id + i, occupancy, times,

@@ -22,10 +22,10 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
-from . import gait, gestures
-from . import motion_capture as mc
-from .human_body import Skeleton
-from .retarget import Motion, joint_heads, retarget, rotation_between
+from .people import gait, gestures
+from .people import motion_capture as mc
+from .people.human_body import Skeleton
+from .people.retarget import Motion, joint_heads, retarget, rotation_between
 
 WALK_CLIP = ("deepmimic", "walk")
 ACT_CLIPS = (("deepmimic", "dance_a"), ("deepmimic", "dance_b"), ("deepmimic", "punch"), ("deepmimic", "kick"),

@@ -18,9 +18,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..errors import DrRenderError
-from ..io.reading import reading
-from .types import AssetRecord, Material, Mesh, OccupancyGrid, StaticObject
+from ...errors import DrRenderError
+from ...io.reading import reading
+from ..types import AssetRecord, Material, Mesh, OccupancyGrid, StaticObject
 
 OCCUPANCY_CELL_M = 0.05
 CATEGORY_OF_CLASS = {"wall": "wall", "floor": "floor", "rug": "floor", "ceiling": "ceiling", "window": "window",

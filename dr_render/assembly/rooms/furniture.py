@@ -11,9 +11,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import meshes
+from .. import meshes
 from .catalog import CatalogEntry, entries_for, load_model
-from .types import AssetRecord, Material, Mesh, TextureRef
+from ..types import AssetRecord, Material, Mesh, TextureRef
 
 # Kinds whose back goes against a wall; the others stand free in the room.
 WALL_KINDS = ("sofa", "shelf", "cabinet", "bed", "desk", "armchair", "wardrobe", "nightstand", "lamp", "plant",

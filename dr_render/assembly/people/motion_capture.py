@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from ..errors import DrRenderError
-from ..io.reading import checked_array, reading
+from ...errors import DrRenderError
+from ...io.reading import checked_array, reading
 from .human_body import package_folder
 
 CMU_BVH_FOLDER = Path("/usr/share/assimp/models/BVH")

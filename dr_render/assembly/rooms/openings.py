@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import meshes
-from .types import Mesh
+from .. import meshes
+from ..types import Mesh
 
 FRAME_M = 0.05
 MARGIN_M = 0.3  # from the corners and between openings

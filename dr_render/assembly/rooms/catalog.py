@@ -22,7 +22,7 @@ import numpy as np
 
 from .obj import ObjMaterial, parse_mtl, parse_obj
 from .simplify import face_budget, simplify_mesh
-from .types import AssetRecord
+from ..types import AssetRecord
 
 # Sweet Home 3D's own textures (Debian's ``sweethome3d``): floors and walls with their real sizes.
 TEXTURE_JAR = os.environ.get("DR_RENDER_SH3D_JAR", "/usr/share/sweethome3d/sweethome3d.jar")

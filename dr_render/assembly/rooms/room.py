@@ -13,14 +13,14 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
-from ..spec import SceneSpec
-from . import meshes
+from ...spec import SceneSpec
+from .. import meshes
 from .catalog import TextureEntry, entries_for, textures_for
 from .decor import (Space, box_of, ceiling_fixtures, curtains, cushions, floor_clutter, radiators, rugs, surface_props,
                     throw, wall_decor, wall_fittings)
 from .furniture import BOOK_ROLES, WALL_KINDS, FurniturePiece, build_piece, moved
 from .openings import MARGIN_M, Opening, door, keep_clear, sample_openings, skirting, wall_with_windows, window_frame
-from .types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject, TextureRef
+from ..types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject, TextureRef
 
 WALL_THICKNESS_M = 0.12
 OCCUPANCY_CELL_M = 0.05

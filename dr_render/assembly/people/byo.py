@@ -20,9 +20,9 @@ from .clothing import SLOTS, DressedBody
 from .human_body import Skeleton
 from .motion_capture import USER_LICENCE, canonical_joint_names
 from .retarget import Motion
-from .types import Material, Mesh
-from ..errors import DrRenderError
-from ..io.reading import checked_array, reading
+from ..types import Material, Mesh
+from ...errors import DrRenderError
+from ...io.reading import checked_array, reading
 
 Y_UP_TO_ACTOR = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # (left, up, forward) -> (fwd, left, up)
 

@@ -22,8 +22,8 @@ from functools import lru_cache
 import numpy as np
 
 from . import zeroad
-from .locomotion import BLEND_S, blend_weight, closed_path, path_heading, path_point, yaw
-from .types import Actor, AssetRecord, Material, Mesh, TextureRef
+from ..locomotion import BLEND_S, blend_weight, closed_path, path_heading, path_point, yaw
+from ..types import Actor, AssetRecord, Material, Mesh, TextureRef
 
 
 @dataclass(frozen=True)

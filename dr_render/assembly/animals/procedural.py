@@ -16,11 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import meshes
-from .human_body import Skeleton
-from .locomotion import blend_weight, closed_path, path_heading, path_point, two_bone_ik, yaw
-from .retarget import rotation_between, skin
-from .types import Actor, Material, Mesh
+from .. import meshes
+from ..people.human_body import Skeleton
+from ..locomotion import blend_weight, closed_path, path_heading, path_point, two_bone_ik, yaw
+from ..people.retarget import rotation_between, skin
+from ..types import Actor, Material, Mesh
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DrRenderError
+from ...errors import DrRenderError
 
 ARCHIVE = Path("/usr/share/games/0ad/mods/public/public.zip")
 SOURCE, LICENCE, ATTRIBUTION = "0ad-data (Debian)", "CC BY-SA 3.0", "Wildfire Games, 0 A.D."

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import human_body as hb
-from .types import Material, Mesh
+from ..types import Material, Mesh
 
 SLOTS = ("skin", "top", "bottom", "shoes", "hair", "sclera", "iris")
 TORSO = {"Hips", "LowerBack", "Spine", "Spine1", "LeftShoulder", "RightShoulder", "LHipJoint", "RHipJoint"}

@@ -15,11 +15,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import meshes
+from .. import meshes
 from .catalog import entries_for
 from .furniture import FurniturePiece, book_row, books, catalog_piece, moved
 from .openings import Opening, wall_box, wall_length
-from .types import Material, Mesh
+from ..types import Material, Mesh
 
 GAP_M = 0.02  # between any two items
 HEADROOM_M = 2.05  # nothing hangs lower than this from the ceiling: people walk beneath
