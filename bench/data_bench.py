@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dr_render.annotations import ViewFrame, linear_to_srgb8
+from dr_render.annotations import ViewFrame
+from dr_render.srgb import linear_to_srgb8
 from dr_render.cameras import VIEWS, Intrinsics, StereoCameraPath, look_at
 from dr_render.data import StereoVideoDataset, paper_augmentation
 from dr_render.export import export_dynamic_replica

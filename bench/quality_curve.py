@@ -33,7 +33,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from dr_render.annotations import exposure_ev, linear_to_srgb8
+from dr_render.annotations import exposure_ev
+from dr_render.srgb import linear_to_srgb8
 from dr_render.cameras import invert_rigid, project
 from dr_render.pipeline import plan_sequence
 from dr_render.settings import DEVICES, RenderSettings, parse_resolution, settings_for

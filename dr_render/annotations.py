@@ -19,6 +19,7 @@ from .assembly.types import AssembledScene
 from .cameras import VIEWS, invert_rigid, project, to_camera, unproject
 from .geometry import occlusion_mask, pixel_neighbours
 from .io.files import write_mask
+from .srgb import linear_to_srgb8
 from .io.layout import SequenceLayout, looks_whole
 from .io.sequence import Sequence
 
@@ -116,20 +117,6 @@ def exposure_ev(rgb_linear: list[np.ndarray], valid: list[np.ndarray]) -> float:
         return 0.0
     key = float(np.exp(np.mean(np.log(np.maximum(luminance, 1e-4)))))
     return float(np.clip(np.log2(EXPOSURE_KEY / key), *EXPOSURE_RANGE_EV))
-
-
-def linear_to_srgb8(rgb_linear: np.ndarray, ev: float = 0.0) -> np.ndarray:
-    """Scene-linear Rec.709, exposed by ``ev`` stops, to 8-bit sRGB (IEC 61966-2-1 transfer
-    function, clipped, rounded)."""
-    x = np.clip(rgb_linear * np.float32(2.0**ev), 0.0, 1.0)
-    encoded = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
-    return np.rint(encoded * 255.0).astype(np.uint8)
-
-
-def srgb8_to_linear(srgb8: np.ndarray) -> np.ndarray:
-    """Inverse of ``linear_to_srgb8`` at exposure 0 (up to rounding and clipping)."""
-    x = srgb8.astype(np.float32) / 255.0
-    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
 def track_annotations(points_world: np.ndarray, point_instance: np.ndarray, K: np.ndarray, world2cam: np.ndarray,

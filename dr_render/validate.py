@@ -14,7 +14,8 @@ import cv2
 import numpy as np
 
 from .cameras import VIEWS, other_view, pixel_grid, project, to_camera, unproject
-from .annotations import linear_to_srgb8, semantic_lut, srgb8_to_linear
+from .annotations import semantic_lut
+from .srgb import linear_to_srgb8, srgb8_to_linear
 from .geometry import (depth_edges, disparity_as_flow, reprojection_flow, silhouette_edges, splat_visibility,
                        visible_in_target, warp)
 from .io.sequence import Sequence, SequenceError

@@ -12,10 +12,11 @@ SOURCES = ("dr_render", "dynamic_stereo", "blender_addons")
 # Package (module prefix) -> the project modules (prefixes) its files may import. Data flows one
 # way: spec -> assembly -> trajectory -> backend -> writer -> io -> data -> model; the
 # orchestrators (pipeline, cli, batch, validate, repair, ...) are not listed and may use any.
-FOUNDATION = ("dr_render.errors", "dr_render.paths", "dr_render.seeding", "dr_render.cameras", "dr_render.geometry")
+FOUNDATION = ("dr_render.errors", "dr_render.paths", "dr_render.seeding", "dr_render.cameras", "dr_render.geometry",
+              "dr_render.srgb")
 RULES: dict[str, tuple[str, ...]] = {
     **{name: () for name in ("dr_render.errors", "dr_render.paths", "dr_render.seeding", "dr_render.cameras",
-                             "dr_render.visualize")},
+                             "dr_render.srgb", "dr_render.visualize")},
     "dr_render.geometry": ("dr_render.cameras",),
     "dr_render.io": ("dr_render.io", "dr_render.errors", "dr_render.cameras"),
     "dr_render.spec": ("dr_render.errors", "dr_render.paths", "dr_render.io.reading"),

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from helpers import TINY, furnished_scenes
 
-from dr_render.annotations import disparity_from_depth, linear_to_srgb8
+from dr_render.annotations import disparity_from_depth
+from dr_render.srgb import linear_to_srgb8
 from dr_render.assembly import assemble, scene_digest
 from dr_render.backends.blender.passes import decode_depth, decode_flow, decode_instance_ids
 from dr_render.cameras import Intrinsics, invert_rigid, look_at, opencv_to_blender, project, unproject
@@ -85,6 +86,25 @@ def test_disparity_and_srgb():
     assert np.allclose(disparity_from_depth(np.array([[2.0, 0.0]], np.float32), 500.0, 0.1), [[25.0, 0.0]])
     srgb = linear_to_srgb8(np.array([-0.1, 0.0031308, 0.18, 1.0, 2.0]))
     assert srgb.tolist() == [0, 10, 118, 255, 255]  # 18% grey encodes to 46% (117.65)
+
+
+def test_our_srgb_agrees_with_colour_science():
+    """The hand-written transfer function (kept for speed: dr_render/srgb.py) against
+    colour-science's, both ways, to float32 rounding."""
+    import warnings
+
+    from dr_render.srgb import srgb8_to_linear, srgb_to_linear
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # matplotlib is not installed: colour says so on import
+        import colour
+    x = np.random.default_rng(0).uniform(0.0, 1.0, 100_000).astype(np.float32) ** 2.2
+    ours = linear_to_srgb8(x).astype(int)
+    theirs = np.rint(colour.cctf_encoding(x.astype(np.float64), function="sRGB") * 255.0).astype(int)
+    assert np.abs(ours - theirs).max() <= 1 and (ours != theirs).mean() < 1e-3  # ties round either way
+    codes = np.arange(256)
+    assert np.allclose(srgb8_to_linear(codes.astype(np.uint8)), colour.cctf_decoding(codes / 255.0, function="sRGB"),
+                       atol=3e-7)
+    assert np.allclose(srgb_to_linear(codes / 255.0), colour.cctf_decoding(codes / 255.0, function="sRGB"), atol=1e-12)
 
 
 def test_camera_projection_round_trip_and_blender_axes():

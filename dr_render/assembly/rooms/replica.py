@@ -20,6 +20,7 @@ import numpy as np
 
 from ...errors import DrRenderError
 from ...io.reading import reading
+from ...srgb import srgb_to_linear
 from ..types import AssetRecord, Material, Mesh, OccupancyGrid, StaticObject
 
 OCCUPANCY_CELL_M = 0.05
@@ -57,10 +58,6 @@ def _faces(ply, path: Path) -> np.ndarray:
     if tris.size and (tris.min() < 0 or tris.max() >= len(ply["vertex"].data)):
         raise ReplicaError(f"{path}: faces index vertices that do not exist; the file is damaged")
     return tris, owner
-
-
-def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
 def _semantics(root: Path, vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
@@ -126,7 +123,7 @@ def read_replica(root: str | Path):
         raise ReplicaError(f"{mesh_path}: the scan spans {span:.3g} m, more than a flat's {MAX_SCAN_SPAN_M:.0f} m "
                            "(a damaged file, or not in metres)")
     if {"red", "green", "blue"} <= set(names):
-        colors = _srgb_to_linear(np.column_stack([v["red"], v["green"], v["blue"]]).astype(float) / 255.0)
+        colors = srgb_to_linear(np.column_stack([v["red"], v["green"], v["blue"]]).astype(float) / 255.0)
     else:
         colors = np.full((len(vertices), 3), 0.5)
     faces, _ = _faces(ply, mesh_path)
