@@ -44,11 +44,11 @@ def module_of(path: Path, root: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def imports(source: str, module: str, is_package: bool) -> set[str]:
+def imports(source: str, module: str, is_package: bool) -> tuple[set[str], set[str]]:
     """Absolute names of the modules ``source`` imports (``from x import y`` counts as x.y too, so
-    that ``from . import io`` is seen)."""
+    that ``from . import io`` is seen), and the modules its ``from`` statements name."""
     package = module if is_package else module.rpartition(".")[0]
-    out = set()
+    out, heads = set(), set()
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
             out |= {alias.name for alias in node.names}
@@ -59,8 +59,9 @@ def imports(source: str, module: str, is_package: bool) -> set[str]:
             else:
                 name = node.module or ""
             out.add(name)
+            heads.add(name)
             out |= {f"{name}.{alias.name}" for alias in node.names}
-    return out
+    return out, heads
 
 
 def _under(name: str, prefix: str) -> bool:
@@ -72,7 +73,9 @@ def violations(files: dict[str, tuple[str, bool]]) -> list[str]:
     known = set(files)
     found = []
     for module, (source, is_package) in sorted(files.items()):
-        names = imports(source, module, is_package)
+        names, heads = imports(source, module, is_package)
+        found += [f"{module} imports {h}, which is no module of the project" for h in sorted(heads)
+                  if h.split(".")[0] in ("dr_render", "dynamic_stereo", "blender_addons") and h not in known]
         rule = max((p for p in RULES if _under(module, p)), key=len, default=None)
         for name in sorted(names):
             if rule and name.split(".")[0] in ("dr_render", "dynamic_stereo", "blender_addons") \
@@ -105,8 +108,8 @@ def test_every_package_keeps_its_layer():
     ("dr_render.io.sequence", "from ..writer import write_view_frame", "rule of dr_render.io"),
     ("dr_render.spec", "from .assembly import assemble", "rule of dr_render.spec"),
     ("dr_render.settings", "from .pipeline import plan_sequence", "rule of dr_render.settings"),
-    ("dr_render.assembly.rooms.room", "from ..backends.blender import renderer", "rule of dr_render.assembly"),
-    ("dr_render.assembly.people.byo", "from ..io.sequence import Sequence", "rule of dr_render.assembly"),
+    ("dr_render.assembly.rooms.room", "from ...backends.blender import renderer", "rule of dr_render.assembly"),
+    ("dr_render.assembly.people.byo", "from ...io.sequence import Sequence", "rule of dr_render.assembly"),
     ("dr_render.trajectory", "from .writer import write_view_frame", "rule of dr_render.trajectory"),
     ("dr_render.annotations", "from .pipeline import render_sequence", "rule of dr_render.annotations"),
     ("dr_render.backends.blender.renderer", "from ...writer import write_view_frame", "rule of dr_render.backends"),
@@ -116,6 +119,7 @@ def test_every_package_keeps_its_layer():
     ("blender_addons.dr_render_addon", "from dr_render.validate import validate_sequence", "rule of blender_addons"),
     ("dr_render.cameras", "from .annotations import ViewFrame", "rule of dr_render.cameras"),
     ("dr_render.preview", "import bpy", "Blender outside the backend"),
+    ("dr_render.assembly.people.byo", "from ..io.sequence import Sequence", "no module of the project"),
     ("dr_render.assembly.people.byo",
      "import subprocess, sys\nsubprocess.run([sys.executable, '-m', 'dr_render.backends.blender.convert_character'])",
      "starts the backend as a process"),
