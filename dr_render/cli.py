@@ -131,8 +131,7 @@ def _validate(argv: list[str]) -> int:
     from .io.sequence import find_sequences
     from .validate import format_table, validate_sequence, write_report
 
-    p = argparse.ArgumentParser(prog="dr-render validate",
-                                description="Check the ground truth of a sequence or of every sequence below a folder.")
+    p = _command("validate", "Check the ground truth of a sequence or of every sequence below a folder.")
     p.add_argument("path", type=Path, help="a sequence folder, or a folder holding sequences")
     p.add_argument("--json", type=Path, help="where to write the JSON report (default: PATH/validation.json)")
     p.add_argument("--repair", action="store_true",
@@ -158,6 +157,11 @@ def _validate(argv: list[str]) -> int:
     failed = [r for r in results if not r.passed]
     print(f"{len(results) - len(failed)} passed, {len(failed)} failed (report: {report})")
     return 1 if failed else 0
+
+
+def _command(name: str, description: str) -> argparse.ArgumentParser:
+    """The parser of ``dr-render NAME``."""
+    return argparse.ArgumentParser(prog=f"dr-render {name}", description=description)
 
 
 def _plan_parser(prog: str, description: str) -> argparse.ArgumentParser:
@@ -188,37 +192,46 @@ def _plan_from(args, command: str):
     raise DrRenderError(f"{command} needs a sequence folder, or --scene and --seed")
 
 
-def _inspect(argv: list[str]) -> int:
-    p = _plan_parser("dr-render inspect", "Draw the top-down plan (floor, actor paths, camera path) of a sequence, "
-                                          "rendered or not.")
-    p.add_argument("--out", type=Path, help="PNG to write (default: PATH/topdown.png or topdown_<scene>_seed<seed>.png)")
+def _write_planned(argv: list[str], name: str, description: str, out_help: str, in_folder: str, default: str,
+                   write) -> int:
+    """A command that plans a sequence (a rendered folder, or a scene and seed) and writes one
+    file of it: ``write(plan, out)`` returns what it wrote."""
+    p = _plan_parser(f"dr-render {name}", description)
+    p.add_argument("--out", type=Path, help=out_help)
     args = p.parse_args(argv)
-    from .topdown import write_topdown
-
-    plan = _plan_from(args, "inspect")
-    out = args.out or (args.path / "topdown.png" if args.path else Path(f"topdown_{args.scene}_seed{args.seed}.png"))
-    print(write_topdown(plan, out))
+    plan = _plan_from(args, name)
+    out = args.out or (args.path / in_folder if args.path else Path(default.format(scene=args.scene, seed=args.seed)))
+    print(write(plan, out))
     return 0
+
+
+def _inspect(argv: list[str]) -> int:
+    def write(plan, out):
+        from .topdown import write_topdown
+
+        return write_topdown(plan, out)
+
+    return _write_planned(argv, "inspect", "Draw the top-down plan (floor, actor paths, camera path) of a sequence, "
+                          "rendered or not.", "PNG to write (default: PATH/topdown.png or topdown_<scene>_seed<seed>.png)",
+                          "topdown.png", "topdown_{scene}_seed{seed}.png", write)
 
 
 def _usd(argv: list[str]) -> int:
-    p = _plan_parser("dr-render usd", "Write the assembled scene, its actors' motion, lights and both cameras "
-                                      "as a USD stage (.usda text, .usd/.usdc binary) for other tools.")
-    p.add_argument("--out", type=Path, help="file to write (default: PATH/scene.usdc or <scene>_seed<seed>.usdc)")
-    args = p.parse_args(argv)
-    from .usd import export_usd
+    def write(plan, out):
+        from .usd import export_usd
 
-    plan = _plan_from(args, "usd")
-    out = args.out or (args.path / "scene.usdc" if args.path else Path(f"{args.scene}_seed{args.seed}.usdc"))
-    print(export_usd(plan.scene, plan.path, out))
-    return 0
+        return export_usd(plan.scene, plan.path, out)
+
+    return _write_planned(argv, "usd", "Write the assembled scene, its actors' motion, lights and both cameras as a "
+                          "USD stage (.usda text, .usd/.usdc binary) for other tools.",
+                          "file to write (default: PATH/scene.usdc or <scene>_seed<seed>.usdc)", "scene.usdc",
+                          "{scene}_seed{seed}.usdc", write)
 
 
 def _export(argv: list[str]) -> int:
     from .export import FORMATS, export_dynamic_replica
 
-    p = argparse.ArgumentParser(prog="dr-render export",
-                                description="Write sequences in another dataset layout (docs/DATASET.md).")
+    p = _command("export", "Write sequences in another dataset layout (docs/DATASET.md).")
     p.add_argument("--format", choices=FORMATS, required=True)
     p.add_argument("src", type=Path, help="a sequence folder, or a folder holding sequences")
     p.add_argument("dst", type=Path, help="root of the exported dataset")
@@ -234,8 +247,7 @@ def _batch(argv: list[str]) -> int:
 
     from .batch import children_cpu_s, finish, load_job, projected_cost, run_local, run_ray, summarize
 
-    p = argparse.ArgumentParser(prog="dr-render batch",
-                                description="Render every sequence of a job file (splits, scenes, seeds, settings), "
+    p = _command("batch", "Render every sequence of a job file (splits, scenes, seeds, settings), "
                                             "resumably; see docs/BATCH.md.")
     p.add_argument("job", type=Path, help="the job file (TOML)")
     p.add_argument("--workers", type=int, default=0,
@@ -265,8 +277,7 @@ def _batch(argv: list[str]) -> int:
 def _preview(argv: list[str]) -> int:
     from .preview import write_preview
 
-    p = argparse.ArgumentParser(prog="dr-render preview",
-                                description="Write a sequence's preview video: a grid per frame of both views, "
+    p = _command("preview", "Write a sequence's preview video: a grid per frame of both views, "
                                             "disparity, flow, instance ids, masks and occlusions (docs/PREVIEW.md).")
     p.add_argument("path", type=Path, help="a rendered sequence folder")
     p.add_argument("--out", type=Path, help="video to write: .webm (VP8, plays in browsers), .mp4 (MPEG-4 Part 2) "
@@ -280,8 +291,7 @@ def _preview(argv: list[str]) -> int:
 def _browse(argv: list[str]) -> int:
     from .browse import build_site
 
-    p = argparse.ArgumentParser(prog="dr-render browse",
-                                description="Write a static HTML site (opens from disk, no server) for a sequence or "
+    p = _command("browse", "Write a static HTML site (opens from disk, no server) for a sequence or "
                                             "every sequence below a folder (docs/PREVIEW.md).")
     p.add_argument("root", type=Path, help="a sequence folder, or a folder holding sequences (a batch output)")
     p.add_argument("--out", type=Path, help="folder for the site (default: ROOT/site)")

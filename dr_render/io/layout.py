@@ -59,26 +59,10 @@ class SequenceLayout:
         self.stored = tuple(k for k in FILE_KINDS if k not in CAMERA_KINDS) if stored is None else tuple(stored)
         self.work = tuple(work)
         self.precision = precision
-
-    @property
-    def metadata_path(self) -> Path:
-        return self.root / "metadata.json"
-
-    @property
-    def cameras_path(self) -> Path:
-        return self.root / "cameras.json"
-
-    @property
-    def topdown_path(self) -> Path:
-        return self.root / "topdown.png"
-
-    @property
-    def log_path(self) -> Path:
-        return self.root / "render.log"
-
-    @property
-    def work_root(self) -> Path:
-        return self.root / WORK_FOLDER
+        # The sequence's own files (docs/FORMAT.md).
+        self.metadata_path, self.cameras_path = self.root / "metadata.json", self.root / "cameras.json"
+        self.topdown_path, self.log_path = self.root / "topdown.png", self.root / "render.log"
+        self.work_root = self.root / WORK_FOLDER
 
     def path(self, view: str, kind: str, frame: int) -> Path:
         folder, ext = FILE_KINDS[kind]
