@@ -8,8 +8,8 @@ import pytest
 from helpers import TINY, locate_on_triangles, plan_cast
 from scipy.spatial.transform import Rotation
 
-from dr_render.assembly import (assemble, clothing, frame_times, gait, gestures, human_body, locomotion,
-                                motion_capture, retarget)
+from dr_render.assembly import assemble, frame_times, locomotion
+from dr_render.assembly.people import clothing, gait, gestures, human_body, motion_capture, retarget
 from dr_render.assembly.actors import posed_vertices
 from dr_render.cameras import pixel_grid, project, unproject
 from dr_render.motion_metrics import measure_gait, walking_frames
