@@ -57,7 +57,7 @@ def export_sequence(seq: Sequence, split_dir: Path, name: str, with_tracks: bool
             save_png(split_dir / rel["instance"], seq.load(view, "instance", frame))
             flows = {}
             for kind, key in (("flow_fwd", "flow_forward"), ("flow_bwd", "flow_backward")):
-                if not seq.layout.path(view, kind, frame).is_file():
+                if not seq.has(view, kind, frame):  # no flow out of the sequence, or flow not stored
                     flows[key] = flows[f"{key}_mask"] = None
                     continue
                 flow = seq.load(view, kind, frame)
@@ -67,7 +67,7 @@ def export_sequence(seq: Sequence, split_dir: Path, name: str, with_tracks: bool
                 save_png(split_dir / flows[key], float16_png(np.concatenate([flow[..., 0], flow[..., 1]], axis=1)))
                 save_png(split_dir / flows[f"{key}_mask"], valid.astype(np.uint8) * 255)
             trajectories = None
-            if with_tracks and view == "left":
+            if with_tracks and view == "left" and seq.stores("tracks"):
                 trajectories = f"{folder}/trajectories/{frame:06d}.pth"
                 _export_tracks(split_dir / trajectories, seq.load(view, "tracks", frame), rgb)
             records.append({

@@ -160,3 +160,12 @@ def test_the_task_sets_validate(tmp_path, store):
     assert all(r.passed for r in results), [r for r in results if not r.passed]
     checked = {r.check for r in results if not r.detail.startswith(SKIPPED)}
     assert ("stereo_left" in checked) and (("static_flow_fwd" in checked) == (store == "flow"))
+    # The released layout is written from what is stored: flows only where there are some.
+    import gzip
+
+    from dr_render.export import export_dynamic_replica
+
+    annotations = export_dynamic_replica(tmp_path, tmp_path.parent / f"{tmp_path.name}_export")
+    records = json.loads(gzip.open(annotations).read())
+    assert len(records) == 2 * 3 and all(r["trajectories"]["path"] is None for r in records)
+    assert any(r["flow_forward"]["path"] for r in records) == (store == "flow")
