@@ -51,7 +51,7 @@ class SequenceLayout:
     """Where each file of a sequence lives. ``stored``: the kinds the sequence keeps (default: all
     but the camera images); ``work``: kinds written only to make stored ones from, kept under
     WORK_FOLDER until the sequence is complete; ``precision`` of its float ground truth
-    (dr_render.storage)."""
+    (io.storage)."""
 
     def __init__(self, root: str | Path, stored: tuple[str, ...] | None = None, work: tuple[str, ...] = (),
                  precision: str = "float32"):

@@ -16,7 +16,7 @@ class StorageError(DrRenderError):
 # Named sets. "dr" holds what the released Dynamic Replica dataset holds (images, depth,
 # foreground masks, instance ids, both flows with their masks, point tracks); "stereo" and
 # "flow" what those tasks train on; "full" everything. Disparity is left out of all but "full":
-# readers derive it from depth and the baseline (dr_render.sequence). The camera images
+# readers derive it from depth and the baseline (io.sequence.Sequence.load). The camera images
 # (rgb_camera) come with every set when camera effects are on.
 STORE_SETS: dict[str, tuple[str, ...]] = {
     "full": tuple(k for k in FILE_KINDS if k not in CAMERA_KINDS),
