@@ -22,10 +22,12 @@ def furnished_scenes(seed: int) -> tuple[AssembledScene, ...]:
     return tuple(assemble(load_spec(name), seed, 2, 30.0) for name in known_scenes())
 
 
-# Clean images (no motion blur, no camera images): the renders of the tests check ground truth; the
-# camera effects have their own tests and the CLI fixtures (the default) render with them.
+# Clean images (no motion blur, no camera images) and lossless float32 files: the renders of the
+# tests check the renderer's own ground truth, to tighter bounds than the default float24's
+# rounding (2^-16); the camera effects and the precisions have their own tests, and the CLI
+# fixtures render with the defaults.
 TINY = RenderSettings(width=64, height=48, n_frames=3, fps=30.0, samples=16, denoise=True, threads=2,
-                      camera_effects="clean")
+                      camera_effects="clean", precision="float32")
 # The real CLI on a tiny setting (96x72, 3 frames): apartment_0, seed 5, with its sampled actors.
 # (Seed 3's camera now stands in the annex beside the doorway: the right camera sees the
 # shared wall's far side that the left sees past, which validate's one-sided visibility check
