@@ -32,7 +32,7 @@ from .io.reading import reading
 from .io.sequence import Sequence
 from .settings import CAMERA_MODES, PRESETS
 from .spec import check_animal_sources, check_animals, known_scenes
-from .io.storage import PRECISIONS, StorageError, bytes_per_stereo_frame, describe_bytes, stored_kinds
+from .io.storage import StorageError, bytes_per_stereo_frame, check_precision, describe_bytes, stored_kinds
 from .io.files import write_json
 
 SPLITS = ("train", "valid", "test")
@@ -96,8 +96,10 @@ def _render_args(table: dict, where: str) -> tuple[str, ...]:
             raise JobError(f"{where}: store: {err}") from None
         args += ["--store", text]
     if "precision" in table:
-        if table["precision"] not in PRECISIONS:
-            raise JobError(f"{where}: precision must be one of {', '.join(PRECISIONS)}, got {table['precision']!r}")
+        try:
+            check_precision(table["precision"])
+        except StorageError as err:
+            raise JobError(f"{where}: precision: {err}") from None
         args += ["--precision", table["precision"]]
     for path in table.get("motions", []):
         args += ["--motion", path]

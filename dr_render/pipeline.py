@@ -158,9 +158,9 @@ def _software() -> dict:
     return versions
 
 
-def _metadata(plan: SequencePlan, settings: RenderSettings, identity: dict, status: dict) -> dict:
+def _metadata(plan: SequencePlan, settings: RenderSettings, layout: SequenceLayout, identity: dict,
+              status: dict) -> dict:
     scene, path = plan.scene, plan.path
-    layout = layout_for(".", settings)
     n = settings.n_frames
     return {
         "format": FORMAT_VERSION,
@@ -244,7 +244,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     write_topdown(plan, layout.topdown_path)
     # One exposure for the whole sequence, fixed by the first frame rendered and kept on resume.
     ev = _stored_exposure(layout)
-    write_json(layout.metadata_path, _metadata(plan, settings, identity, {"complete": False, "exposure_ev": ev}))
+    write_json(layout.metadata_path, _metadata(plan, settings, layout, identity, {"complete": False, "exposure_ev": ev}))
     render_seconds, device = 0.0, None
     if todo:
         from .backends.blender.renderer import BlenderRenderer  # the only route to bpy
@@ -262,7 +262,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
                 views = renderer.render_frame(frame)
                 if ev is None:
                     ev = exposure_ev([v.rgb_linear for v in views.values()], [v.depth_m > 0 for v in views.values()])
-                    write_json(layout.metadata_path, _metadata(plan, settings, identity, {"complete": False, "exposure_ev": ev}))
+                    write_json(layout.metadata_path, _metadata(plan, settings, layout, identity, {"complete": False, "exposure_ev": ev}))
                 points, point_ids = track_points(plan.scene, track_vertices, frame)
                 for view, rendered in views.items():
                     render_seconds += rendered.render_seconds
@@ -289,7 +289,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
               "shutter_s": shutter_s(plan.scene.seed) if settings.camera_effects == "phone" else None,
               "frames_rendered_last_run": len(todo),
               "render_seconds_last_run": render_seconds, "wall_seconds_last_run": wall, "device_last_run": device}
-    write_json(layout.metadata_path, _metadata(plan, settings, identity, status))
+    write_json(layout.metadata_path, _metadata(plan, settings, layout, identity, status))
     if preview and complete and (todo or not (layout.root / PREVIEW_NAME).is_file()):
         write_preview(layout.root)
     return RenderReport(layout.root, len(todo), len(wanted) - len(todo), render_seconds, wall)

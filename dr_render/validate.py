@@ -19,7 +19,7 @@ from .srgb import linear_to_srgb8, srgb8_to_linear
 from .geometry import (depth_edges, disparity_as_flow, reprojection_flow, silhouette_edges, splat_visibility,
                        visible_in_target, warp)
 from .io.sequence import Sequence, SequenceError
-from .io.storage import DERIVABLE, relative_error
+from .io.storage import relative_error
 
 # Thresholds (docs/VALIDATION.md explains each).
 STATIC_FLOW_MEAN_PX = 0.05
@@ -638,7 +638,7 @@ def validate_sequence(root: str | Path) -> list[CheckResult]:
     for name, check in CHECKS.items():
         if name == "completeness":
             continue
-        missing = [k for k in CHECK_INPUTS[name] if not seq.stores(k) and k not in DERIVABLE]
+        missing = [k for k in CHECK_INPUTS[name] if not seq.stores(k) and not seq.derives(k)]
         results += [_skipped(seq, name, missing)] if missing else check(seq)
     return results
 

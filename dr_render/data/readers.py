@@ -83,7 +83,7 @@ class DrRenderReader(SequenceReader):
         self.name, self.n_frames = self.seq.root.name, self.seq.n_frames
         self.has_flow = self.seq.stores("flow_fwd") and self.seq.stores("flow_bwd")
         self.fg = sorted(r["id"] for r in self.seq.metadata["instances"] if r["foreground"])
-        if not self.seq.stores("disparity"):  # the store set left it out: Sequence.load computes it
+        if self.seq.derives("disparity"):  # the store set left it out: Sequence.load computes it
             warnings.warn(f"sequence {self.name}: disparity is not stored; computed from depth and the baseline",
                           stacklevel=2)
 
@@ -98,7 +98,7 @@ class DrRenderReader(SequenceReader):
             if with_flow:
                 if not self.has_flow:
                     raise DataError(f"sequence {self.name}: flow requested but it is not stored (store "
-                                    f"{seq.metadata['settings'].get('store')!r}); render with --store full, dr or flow")
+                                    f"{seq.store!r}); render with --store full, dr or flow")
                 for kind in ("flow_fwd", "flow_bwd"):
                     flows, valid = [], []
                     for v in VIEWS:

@@ -93,10 +93,9 @@ class SequenceLayout:
         """Nothing of the frame needs rendering again: its stored rendered kinds are whole, and so
         is each work kind, unless everything made from it is already whole at this frame (the
         work folder is gone once a sequence is done)."""
-        stored = [k for k in self.kinds_for_frame(frame, n_frames) if k not in DERIVED_KINDS]
-        if not all(looks_whole(self.path(v, k, frame)) for v in VIEWS for k in stored):
-            return False
         kinds = self.kinds_for_frame(frame, n_frames)
+        if not all(looks_whole(self.path(v, k, frame)) for v in VIEWS for k in kinds if k not in DERIVED_KINDS):
+            return False
         for work in self.kinds_for_frame(frame, n_frames, derived=False):
             if work not in self.work:
                 continue

@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import DrRenderError
 from .exr import read_exr
 from .layout import SequenceLayout
-from .storage import sequence_layout
+from .storage import DERIVABLE, sequence_layout
 
 
 class SequenceError(DrRenderError):
@@ -38,12 +38,20 @@ class Sequence:
     def precision(self) -> str:
         return self.layout.precision
 
+    @property
+    def store(self) -> str:
+        return self.metadata.get("settings", {}).get("store", "full")
+
     def stores(self, kind: str) -> bool:
         return kind in self.layout.stored
 
+    def derives(self, kind: str) -> bool:
+        """``load`` computes ``kind`` from what is stored (disparity from depth: DERIVABLE)."""
+        return kind in DERIVABLE and not self.stores(kind) and self.stores("depth")
+
     def has(self, view: str, kind: str, frame: int) -> bool:
         """Whether ``load`` can give this file: it is there, or it is computed from one that is."""
-        if kind == "disparity" and not self.stores(kind):
+        if self.derives(kind):
             kind = "depth"
         return (self.stores(kind) or kind in self.layout.work) and self.layout.path(view, kind, frame).is_file()
 
@@ -95,13 +103,12 @@ class Sequence:
         occlusion_* (H, W) bool. Disparity that is not stored is computed from depth
         (fx * baseline / depth, 0 where depth is); other kinds not stored raise SequenceError
         naming the sequence's store."""
+        if self.derives(kind):
+            depth = self.load(view, "depth", frame)
+            return np.where(depth > 0, self.K[0, 0] * self.baseline_m / np.where(depth > 0, depth, 1.0),
+                            0.0).astype(np.float32)
         if kind not in self.layout.stored and kind not in self.layout.work:
-            if kind == "disparity" and self.stores("depth"):
-                depth = self.load(view, "depth", frame)
-                return np.where(depth > 0, self.K[0, 0] * self.baseline_m / np.where(depth > 0, depth, 1.0),
-                                0.0).astype(np.float32)
-            raise SequenceError(f"{self.root.name}: {kind} is not stored (store "
-                                f"{self.metadata.get('settings', {}).get('store', 'full')!r}); render it with "
+            raise SequenceError(f"{self.root.name}: {kind} is not stored (store {self.store!r}); render it with "
                                 f"--store full, or a --store list that names {kind}")
         path = self.layout.path(view, kind, frame)
         if not path.is_file():
