@@ -159,9 +159,12 @@ def test_people_stand_on_the_floor_with_planted_feet(long_scenes):
 
 
 def test_walking_people_stay_in_free_space_and_apart(long_scenes):
+    times = frame_times(300, 30.0)
     for scene in long_scenes:
-        for actor in scene.actors:
-            centre = actor.vertex_frames[:, :, :2].mean(axis=1)
+        for actor, record in zip(scene.actors, scene.params["actors"]):
+            # Sitting on a seat goes into its footprint by design (tests/test_sitting.py).
+            away = walking_frames(times, [a for a in record["acts"] if a["clip"].startswith("sit on ")], 0.0)
+            centre = actor.vertex_frames[away][:, :, :2].mean(axis=1)
             assert scene.occupancy.clearance_at(centre).min() >= 0.25
             assert scene.occupancy.clearance_at(actor.root_path[:, :2]).min() >= 0.25
         a, b = scene.actors
@@ -256,6 +259,7 @@ def test_gait_style_changes_the_measured_stride_cadence_and_arm_swing(body):
 
 def test_people_of_one_sequence_never_share_a_gait(long_scenes):
     times = frame_times(300, 30.0)
+    compared = 0
     for scene in long_scenes:
         records = scene.params["actors"]
         assert records[0]["gait"] != records[1]["gait"]
@@ -263,7 +267,11 @@ def test_people_of_one_sequence_never_share_a_gait(long_scenes):
                  for a, r in zip(scene.actors, records)]
         swing = abs(gaits[0].arm_swing_m - gaits[1].arm_swing_m)
         cadence = abs(np.median(gaits[0].cadence_spm) - np.median(gaits[1].cadence_spm))
+        if np.isnan(swing) and any(a["clip"].startswith("sit on ") for r in records for a in r["acts"]):
+            continue  # one of them spends the sequence visiting a seat: too few steps to measure
+        compared += 1
         assert swing > 0.03 or cadence > 4.0, (swing, cadence)
+    assert compared
     styles = [gait.sample_gait_style(np.random.default_rng(s)) for s in range(200)]
     assert np.std([s.arm_swing for s in styles]) > 0.3 and np.std([s.stride_scale for s in styles]) > 0.05
     assert 0.05 < np.mean([s.hands == "pockets" for s in styles]) < 0.25

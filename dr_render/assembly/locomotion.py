@@ -163,6 +163,7 @@ class Act:
 
     motion: Motion
     name: str
+    stays: bool = False  # the act goes where it goes (a visit to a seat): the path takes none of it
 
 
 class ActLibrary:
@@ -256,17 +257,24 @@ def perform(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.nd
             start_m: float, rng: np.random.Generator, fps: float,
             clearance: Callable[[np.ndarray], np.ndarray] | None = None,
             acts: tuple[tuple[str, str], ...] = ACT_CLIPS, style: gait.GaitStyle | None = None,
-            towards: np.ndarray | None = None) -> Performance:
+            towards: np.ndarray | None = None, visit: tuple[float, Act] | None = None) -> Performance:
     """Walk the closed ``path`` (K, 2) at ``speed_mps`` at ``times`` (seconds), stopping every
     3-8 s for an act; an act's own progress moves the person along the path. With
     ``clearance`` (free distance at floor points), an act that would bring the body within
     ``ACT_CLEARANCE_M`` of an obstacle is replaced by one that stays in place. With a
     ``style``, the head glances around while walking (towards the floor point ``towards``,
-    another person, where it can)."""
+    another person, where it can). A ``visit`` (arc position, act that stays: sitting on a
+    seat) is the first stop, 0.3-2 s in, and the walk starts where it reaches that point then
+    (``start_m`` is not used)."""
     library = ActLibrary(skeleton, fps, acts)
     glances = None if style is None else (style, towards, int(rng.integers(2 ** 63)))
     plan: list[tuple[float, Act]] = []
     t = times[0] + rng.uniform(1.0, 6.0)
+    if visit is not None:
+        t = times[0] + rng.uniform(0.3, 2.0)
+        plan.append((t, visit[1]))
+        start_m = _start_for(path, times, speed_mps, fps, plan, visit[0], t + BLEND_S)
+        t += (visit[1].motion.frames - 1) / fps + rng.uniform(3.0, 8.0)
     while t < times[-1]:
         chosen = library.choose(rng, longest=int(6 * fps))
         if chosen is None:
@@ -276,7 +284,7 @@ def perform(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.nd
     show, act_id = _compose(skeleton, cycle, path, times, speed_mps, start_m, fps, plan, glances)
     if clearance is not None:
         free = clearance(show.root[:, :2])
-        crowded = {int(k) for k in np.unique(act_id[(act_id >= 0) & (free < ACT_CLEARANCE_M)])}
+        crowded = {int(k) for k in np.unique(act_id[(act_id >= 0) & (free < ACT_CLEARANCE_M)]) if not plan[k][1].stays}
         if crowded:
             replaced = [(t, library.choose(rng, int(6 * fps), in_place=True)) if k in crowded else (t, a)
                         for k, (t, a) in enumerate(plan)]
@@ -292,31 +300,12 @@ def _compose(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.n
     ``glances``: (style, towards, seed) of the head's turns while walking."""
     closed, arc = closed_path(path)
     n = len(times)
-    weight = np.zeros(n)  # how much of an act shows
-    act_rot = np.tile(np.eye(3), (n, len(skeleton.names), 1, 1))
-    act_root = np.zeros((n, 3))
-    act_id = np.full(n, -1)
+    weight, act_rot, act_root, act_id, absorbed_step = _schedule(len(skeleton.names), times, fps, plan)
     stops, sources = [], list(cycle.motion.sources)
-    for index, (t, chosen) in enumerate(plan):
-        frames = np.flatnonzero((times >= t) & (times < t + chosen.motion.frames / fps))
-        k = np.minimum(np.round((times[frames] - t) * fps).astype(int), chosen.motion.frames - 1)
-        end = t + (chosen.motion.frames - 1) / fps
-        weight[frames] = blend_weight(times[frames], t, end)
-        act_rot[frames], act_root[frames] = chosen.motion.rotations[k], chosen.motion.root[k]
-        act_id[frames] = index
-        stops.append((float(t), float(end), chosen.name))
+    for t, chosen in plan:
+        stops.append((float(t), float(t + (chosen.motion.frames - 1) / fps), chosen.name))
         sources += [src for src in chosen.motion.sources if src not in sources]
-    dt = np.diff(times, prepend=times[0])
-    step = np.diff(act_root[:, 0], prepend=0.0)
-    step[np.diff(act_id, prepend=-1) != 0] = 0.0  # no step into an act's first frame
-    absorbed_step = weight * step  # the part of the act's advance the path takes over
-    bend = _curvature(closed, arc)
-    s = np.empty(n)
-    here = start_m
-    for i in range(n):  # people slow down in tight turns
-        slow = 1.0 / (1.0 + TURN_SLOWDOWN_M * np.interp(here % arc[-1], arc, bend))
-        here += speed_mps * slow * (1 - weight[i]) * dt[i] + absorbed_step[i]
-        s[i] = here
+    s = _arc_positions(closed, arc, times, speed_mps, start_m, weight, absorbed_step)
     absorbed = np.zeros(n)  # per act, how much of its advance the path has taken so far
     for k in range(len(stops)):
         inside = act_id == k
@@ -336,6 +325,57 @@ def _compose(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.n
     world_root = np.einsum("tij,tj->ti", turn, root) + np.column_stack([xy, np.zeros(n)])
     world_rot = plant_feet(skeleton, world_rot, world_root, fps)
     return Performance(world_rot, world_root, xy, tuple(stops), tuple(sources)), act_id
+
+
+def _schedule(n_bones: int, times: np.ndarray, fps: float, plan: list[tuple[float, Act]]):
+    """Per frame: how much of an act shows, its rotations and root, its index in ``plan`` (-1:
+    walking) and the part of its advance the path takes over."""
+    n = len(times)
+    weight = np.zeros(n)
+    act_rot = np.tile(np.eye(3), (n, n_bones, 1, 1))
+    act_root = np.zeros((n, 3))
+    act_id = np.full(n, -1)
+    for index, (t, chosen) in enumerate(plan):
+        frames = np.flatnonzero((times >= t) & (times < t + chosen.motion.frames / fps))
+        k = np.minimum(np.round((times[frames] - t) * fps).astype(int), chosen.motion.frames - 1)
+        weight[frames] = blend_weight(times[frames], t, t + (chosen.motion.frames - 1) / fps)
+        act_rot[frames], act_root[frames] = chosen.motion.rotations[k], chosen.motion.root[k]
+        act_id[frames] = index
+    step = np.diff(act_root[:, 0], prepend=0.0)
+    step[np.diff(act_id, prepend=-1) != 0] = 0.0  # no step into an act's first frame
+    stays = np.array([a.stays for _, a in plan] + [False])[act_id]  # act_id -1 picks the False
+    return weight, act_rot, act_root, act_id, np.where(stays, 0.0, weight * step)
+
+
+def _arc_positions(closed: np.ndarray, arc: np.ndarray, times: np.ndarray, speed_mps: float, start_m: float,
+                   weight: np.ndarray, absorbed_step: np.ndarray) -> np.ndarray:
+    """Arc position along the path at each time: walking while no act shows, slower in tight
+    turns, plus the acts' advance the path takes over."""
+    bend = _curvature(closed, arc)
+    dt = np.diff(times, prepend=times[0])
+    s = np.empty(len(times))
+    here = start_m
+    for i in range(len(times)):  # people slow down in tight turns
+        slow = 1.0 / (1.0 + TURN_SLOWDOWN_M * np.interp(here % arc[-1], arc, bend))
+        here += speed_mps * slow * (1 - weight[i]) * dt[i] + absorbed_step[i]
+        s[i] = here
+    return s
+
+
+def _start_for(path: np.ndarray, times: np.ndarray, speed_mps: float, fps: float, plan: list[tuple[float, Act]],
+               target_m: float, at_s: float) -> float:
+    """The arc position to start from so that the walk under ``plan`` is at ``target_m`` at time ``at_s``."""
+    closed, arc = closed_path(path)
+    weight, _, _, _, absorbed_step = _schedule(plan[0][1].motion.rotations.shape[1], times, fps, plan)
+    i = min(int(np.searchsorted(times, at_s)), len(times) - 1)
+    start = target_m
+    for _ in range(6):  # the slowing in turns depends on where the walk is: a few rounds settle it
+        s = _arc_positions(closed, arc, times, speed_mps, start, weight, absorbed_step)
+        miss = (target_m - s[i] + arc[-1] / 2) % arc[-1] - arc[-1] / 2
+        start += miss
+        if abs(miss) < 1e-4:
+            break
+    return float(start)
 
 
 def two_bone_ik(root: np.ndarray, target: np.ndarray, l1: np.ndarray | float, l2: np.ndarray | float,

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 MATERIAL_KINDS = ("paint", "plaster", "glass", "wallpaper", "wood", "tile", "fabric", "metal", "plastic", "skin", "hair", "emissive", "plain",
-                  "image", "vertex_color", "print")
+                  "image", "vertex_color", "print", "planks", "carpet", "finish")
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,11 @@ class Material:
     through the mesh's UVs (both for catalogue models, which come with their own);
     ``vertex_color`` shows the mesh's per-vertex colours as emission (scans, whose colours
     already hold their lighting); ``glass`` is a smooth, coloured dielectric that lets
-    ``transmission`` of the light through (table tops, cabinet doors, vases)."""
+    ``transmission`` of the light through (table tops, cabinet doors, vases). Floors: ``planks``
+    are boards ``pattern_scale_m`` wide laid along x, each its own tone between the two colours;
+    ``carpet`` is a pile of ``pattern_scale_m`` tufts with the broader shading of a trodden pile.
+    ``finish`` is the surface of a catalogue model that gives only a colour: lacquer, laminate,
+    plastic, with the faint unevenness every real finish has."""
 
     name: str
     kind: str
@@ -133,6 +137,18 @@ class Actor:
             raise ValueError(f"actor {self.name!r}: vertex_frames must be (N+2, {n_vertices}, 3)")
         if self.root_path.shape != (self.vertex_frames.shape[0], 3):
             raise ValueError(f"actor {self.name!r}: root_path must have one row per frame")
+
+
+@dataclass(frozen=True, eq=False)
+class Seat:
+    """A sofa or an armchair people may sit on: its footprint (x0, y0, x1, y1, world), the
+    direction its front faces (unit, floor plane), and its surface with what lies on it
+    (cushions), in the world."""
+
+    name: str
+    box: np.ndarray
+    front: tuple[float, float]
+    surface: Mesh
 
 
 @dataclass(frozen=True)
@@ -244,6 +260,7 @@ class AssembledScene:
     reference_planes: tuple[ReferencePlane, ...] = ()
     world_hdri: str | None = None  # one of Blender's bundled environment maps (studiolights/world/<name>.exr)
     world_rotation_deg: float = 0.0  # about Z
+    seats: tuple[Seat, ...] = ()  # what people may sit on (their surfaces are among the objects)
 
     def __post_init__(self) -> None:
         ids = [o.instance_id for o in self.objects] + [a.instance_id for a in self.actors]

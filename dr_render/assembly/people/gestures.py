@@ -41,7 +41,7 @@ def _ease(times: np.ndarray) -> np.ndarray:
     return u * u * (3 - 2 * u)
 
 
-def _aim(skeleton: Skeleton, rotations: np.ndarray, bone: str, target: np.ndarray, w: np.ndarray) -> np.ndarray:
+def aim(skeleton: Skeleton, rotations: np.ndarray, bone: str, target: np.ndarray, w: np.ndarray) -> np.ndarray:
     """``bone`` (and what it carries) turned so that it points a ``w`` (T,) share of the way from
     where it points to ``target`` (T, 3) or (3,), a direction in the actor frame."""
     if bone not in skeleton.names:  # a user's rig without it
@@ -65,17 +65,17 @@ def gesture(name: str, skeleton: Skeleton, cycle_rotations: np.ndarray, root_hei
         yaw = np.radians(55.0) * np.sin(2 * np.pi * times / SECONDS) * w
     elif name == "phone":  # both forearms up in front of the chest, the head bowed to the hands
         for side, y in (("Left", 1.0), ("Right", -1.0)):
-            rot = _aim(skeleton, rot, f"{side}Arm", [0.2, 0.1 * y, -1.0], w)
-            rot = _aim(skeleton, rot, f"{side}ForeArm", [1.0, -0.35 * y, 0.45], w)
+            rot = aim(skeleton, rot, f"{side}Arm", [0.2, 0.1 * y, -1.0], w)
+            rot = aim(skeleton, rot, f"{side}ForeArm", [1.0, -0.35 * y, 0.45], w)
         nod = np.radians(30.0) * w
     elif name == "point":  # the right arm raised forward, held, lowered; the head turned with it
         for bone in ("RightArm", "RightForeArm"):
-            rot = _aim(skeleton, rot, bone, [1.0, -0.25, 0.1], w)
+            rot = aim(skeleton, rot, bone, [1.0, -0.25, 0.1], w)
         yaw = np.radians(-10.0) * w
     elif name == "wave":  # the right hand raised beside the head, the forearm swaying
-        rot = _aim(skeleton, rot, "RightArm", [0.25, -0.8, 0.45], w)
+        rot = aim(skeleton, rot, "RightArm", [0.25, -0.8, 0.45], w)
         sway = np.radians(-5.0 + 25.0 * np.sin(2 * np.pi * 1.8 * times))
-        rot = _aim(skeleton, rot, "RightForeArm", np.column_stack([np.full(len(times), 0.2), np.sin(sway) - 0.1,
+        rot = aim(skeleton, rot, "RightForeArm", np.column_stack([np.full(len(times), 0.2), np.sin(sway) - 0.1,
                                                                     np.cos(sway)]), w)
     else:
         raise ValueError(f"unknown gesture {name!r}; known: {', '.join(GESTURES)}")

@@ -182,7 +182,7 @@ def _catalog_material(name: str, entry: CatalogEntry, mat, rng: np.random.Genera
     color = tuple(float(c) for c in np.clip(np.asarray(mat.diffuse) * rng.uniform(0.85, 1.15), 0.0, 1.0))
     if mat.opacity < 1.0:  # the model's glass: table tops, cabinet doors, vases, bottles
         return Material(name, "glass", color, color, 0.02, transmission=float(np.clip(1.0 - mat.opacity, 0.05, 1.0)))
-    return Material(name, "plain", color, color, roughness)
+    return Material(name, "finish", color, tuple(0.93 * c for c in color), roughness, 0.1)
 
 
 def catalog_piece(kind: str, entry: CatalogEntry, name: str, rng: np.random.Generator) -> FurniturePiece:

@@ -20,7 +20,7 @@ from .decor import (Space, box_of, ceiling_fixtures, curtains, cushions, floor_c
                     throw, wall_decor, wall_fittings)
 from .furniture import BOOK_ROLES, WALL_KINDS, FurniturePiece, build_piece, moved
 from .openings import MARGIN_M, Opening, door, keep_clear, sample_openings, skirting, wall_with_windows, window_frame
-from ..types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, StaticObject, TextureRef
+from ..types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, Seat, StaticObject, TextureRef
 
 WALL_THICKNESS_M = 0.12
 OCCUPANCY_CELL_M = 0.05
@@ -45,6 +45,7 @@ class Room:
     params: dict
     planes: list[ReferencePlane]
     assets: list[AssetRecord]
+    seats: tuple[Seat, ...] = ()
 
 
 def _color(rng: np.random.Generator, base, jitter: float = 0.06) -> tuple[float, float, float]:
@@ -56,6 +57,7 @@ def _scaled(rgb, factor: float) -> tuple[float, float, float]:
     return tuple(float(np.clip(c * factor, 0.0, 1.0)) for c in rgb)
 
 
+FLOOR_MATERIALS = {"wood": "planks", "tile": "tile", "fabric": "carpet"}  # a spec's floor kind -> its material
 FLOOR_TEXTURE_SHARE = 0.7  # of wood and tile floors, where the texture catalogue is installed
 WALL_TEXTURES = (("plaster", 0.12), ("brick", 0.06))  # shares of rooms whose walls are roughcast or bricks
 FEATURE_WALL_SHARE, FEATURE_TEXTURE_SHARE = 0.6, 0.5  # seeds with one wall a room set apart; of those, stone or brick
@@ -107,7 +109,7 @@ def _materials(spec: SceneSpec, rng: np.random.Generator) -> tuple[dict[str, Mat
         "window_frame": Material("window_frame", "paint", (0.85, 0.85, 0.84), (0.8, 0.8, 0.79), 0.35, 0.3),
         "door_paint": Material("door_paint", "wood" if max(door_color) < 0.5 else "paint", door_color,
                                _scaled(door_color, 0.8 if max(door_color) < 0.5 else 0.78), 0.45, 0.4),
-        "floor": Material("floor", floor_kind, floor_base, _scaled(floor_base, 0.6 if floor_kind != "tile" else 0.4),
+        "floor": Material("floor", FLOOR_MATERIALS[floor_kind], floor_base, _scaled(floor_base, 0.6 if floor_kind != "tile" else 0.4),
                           0.35 if floor_kind != "fabric" else 0.9, float(floor_scale)),
         "wood": Material("wood", "wood", wood, _scaled(wood, 0.6), 0.45, float(rng.uniform(0.05, 0.12))),
         "fabric": Material("fabric", "fabric", fabric, _scaled(fabric, 0.7), 0.9, float(rng.uniform(0.005, 0.02))),
@@ -425,7 +427,20 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
     anchors = [s.top for s in supports if s.kind in ("table", "sofa")]
     items += rugs(space, anchors, rng, room.prefix)  # walkable: not in the footprints
     shift = np.array([room.x0, 0.0, room.x0, 0.0])
-    return [(name, piece, _shift(piece.mesh, room.x0)) for name, piece in items], [b + shift for b in footprints], lamps
+    placed_items = [(name, piece, _shift(piece.mesh, room.x0)) for name, piece in items]
+    return placed_items, [b + shift for b in footprints], lamps, _seats(supports, placed_items, shift)
+
+
+def _seats(supports: list[Support], items, shift: np.ndarray) -> list[Seat]:
+    """The sofas and armchairs among ``supports``, each with its surface and the cushions on it (world)."""
+    out = []
+    for s in supports:
+        if s.kind not in SEAT_KINDS:
+            continue
+        parts = [mesh for name, _, mesh in items if name == s.name or name.startswith(f"cushion_on_{s.name}_")]
+        angle = s.turns * np.pi / 2  # the piece's front is +y before its quarter turns
+        out.append(Seat(s.name, s.top + shift, (float(-np.sin(angle)), float(np.cos(angle))), meshes.merge(parts)))
+    return out
 
 
 def _ceiling_lights(room: RoomBox, height: float, count: int, rng: np.random.Generator, first: int) -> list[Light]:
@@ -487,12 +502,14 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
     assets: list[AssetRecord] = [entry.asset for entry in textures.values()]
     footprints: list[np.ndarray] = []
     lights: list[Light] = []
+    seats: list[Seat] = []
     n_lights = int(rng.integers(spec.lights[0], spec.lights[1] + 1)) or 1
     for room in rooms:
         counts = spec.furniture if not room.prefix else annex.furniture
         count = n_lights if not room.prefix else 1
         ceiling = _ceiling_lights(room, height, count, rng, len([x for x in lights if x.kind == "AREA"]) + 1)
-        pieces, boxes, lamps = _dress(room, height, counts, rng, placed, ceiling)
+        pieces, boxes, lamps, room_seats = _dress(room, height, counts, rng, placed, ceiling)
+        seats += room_seats
         for name, piece, mesh in pieces:
             materials.update({m.name: m for m in piece.materials})
             add(name, piece.kind, mesh, piece.roles)
@@ -517,4 +534,4 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
               if doorway else None,
               "hdri": spec.hdris[int(rng.integers(len(spec.hdris)))], "hdri_rotation_deg": float(rng.uniform(0, 360))}
     return Room(objects, materials, lights, occupancy, (total_width, depth, height), params, planes,
-                list(dict.fromkeys(assets)))
+                list(dict.fromkeys(assets)), tuple(seats))

@@ -72,17 +72,25 @@ GRAIN_SIZE_M = 0.03  # of plaster, paper and paint: a few pixels across at the p
 # Peak-to-peak contrast of the grain, by material kind: plaster and paper show it most; paint
 # on wood or metal and the pores of bare wood less; glazed tiles and photographed textures (which have their own) only a
 # touch, where their pixels are coarser than the camera's.
-GRAIN_CONTRAST = {"plaster": 0.4, "wallpaper": 0.45, "paint": 0.3, "wood": 0.2, "tile": 0.2, "image": 0.2}
+GRAIN_CONTRAST = {"plaster": 0.4, "wallpaper": 0.45, "paint": 0.3, "wood": 0.2, "planks": 0.2, "tile": 0.2,
+                  "image": 0.2, "carpet": 0.3, "finish": 0.15}
+PLANK_LENGTH_M = 1.2  # of a floor board; rows are staggered by a third of it
+PLANK_JOINT_M = 0.002  # the dark gap between boards
+PILE_SHADING_M, PILE_SHADING_CONTRAST = 0.12, 0.3  # patches where a carpet's pile lies one way or the other
 
 
-def _grained(nodes, links, coords, colour, contrast: float):
+def _grained(nodes, links, coords, colour, contrast: float, size_m: float = GRAIN_SIZE_M):
     """``colour`` times a fine grain (1 +- contrast / 2 at the noise's extremes): the roughcast
     of plaster, the fibre of paper, the roller marks of paint, which no real surface is
     without, and which give stereo and flow a texture to match on what would otherwise be a
     flat colour."""
-    grain = _noise(nodes, links, coords, 1.0 / GRAIN_SIZE_M, 6.0)
+    grain = _noise(nodes, links, coords, 1.0 / size_m, 6.0)
     lo, hi = 1.0 - contrast / 2, 1.0 + contrast / 2
-    factor = _ramp(nodes, links, grain, (lo, lo, lo), (hi, hi, hi), 0.3, 0.7)
+    return _multiplied(nodes, links, colour, _ramp(nodes, links, grain, (lo, lo, lo), (hi, hi, hi), 0.3, 0.7))
+
+
+def _multiplied(nodes, links, colour, factor):
+    """The product of two colour sockets."""
     mix = nodes.new("ShaderNodeMix")
     mix.data_type = "RGBA"
     mix.blend_type = "MULTIPLY"
@@ -105,6 +113,23 @@ def _pattern(nodes, links, material: Material, coords):
         if kind == "wood":  # the pores and fibres between the growth rings
             colour = _grained(nodes, links, coords, colour, GRAIN_CONTRAST[kind])
         return colour, wave.outputs["Factor"]
+    if kind == "planks":  # a board floor: staggered boards, each its own tone, grain along them, dark joints
+        boards = nodes.new("ShaderNodeTexBrick")
+        boards.offset, boards.offset_frequency = 1.0 / 3.0, 1
+        boards.inputs["Scale"].default_value = 1.0
+        boards.inputs["Brick Width"].default_value = PLANK_LENGTH_M
+        boards.inputs["Row Height"].default_value = material.pattern_scale_m
+        boards.inputs["Mortar Size"].default_value = PLANK_JOINT_M
+        boards.inputs["Bias"].default_value = 0.0
+        boards.inputs["Color1"].default_value = (*high, 1.0)
+        boards.inputs["Color2"].default_value = (*[0.5 * (a + b) for a, b in zip(low, high)], 1.0)
+        boards.inputs["Mortar"].default_value = (*[0.4 * c for c in low], 1.0)
+        links.new(coords, boards.inputs["Vector"])
+        rings = _bands(nodes, links, coords, "X", 1.0 / material.pattern_scale_m, 6.0, 3.0)
+        figure = _ramp(nodes, links, rings.outputs["Factor"], (0.8, 0.8, 0.8), (1.0, 1.0, 1.0))
+        colour = _multiplied(nodes, links, boards.outputs["Color"], figure)
+        colour = _grained(nodes, links, coords, colour, GRAIN_CONTRAST[kind])
+        return colour, _math(nodes, links, "MULTIPLY", boards.outputs["Factor"], -1.0)  # the joints sunk
     if kind == "wallpaper":  # vertical stripes on every wall: bands across x + y, none along z
         flat = nodes.new("ShaderNodeVectorMath")
         flat.operation = "MULTIPLY"
@@ -134,12 +159,14 @@ def _pattern(nodes, links, material: Material, coords):
         return _grained(nodes, links, coords, colour, GRAIN_CONTRAST[kind]), mottle
     noise = nodes.new("ShaderNodeTexNoise")
     noise.inputs["Scale"].default_value = scale
-    noise.inputs["Detail"].default_value = 8.0 if kind in ("fabric", "skin") else 4.0
+    noise.inputs["Detail"].default_value = 8.0 if kind in ("fabric", "carpet", "skin") else 4.0
     noise.inputs["Roughness"].default_value = 0.6
     links.new(coords, noise.inputs["Vector"])
     # Paint keeps a gentle mottling; fabric and plastic show more contrast.
     lo_pos, hi_pos = (0.3, 0.7) if kind in ("paint", "metal", "skin") else (0.35, 0.65)
     colour = _ramp(nodes, links, noise.outputs["Factor"], low, high, lo_pos, hi_pos)
+    if kind == "carpet":
+        colour = _grained(nodes, links, coords, colour, PILE_SHADING_CONTRAST, PILE_SHADING_M)
     if kind in GRAIN_CONTRAST:
         colour = _grained(nodes, links, coords, colour, GRAIN_CONTRAST[kind])
     return colour, noise.outputs["Factor"]
@@ -279,7 +306,8 @@ def build_material(bpy, material: Material):
     links.new(color, bsdf.inputs["Base Color"])
     bump = nodes.new("ShaderNodeBump")
     bump.inputs["Strength"].default_value = (0.0 if material.kind == "print" else  # ink lies flat on the paper
-                                             0.15 if material.kind in ("paint", "plaster", "metal", "plastic") else 0.3)
+                                             0.15 if material.kind in ("paint", "plaster", "metal", "plastic") else
+                                             0.05 if material.kind == "finish" else 0.3)
     bump.inputs["Distance"].default_value = 0.002
     links.new(height, bump.inputs["Height"])
     links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
