@@ -64,7 +64,8 @@ def seat_sequences(seeds: int, frames: int) -> None:
             continue
         for seed in range(seeds):
             plan = plan_sequence(name, seed, settings)
-            seats = np.array([[*(s.box[:2] + s.box[2:]) / 2, 0.5] for s in plan.scene.seats]).reshape(-1, 3)
+            seats = np.array([[*(s.box[:2] + s.box[2:]) / 2, 0.5] for s in plan.scene.places
+                              if s.use == "sit"]).reshape(-1, 3)
             if not len(seats) or not any(in_view(seats, plan, f).any() for f in range(frames)):
                 continue
             with_seat += 1
@@ -112,7 +113,7 @@ def main() -> None:
     started = time.perf_counter()
     for seed in range(args.people):
         actor, _, record, _ = build_person(np.random.default_rng(seed), "person_1", 1, room.occupancy, times, None,
-                                           seats=room.seats)
+                                           places=room.places)
         walking = walking_frames(times, record["acts"])
         slides += list(measure_gait(actor.rest.vertices, actor.vertex_frames, walking, fps).slide_m)
         speed = np.linalg.norm(np.gradient(actor.root_path[:, :2], axis=0), axis=1) * fps

@@ -162,7 +162,7 @@ def test_walking_people_stay_in_free_space_and_apart(long_scenes):
     times = frame_times(300, 30.0)
     for scene in long_scenes:
         for actor, record in zip(scene.actors, scene.params["actors"]):
-            # Sitting on a seat goes into its footprint by design (tests/test_sitting.py).
+            # Sitting on a seat goes into its footprint by design (tests/test_visits.py).
             away = walking_frames(times, [a for a in record["acts"] if a["clip"].startswith("sit on ")], 0.0)
             centre = actor.vertex_frames[away][:, :, :2].mean(axis=1)
             assert scene.occupancy.clearance_at(centre).min() >= 0.25
@@ -267,8 +267,8 @@ def test_people_of_one_sequence_never_share_a_gait(long_scenes):
                  for a, r in zip(scene.actors, records)]
         swing = abs(gaits[0].arm_swing_m - gaits[1].arm_swing_m)
         cadence = abs(np.median(gaits[0].cadence_spm) - np.median(gaits[1].cadence_spm))
-        if np.isnan(swing) and any(a["clip"].startswith("sit on ") for r in records for a in r["acts"]):
-            continue  # one of them spends the sequence visiting a seat: too few steps to measure
+        if np.isnan(swing) and any(a["clip"].startswith(("sit on ", "reach onto ")) for r in records for a in r["acts"]):
+            continue  # one of them spends the sequence visiting furniture: too few steps to measure
         compared += 1
         assert swing > 0.03 or cadence > 4.0, (swing, cadence)
     assert compared
@@ -295,8 +295,9 @@ def test_a_mirrored_act_is_the_act_reflected_left_to_right(body):
 def test_gestures_put_the_hands_and_head_where_they_say_and_keep_the_feet_still(body):
     """Made-here acts, from the joints of the posed skeleton: pointing holds the right hand
     forward at shoulder height, waving raises it above the head, the phone brings both hands
-    in front of the chest and bows the head, looking around turns the head both ways; the
-    soles stay where they stand throughout."""
+    in front of the chest and bows the head, looking around turns the head both ways, talking
+    turns trunk and head to the left with the right hand beating in front; the soles stay
+    where they stand throughout."""
     skeleton = body.skeleton
     cycle = locomotion.walk_cycle(skeleton, 30.0).motion
     j = {n: skeleton.index(n) for n in ("RightHand", "LeftHand", "RightArm", "Head", "Spine1", "Neck")}
@@ -317,6 +318,11 @@ def test_gestures_put_the_hands_and_head_where_they_say_and_keep_the_feet_still(
         look = np.degrees(locomotion.facing(motion.rotations[:, j["Head"]]))
         if name == "look_around":
             assert look.max() > 40 and look.min() < -40
+        elif name == "talk":  # turned to the left, the right hand ahead of the body and beating
+            assert look[len(look) // 2] > 55
+            assert np.degrees(locomotion.facing(motion.rotations[len(look) // 2, j["Spine1"]])) > 25
+            hand = heads[len(heads) // 4: -len(heads) // 4, j["RightHand"], 2]
+            assert mid[j["RightHand"], 0] - mid[j["Spine1"], 0] > 0.1 and np.ptp(hand) > 0.03
         assert abs(look[0]) < 5 and abs(look[-1]) < 5  # eased in and out from the standing pose
         verts = posed_vertices(body, motion.rotations, motion.root)
         soles = body.sole_vertices

@@ -44,7 +44,7 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
         try:
             actors, actor_materials, actor_params, actor_assets = place_cast(
                 room.occupancy, count, frame_times(n_frames, fps), first_id, cast_rng, people or spec.people,
-                spec.animal_share, spec.animals, spec.animal_sources, room.seats)
+                spec.animal_share, spec.animals, spec.animal_sources, room.places)
             break
         except CastError:
             if n_actors is not None or count <= 1:
@@ -71,7 +71,7 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
         reference_planes=tuple(room.planes),
         world_hdri=room.params["hdri"],
         world_rotation_deg=room.params["hdri_rotation_deg"],
-        seats=room.seats,
+        places=room.places,
     )
 
 

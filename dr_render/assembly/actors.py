@@ -14,18 +14,20 @@ from pathlib import Path
 import numpy as np
 
 from .animals import artist, procedural, zeroad
-from .people import byo, clothing, gait, human_body, sitting
+from .people import byo, clothing, gait, human_body, visits
 from . import locomotion
 from .locomotion import NoRoomError
 from .people.retarget import skin
 from ..errors import DrRenderError
 from ..spec import ANIMAL_SOURCES, PeopleSources
-from .types import Actor, AssetRecord, Material, OccupancyGrid, Seat
+from .types import Actor, AssetRecord, Material, OccupancyGrid, Place
 
 PATH_CLEARANCE_M = 0.4
 MIN_ACTOR_GAP_M = 0.7
 CAST_SPREAD_M = 2.0  # loop centres of a cast stay this close to the first actor's
-SIT_SHARE = 0.5  # of the people with a seat they can reach, who go and sit on it first
+# Of the people with a seat (or a top) they can get to, the shares who go and sit on it (or
+# reach onto it) first; the seat is tried first.
+VISIT_SHARES = (("sit", 0.3), ("reach", 0.25))
 PACE_RANGE = (0.7, 1.3)  # walking speed as a share of the captured walk's (0.91 m/s on a 1.75 m body)
 
 
@@ -59,8 +61,8 @@ def sample_walk_loop(occupancy: OccupancyGrid, rng: np.random.Generator, near: n
 def sample_loop_through(occupancy: OccupancyGrid, point: np.ndarray, across: np.ndarray, rng: np.random.Generator,
                         clearance_m: float = PATH_CLEARANCE_M, attempts: int = 200) -> tuple[np.ndarray, int] | None:
     """A walking loop like ``sample_walk_loop``'s that passes through ``point`` (its index
-    returned too) heading within 40 degrees of square to ``across`` (past a seat, not at it);
-    None where none fits."""
+    returned too) heading within 40 degrees of square to ``across`` (past a piece of furniture,
+    not at it); None where none fits."""
     n = 400
     for attempt in range(attempts):
         radii = rng.uniform(0.5, 1.6, 2) * (1.0 - 0.7 * attempt / attempts)
@@ -75,26 +77,33 @@ def sample_loop_through(occupancy: OccupancyGrid, point: np.ndarray, across: np.
     return None
 
 
-def _seat_visit(body, captured: locomotion.WalkCycle, seats: tuple[Seat, ...], occupancy: OccupancyGrid,
-                near: np.ndarray | None, fps: float,
-                rng: np.random.Generator) -> tuple[np.ndarray, tuple[float, locomotion.Act]] | None:
-    """A walking loop past a seat this person can sit on, and the visit to it (arc position,
-    act), for ``SIT_SHARE`` of the people who have one within reach; None otherwise."""
-    if not seats or rng.random() >= SIT_SHARE:
-        return None
-    sitter = sitting.SittingBody(body.skeleton, body.mesh.vertices, body.weights, captured.motion.rotations)
-    spot = sitting.find_spot(sitter, seats, occupancy, rng)
-    if spot is None or (near is not None and np.linalg.norm(spot.path_xy - near) > CAST_SPREAD_M):
-        return None
-    seat = next(s for s in seats if s.name == spot.seat)
-    found = sample_loop_through(occupancy, spot.path_xy, np.asarray(seat.front), rng)
-    if found is None:
-        return None
-    loop, k = found
-    closed, arc = locomotion.closed_path(loop)
-    heading = float(locomotion.path_heading(closed, arc, arc[k:k + 1], 0.3)[0])
-    act = locomotion.Act(sitting.sit_act(sitter, spot, heading, fps, rng), f"sit on {spot.seat}", stays=True)
-    return loop, (float(arc[k]), act)
+def _furniture_visit(body, captured: locomotion.WalkCycle, places: tuple[Place, ...], occupancy: OccupancyGrid,
+                     near: np.ndarray | None, fps: float,
+                     rng: np.random.Generator) -> tuple[np.ndarray, tuple[float, locomotion.Act]] | None:
+    """A walking loop past a piece of furniture and the visit to it (arc position, act): for
+    ``VISIT_SHARES`` of the people who have one within reach, sitting on a seat or else
+    reaching onto a top; None otherwise."""
+    visitor = None
+    for use, share in VISIT_SHARES:
+        options = tuple(p for p in places if p.use == use)
+        if not options or rng.random() >= share:
+            continue
+        if visitor is None:
+            visitor = visits.Visitor(body.skeleton, body.mesh.vertices, body.weights, captured.motion.rotations)
+        spot = visits.find_spot(visitor, options, occupancy, rng)
+        if spot is None or (near is not None and np.linalg.norm(spot.path_xy - near) > CAST_SPREAD_M):
+            continue
+        place = next(p for p in options if p.name == spot.place)
+        found = sample_loop_through(occupancy, spot.path_xy, np.asarray(place.front), rng)
+        if found is None:
+            continue
+        loop, k = found
+        closed, arc = locomotion.closed_path(loop)
+        heading = float(locomotion.path_heading(closed, arc, arc[k:k + 1], 0.3)[0])
+        verb = "sit on" if use == "sit" else "reach onto"
+        act = locomotion.Act(visits.visit_act(visitor, spot, heading, fps, rng), f"{verb} {spot.place}", stays=True)
+        return loop, (float(arc[k]), act)
+    return None
 
 
 def person_assets(sources: set[tuple[str, str]], people: PeopleSources, stock_bodies: bool) -> list[AssetRecord]:
@@ -128,11 +137,11 @@ def posed_vertices(body, rotations: np.ndarray, root: np.ndarray) -> np.ndarray:
 def build_person(rng: np.random.Generator, name: str, instance_id: int, occupancy: OccupancyGrid,
                  times: np.ndarray, near: np.ndarray | None, sources: PeopleSources = PeopleSources(),
                  index: int = 0, others: tuple[gait.GaitStyle, ...] = (),
-                 seats: tuple[Seat, ...] = ()) -> tuple[Actor, tuple[Material, ...], dict, tuple]:
+                 places: tuple[Place, ...] = ()) -> tuple[Actor, tuple[Material, ...], dict, tuple]:
     """One person: body, clothes, materials and a performance. Stock people (or the user's
     characters) walk a loop of free floor in a walking style unlike ``others`` (the people
-    cast before) and act at stops, some first sitting a while on one of ``seats``; SMPL-X
-    people perform their AMASS clip where it fits."""
+    cast before) and act at stops, some first visiting one of ``places`` (sitting on a seat,
+    reaching onto a top); SMPL-X people perform their AMASS clip where it fits."""
     fps = 1.0 / float(times[1] - times[0])
     used: list[tuple[str, str]] = []
     if sources.smplx_model:
@@ -157,7 +166,7 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
             body, materials, info = _stock_body(rng, name)
         acts = tuple(("bvh", p) for p in sources.motions) or locomotion.ACT_CLIPS
         captured = locomotion.walk_cycle(body.skeleton, fps)
-        planned = _seat_visit(body, captured, seats, occupancy, near, fps, rng)
+        planned = _furniture_visit(body, captured, places, occupancy, near, fps, rng)
         loop, visit = planned if planned is not None else (sample_walk_loop(occupancy, rng, near=near), None)
         pace = float(rng.uniform(*PACE_RANGE))  # strolling to hurrying, as a share of the captured pace
         style = gait.sample_gait_style(rng, list(others))
@@ -214,11 +223,11 @@ def _animal_pool(pool: tuple[str, ...], animal_sources: tuple[str, ...]) -> tupl
 def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id: int, rng: np.random.Generator,
                sources: PeopleSources = PeopleSources(), animal_share: float = 0.0,
                animal_pool: tuple[str, ...] = tuple(procedural.CATEGORIES),
-               animal_sources: tuple[str, ...] = ANIMAL_SOURCES, seats: tuple[Seat, ...] = (),
+               animal_sources: tuple[str, ...] = ANIMAL_SOURCES, places: tuple[Place, ...] = (),
                ) -> tuple[list[Actor], dict[str, Material], list[dict], list[AssetRecord]]:
     """``count`` actors that keep their distance from each other, each an animal of a category
     from ``animal_pool`` with probability ``animal_share`` (from the first of ``animal_sources``
-    that has it) and a person otherwise, and the assets they use; people may sit on ``seats``."""
+    that has it) and a person otherwise, and the assets they use; people may visit ``places``."""
     pool = _animal_pool(animal_pool, animal_sources) if animal_share > 0 else animal_pool
     for _attempt in range(50):
         actors, materials, params, assets, animal_assets, styles = [], {}, [], set(), [], []
@@ -237,7 +246,7 @@ def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id
                         record["source"] = "procedural"
                 else:
                     actor, mats, record, used = build_person(rng, f"person_{i + 1}", first_id + i, occupancy, times,
-                                                             near, sources, people, tuple(styles), seats)
+                                                             near, sources, people, tuple(styles), places)
                     if "gait" in record:  # SMPL-X people perform their clip as captured
                         styles.append(gait.GaitStyle(**record["gait"]))
                     people += 1

@@ -139,16 +139,25 @@ class Actor:
             raise ValueError(f"actor {self.name!r}: root_path must have one row per frame")
 
 
+PLACE_USES = ("sit", "reach")
+
+
 @dataclass(frozen=True, eq=False)
-class Seat:
-    """A sofa or an armchair people may sit on: its footprint (x0, y0, x1, y1, world), the
-    direction its front faces (unit, floor plane), and its surface with what lies on it
-    (cushions), in the world."""
+class Place:
+    """A piece of furniture people may visit: sit on (sofas, armchairs) or reach onto (counters,
+    cabinets, desks, tables). Its footprint (x0, y0, x1, y1, world), the direction its front
+    faces (unit, floor plane), and its surface with what lies or stands on it (cushions, props),
+    in the world."""
 
     name: str
+    use: str
     box: np.ndarray
     front: tuple[float, float]
     surface: Mesh
+
+    def __post_init__(self) -> None:
+        if self.use not in PLACE_USES:
+            raise ValueError(f"place {self.name!r}: unknown use {self.use!r}; known: {', '.join(PLACE_USES)}")
 
 
 @dataclass(frozen=True)
@@ -260,7 +269,7 @@ class AssembledScene:
     reference_planes: tuple[ReferencePlane, ...] = ()
     world_hdri: str | None = None  # one of Blender's bundled environment maps (studiolights/world/<name>.exr)
     world_rotation_deg: float = 0.0  # about Z
-    seats: tuple[Seat, ...] = ()  # what people may sit on (their surfaces are among the objects)
+    places: tuple[Place, ...] = ()  # what people may sit on or reach onto (their surfaces are among the objects)
 
     def __post_init__(self) -> None:
         ids = [o.instance_id for o in self.objects] + [a.instance_id for a in self.actors]

@@ -20,7 +20,7 @@ from .decor import (Space, box_of, ceiling_fixtures, curtains, cushions, floor_c
                     throw, wall_decor, wall_fittings)
 from .furniture import BOOK_ROLES, WALL_KINDS, FurniturePiece, build_piece, moved
 from .openings import MARGIN_M, Opening, door, keep_clear, sample_openings, skirting, wall_with_windows, window_frame
-from ..types import AssetRecord, Light, Material, Mesh, OccupancyGrid, ReferencePlane, Seat, StaticObject, TextureRef
+from ..types import AssetRecord, Light, Material, Mesh, OccupancyGrid, Place, ReferencePlane, StaticObject, TextureRef
 
 WALL_THICKNESS_M = 0.12
 OCCUPANCY_CELL_M = 0.05
@@ -45,7 +45,7 @@ class Room:
     params: dict
     planes: list[ReferencePlane]
     assets: list[AssetRecord]
-    seats: tuple[Seat, ...] = ()
+    places: tuple[Place, ...] = ()
 
 
 def _color(rng: np.random.Generator, base, jitter: float = 0.06) -> tuple[float, float, float]:
@@ -332,7 +332,8 @@ class Support:
 
 
 SUPPORT_KINDS = ("table", "desk", "cabinet", "nightstand", "kitchen_unit", "filing_cabinet")
-SEAT_KINDS = ("sofa", "armchair")  # their seats take cushions
+SEAT_KINDS = ("sofa", "armchair")  # their seats take cushions, and people sit on them
+REACH_KINDS = ("table", "desk", "cabinet", "kitchen_unit", "filing_cabinet")  # people may reach onto their tops
 BED_KINDS = ("bed",)  # a throw across the foot
 SEAT_HEIGHT_M = 0.52  # of the generated sofa, whose catalogue twin would say
 
@@ -428,18 +429,22 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
     items += rugs(space, anchors, rng, room.prefix)  # walkable: not in the footprints
     shift = np.array([room.x0, 0.0, room.x0, 0.0])
     placed_items = [(name, piece, _shift(piece.mesh, room.x0)) for name, piece in items]
-    return placed_items, [b + shift for b in footprints], lamps, _seats(supports, placed_items, shift)
+    return placed_items, [b + shift for b in footprints], lamps, _places(supports, placed_items, shift)
 
 
-def _seats(supports: list[Support], items, shift: np.ndarray) -> list[Seat]:
-    """The sofas and armchairs among ``supports``, each with its surface and the cushions on it (world)."""
+def _places(supports: list[Support], items, shift: np.ndarray) -> list[Place]:
+    """The pieces among ``supports`` people may sit on or reach onto, each with its surface and
+    what lies or stands on it (world)."""
     out = []
     for s in supports:
-        if s.kind not in SEAT_KINDS:
+        use = "sit" if s.kind in SEAT_KINDS else "reach" if s.kind in REACH_KINDS else None
+        if use is None:
             continue
-        parts = [mesh for name, _, mesh in items if name == s.name or name.startswith(f"cushion_on_{s.name}_")]
+        on_it = (f"cushion_on_{s.name}_", f"prop_on_{s.name}_")
+        parts = [mesh for name, _, mesh in items
+                 if name in (s.name, f"props_on_{s.name}") or name.startswith(on_it)]
         angle = s.turns * np.pi / 2  # the piece's front is +y before its quarter turns
-        out.append(Seat(s.name, s.top + shift, (float(-np.sin(angle)), float(np.cos(angle))), meshes.merge(parts)))
+        out.append(Place(s.name, use, s.top + shift, (float(-np.sin(angle)), float(np.cos(angle))), meshes.merge(parts)))
     return out
 
 
@@ -502,14 +507,14 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
     assets: list[AssetRecord] = [entry.asset for entry in textures.values()]
     footprints: list[np.ndarray] = []
     lights: list[Light] = []
-    seats: list[Seat] = []
+    places: list[Place] = []
     n_lights = int(rng.integers(spec.lights[0], spec.lights[1] + 1)) or 1
     for room in rooms:
         counts = spec.furniture if not room.prefix else annex.furniture
         count = n_lights if not room.prefix else 1
         ceiling = _ceiling_lights(room, height, count, rng, len([x for x in lights if x.kind == "AREA"]) + 1)
-        pieces, boxes, lamps, room_seats = _dress(room, height, counts, rng, placed, ceiling)
-        seats += room_seats
+        pieces, boxes, lamps, room_places = _dress(room, height, counts, rng, placed, ceiling)
+        places += room_places
         for name, piece, mesh in pieces:
             materials.update({m.name: m for m in piece.materials})
             add(name, piece.kind, mesh, piece.roles)
@@ -534,4 +539,4 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
               if doorway else None,
               "hdri": spec.hdris[int(rng.integers(len(spec.hdris)))], "hdri_rotation_deg": float(rng.uniform(0, 360))}
     return Room(objects, materials, lights, occupancy, (total_width, depth, height), params, planes,
-                list(dict.fromkeys(assets)), tuple(seats))
+                list(dict.fromkeys(assets)), tuple(places))

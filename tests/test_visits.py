@@ -1,5 +1,6 @@
-"""People sitting down on sofas and armchairs (issue 23): the pelvis meets the seat, no body
-passes through furniture, the feet stay put while seated, and the visit fits a walk."""
+"""People visiting furniture (issue 23): sitting down on sofas and armchairs (the pelvis meets
+the seat), reaching onto counters and tables (the hand on a clear spot of the top); no body
+passes through furniture, the feet stay put during the visit, and the visit fits a walk."""
 
 import numpy as np
 import pytest
@@ -15,21 +16,30 @@ FPS = 30.0
 TIMES = frame_times(300, FPS)
 
 
-@pytest.fixture(scope="module")
-def sitters():
-    """People cast into two rooms with sofas, every one who can sitting first: (room, actor, record)."""
+def _cast(use: str, rooms: tuple[tuple[str, int], ...]):
+    """People cast into ``rooms``, every one who can making a visit of ``use`` first: (room, actor, record)."""
     out = []
-    share, actors.SIT_SHARE = actors.SIT_SHARE, 1.0
+    shares, actors.VISIT_SHARES = actors.VISIT_SHARES, ((use, 1.0),)
     try:
-        for name, seed in (("frl_apartment_0", 1), ("hotel_0", 1)):
+        for name, seed in rooms:
             room = build_room(load_spec(name), rng_for(seed, f"{name}/room"))
             for person in range(2):
                 actor, _, record, _ = actors.build_person(np.random.default_rng(person), "person_1", 1, room.occupancy,
-                                                          TIMES, None, seats=room.seats)
+                                                          TIMES, None, places=room.places)
                 out.append((room, actor, record))
     finally:
-        actors.SIT_SHARE = share
+        actors.VISIT_SHARES = shares
     return out
+
+
+@pytest.fixture(scope="module")
+def sitters():
+    return _cast("sit", (("frl_apartment_0", 1), ("hotel_0", 1)))
+
+
+@pytest.fixture(scope="module")
+def reachers():
+    return _cast("reach", (("frl_apartment_0", 2), ("office_1", 0)))
 
 
 def _seated(actor) -> np.ndarray:
@@ -37,14 +47,14 @@ def _seated(actor) -> np.ndarray:
     return top < 0.88 * top.max()
 
 
-def _sit_act(record) -> dict | None:
-    return next((a for a in record["acts"] if a["clip"].startswith("sit on ")), None)
+def _visit(record, verb: str = "sit on") -> dict | None:
+    return next((a for a in record["acts"] if a["clip"].startswith(f"{verb} ")), None)
 
 
-def _surface_above(seat):
-    """Highest point of the seat's surface within 1.5 cm of floor points (N, 2) (-inf where
-    none): a KD-tree over points on its triangles, apart from the height field sitting.py uses."""
-    points = meshes.surface_points(seat.surface, 0.01)
+def _surface_above(place):
+    """Highest point of the piece's surface within 1.5 cm of floor points (N, 2) (-inf where
+    none): a KD-tree over points on its triangles, apart from the height field visits.py uses."""
+    points = meshes.surface_points(place.surface, 0.01)
     tree = cKDTree(points[:, :2])
     z = np.append(points[:, 2], -np.inf)  # a missing neighbour has the index len(points)
 
@@ -54,25 +64,25 @@ def _surface_above(seat):
 
 
 def test_most_people_who_can_sit_do_and_say_so(sitters):
-    sat = [record for _, _, record in sitters if _sit_act(record)]
+    sat = [record for _, _, record in sitters if _visit(record)]
     assert len(sat) >= 3, [r["acts"][:1] for _, _, r in sitters]
     for _, actor, record in sitters:
-        act = _sit_act(record)
+        act = _visit(record)
         if act is None:
             continue
         seated = _seated(actor)
         assert seated.any() and not seated[0] and not seated[-1]  # down, and up again, within 10 s
         frames = np.flatnonzero(seated) - 1  # vertex frame k is frame k - 1
         assert act["start_s"] < TIMES[frames[0] + 1] and TIMES[frames[-1] + 1] < act["end_s"]
-        assert any("sitting" in m for m in record["motion"])
+        assert any("(visit): sit on" in m for m in record["motion"])
 
 
 def test_the_pelvis_meets_the_seat_and_no_body_is_inside_it(sitters):
     for room, actor, record in sitters:
-        act = _sit_act(record)
+        act = _visit(record)
         if act is None:
             continue
-        seat = next(s for s in room.seats if act["clip"] == f"sit on {s.name}")
+        seat = next(s for s in room.places if act["clip"] == f"sit on {s.name}")
         box = seat.box
         gaps = []
         surface = _surface_above(seat)
@@ -90,10 +100,10 @@ def test_the_pelvis_meets_the_seat_and_no_body_is_inside_it(sitters):
 
 def test_legs_stay_out_of_other_furniture_and_feet_stay_put_while_seated(sitters):
     for room, actor, record in sitters:
-        act = _sit_act(record)
+        act = _visit(record)
         if act is None:
             continue
-        seat = next(s for s in room.seats if act["clip"] == f"sit on {s.name}")
+        seat = next(s for s in room.places if act["clip"] == f"sit on {s.name}")
         box = seat.box
         low = actor.vertex_frames[:, :, 2] < 0.35  # feet and shins: what would walk into furniture
         xy = actor.vertex_frames[:, :, :2][low]
@@ -105,8 +115,33 @@ def test_legs_stay_out_of_other_furniture_and_feet_stay_put_while_seated(sitters
         assert np.abs(soles - soles[0]).max() < 0.01  # planted while sitting
 
 
-def test_walking_before_and_after_a_visit_stays_in_free_space(sitters):
-    for room, actor, record in sitters:
+def test_walking_before_and_after_a_visit_stays_in_free_space(sitters, reachers):
+    for room, actor, record in sitters + reachers:
         walking = walking_frames(TIMES, record["acts"], 0.0)
         centre = actor.vertex_frames[walking][:, :, :2].mean(axis=1)
         assert room.occupancy.clearance_at(centre).min() >= 0.25
+
+
+def test_a_reaching_hand_rests_on_a_clear_spot_of_the_top_and_nothing_goes_into_the_piece(reachers):
+    reached = 0
+    for room, actor, record in reachers:
+        act = _visit(record, "reach onto")
+        if act is None:
+            continue
+        reached += 1
+        place = next(p for p in room.places if act["clip"] == f"reach onto {p.name}")
+        surface = _surface_above(place)
+        box = place.box
+        frames = np.flatnonzero((TIMES > act["start_s"]) & (TIMES < act["end_s"]))
+        closest = []
+        for k in frames[::5]:
+            v = actor.vertex_frames[k]
+            over = (v[:, 0] > box[0]) & (v[:, 0] < box[2]) & (v[:, 1] > box[1]) & (v[:, 1] < box[3])
+            below = surface(v[over, :2]) - v[over, 2]
+            assert not over.any() or below.max() < 0.02, f"{record['name']}: {below.max():.3f} m inside {place.name}"
+            closest.append(-below[np.isfinite(below)].max() if np.isfinite(below).any() else np.inf)
+        assert min(closest) < 0.04, f"the hand stays {min(closest):.3f} m above {place.name}"
+        low = actor.vertex_frames[frames][:, :, 2] < 0.35
+        xy = actor.vertex_frames[frames][:, :, :2][low]
+        assert room.occupancy.clearance_at(xy).min() > 0.0, f"{record['name']} steps into furniture"
+    assert reached >= 2
