@@ -328,6 +328,11 @@ def test_gestures_put_the_hands_and_head_where_they_say_and_keep_the_feet_still(
         soles = body.sole_vertices
         assert np.abs(verts[:, soles, :2] - verts[:1, soles, :2]).max() < 1e-6, name
         assert verts[:, soles, 2].min() == pytest.approx(0.0, abs=1e-9)
+    right = gestures.gesture("talk", skeleton, cycle.rotations, float(cycle.root[:, 2].mean()), 30.0,
+                             towards_rad=np.radians(-60.0))  # to someone at the right: head there, trunk half-way
+    mid = len(right.root) // 2
+    assert np.degrees(locomotion.facing(right.rotations[mid, j["Head"]])) == pytest.approx(-60.0, abs=6.0)
+    assert np.degrees(locomotion.facing(right.rotations[mid, j["Spine1"]])) == pytest.approx(-30.0, abs=6.0)
 
 
 def test_a_walk_stops_for_a_gesture_and_walks_on(body):

@@ -201,6 +201,12 @@ class ActLibrary:
                     return act
         return None
 
+    def talking_to(self, bearing_rad: float) -> Act:
+        """The talking gesture turned to someone at ``bearing_rad`` from where the body faces."""
+        cycle = walk_cycle(self.skeleton, self.fps).motion
+        return Act(gestures.gesture("talk", self.skeleton, cycle.rotations, float(cycle.root[:, 2].mean()), self.fps,
+                                    towards_rad=bearing_rad), "talk (turned to the cast)")
+
     def _cut(self, m: Motion, start: int, length: int, name: str) -> Act:
         w = m.window(start, start + length)
         travel = w.root[-1, :2] - w.root[0, :2]
@@ -282,6 +288,9 @@ def perform(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.nd
         plan.append((t, chosen))
         t += (chosen.motion.frames - 1) / fps + rng.uniform(3.0, 8.0)
     show, act_id = _compose(skeleton, cycle, path, times, speed_mps, start_m, fps, plan, glances)
+    if towards is not None and any(a.name.startswith("talk") for _, a in plan):
+        plan = [(t, _turned_to(library, a, show, act_id == k, towards)) for k, (t, a) in enumerate(plan)]
+        show, act_id = _compose(skeleton, cycle, path, times, speed_mps, start_m, fps, plan, glances)
     if clearance is not None:
         free = clearance(show.root[:, :2])
         crowded = {int(k) for k in np.unique(act_id[(act_id >= 0) & (free < ACT_CLEARANCE_M)]) if not plan[k][1].stays}
@@ -291,6 +300,17 @@ def perform(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.nd
             plan = [(t, a) for t, a in replaced if a is not None]
             show, _ = _compose(skeleton, cycle, path, times, speed_mps, start_m, fps, plan, glances)
     return show
+
+
+def _turned_to(library: ActLibrary, act: Act, show: Performance, frames: np.ndarray, towards: np.ndarray) -> Act:
+    """``act``, or, for talking where the one spoken to is within 110 degrees of where the body
+    faces in the middle of it, the talk turned to them."""
+    if not act.name.startswith("talk") or not frames.any():
+        return act
+    mid = np.flatnonzero(frames)[frames.sum() // 2]
+    to = towards - show.floor_xy[mid]
+    bearing = (np.arctan2(to[1], to[0]) - facing(show.rotations[mid, 0]) + np.pi) % (2 * np.pi) - np.pi
+    return library.talking_to(float(bearing)) if abs(bearing) <= np.radians(110) else act
 
 
 def _compose(skeleton: Skeleton, cycle: WalkCycle, path: np.ndarray, times: np.ndarray, speed_mps: float,

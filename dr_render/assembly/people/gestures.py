@@ -56,8 +56,11 @@ def aim(skeleton: Skeleton, rotations: np.ndarray, bone: str, target: np.ndarray
     return rotate_subtree(skeleton, rotations, b, rotation_between(now, wanted))
 
 
-def gesture(name: str, skeleton: Skeleton, cycle_rotations: np.ndarray, root_height_m: float, fps: float) -> Motion:
-    """The gesture ``name`` (one of GESTURES) on ``skeleton``, facing +x, standing at the origin."""
+def gesture(name: str, skeleton: Skeleton, cycle_rotations: np.ndarray, root_height_m: float, fps: float,
+            towards_rad: float = 2 * TALK_TURN_RAD) -> Motion:
+    """The gesture ``name`` (one of GESTURES) on ``skeleton``, facing +x, standing at the origin;
+    ``talk`` turns to the bearing ``towards_rad`` (left positive), the trunk taking half of it
+    (up to 45 degrees) and the head the rest."""
     times = np.arange(int(SECONDS * fps)) / fps
     w = _ease(times)
     rot = np.repeat(standing_pose(skeleton, cycle_rotations)[None], len(times), axis=0)
@@ -78,17 +81,20 @@ def gesture(name: str, skeleton: Skeleton, cycle_rotations: np.ndarray, root_hei
         sway = np.radians(-5.0 + 25.0 * np.sin(2 * np.pi * 1.8 * times))
         rot = aim(skeleton, rot, "RightForeArm", np.column_stack([np.full(len(times), 0.2), np.sin(sway) - 0.1,
                                                                     np.cos(sway)]), w)
-    elif name == "talk":  # turned to someone at the left: the trunk, then the head; beats of the right hand, nods
-        turn = TALK_TURN_RAD * w
+    elif name == "talk":  # turned to someone: the trunk, then the head; beats of the near hand, nods
+        trunk = float(np.clip(towards_rad / 2, -np.radians(45.0), np.radians(45.0)))
+        turn = trunk * w
         if "LowerBack" in skeleton.names:
             rot = rotate_subtree(skeleton, rot, skeleton.index("LowerBack"),
                                  Rotation.from_rotvec(np.outer(turn, [0.0, 0.0, 1.0])).as_matrix())
-        ahead = turn - np.radians(25.0)  # the right forearm ahead of the turned trunk, a little to its right
+        side = "Right" if towards_rad >= 0 else "Left"  # the hand away from the one spoken to, held out ahead
+        out = -1.0 if side == "Right" else 1.0
+        ahead = turn + out * np.radians(25.0)
         ahead = np.column_stack([np.cos(ahead), np.sin(ahead), np.zeros(len(times))])
         beat = 0.15 * np.sin(2 * np.pi * 1.6 * times)
-        rot = aim(skeleton, rot, "RightArm", ahead * 0.3 + [0.0, -0.2, -1.0], w)
-        rot = aim(skeleton, rot, "RightForeArm", ahead + np.column_stack([np.zeros((len(times), 2)), 0.2 + beat]), w)
-        yaw = turn
+        rot = aim(skeleton, rot, f"{side}Arm", ahead * 0.3 + [0.0, 0.2 * out, -1.0], w)
+        rot = aim(skeleton, rot, f"{side}ForeArm", ahead + np.column_stack([np.zeros((len(times), 2)), 0.2 + beat]), w)
+        yaw = (towards_rad - trunk) * w
         nod = np.radians(6.0) * np.sin(2 * np.pi * 0.8 * times) ** 2 * w
     else:
         raise ValueError(f"unknown gesture {name!r}; known: {', '.join(GESTURES)}")
