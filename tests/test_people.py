@@ -162,8 +162,9 @@ def test_walking_people_stay_in_free_space_and_apart(long_scenes):
     times = frame_times(300, 30.0)
     for scene in long_scenes:
         for actor, record in zip(scene.actors, scene.params["actors"]):
-            # Sitting on a seat goes into its footprint by design (tests/test_visits.py).
-            away = walking_frames(times, [a for a in record["acts"] if a["clip"].startswith("sit on ")], 0.0)
+            # Visits to furniture go up to it or onto it by design (tests/test_visits.py).
+            visits = [a for a in record["acts"] if a["clip"].startswith(("sit on ", "reach onto "))]
+            away = walking_frames(times, visits, 0.0)
             centre = actor.vertex_frames[away][:, :, :2].mean(axis=1)
             assert scene.occupancy.clearance_at(centre).min() >= 0.25
             assert scene.occupancy.clearance_at(actor.root_path[:, :2]).min() >= 0.25
@@ -348,3 +349,29 @@ def test_a_walk_stops_for_a_gesture_and_walks_on(body):
     inside = (times > start + 1.0) & (times < end - 1.0)
     speed = np.linalg.norm(np.gradient(show.floor_xy, axis=0), axis=1) * 30.0
     assert speed[inside].max() < 0.05 and speed[times < start - 0.7].min() > 0.3  # stands still, walked before
+
+
+def test_a_held_phone_lies_against_the_palm_and_moves_rigidly_with_the_hand(body):
+    from dr_render.assembly import meshes
+    from dr_render.assembly.people import props
+    from dr_render.assembly.types import Mesh
+
+    held = props.holding_phone(body, "Right")
+    phone = np.arange(len(body.mesh.vertices), len(held.mesh.vertices))
+    assert len(phone) == 8 and np.all(held.mesh.face_material[len(body.mesh.faces):] == props.PHONE_SLOT)
+    hand = held.skeleton.index("RightHand")
+    skin_of_hand = body.mesh.vertices[body.weights[:, hand] > 0.5]
+    faces = held.mesh.faces[len(body.mesh.faces):]
+    surface = meshes.surface_points(Mesh(held.mesh.vertices[phone], faces - phone[0], np.zeros(len(faces), int)), 0.005)
+    gap = np.linalg.norm(surface[:, None] - skin_of_hand[None], axis=2).min()
+    assert 0.002 < gap < 0.02  # against the palm, not in it
+    style = gait.sample_gait_style(np.random.default_rng(0))
+    times = frame_times(60, 30.0)
+    show = locomotion.walk_only(held.skeleton, style, 1.0, times, 30.0)
+    posed = posed_vertices(held, show.rotations, show.root)
+    verts = posed[:, phone]
+    edges = np.linalg.norm(verts[:, :, None] - verts[:, None], axis=3)
+    assert np.abs(edges - edges[0]).max() < 1e-9  # rigid
+    palm = posed[:, np.flatnonzero(held.weights[:, hand] > 0.999)[:20]]  # skin that follows the hand alone
+    assert np.ptp(palm[:, 0, 0] - show.floor_xy[:, 0]) > 0.1  # the hand swings ...
+    assert np.ptp(np.linalg.norm(verts.mean(axis=1)[:, None] - palm, axis=2), axis=0).max() < 1e-9  # ... the phone with it

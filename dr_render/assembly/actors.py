@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .animals import artist, procedural, zeroad
-from .people import byo, clothing, gait, human_body, visits
+from .people import byo, clothing, gait, human_body, props, visits
 from . import locomotion
 from .locomotion import NoRoomError
 from .people.retarget import skin
@@ -28,6 +28,7 @@ CAST_SPREAD_M = 2.0  # loop centres of a cast stay this close to the first actor
 # Of the people with a seat (or a top) they can get to, the shares who go and sit on it (or
 # reach onto it) first; the seat is tried first.
 VISIT_SHARES = (("sit", 0.3), ("reach", 0.25))
+PHONE_SHARE = 0.2  # of stock people with their hands out of their pockets, who carry a phone
 PACE_RANGE = (0.7, 1.3)  # walking speed as a share of the captured walk's (0.91 m/s on a 1.75 m body)
 
 
@@ -165,11 +166,17 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
         else:
             body, materials, info = _stock_body(rng, name)
         acts = tuple(("bvh", p) for p in sources.motions) or locomotion.ACT_CLIPS
+        pace = float(rng.uniform(*PACE_RANGE))  # strolling to hurrying, as a share of the captured pace
+        style = gait.sample_gait_style(rng, list(others))
+        if not sources.characters and style.hands != "pockets" and rng.random() < PHONE_SHARE:
+            side = "Right" if rng.random() < 0.8 else "Left"
+            body = props.holding_phone(body, side)
+            materials = (*materials, props.phone_material(name, rng))
+            info["holds"] = f"a phone in the {side.lower()} hand"
+            used.append((props.SOURCE, "CC0-1.0"))
         captured = locomotion.walk_cycle(body.skeleton, fps)
         planned = _furniture_visit(body, captured, places, occupancy, near, fps, rng)
         loop, visit = planned if planned is not None else (sample_walk_loop(occupancy, rng, near=near), None)
-        pace = float(rng.uniform(*PACE_RANGE))  # strolling to hurrying, as a share of the captured pace
-        style = gait.sample_gait_style(rng, list(others))
         cycle = locomotion.styled_cycle(captured, body.skeleton, style, pace)
         speed = locomotion.captured_pace(captured) * pace
         show = locomotion.perform(body.skeleton, cycle, loop, times, speed, float(rng.uniform(0.0, 10.0)), rng, fps,
