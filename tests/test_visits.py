@@ -51,6 +51,14 @@ def _visit(record, verb: str = "sit on") -> dict | None:
     return next((a for a in record["acts"] if a["clip"].startswith(f"{verb} ")), None)
 
 
+def _visits_in(cast, verb: str = "sit on"):
+    """(room, actor, record, act, place) of everyone in ``cast`` who made a visit of ``verb``."""
+    for room, actor, record in cast:
+        act = _visit(record, verb)
+        if act is not None:
+            yield room, actor, record, act, next(p for p in room.places if act["clip"] == f"{verb} {p.name}")
+
+
 def _surface_above(place):
     """Highest point of the piece's surface within 1.5 cm of floor points (N, 2) (-inf where
     none): a KD-tree over points on its triangles, apart from the height field visits.py uses."""
@@ -78,11 +86,7 @@ def test_most_people_who_can_sit_do_and_say_so(sitters):
 
 
 def test_the_pelvis_meets_the_seat_and_no_body_is_inside_it(sitters):
-    for room, actor, record in sitters:
-        act = _visit(record)
-        if act is None:
-            continue
-        seat = next(s for s in room.places if act["clip"] == f"sit on {s.name}")
+    for room, actor, record, act, seat in _visits_in(sitters):
         box = seat.box
         gaps = []
         surface = _surface_above(seat)
@@ -99,11 +103,7 @@ def test_the_pelvis_meets_the_seat_and_no_body_is_inside_it(sitters):
 
 
 def test_legs_stay_out_of_other_furniture_and_feet_stay_put_while_seated(sitters):
-    for room, actor, record in sitters:
-        act = _visit(record)
-        if act is None:
-            continue
-        seat = next(s for s in room.places if act["clip"] == f"sit on {s.name}")
+    for room, actor, record, act, seat in _visits_in(sitters):
         box = seat.box
         low = actor.vertex_frames[:, :, 2] < 0.35  # feet and shins: what would walk into furniture
         xy = actor.vertex_frames[:, :, :2][low]
@@ -124,12 +124,8 @@ def test_walking_before_and_after_a_visit_stays_in_free_space(sitters, reachers)
 
 def test_a_reaching_hand_rests_on_a_clear_spot_of_the_top_and_nothing_goes_into_the_piece(reachers):
     reached = 0
-    for room, actor, record in reachers:
-        act = _visit(record, "reach onto")
-        if act is None:
-            continue
+    for room, actor, record, act, place in _visits_in(reachers, "reach onto"):
         reached += 1
-        place = next(p for p in room.places if act["clip"] == f"reach onto {p.name}")
         surface = _surface_above(place)
         box = place.box
         frames = np.flatnonzero((TIMES > act["start_s"]) & (TIMES < act["end_s"]))
