@@ -175,7 +175,8 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
             info["holds"] = f"a phone in the {side.lower()} hand"
             used.append((props.SOURCE, "CC0-1.0"))
         captured = locomotion.walk_cycle(body.skeleton, fps)
-        planned = _furniture_visit(body, captured, places, occupancy, near, fps, rng)
+        # The user's own motions (--motion) are what people do at their stops: no visits then.
+        planned = None if sources.motions else _furniture_visit(body, captured, places, occupancy, near, fps, rng)
         loop, visit = planned if planned is not None else (sample_walk_loop(occupancy, rng, near=near), None)
         cycle = locomotion.styled_cycle(captured, body.skeleton, style, pace)
         speed = locomotion.captured_pace(captured) * pace
