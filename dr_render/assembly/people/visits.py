@@ -35,7 +35,8 @@ SEAT_HEIGHTS_M = (0.3, 0.65)  # what can be sat on
 BACKREST_RISE_M = 0.12  # above the seat: a backrest, an armrest or a cushion
 HALF_WIDTH_M = 0.22  # half the width a sitting person takes on a seat (nothing may rise there)
 BUTTOCKS_HALF_M = 0.12  # half the width of what rests on it: the seat's height is taken there
-SPOT_STEP_M = 0.1  # sitting places tried along a sofa
+SPOT_STEP_M = 0.1  # places tried along a sofa or a top ...
+MAX_PLACES, MAX_SPOTS = 4, 5  # ... at most this many of them on each of at most this many pieces (posing costs)
 BACK_GAP_M = 0.03  # between the buttocks and the backrest or cushions
 SINK_M = 0.01  # the seat gives this much under the buttocks
 TOLERANCE_M = 0.015  # a vertex this far below the seat's surface is in it
@@ -238,28 +239,30 @@ def find_spot(body: Visitor, places: tuple[Place, ...], occupancy: OccupancyGrid
     """A visit to one of ``places`` (tried in random order, and along each) this person can
     make, reached from a point of free floor that a walking path can pass; None when none has one."""
     behind = _buttocks_back(body)
-    for k in rng.permutation(len(places)):
+    for k in rng.permutation(len(places))[:MAX_PLACES]:
         place = places[int(k)]
         field = _field_of(place)
         across = np.arange(-field.half[0] + HALF_WIDTH_M, field.half[0] - HALF_WIDTH_M + 1e-9, SPOT_STEP_M)
-        for u in rng.permutation(across):
-            spot = (_seat_spot(body, place, field, float(u), behind) if place.use == "sit" else
-                    _counter_spot(body, place, field, float(u), int(rng.integers(2))))
-            if spot is not None and _approach_is_free(spot, field, occupancy):
+        for u in rng.permutation(across)[:MAX_SPOTS]:
+            spot = (_seat_spot(body, place, field, float(u), behind, occupancy) if place.use == "sit" else
+                    _counter_spot(body, place, field, float(u), int(rng.integers(2)), occupancy))
+            if spot is not None:
                 return spot
     return None
 
 
-def _approach_is_free(spot: VisitSpot, field: _HeightField, occupancy: OccupancyGrid) -> bool:
+def _approach_is_free(stand_xy: np.ndarray, field: _HeightField, occupancy: OccupancyGrid) -> bool:
     """Whether the piece itself is the nearest obstacle to the standing place and to the point
-    on the path (nothing else stands where the visitor turns and steps)."""
-    free = occupancy.clearance_at(np.stack([spot.stand_xy, spot.path_xy]))
-    edge = field.local(spot.stand_xy[None])[0]
-    gap = np.linalg.norm(spot.path_xy - field.world(float(edge[0]), float(field.half[1])))
+    on the path in front of it (nothing else stands where the visitor turns and steps)."""
+    path_xy = stand_xy + APPROACH_M * field.front
+    free = occupancy.clearance_at(np.stack([stand_xy, path_xy]))
+    edge = field.local(stand_xy[None])[0]
+    gap = np.linalg.norm(path_xy - field.world(float(edge[0]), float(field.half[1])))
     return bool(free[1] >= min(gap, 0.4) - occupancy.cell_m and free[0] >= 0.1)
 
 
-def _seat_spot(body: Visitor, seat: Place, field: _HeightField, u: float, behind: float) -> VisitSpot | None:
+def _seat_spot(body: Visitor, seat: Place, field: _HeightField, u: float, behind: float,
+               occupancy: OccupancyGrid) -> VisitSpot | None:
     """Sitting at ``u`` on ``seat``: the buttocks in front of the backrest, the knees past the
     front edge, the hips at the height that puts the buttocks on the seat; None where the
     seat is not flat and clear there or the seated body would be in it."""
@@ -279,6 +282,8 @@ def _seat_spot(body: Visitor, seat: Place, field: _HeightField, u: float, behind
         if ankle_v is None:
             return None
         stand = field.world(u, ankle_v) - yaw(facing)[:2, :2] @ body.ankles_rest[:, :2].mean(axis=0)
+        if not _approach_is_free(stand, field, occupancy):
+            return None
         root = np.append(field.world(u, hip_v), hip_z) - yaw(facing) @ body.hip_offset
         verts = body.skinned(_seated(body, facing, stand, root)[None], root[None])[0]
         over = field.cells(verts[:, :2])[2] & (verts[:, 2] < z + 0.25) & (field.local(verts[:, :2])[:, 1] < front_v)
@@ -293,7 +298,8 @@ def _seat_spot(body: Visitor, seat: Place, field: _HeightField, u: float, behind
     return VisitSpot(seat.name, "sit", stand, facing, stand + APPROACH_M * field.front, z, root=root)
 
 
-def _counter_spot(body: Visitor, top: Place, field: _HeightField, u: float, side: int) -> VisitSpot | None:
+def _counter_spot(body: Visitor, top: Place, field: _HeightField, u: float, side: int,
+                  occupancy: OccupancyGrid) -> VisitSpot | None:
     """Reaching with the ``side`` hand onto ``top`` at ``u``, 12-24 cm in from its front edge
     where nothing stands, leaning in no more than it takes; None where the top is out of reach
     there or the reaching body would be in it."""
@@ -309,6 +315,8 @@ def _counter_spot(body: Visitor, top: Place, field: _HeightField, u: float, side
     facing = float(np.arctan2(-field.front[1], -field.front[0]))
     middle = u + (HAND_BESIDE_M if side == 1 else -HAND_BESIDE_M)  # the right hand is on the -u side of the body
     stand = field.world(middle, front_v + COUNTER_GAP_M) - yaw(facing)[:2, :2] @ body.ankles_rest[:, :2].mean(axis=0)
+    if not _approach_is_free(stand, field, occupancy):
+        return None
     root = np.append(stand, body.root_rest[2])
     for hand_in in HANDS_IN_M:
         spot = np.abs(field.v - (front_v - hand_in)) <= HAND_CLEAR_M
