@@ -171,14 +171,13 @@ class ActLibrary:
 
     def __init__(self, skeleton: Skeleton, fps: float, clips: tuple[tuple[str, str], ...] = ACT_CLIPS):
         self.skeleton, self.fps, self.clips, self._motions = skeleton, fps, clips, {}
+        self._cycle: Motion | None = None
 
     def _motion(self, k: int) -> Motion:
         if k not in self._motions:
             kind, name = self.clips[k]
             if kind == "gesture":  # made on the skeleton's standing pose, from its walk cycle
-                cycle = walk_cycle(self.skeleton, self.fps).motion
-                self._motions[k] = gestures.gesture(name, self.skeleton, cycle.rotations, float(cycle.root[:, 2].mean()),
-                                                    self.fps)
+                self._motions[k] = self._gesture(name)
             else:
                 self._motions[k] = retarget(load_clip(kind, name), self.skeleton, self.fps)
         return self._motions[k]
@@ -203,9 +202,14 @@ class ActLibrary:
 
     def talking_to(self, bearing_rad: float) -> Act:
         """The talking gesture turned to someone at ``bearing_rad`` from where the body faces."""
-        cycle = walk_cycle(self.skeleton, self.fps).motion
-        return Act(gestures.gesture("talk", self.skeleton, cycle.rotations, float(cycle.root[:, 2].mean()), self.fps,
-                                    towards_rad=bearing_rad), "talk (turned to the cast)")
+        return Act(self._gesture("talk", towards_rad=bearing_rad), "talk (turned to the cast)")
+
+    def _gesture(self, name: str, **kwargs) -> Motion:
+        """A gesture on the skeleton's standing pose, from its walk cycle (retargeted once per library)."""
+        if self._cycle is None:
+            self._cycle = walk_cycle(self.skeleton, self.fps).motion
+        cycle = self._cycle
+        return gestures.gesture(name, self.skeleton, cycle.rotations, float(cycle.root[:, 2].mean()), self.fps, **kwargs)
 
     def _cut(self, m: Motion, start: int, length: int, name: str) -> Act:
         w = m.window(start, start + length)
