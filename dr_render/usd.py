@@ -15,7 +15,6 @@ from __future__ import annotations
 import importlib.util
 import os
 import re
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +22,7 @@ import numpy as np
 from .assembly.types import AssembledScene, Light, Material, Mesh, TextureRef
 from .cameras import VIEWS, StereoCameraPath, opencv_to_blender
 from .errors import DrRenderError
+from .io.archives import read_member
 
 SENSOR_WIDTH_MM = 36.0
 
@@ -47,8 +47,7 @@ def _texture_file(ref: TextureRef, folder: Path) -> Path:
     target = folder / f"{Path(ref.archive).stem}__{ref.member.replace('/', '__')}"
     if not target.exists():
         folder.mkdir(parents=True, exist_ok=True)
-        with zipfile.ZipFile(ref.archive) as z:
-            target.write_bytes(z.read(ref.member))
+        target.write_bytes(read_member(ref.archive, ref.member))
     return target
 
 

@@ -108,5 +108,5 @@ def surface_points(mesh: Mesh, spacing: float) -> np.ndarray:
         keep = i + j <= n
         a, b = i[keep] / n, j[keep] / n
         weights = np.stack([1 - a - b, a, b], axis=1)  # (k, 3)
-        out.append(np.einsum("kc,tcd->tkd", weights, tri[steps == n]).reshape(-1, 3))
+        out.append(np.matmul(weights, tri[steps == n]).reshape(-1, 3))  # (t, k, 3)
     return np.concatenate(out)

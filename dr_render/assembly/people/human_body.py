@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ...disk_cache import cached, file_stamp
+
 RIG = "cmu_mb"
 # Label values of each macro variable, and the parameter value at which each label is pure.
 VARIATIONS = {
@@ -89,13 +91,15 @@ def load_base_mesh() -> BaseMesh:
 
 def _parse_target(path: Path) -> tuple[np.ndarray, np.ndarray]:
     text = gzip.open(path, "rt").read()
-    rows = np.array([line.split() for line in text.splitlines() if line and line[0].isdigit()], float).reshape(-1, 4)
+    rows = np.fromstring(" ".join(line for line in text.splitlines() if line and line[0].isdigit()),
+                         sep=" ").reshape(-1, 4)  # "index dx dy dz" lines; comments start with "#"
     return rows[:, 0].astype(np.int64), rows[:, 1:]
 
 
 @lru_cache(maxsize=None)
 def _target(path: str) -> tuple[np.ndarray, np.ndarray]:
-    return _parse_target(Path(path))
+    """A target parsed once per process, and once for all processes through the disk cache."""
+    return cached("body-targets", file_stamp(path), lambda: _parse_target(Path(path)), (__file__,))
 
 
 @lru_cache(maxsize=1)

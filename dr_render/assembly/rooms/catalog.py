@@ -13,15 +13,18 @@ from __future__ import annotations
 
 import os
 import re
-import zipfile
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
+import fast_simplification
 import numpy as np
 
+from . import obj, simplify
 from .obj import ObjMaterial, parse_mtl, parse_obj
 from .simplify import face_budget, simplify_mesh
+from ...disk_cache import cached, file_stamp
+from ...io.archives import open_archive
 from ..types import AssetRecord
 
 # Sweet Home 3D's own textures (Debian's ``sweethome3d``): floors and walls with their real sizes.
@@ -81,9 +84,9 @@ def read_library(path: str | Path) -> list[CatalogEntry]:
     """Every usable piece of one ``.sh3f`` library (doors and windows and pieces without a
     model are left out)."""
     path = Path(path)
-    with zipfile.ZipFile(path) as z:
-        head, entries = _properties(z.read("PluginFurnitureCatalog.properties").decode("latin-1"))
-        sizes = {i.filename: i.file_size for i in z.infolist()}
+    z = open_archive(str(path))
+    head, entries = _properties(z.read("PluginFurnitureCatalog.properties").decode("latin-1"))
+    sizes = {i.filename: i.file_size for i in z.infolist()}
     licence = head.get("license", "unknown")
     out = []
     for _, e in sorted(entries.items()):
@@ -131,9 +134,9 @@ def load_textures(jar: str = TEXTURE_JAR) -> tuple[TextureEntry, ...]:
     """Every texture of the jar's catalogue; none without the package (materials stay procedural)."""
     if not Path(jar).is_file():
         return ()
-    with zipfile.ZipFile(jar) as z:
-        head, entries = _properties(z.read(TEXTURE_CATALOG).decode("latin-1"))
-        members = set(z.namelist())
+    z = open_archive(jar)
+    head, entries = _properties(z.read(TEXTURE_CATALOG).decode("latin-1"))
+    members = set(z.namelist())
     out = []
     for _, e in sorted(entries.items()):
         member = e.get("image", "").lstrip("/")
@@ -238,21 +241,31 @@ def _fit_box(v: np.ndarray, size_m: tuple[float, float, float]) -> np.ndarray:
     return unit * np.asarray(size_m) + [0.0, 0.0, 0.5 * size_m[2]]
 
 
-@lru_cache(maxsize=256)
+# The code a model's cached form depends on (its key also names the library's version).
+_MODEL_CODE = (__file__, obj.__file__, simplify.__file__)
+
+
+@lru_cache(maxsize=512)  # every model the catalogue matches (277 today), once per process
 def load_model(entry: CatalogEntry) -> CatalogModel:
     """The entry's mesh in the local furniture frame, with only the materials its faces use
-    (their ``texture`` is the archive member), simplified to its size's face budget."""
+    (their ``texture`` is the archive member), simplified to its size's face budget; from the
+    disk cache where another process made it before."""
+    key = (entry, file_stamp(entry.library), fast_simplification.__version__)
+    return cached("catalog-models", key, lambda: _load_model(entry), _MODEL_CODE)
+
+
+def _load_model(entry: CatalogEntry) -> CatalogModel:
     folder = entry.model.rsplit("/", 1)[0] + "/" if "/" in entry.model else ""
-    with zipfile.ZipFile(entry.library) as z:
-        obj_text = z.read(entry.model).decode("latin-1")
-        mtl_names = re.findall(r"^mtllib\s+(.+?)\s*$", obj_text, flags=re.M)
-        materials: dict[str, ObjMaterial] = {}
-        for name in mtl_names:
-            try:
-                materials.update(parse_mtl(z.read(folder + name).decode("latin-1")))
-            except KeyError:
-                continue
-        members = {n.lower(): n for n in z.namelist()}
+    z = open_archive(entry.library)
+    obj_text = z.read(entry.model).decode("latin-1")
+    mtl_names = re.findall(r"^mtllib\s+(.+?)\s*$", obj_text, flags=re.M)
+    materials: dict[str, ObjMaterial] = {}
+    for name in mtl_names:
+        try:
+            materials.update(parse_mtl(z.read(folder + name).decode("latin-1")))
+        except KeyError:
+            continue
+    members = {n.lower(): n for n in z.namelist()}
     # Texture names as the archive spells them; a texture the archive lacks leaves the colour.
     materials = {k: replace(m, texture=members.get((folder + m.texture).lower())) if m.texture else m
                  for k, m in materials.items()}

@@ -57,7 +57,7 @@ class Space:
         if (lo < -1e-9).any() or hi[0] > self.width + 1e-9 or hi[1] > self.depth + 1e-9 or hi[2] > self.height + 1e-9:
             return False
         others = [b for b in self.boxes if b is not resting_on] + (self.clear if avoid_openings else [])
-        return not any(_overlap(box, o, GAP_M) for o in others)
+        return not _overlaps_any(box, others, GAP_M)
 
     def take(self, box: np.ndarray) -> None:
         self.boxes.append(box)
@@ -80,8 +80,12 @@ def box_of_piece(piece: FurniturePiece) -> np.ndarray:
     return np.concatenate([v.min(axis=0), v.max(axis=0)])
 
 
-def _overlap(a: np.ndarray, b: np.ndarray, gap: float) -> bool:
-    return bool(np.all(a[:3] < b[3:] + gap) and np.all(b[:3] < a[3:] + gap))
+def _overlaps_any(box: np.ndarray, others: list[np.ndarray], gap: float) -> bool:
+    """Whether ``box`` comes within ``gap`` of any of ``others`` (boxes lo + hi)."""
+    if not others:
+        return False
+    o = np.asarray(others)
+    return bool(np.any(np.all(box[:3] < o[:, 3:] + gap, axis=1) & np.all(o[:, :3] < box[3:] + gap, axis=1)))
 
 
 def on_wall(piece: FurniturePiece, wall: int, u: float, z0: float, gap: float, width: float, depth: float) -> FurniturePiece:
@@ -633,7 +637,7 @@ def rugs(space: Space, anchors: list[np.ndarray], rng: np.random.Generator, pref
         box = box_of(placed.mesh)
         inside = box[0] > 0.05 and box[1] > 0.05 and box[3] < space.width - 0.05 and box[4] < space.depth - 0.05
         others = space.clear + [box_of(r.mesh) for _, r in out]  # rugs keep off doors and each other only
-        if not inside or any(_overlap(box, c, GAP_M) for c in others):
+        if not inside or _overlaps_any(box, others, GAP_M):
             continue
         out.append((name, placed))
     return out

@@ -258,6 +258,7 @@ def filled_shelf(piece: FurniturePiece, rng: np.random.Generator) -> FurniturePi
     surface (uprights, dividers, the board above, books the model already has)."""
     levels = boards(piece.mesh, piece.size)
     surface = meshes.surface_points(piece.mesh, 0.01)
+    surface = surface[np.argsort(surface[:, 2], kind="stable")]  # bottom up: a row's height band is a slice
     rows = []
     for k, board in enumerate(levels):
         above = levels[k + 1].z if k + 1 < len(levels) else piece.size[2]
@@ -267,7 +268,10 @@ def filled_shelf(piece: FurniturePiece, rng: np.random.Generator) -> FurniturePi
             row = book_row(rng, (x0 + 0.01, x1 - 0.01), board.y0 + 0.005, board.z + 0.001,
                            min(0.32, above - board.z - 0.03), board.y1 - board.y0 - 0.02)
             if row:
-                near = surface[_inside(surface, meshes.merge(row))]  # the few points that could touch a book of it
+                merged = meshes.merge(row)
+                band = surface[np.searchsorted(surface[:, 2], merged.vertices[:, 2].min()):
+                               np.searchsorted(surface[:, 2], merged.vertices[:, 2].max() + BOOK_CLEARANCE_M)]
+                near = band[_inside(band, merged)]  # the few points that could touch a book of it
                 rows.append([b for b in row if not _inside(near, b).any()])
     return replace(piece, contents=books(rows))
 

@@ -61,44 +61,52 @@ def parse_mtl(text: str) -> dict[str, ObjMaterial]:
 
 
 def parse_obj(text: str, materials: dict[str, ObjMaterial]) -> ObjMesh:
-    positions, texcoords = [], []
-    corners: dict[tuple[int, int], int] = {}
-    faces, face_material = [], []
+    """Vertices in the order their (position, texture coordinate) pairs first appear, triangles
+    in file order; one pass over the lines, the indices resolved and deduplicated as arrays
+    (the catalogue's models run to a million corners)."""
+    positions, texcoords, tokens = [], [], []
+    counts, face_mats, seen_v, seen_t = [], [], [], []  # per face line
     used: dict[str, int] = {}
     current = used.setdefault("", 0)
-    has_uv = False
-
-    def corner(token: str) -> int:
-        nonlocal has_uv
-        refs = token.split("/")
-        vi = int(refs[0])
-        vi = vi - 1 if vi > 0 else len(positions) + vi
-        ti = -1
-        if len(refs) > 1 and refs[1]:
-            ti = int(refs[1])
-            ti = ti - 1 if ti > 0 else len(texcoords) + ti
-            has_uv = True
-        return corners.setdefault((vi, ti), len(corners))
-
     for raw in text.splitlines():
         if raw.startswith("v "):
-            positions.append([float(v) for v in raw.split()[1:4]])
+            positions.append(raw.split()[1:4])
         elif raw.startswith("vt "):
-            texcoords.append([float(v) for v in raw.split()[1:3]])
+            texcoords.append(raw.split()[1:3])
         elif raw.startswith("usemtl"):
             name = raw.split(maxsplit=1)[1].strip() if len(raw.split()) > 1 else ""
             current = used.setdefault(name, len(used))
         elif raw.startswith("f "):
-            ids = [corner(tok) for tok in raw.split()[1:]]
-            for k in range(1, len(ids) - 1):
-                faces.append((ids[0], ids[k], ids[k + 1]))
-                face_material.append(current)
-    keys = np.array(list(corners), dtype=np.int64).reshape(-1, 2)
-    vertices = np.asarray(positions, float)[keys[:, 0]] if len(keys) else np.zeros((0, 3))
+            corners = raw.split()[1:]
+            tokens.extend(corners)
+            counts.append(len(corners))
+            face_mats.append(current)
+            seen_v.append(len(positions))
+            seen_t.append(len(texcoords))
+    refs = [t.split("/") for t in tokens]
+    vi = np.array([r[0] for r in refs], np.int64)
+    ti = np.array([r[1] if len(r) > 1 and r[1] else 0 for r in refs], np.int64)  # 0: none (indices start at 1)
+    counts_a = np.asarray(counts, np.int64)
+    vi = np.where(vi > 0, vi - 1, np.repeat(np.asarray(seen_v, np.int64), counts_a) + vi)  # negative: relative
+    has_uv = bool((ti != 0).any())
+    ti = np.where(ti > 0, ti - 1, np.where(ti < 0, np.repeat(np.asarray(seen_t, np.int64), counts_a) + ti, -1))
+    # A vertex per distinct (position, texture coordinate) pair, numbered in order of first use.
+    _, first, inverse = np.unique(vi * (len(texcoords) + 1) + ti + 1, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    number = np.empty(len(order), np.int64)
+    number[order] = np.arange(len(order))
+    corner_id, keys = number[inverse.ravel()], first[order]
+    # Polygons fanned into triangles (0, k, k + 1).
+    n_tri = np.clip(counts_a - 2, 0, None)
+    face = np.repeat(np.arange(len(counts_a)), n_tri)
+    start = (np.cumsum(counts_a) - counts_a)[face]
+    k = np.arange(len(face)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
+    faces = corner_id[np.column_stack([start, start + k, start + k + 1])] if len(face) else np.zeros((0, 3), np.int64)
+    vertices = np.asarray(positions, float).reshape(-1, 3)[vi[keys]] if len(keys) else np.zeros((0, 3))
     uv = None
     if has_uv:
         table = np.vstack([np.asarray(texcoords, float).reshape(-1, 2), [[0.0, 0.0]]])  # row -1: corners without one
-        uv = table[keys[:, 1]]
+        uv = table[ti[keys]]
     default = ObjMaterial("", (0.8, 0.8, 0.8), 50.0, 1.0, None)
     mats = tuple(materials.get(name, default) if name else default for name in used)
-    return ObjMesh(vertices, np.asarray(faces, np.int64).reshape(-1, 3), np.asarray(face_material, np.int64), uv, mats)
+    return ObjMesh(vertices, faces.reshape(-1, 3), np.asarray(face_mats, np.int64)[face], uv, mats)

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import hashlib
 import tempfile
-import zipfile
 from pathlib import Path
 
 from ...assembly.types import Material, TextureRef
+from ...io.archives import read_member
 
 REST_ATTRIBUTE = "rest_position"
 COLOR_ATTRIBUTE = "vertex_color"
@@ -253,9 +253,9 @@ def _load_image(bpy, ref: TextureRef):
         if not ref.member:
             image = bpy.data.images.load(ref.archive)
         else:
-            with zipfile.ZipFile(ref.archive) as z, tempfile.TemporaryDirectory() as tmp:
+            with tempfile.TemporaryDirectory() as tmp:
                 path = Path(tmp) / Path(ref.member).name
-                path.write_bytes(z.read(ref.member))
+                path.write_bytes(read_member(ref.archive, ref.member))
                 image = bpy.data.images.load(str(path))
                 image.pack()
         image.name = name
