@@ -1,4 +1,4 @@
-"""The disk cache of derived data (dr_render/disk_cache.py): a value computed once is read back
+"""The disk cache of derived data (dr_render/io/disk_cache.py): a value computed once is read back
 by later calls, an edit of the code or of an input file computes it again, a damaged entry is
 computed again, and the catalogue's models read from it equal those parsed from the archive."""
 
@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from dr_render import disk_cache
+from dr_render.io import disk_cache
 from dr_render.assembly.rooms import catalog
 
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import DrRenderError
-from ...io import archives
+from ...io.archives import open_archive as open_zip
 
 ARCHIVE = Path("/usr/share/games/0ad/mods/public/public.zip")
 SOURCE, LICENCE, ATTRIBUTION = "0ad-data (Debian)", "CC BY-SA 3.0", "Wildfire Games, 0 A.D."
@@ -261,7 +261,7 @@ def open_archive() -> zipfile.ZipFile:
     if path is None:
         raise ZeroADError(f"0 A.D.'s art is not installed ({ARCHIVE} is missing): run install.sh, which installs "
                           "Debian's 0ad-data, or draw animals from the procedural pool (animal_sources = ['procedural'])")
-    return archives.open_archive(str(path))
+    return open_zip(str(path))
 
 
 @lru_cache(maxsize=64)

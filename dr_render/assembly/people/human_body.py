@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...disk_cache import cached, file_stamp
+from ...io.disk_cache import cached, file_stamp
 
 RIG = "cmu_mb"
 # Label values of each macro variable, and the parameter value at which each label is pure.

@@ -23,7 +23,7 @@ import numpy as np
 from . import obj, simplify
 from .obj import ObjMaterial, parse_mtl, parse_obj
 from .simplify import face_budget, simplify_mesh
-from ...disk_cache import cached, file_stamp
+from ...io.disk_cache import cached, file_stamp
 from ...io.archives import open_archive
 from ..types import AssetRecord
 
