@@ -65,23 +65,35 @@ class PhoneCamera:
         return asdict(self)
 
 
-SHUTTER_S = (1 / 200, 1 / 30)  # exposure times of a phone indoors (log-uniform)
+ROOM_SHUTTER_S = 1 / 60  # the exposure time a room of exposure_ev 0 (a well-lit interior) needs at ISO 100
+SHUTTER_LIMIT_S = (1 / 125, 1 / 30)  # the longest a phone allows itself handheld (log-uniform per sequence)
+SHUTTER_MIN_S = 1 / 500
+ISO_RANGE = (50.0, 3200.0)
 
 
-def shutter_s(seed: int) -> float:
-    """The sequence's exposure time: its image is blurred over it (the renderer's motion blur),
-    centred on the frame's time, at which the ground truth stays exact."""
-    lo, hi = np.log(SHUTTER_S)
-    return float(np.exp(rng_for(seed, "phone-shutter").uniform(lo, hi)))
+@dataclass(frozen=True)
+class Exposure:
+    shutter_s: float  # the image is blurred over it (the renderer's motion blur), centred on the frame's time
+    iso: float
+
+
+def phone_exposure(seed: int, base_ev: float) -> Exposure:
+    """The sequence's exposure, as a phone's program makes it: the light the room needs
+    (``base_ev``, the clean images' exposure: more stops for a darker room, spread by the
+    metering) is taken by the shutter up to the sequence's handheld limit and by the gain beyond
+    it, so a bright room gets a short shutter at base ISO and a dim one the limit and a high ISO."""
+    rng = rng_for(seed, "phone-exposure")
+    needed = ROOM_SHUTTER_S * 2.0 ** (base_ev + rng.normal(0.0, 0.8))  # seconds at ISO 100
+    limit = float(np.exp(rng.uniform(*np.log(SHUTTER_LIMIT_S))))
+    shutter = float(np.clip(needed, SHUTTER_MIN_S, limit))
+    return Exposure(shutter, round(float(np.clip(100.0 * needed / shutter, *ISO_RANGE)), 1))
 
 
 def sample_camera(seed: int, base_ev: float) -> PhoneCamera:
-    """The sequence's camera. ``base_ev`` (the clean images' exposure: more stops for a darker
-    room) raises the ISO as a phone's auto exposure does once its shutter is as long as it goes."""
+    """The sequence's camera, its ISO from the exposure program (``phone_exposure``)."""
     rng = rng_for(seed, "phone-camera")
-    iso = float(np.clip(100.0 * 2.0 ** (base_ev + rng.normal(0.0, 0.8)), 50.0, 3200.0))
     return PhoneCamera(
-        iso=round(iso, 1), full_well_e=float(rng.uniform(4000, 9000)), read_noise_e=float(rng.uniform(1.5, 4.0)),
+        iso=phone_exposure(seed, base_ev).iso, full_well_e=float(rng.uniform(4000, 9000)), read_noise_e=float(rng.uniform(1.5, 4.0)),
         ae_lag_s=float(rng.uniform(0.3, 1.5)), ae_bias_ev=float(rng.normal(0.0, 0.2)),
         ae_drift_ev=float(rng.uniform(0.0, 0.2)), ae_drift_period_s=float(rng.uniform(4.0, 12.0)),
         wb_cct_k=float(np.clip(rng.normal(6504, 700), 4500, 9000)), wb_drift_k=float(rng.uniform(0, 200)),
@@ -193,8 +205,8 @@ def write_camera_images(layout: SequenceLayout, seed: int, base_ev: float) -> No
         for view in VIEWS:
             image = develop(linear[view], camera, float(evs[k]), float(whites[k]), rng_for(seed, f"sensor-{view}-{k}"))
             save_png(layout.path(view, "rgb_camera", k), image[..., ::-1])
-    write_json(record, {"camera": camera.to_dict(), "shutter_s": shutter_s(seed),
-                        "shutter_frames": shutter_s(seed) * fps, "frames": [
+    shutter = phone_exposure(seed, base_ev).shutter_s
+    write_json(record, {"camera": camera.to_dict(), "shutter_s": shutter, "shutter_frames": shutter * fps, "frames": [
         {"frame": k, "metered_luminance": float(m), "exposure_ev": float(e), "white_cct_k": float(w)}
         for k, (m, e, w) in enumerate(zip(metered, evs, whites))]})
 

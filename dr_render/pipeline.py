@@ -24,7 +24,7 @@ from .annotations import (SEMANTIC_CLASSES, ViewGeometry, complete_view, exposur
                           track_point_indices, track_points, write_flow_occlusions)
 from .assembly import assemble, assemble_replica, scene_digest
 from .assembly.types import AssembledScene
-from .camera_effects import shutter_s, write_camera_images
+from .camera_effects import phone_exposure, write_camera_images
 from .cameras import VIEWS, StereoCameraPath, invert_rigid, other_view
 from .errors import DrRenderError
 from .io.layout import FORMAT_VERSION, SequenceLayout
@@ -242,7 +242,8 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     todo = [f for f in wanted if not layout.frame_rendered(f, n)]
     write_json(layout.cameras_path, cameras_record(plan.path))
     write_topdown(plan, layout.topdown_path)
-    # One exposure for the whole sequence, fixed by the first frame rendered and kept on resume.
+    # One exposure for the whole sequence, metered on the first frame to render before any image
+    # (the phone's shutter follows from it) and kept on resume.
     ev = _stored_exposure(layout)
     write_json(layout.metadata_path, _metadata(plan, settings, layout, identity, {"complete": False, "exposure_ev": ev}))
     render_seconds, device = 0.0, None
@@ -256,13 +257,16 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
         if own_renderer:
             renderer = BlenderRenderer(plan.scene, plan.path, settings, layout.log_path)
         device = renderer.device
+        if ev is None:
+            metered = renderer.meter(todo[0])
+            ev = exposure_ev([metered.rgb_linear], [metered.depth_m > 0])
+            write_json(layout.metadata_path, _metadata(plan, settings, layout, identity, {"complete": False, "exposure_ev": ev}))
+        phone = settings.camera_effects == "phone"
+        renderer.shutter_frames = phone_exposure(plan.scene.seed, ev).shutter_s * settings.fps if phone else 0.0
         try:
             bar = tqdm(todo, desc=f"{plan.scene.name} seed {plan.scene.seed}", unit="frame", disable=not progress)
             for frame in bar:
                 views = renderer.render_frame(frame)
-                if ev is None:
-                    ev = exposure_ev([v.rgb_linear for v in views.values()], [v.depth_m > 0 for v in views.values()])
-                    write_json(layout.metadata_path, _metadata(plan, settings, layout, identity, {"complete": False, "exposure_ev": ev}))
                 points, point_ids = track_points(plan.scene, track_vertices, frame)
                 for view, rendered in views.items():
                     render_seconds += rendered.render_seconds
@@ -286,7 +290,8 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     if complete:
         shutil.rmtree(layout.work_root, ignore_errors=True)  # what derived kinds were made from
     status = {"complete": complete, "exposure_ev": ev,
-              "shutter_s": shutter_s(plan.scene.seed) if settings.camera_effects == "phone" else None,
+              "shutter_s": phone_exposure(plan.scene.seed, ev).shutter_s
+              if settings.camera_effects == "phone" and ev is not None else None,
               "frames_rendered_last_run": len(todo),
               "render_seconds_last_run": render_seconds, "wall_seconds_last_run": wall, "device_last_run": device}
     write_json(layout.metadata_path, _metadata(plan, settings, layout, identity, status))

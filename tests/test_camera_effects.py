@@ -7,8 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from dr_render.camera_effects import (RECORD_NAME, cast_matrix, develop, exposure_track, sample_camera, sensor,
-                                      shutter_s, tone)
+from dr_render.camera_effects import (ISO_RANGE, RECORD_NAME, SHUTTER_LIMIT_S, SHUTTER_MIN_S, cast_matrix, develop,
+                                      exposure_track, phone_exposure, sample_camera, sensor, tone)
 from dr_render.data import StereoVideoDataset
 from dr_render.data.readers import DataError, open_sequences
 
@@ -77,6 +77,26 @@ def test_both_views_share_the_pipeline_and_have_their_own_noise():
     assert warm[0] > neutral[0] + 5 and warm[2] < neutral[2] - 10  # a warmer white: a warm cast
 
 
+def test_the_shutter_follows_the_rooms_brightness_and_the_gain_takes_the_rest():
+    """The exposure program: shutter within 1/500 s and the sequence's handheld limit, ISO in
+    range; a brighter room gets shorter shutters and a lower ISO; one stop darker doubles the
+    exposure (shutter times gain) wherever neither is clipped; the same seed, the same choice."""
+    seeds = range(300)
+    by_ev = {ev: [phone_exposure(seed, ev) for seed in seeds] for ev in (-2.0, 0.0, 1.0, 3.0)}
+    for chosen in by_ev.values():
+        assert all(SHUTTER_MIN_S <= e.shutter_s <= SHUTTER_LIMIT_S[1] + 1e-12 for e in chosen)
+        assert all(ISO_RANGE[0] <= e.iso <= ISO_RANGE[1] for e in chosen)
+    shutters = [np.median([e.shutter_s for e in by_ev[ev]]) for ev in (-2.0, 0.0, 3.0)]
+    isos = [np.median([e.iso for e in by_ev[ev]]) for ev in (-2.0, 0.0, 3.0)]
+    assert shutters[0] < 0.5 * shutters[1] and shutters[1] <= shutters[2]  # dim rooms: the longest exposures
+    assert isos[0] <= isos[1] < isos[2] / 4  # ... and the gain beyond them
+    assert 1 / 500 <= min(e.shutter_s for e in by_ev[-2.0]) < 1 / 300 and max(e.shutter_s for e in by_ev[3.0]) > 1 / 35
+    doubled = [b.shutter_s * b.iso / (a.shutter_s * a.iso) for a, b in zip(by_ev[0.0], by_ev[1.0])
+               if ISO_RANGE[0] < a.iso and b.iso < ISO_RANGE[1] and SHUTTER_MIN_S < a.shutter_s]
+    assert len(doubled) > 200 and np.allclose(doubled, 2.0, rtol=2e-3)  # ISO is rounded to 0.1
+    assert phone_exposure(7, 0.5) == phone_exposure(7, 0.5) and phone_exposure(7, 0.5) != phone_exposure(8, 0.5)
+
+
 def test_ground_truth_is_byte_identical_with_the_camera_effects_on_and_off(cli_sequence, clean_cli_sequence):
     """The CLI's sequence (camera effects on, the default) and the same render with ``--camera
     clean`` (and Cycles rebuilding its scene each call): every ground-truth file is the same
@@ -107,7 +127,7 @@ def test_ground_truth_is_byte_identical_with_the_camera_effects_on_and_off(cli_s
 @pytest.mark.render
 def test_motion_blur_is_the_flow_times_the_shutter_and_leaves_the_ground_truth(tmp_path):
     """A red ball (an actor: a deforming mesh) crossing a grey wall at 0.25 m a frame, filmed
-    still, with the phone's shutter (seed 1: 0.78 of a frame) and without. The blurred row
+    still, with the phone's shutter (seed 171: 0.82 of a frame, its handheld limit) and without. The blurred row
     through the ball is the sharp row smeared by a box whose length, fitted independently, is
     the ground-truth flow times the shutter fraction (within 15%); ground truth is identical."""
     from helpers import TINY, fixed_camera, moving_ball_scene
@@ -118,14 +138,14 @@ def test_motion_blur_is_the_flow_times_the_shutter_and_leaves_the_ground_truth(t
 
     settings = replace(TINY, width=128, height=96, n_frames=3, samples=32)
     intr = Intrinsics.from_hfov(128, 96, 60.0)
-    scene = replace(moving_ball_scene(np.array([-0.1, 3.0, 0.0]), np.array([0.25, 0.0, 0.0]), 0.35), seed=1)
+    scene = replace(moving_ball_scene(np.array([-0.1, 3.0, 0.0]), np.array([0.25, 0.0, 0.0]), 0.35), seed=171)
     runs = {}
     for mode in ("phone", "clean"):
         out = tmp_path / mode
         render_sequence(SequencePlan(scene, fixed_camera(intr, n_frames=3), {}),
                         replace(settings, camera_effects=mode), out, progress=False, preview=False)
         runs[mode] = Sequence(out)
-    fraction = shutter_s(1) * 30.0
+    fraction = runs["phone"].metadata["status"]["shutter_s"] * 30.0
     assert fraction > 0.6
     blurred, sharp = (runs[m].load("left", "rgb_exr", 1)[..., 0] - runs[m].load("left", "rgb_exr", 1)[..., 1]
                       for m in ("phone", "clean"))  # red minus green: the ball on the grey wall
