@@ -194,7 +194,8 @@ class BlenderRenderer:
             stems = self._render_calls(Path(self._tmp.name), "meter")
         finally:
             cycles.samples, self.shutter_frames = samples, shutter
-        return _decode([Path(self._tmp.name) / f"{stem}.exr" for stem in stems])
+        view = "_left" if self._multiview else ""  # multiview writes <name>_<view>.exr for both views
+        return _decode([Path(self._tmp.name) / f"{stem}{view}.exr" for stem in stems])
 
     def _pose(self, frame: int) -> None:
         for obj, actor in zip(self._actor_objects, self._actors):
