@@ -3,7 +3,8 @@
 The renders are noiseless, exposed once per sequence and perfectly white balanced; footage a
 stereo-video model meets in use is not. This models what a phone does to the light (docs/FORMAT.md,
 "Camera images"), per sequence and seeded, and leaves the ground truth and the clean images as
-they are (``rgb_camera`` is a separate file kind, derived after rendering):
+they are (``rgb_camera`` is a separate file kind, derived after rendering; ``rgb_camera_exr``,
+with ``--camera phone-exr``, the linear signal of steps 1-3 before the tone curve):
 
 1. auto exposure: the exposure follows the frame's log-average luminance (both views metered
    together) towards a target, with a lag (first order, time constant ``ae_lag_s``), a bias and
@@ -31,7 +32,8 @@ from .cameras import VIEWS
 from .io.layout import SequenceLayout, looks_whole
 from .seeding import rng_for
 from .io.sequence import Sequence, SequenceError
-from .io.files import save_png, write_json
+from .io.exr import write_exr
+from .io.files import atomic_write, save_png, write_json
 
 RECORD_NAME = "camera.json"
 
@@ -167,11 +169,16 @@ def tone(x: np.ndarray, white: float) -> np.ndarray:
     return colour.cctf_encoding(np.clip(mapped, 0.0, 1.0), function="sRGB")
 
 
-def develop(rgb_linear: np.ndarray, camera: PhoneCamera, ev: float, cct_k: float,
+def capture(rgb_linear: np.ndarray, camera: PhoneCamera, ev: float, cct_k: float,
             rng: np.random.Generator) -> np.ndarray:
-    """One view's camera image (8-bit sRGB) from its rendered linear RGB."""
+    """One view's linear camera signal from its rendered linear RGB: exposed, with the sensor's
+    noise (1 is saturation) and white-balanced; what ``rgb_camera_exr`` stores."""
     raw = sensor(rgb_linear * np.float32(2.0**ev), camera, rng)
-    balanced = np.clip(raw @ cast_matrix(round(cct_k, 1)).T.astype(np.float32), 0.0, None)
+    return np.clip(raw @ cast_matrix(round(cct_k, 1)).T.astype(np.float32), 0.0, None)
+
+
+def finish(balanced: np.ndarray, camera: PhoneCamera) -> np.ndarray:
+    """The camera image (8-bit sRGB) from its linear signal: tone curve, sharpening, JPEG."""
     encoded = tone(balanced, camera.tone_white).astype(np.float32)
     if camera.sharpen > 0:
         encoded = encoded + camera.sharpen * (encoded - cv2.GaussianBlur(encoded, (0, 0), 1.0))
@@ -180,6 +187,12 @@ def develop(rgb_linear: np.ndarray, camera: PhoneCamera, ev: float, cct_k: float
         ok, data = cv2.imencode(".jpg", image[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, camera.jpeg_quality])
         image = cv2.imdecode(data, cv2.IMREAD_COLOR)[..., ::-1]
     return np.ascontiguousarray(image)
+
+
+def develop(rgb_linear: np.ndarray, camera: PhoneCamera, ev: float, cct_k: float,
+            rng: np.random.Generator) -> np.ndarray:
+    """One view's camera image (8-bit sRGB) from its rendered linear RGB."""
+    return finish(capture(rgb_linear, camera, ev, cct_k, rng), camera)
 
 
 def write_camera_images(layout: SequenceLayout, seed: int, base_ev: float) -> None:
@@ -203,8 +216,11 @@ def write_camera_images(layout: SequenceLayout, seed: int, base_ev: float) -> No
             continue
         linear = {view: seq.load(view, "rgb_exr", k) for view in VIEWS}
         for view in VIEWS:
-            image = develop(linear[view], camera, float(evs[k]), float(whites[k]), rng_for(seed, f"sensor-{view}-{k}"))
-            save_png(layout.path(view, "rgb_camera", k), image[..., ::-1])
+            signal = capture(linear[view], camera, float(evs[k]), float(whites[k]), rng_for(seed, f"sensor-{view}-{k}"))
+            if "rgb_camera_exr" in layout.stored:
+                atomic_write(layout.path(view, "rgb_camera_exr", k),
+                             lambda p: write_exr(p, {"RGB": signal}, precision="half"))
+            save_png(layout.path(view, "rgb_camera", k), finish(signal, camera)[..., ::-1])
     shutter = phone_exposure(seed, base_ev).shutter_s
     write_json(record, {"camera": camera.to_dict(), "shutter_s": shutter, "shutter_frames": shutter * fps, "frames": [
         {"frame": k, "metered_luminance": float(m), "exposure_ev": float(e), "white_cct_k": float(w)}

@@ -40,9 +40,10 @@ def _render_parser() -> argparse.ArgumentParser:
     _people_options(p)
     p.add_argument("--no-denoise", action="store_true", help="keep the raw path-traced RGB")
     p.add_argument("--camera", choices=CAMERA_MODES, default=None,
-                   help="phone (default): motion blur over a sampled shutter, and camera images too (rgb_camera: "
-                        "sensor noise, auto exposure, white balance, tone curve, JPEG); clean: a pinhole's instant, "
-                        "no camera images. Ground truth is the same")
+                   help="phone (default): motion blur over the phone's shutter, and camera images too (rgb_camera: "
+                        "sensor noise, auto exposure, white balance, tone curve, JPEG); phone-exr: also the camera's "
+                        "noisy linear image before the tone curve (rgb_camera_exr, half float); clean: a pinhole's "
+                        "instant, no camera images. Ground truth is the same")
     p.add_argument("--store", default=None, metavar="SET|KIND,KIND",
                    help=f"what to store: a set ({', '.join(STORE_SETS)}; default full) or kinds separated by commas "
                         "(docs/FORMAT.md); readers compute disparity from depth where it is not stored")

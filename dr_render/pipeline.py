@@ -261,7 +261,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
             metered = renderer.meter(todo[0])
             ev = exposure_ev([metered.rgb_linear], [metered.depth_m > 0])
             write_json(layout.metadata_path, _metadata(plan, settings, layout, identity, {"complete": False, "exposure_ev": ev}))
-        phone = settings.camera_effects == "phone"
+        phone = settings.camera_effects != "clean"
         renderer.shutter_frames = phone_exposure(plan.scene.seed, ev).shutter_s * settings.fps if phone else 0.0
         try:
             bar = tqdm(todo, desc=f"{plan.scene.name} seed {plan.scene.seed}", unit="frame", disable=not progress)
@@ -291,7 +291,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
         shutil.rmtree(layout.work_root, ignore_errors=True)  # what derived kinds were made from
     status = {"complete": complete, "exposure_ev": ev,
               "shutter_s": phone_exposure(plan.scene.seed, ev).shutter_s
-              if settings.camera_effects == "phone" and ev is not None else None,
+              if settings.camera_effects != "clean" and ev is not None else None,
               "frames_rendered_last_run": len(todo),
               "render_seconds_last_run": render_seconds, "wall_seconds_last_run": wall, "device_last_run": device}
     write_json(layout.metadata_path, _metadata(plan, settings, layout, identity, status))

@@ -6,11 +6,10 @@ import re
 from dataclasses import asdict, dataclass, replace
 
 from .errors import DrRenderError
-from .io.storage import DEFAULT_STORE, check_precision, default_precision, stored_kinds
+from .io.storage import CAMERA_MODES, DEFAULT_STORE, check_precision, default_precision, stored_kinds
 
 DEVICES = ("auto", "cpu", "gpu")  # auto: a GPU when Cycles finds one, else the CPU
 DENOISE_QUALITIES, DENOISE_PREFILTERS = ("HIGH", "BALANCED", "FAST"), ("ACCURATE", "FAST", "NONE")
-CAMERA_MODES = ("phone", "clean")  # camera images beside the clean render, or the clean render alone
 
 
 class SettingsError(DrRenderError):
@@ -46,7 +45,8 @@ class RenderSettings:
     trajectory: str = "auto"  # a preset in trajectories/, or "auto": chosen by seed
     # "phone": the image is exposed over a phone's shutter (motion blur) and also developed as
     # the phone would (rgb_camera: noise, auto exposure, white balance, tone curve, JPEG;
-    # camera_effects.py); "clean": a pinhole's instant, no camera images. Ground truth is the same.
+    # camera_effects.py); "phone-exr" also keeps the camera's noisy linear image (rgb_camera_exr);
+    # "clean": a pinhole's instant, no camera images. Ground truth is the same.
     camera_effects: str = "phone"
     # What is stored: a set of dr_render.io.storage.STORE_SETS or kinds separated by commas; and the
     # precision of the float ground truth (float32 lossless, float24 or half, each with its

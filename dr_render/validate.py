@@ -60,7 +60,8 @@ SHAPES = {"rgb_png": (3, np.uint8), "rgb_exr": (3, np.float32), "depth": (0, np.
           "instance": (0, np.uint16), "mask": (0, np.bool_), "semantic": (0, np.uint16), "normal": (3, np.float32),
           "scene_flow_fwd": (3, np.float32), "scene_flow_bwd": (3, np.float32), "disparity_change_fwd": (0, np.float32),
           "disparity_change_bwd": (0, np.float32), "occlusion_stereo": (0, np.bool_), "occlusion_fwd": (0, np.bool_),
-          "occlusion_bwd": (0, np.bool_), "rgb_camera": (3, np.uint8)}
+          "occlusion_bwd": (0, np.bool_), "rgb_camera": (3, np.uint8),
+          "rgb_camera_exr": (3, np.float32)}
 TRACK_KEYS = {"xy_px": 2, "depth_m": 0, "xyz_world": 3, "instance": 0, "visible": 0}
 
 

@@ -2,6 +2,7 @@
 one image pipeline for both views with independent noise, and ground truth that does not
 change when the camera effects are on."""
 
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -124,27 +125,34 @@ def test_ground_truth_is_byte_identical_with_the_camera_effects_on_and_off(cli_s
         open_sequences(clean.root, images="camera")
 
 
-@pytest.mark.render
-def test_motion_blur_is_the_flow_times_the_shutter_and_leaves_the_ground_truth(tmp_path):
-    """A red ball (an actor: a deforming mesh) crossing a grey wall at 0.25 m a frame, filmed
-    still, with the phone's shutter (seed 171: 0.82 of a frame, its handheld limit) and without. The blurred row
-    through the ball is the sharp row smeared by a box whose length, fitted independently, is
-    the ground-truth flow times the shutter fraction (within 15%); ground truth is identical."""
+@pytest.fixture(scope="module")
+def ball_runs(tmp_path_factory):
+    """A red ball (an actor) crossing a grey wall, filmed still, in each camera mode."""
     from helpers import TINY, fixed_camera, moving_ball_scene
 
     from dr_render.cameras import Intrinsics
-    from dr_render.pipeline import SequencePlan, render_sequence
     from dr_render.io.sequence import Sequence
+    from dr_render.pipeline import SequencePlan, render_sequence
 
     settings = replace(TINY, width=128, height=96, n_frames=3, samples=32)
     intr = Intrinsics.from_hfov(128, 96, 60.0)
     scene = replace(moving_ball_scene(np.array([-0.1, 3.0, 0.0]), np.array([0.25, 0.0, 0.0]), 0.35), seed=171)
     runs = {}
-    for mode in ("phone", "clean"):
-        out = tmp_path / mode
+    for mode in ("phone", "phone-exr", "clean"):
+        out = tmp_path_factory.mktemp(mode)
         render_sequence(SequencePlan(scene, fixed_camera(intr, n_frames=3), {}),
                         replace(settings, camera_effects=mode), out, progress=False, preview=False)
         runs[mode] = Sequence(out)
+    return runs
+
+
+@pytest.mark.render
+def test_motion_blur_is_the_flow_times_the_shutter_and_leaves_the_ground_truth(ball_runs):
+    """A red ball (an actor: a deforming mesh) crossing a grey wall at 0.25 m a frame, filmed
+    still, with the phone's shutter (seed 171: 0.82 of a frame, its handheld limit) and without. The blurred row
+    through the ball is the sharp row smeared by a box whose length, fitted independently, is
+    the ground-truth flow times the shutter fraction (within 15%); ground truth is identical."""
+    runs = ball_runs
     fraction = runs["phone"].metadata["status"]["shutter_s"] * 30.0
     assert fraction > 0.6
     blurred, sharp = (runs[m].load("left", "rgb_exr", 1)[..., 0] - runs[m].load("left", "rgb_exr", 1)[..., 1]
@@ -173,3 +181,25 @@ def test_motion_blur_is_the_flow_times_the_shutter_and_leaves_the_ground_truth(t
                 if kind not in ("rgb_exr", "rgb_png"):
                     a, b = (runs[m].layout.path(view, kind, frame).read_bytes() for m in ("phone", "clean"))
                     assert a == b, (view, kind, frame)
+
+
+@pytest.mark.render
+def test_phone_exr_keeps_the_noisy_linear_signal_the_camera_image_is_finished_from(ball_runs):
+    """``--camera phone-exr``: the same camera PNGs as ``phone``, and per view and frame a half-float
+    EXR whose mean is the rendered linear image exposed by the frame's recorded exposure and
+    white-balanced (the noise averages out), computed here from camera.json."""
+    phone, raw = ball_runs["phone"], ball_runs["phone-exr"]
+    assert "rgb_camera_exr" not in phone.layout.stored and "rgb_camera_exr" in raw.layout.stored
+    frames = json.loads((raw.root / RECORD_NAME).read_text())["frames"]
+    for frame in range(3):
+        for view in ("left", "right"):
+            assert (raw.layout.path(view, "rgb_camera", frame).read_bytes()
+                    == phone.layout.path(view, "rgb_camera", frame).read_bytes())
+            signal = raw.load(view, "rgb_camera_exr", frame)
+            assert signal.shape == (96, 128, 3) and signal.dtype == np.float32
+            expected = (raw.load(view, "rgb_exr", frame) * 2.0 ** frames[frame]["exposure_ev"]
+                        ) @ cast_matrix(round(frames[frame]["white_cct_k"], 1)).T
+            well = np.all((expected > 0.03) & (expected < 0.8), axis=2)  # away from the clipping at 0 and 1
+            assert well.sum() > 2000
+            assert np.allclose(signal[well].mean(axis=0), expected[well].mean(axis=0), rtol=0.02)
+            assert np.abs(signal[well] - expected[well]).mean() > 1e-3  # it is noisy

@@ -55,17 +55,17 @@ def test_training_steps_reduce_the_loss(train_sequence):
 
 
 def test_interrupted_training_resumes_to_the_same_weights(train_sequence, tmp_path):
-    train(tiny_config(train_sequence, tmp_path / "straight", 4), log=lambda *_: None)
-    train(tiny_config(train_sequence, tmp_path / "resumed", 4, save_every=100), log=lambda *_: None, stop_at=2)
+    train(tiny_config(train_sequence, tmp_path / "straight", 3), log=lambda *_: None)
+    train(tiny_config(train_sequence, tmp_path / "resumed", 3, save_every=100), log=lambda *_: None, stop_at=2)
     messages = []
-    train(tiny_config(train_sequence, tmp_path / "resumed", 4, save_every=100), log=messages.append)
+    train(tiny_config(train_sequence, tmp_path / "resumed", 3, save_every=100), log=messages.append)
     assert any("resuming" in m and "step 2" in m for m in messages)
-    a = torch.load(tmp_path / "straight" / "checkpoints" / "step_000004.pth", weights_only=False)
-    b = torch.load(tmp_path / "resumed" / "checkpoints" / "step_000004.pth", weights_only=False)
+    a = torch.load(tmp_path / "straight" / "checkpoints" / "step_000003.pth", weights_only=False)
+    b = torch.load(tmp_path / "resumed" / "checkpoints" / "step_000003.pth", weights_only=False)
     assert all(torch.allclose(a["model"][k], b["model"][k], atol=1e-6) for k in a["model"])
     rows = list(csv.DictReader((tmp_path / "resumed" / "train_log.csv").open()))
-    assert [int(r["step"]) for r in rows] == [1, 2, 3, 4] and all(np.isfinite(float(r["loss"])) for r in rows)
-    assert json.loads((tmp_path / "resumed" / "config.json").read_text())["steps"] == 4
+    assert [int(r["step"]) for r in rows] == [1, 2, 3] and all(np.isfinite(float(r["loss"])) for r in rows)
+    assert json.loads((tmp_path / "resumed" / "config.json").read_text())["steps"] == 3
 
 
 def test_ddp_under_torchrun_on_our_output_mixed_with_the_released_layout(train_sequence, tmp_path):

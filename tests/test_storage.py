@@ -16,17 +16,19 @@ from dr_render.io.layout import FILE_KINDS, WORK_FOLDER
 from dr_render.repair import repair_sequence
 from dr_render.io.sequence import Sequence, SequenceError
 from dr_render.settings import settings_for
-from dr_render.io.storage import (FLOAT_KINDS, PRECISIONS, STORE_SETS, StorageError, absolute_error, relative_error,
-                               stored_kinds, work_kinds)
+from dr_render.io.storage import (CAMERA_MODES, FLOAT_KINDS, PRECISIONS, STORE_SETS, StorageError, absolute_error,
+                                  relative_error, sequence_layout, stored_kinds, work_kinds)
 from dr_render.validate import SKIPPED, validate_sequence
 from helpers import CLI_TINY
 
 
 def test_store_names_sets_or_kinds_and_refuses_unknown_ones():
-    assert stored_kinds("full") == tuple(k for k in FILE_KINDS if k != "rgb_camera")
+    assert stored_kinds("full") == tuple(k for k in FILE_KINDS if k not in ("rgb_camera", "rgb_camera_exr"))
     assert stored_kinds("flow_fwd, occlusion_fwd") == ("depth", "flow_fwd", "occlusion_fwd")  # the mask needs depth
     assert work_kinds(stored_kinds("dr") + ("rgb_camera",)) == ("rgb_exr", "scene_flow_fwd", "scene_flow_bwd")
     assert work_kinds(stored_kinds("full")) == ()
+    assert [sequence_layout(".", "dr", mode).stored[len(STORE_SETS["dr"]):] for mode in CAMERA_MODES] == [
+        ("rgb_camera",), ("rgb_camera", "rgb_camera_exr"), ()]  # what each --camera mode adds to any set
     with pytest.raises(StorageError, match="unknown kinds dpth.*full, dr, stereo, flow"):
         stored_kinds("depth,dpth")
     assert settings_for("preview").precision == "float24"

@@ -30,6 +30,7 @@ FILE_KINDS: dict[str, tuple[str, str]] = {
     "occlusion_fwd": ("occlusion_fwd", "png"),
     "occlusion_bwd": ("occlusion_bwd", "png"),
     "rgb_camera": ("rgb_camera", "png"),
+    "rgb_camera_exr": ("rgb_camera_exr", "exr"),
 }
 # Written after the frames they compare are rendered (flow occlusion needs the neighbour's depth;
 # the camera's exposure follows the frames before), and the kinds each is made from. A source
@@ -38,10 +39,11 @@ DERIVED_FROM: dict[str, tuple[str, ...]] = {
     "occlusion_fwd": ("depth", "scene_flow_fwd"),
     "occlusion_bwd": ("depth", "scene_flow_bwd"),
     "rgb_camera": ("rgb_exr",),
+    "rgb_camera_exr": ("rgb_exr",),
 }
 DERIVED_KINDS = tuple(DERIVED_FROM)
-# Stored only with camera effects on (settings.camera_effects == "phone"; camera_effects.py).
-CAMERA_KINDS = ("rgb_camera",)
+# Stored only with camera effects on (the camera modes of io.storage; camera_effects.py).
+CAMERA_KINDS = ("rgb_camera", "rgb_camera_exr")
 
 
 WORK_FOLDER = ".work"  # sources of derived kinds that are not stored, removed once the sequence is complete

@@ -31,7 +31,7 @@ class Sequence:
         """What this sequence stores, and where (sequences from before storage choices hold every
         kind, float32)."""
         settings = self.metadata.get("settings", {})
-        return sequence_layout(self.root, settings.get("store", "full"), self.has_camera_images,
+        return sequence_layout(self.root, settings.get("store", "full"), settings.get("camera_effects", "clean"),
                                settings.get("precision", "float32"))
 
     @property
@@ -79,7 +79,7 @@ class Sequence:
     @property
     def has_camera_images(self) -> bool:
         """Rendered with camera effects (``rgb_camera`` files, ``camera.json``)."""
-        return self.metadata.get("settings", {}).get("camera_effects") == "phone"
+        return self.metadata.get("settings", {}).get("camera_effects", "clean") != "clean"
 
     @property
     def K(self) -> np.ndarray:

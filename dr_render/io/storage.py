@@ -25,6 +25,13 @@ STORE_SETS: dict[str, tuple[str, ...]] = {
     "flow": ("rgb_png", "depth", "mask", "instance", "flow_fwd", "flow_bwd", "occlusion_fwd", "occlusion_bwd"),
 }
 
+# Camera modes (--camera) and the camera images each stores beside any set: "phone" its 8-bit
+# images, "phone-exr" also the camera's noisy linear image (half float: exposed, sensor noise,
+# white balance, before the tone curve), "clean" none (camera_effects.py).
+CAMERA_MODE_KINDS: dict[str, tuple[str, ...]] = {"phone": ("rgb_camera",),
+                                                 "phone-exr": ("rgb_camera", "rgb_camera_exr"), "clean": ()}
+CAMERA_MODES = tuple(CAMERA_MODE_KINDS)
+
 # Float ground truth, written at the sequence's precision (the linear RGB is always half float).
 FLOAT_KINDS = ("depth", "disparity", "flow_fwd", "flow_bwd", "normal", "scene_flow_fwd", "scene_flow_bwd",
                "disparity_change_fwd", "disparity_change_bwd")
@@ -89,16 +96,16 @@ def work_kinds(stored: tuple[str, ...]) -> tuple[str, ...]:
                  and any(k in DERIVED_FROM.get(d, ()) for d in stored))
 
 
-def sequence_layout(root, store: str = DEFAULT_STORE, camera: bool = False,
+def sequence_layout(root, store: str = DEFAULT_STORE, camera: str = "clean",
                     precision: str = DEFAULT_PRECISION) -> SequenceLayout:
-    """The layout of a sequence that stores ``store`` (plus the camera images with ``camera``)."""
-    stored = stored_kinds(store) + (CAMERA_KINDS if camera else ())
+    """The layout of a sequence that stores ``store`` plus the camera images of its ``camera`` mode."""
+    stored = stored_kinds(store) + CAMERA_MODE_KINDS[camera]
     return SequenceLayout(root, stored, work_kinds(stored), check_precision(precision))
 
 
 def layout_for(root, settings) -> SequenceLayout:
     """The layout of a sequence rendered with ``settings`` (a RenderSettings)."""
-    return sequence_layout(root, settings.store, settings.camera_effects == "phone", settings.precision)
+    return sequence_layout(root, settings.store, settings.camera_effects, settings.precision)
 
 
 def bytes_per_stereo_frame(layout: SequenceLayout, n_frames: int) -> dict[str, float]:

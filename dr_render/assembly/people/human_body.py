@@ -139,7 +139,7 @@ def shaped_positions(params: dict[str, float]) -> np.ndarray:
         w = float(np.prod([weights[t] for t in labels]))
         if w > 1e-4:
             idx, delta = _target(path)
-            np.add.at(base, idx, w * delta)
+            base[idx] += w * delta  # a target names each vertex once (all 564 checked): no np.add.at needed
     return base
 
 
