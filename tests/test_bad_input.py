@@ -27,10 +27,14 @@ def _one_line_error(result: subprocess.CompletedProcess, *needles: str) -> None:
     assert line.startswith("dr-render: error:") and all(n in line for n in needles), line
 
 
+RENDERED = ("--scene", "room_1", "--seed", "2", "--camera", "phone-exr")
+
+
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory):
+    """Every file kind, the phone camera's EXR among them."""
     out = tmp_path_factory.mktemp("seq") / "room_1_seed2"
-    result = _cli("--scene", "room_1", "--seed", "2", "--out", str(out), *TINY)
+    result = _cli(*RENDERED, "--out", str(out), *TINY)
     assert result.returncode == 0, result.stderr[-2000:]
     return out
 
@@ -63,7 +67,7 @@ def test_a_rerun_renders_a_damaged_frame_again(rendered, tmp_path):
     png = SequenceLayout(seq).path("left", "rgb_png", 1)
     good = cv2.imread(str(png))
     png.write_bytes(np.random.default_rng(0).integers(0, 256, 5000, dtype=np.uint8).tobytes())
-    result = _cli("--scene", "room_1", "--seed", "2", "--out", str(seq), *TINY)
+    result = _cli(*RENDERED, "--out", str(seq), *TINY)
     assert result.returncode == 0, result.stderr[-2000:]
     assert "(1 rendered, 1 already done)" in result.stdout, result.stdout
     again = cv2.imread(str(png))

@@ -68,7 +68,7 @@ def test_job_files_are_checked_with_the_reason(tmp_path):
         load_job(_job(tmp_path / "c.toml", good, extra="workers = 3"))
     with pytest.raises(DrRenderError, match="unknown animal categories"):
         load_job(_job(tmp_path / "d.toml", good + 'animals = ["unicorn"]\n'))
-    with pytest.raises(JobError, match="camera must be one of phone, clean"):
+    with pytest.raises(JobError, match="camera must be one of phone, phone-exr, clean"):
         load_job(_job(tmp_path / "e.toml", good + 'camera = "dslr"\n'))
     assert "--camera" in job.sequences[0].args and "clean" in job.sequences[0].args  # from [render]
     pooled = load_job(_job(tmp_path / "e.toml", good + 'animals = ["dog", "cat"]\nmotions = ["a.bvh"]\n'))
