@@ -95,7 +95,8 @@ def sample_camera(seed: int, base_ev: float) -> PhoneCamera:
     """The sequence's camera, its ISO from the exposure program (``phone_exposure``)."""
     rng = rng_for(seed, "phone-camera")
     return PhoneCamera(
-        iso=phone_exposure(seed, base_ev).iso, full_well_e=float(rng.uniform(4000, 9000)), read_noise_e=float(rng.uniform(1.5, 4.0)),
+        iso=phone_exposure(seed, base_ev).iso, full_well_e=float(rng.uniform(4000, 9000)),
+        read_noise_e=float(rng.uniform(1.5, 4.0)),
         ae_lag_s=float(rng.uniform(0.3, 1.5)), ae_bias_ev=float(rng.normal(0.0, 0.2)),
         ae_drift_ev=float(rng.uniform(0.0, 0.2)), ae_drift_period_s=float(rng.uniform(4.0, 12.0)),
         wb_cct_k=float(np.clip(rng.normal(6504, 700), 4500, 9000)), wb_drift_k=float(rng.uniform(0, 200)),

@@ -129,6 +129,14 @@ def _identity(plan: SequencePlan, settings: RenderSettings) -> dict:
             "scene_digest": scene_digest(plan.scene), "camera_digest": _path_digest(plan.path)}
 
 
+def _shutter_s(plan: SequencePlan, settings: RenderSettings, ev: float | None) -> float | None:
+    """The phone's exposure time for the sequence's exposure; None without camera effects (or
+    before the exposure is metered)."""
+    if settings.camera_effects == "clean" or ev is None:
+        return None
+    return phone_exposure(plan.scene.seed, ev).shutter_s
+
+
 def _view_geometry(path: StereoCameraPath, view: str, frame: int) -> ViewGeometry:
     return ViewGeometry(K=path.intrinsics.K, baseline_m=path.baseline_m, cam2world=path.cam2world(view, frame),
                         world2cam_prev=invert_rigid(path.cam2world(view, frame - 1)),
@@ -261,8 +269,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
             metered = renderer.meter(todo[0])
             ev = exposure_ev([metered.rgb_linear], [metered.depth_m > 0])
             write_json(layout.metadata_path, _metadata(plan, settings, layout, identity, {"complete": False, "exposure_ev": ev}))
-        phone = settings.camera_effects != "clean"
-        renderer.shutter_frames = phone_exposure(plan.scene.seed, ev).shutter_s * settings.fps if phone else 0.0
+        renderer.shutter_frames = (_shutter_s(plan, settings, ev) or 0.0) * settings.fps
         try:
             bar = tqdm(todo, desc=f"{plan.scene.name} seed {plan.scene.seed}", unit="frame", disable=not progress)
             for frame in bar:
@@ -290,8 +297,7 @@ def render_sequence(plan: SequencePlan, settings: RenderSettings, out_dir: str |
     if complete:
         shutil.rmtree(layout.work_root, ignore_errors=True)  # what derived kinds were made from
     status = {"complete": complete, "exposure_ev": ev,
-              "shutter_s": phone_exposure(plan.scene.seed, ev).shutter_s
-              if settings.camera_effects != "clean" and ev is not None else None,
+              "shutter_s": _shutter_s(plan, settings, ev),
               "frames_rendered_last_run": len(todo),
               "render_seconds_last_run": render_seconds, "wall_seconds_last_run": wall, "device_last_run": device}
     write_json(layout.metadata_path, _metadata(plan, settings, layout, identity, status))
