@@ -100,8 +100,10 @@ def moving_ball_scene(centre, velocity_per_frame, radius_m: float = 0.3, distanc
     return AssembledScene(**{**{f: getattr(base, f) for f in base.__dataclass_fields__}, "actors": (actor,)})
 
 
-def plan_cast(scene_name: str, seed: int, settings: RenderSettings, n_actors: int, animal_share: float):
-    """A sequence plan whose cast is people only (share 0) or animals only (share 1)."""
+def plan_cast(scene_name: str, seed: int, settings: RenderSettings, n_actors: int, animal_share: float,
+              animals: tuple[str, ...] | None = None):
+    """A sequence plan whose cast is people only (share 0) or animals only (share 1, of the
+    categories ``animals`` where given)."""
     from dataclasses import replace
 
     from dr_render.assembly import assemble
@@ -110,6 +112,7 @@ def plan_cast(scene_name: str, seed: int, settings: RenderSettings, n_actors: in
     from dr_render.trajectory import sample_rig_path
 
     spec = replace(load_spec(scene_name), animal_share=animal_share)
+    spec = replace(spec, animals=animals) if animals else spec
     scene = assemble(spec, seed, settings.n_frames, settings.fps, n_actors=n_actors)
     path, camera = sample_rig_path(scene, seed, settings.width, settings.height, settings.trajectory)
     return SequencePlan(scene, path, {"scene": scene.params, "camera": camera, "n_actors": n_actors})

@@ -92,14 +92,18 @@ def test_the_cast_mixes_people_and_animals_in_free_space():
 
 
 @pytest.mark.render
-def test_animal_deformation_flow_matches_projected_vertex_motion(tmp_path):
+@pytest.mark.parametrize("animals, source", [(None, "procedural"), (("deer",), "0ad")])
+def test_animal_deformation_flow_matches_projected_vertex_motion(tmp_path, animals, source):
+    """Flow on an animal is the projected motion of its skinned surface, for a procedural body
+    and an artist model whose legs the foot planting shears."""
     from dr_render.cameras import pixel_grid, project, unproject
     from dr_render.pipeline import render_sequence
     from dr_render.io.sequence import Sequence
 
     settings = replace(TINY, width=120, height=90, samples=4)
-    plan = plan_cast("room_0", 3, settings, 1, animal_share=1.0)
+    plan = plan_cast("room_0", 3, settings, 1, animal_share=1.0, animals=animals)
     scene = plan.scene
+    assert scene.params["actors"][0]["source"] == source
     render_sequence(plan, settings, tmp_path, progress=False)
     seq = Sequence(tmp_path)
     actor = scene.actors[0]

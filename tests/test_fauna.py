@@ -10,6 +10,7 @@ import pytest
 
 from dr_render.assembly import assemble
 from dr_render.assembly.animals import artist, zeroad
+from dr_render.assembly.animals import feet as paws
 from dr_render.spec import SpecError, load_spec
 
 LINE = np.stack([np.linspace(0.0, 200.0, 2000), np.zeros(2000)], axis=1)
@@ -72,16 +73,19 @@ def _need_archive():
 @pytest.mark.parametrize("category", sorted(artist.SPECIES))
 def test_every_artist_animal_keeps_its_shape_and_walks_with_its_feet_still(category):
     """The archive's walks skinned with our reading keep edge lengths (a wrong quaternion order
-    tears the mesh), and carried at the clip's measured ground speed along a straight path the
+    tears the mesh; evening the strides stretches the legs a little), and carried at the clip's measured ground speed along a straight path the
     vertices touching the floor move far less than the body (a wrong facing or speed makes them
     skate)."""
     _need_archive()
     for species in artist.SPECIES[category]:
         p = artist.performer(species)
-        edges = np.concatenate([p.faces[:, [0, 1]], p.faces[:, [1, 2]], p.faces[:, [2, 0]]])
-        rest_len = np.linalg.norm(np.diff(p.rest[edges], axis=1)[:, 0], axis=1)
-        walk_len = np.linalg.norm(np.diff(p.walk[:, edges], axis=2)[:, :, 0], axis=2)
-        assert np.median(np.abs(walk_len - rest_len) / np.maximum(rest_len, 1e-9)) < 0.05, species.actor
+        mesh = zeroad.load_mesh(p.actor.mesh)
+        skinned = zeroad.skin(mesh, zeroad.load_clip(p.actor.clips.get("walk", p.actor.clips.get("run"))).poses)
+        edges = np.concatenate([mesh.faces[:, [0, 1]], mesh.faces[:, [1, 2]], mesh.faces[:, [2, 0]]])
+        for rest, walk in ((mesh.positions, skinned), (p.rest, p.walk)):  # as read; as played, strides evened
+            rest_len = np.linalg.norm(np.diff(rest[edges], axis=1)[:, 0], axis=1)
+            walk_len = np.linalg.norm(np.diff(walk[:, edges], axis=2)[:, :, 0], axis=2)
+            assert np.median(np.abs(walk_len - rest_len) / np.maximum(rest_len, 1e-9)) < 0.06, species.actor
         actor, materials, record, asset = _build(category, species)
         frames, h = actor.vertex_frames, record["height_m"]
         assert species.height_m[0] - 1e-6 <= h <= species.height_m[1] + 1e-6
@@ -89,23 +93,67 @@ def test_every_artist_animal_keeps_its_shape_and_walks_with_its_feet_still(categ
         walking = np.ones(len(TIMES), bool)
         for a, b in record["stops_s"]:
             walking &= ~((TIMES > a - 0.05) & (TIMES < b + 0.05))
-        # Touching: a vertex within 1% of the height of the floor in two frames running, while walking.
-        slide = np.median(_slides_per_step(actor, h, walking))
-        assert slide < 0.35, f"{species.actor}: feet slide {slide:.2f} of a step"
+        slide = np.median(_sole_slides(actor, p, h, walking))
+        assert slide < 0.1, f"{species.actor}: feet slide {slide:.2f} of a step"
+        soles = frames[walking][:, p.feet.soles, 2]
+        assert (np.percentile(soles, 10, axis=0) < 0.01 * h).all(), f"{species.actor}: feet float"
         assert asset.licence == "CC BY-SA 3.0" and "Wildfire Games" in asset.attribution
         assert all(m.texture.member.endswith(".dds") for m in materials) and record["source"] == "0ad"
         assert len(materials) == 1 + len(record["props"]) == int(actor.rest.face_material.max()) + 1
 
 
-def _slides_per_step(actor, height, frames_in):
-    """The slides of the vertices touching the floor (within 1% of the height of it in two frames
-    running) over the frames ``frames_in``, each as a share of the body's own step that frame."""
-    frames = actor.vertex_frames
-    touch = (frames[:, :, 2] < 0.01 * height) & frames_in[:, None]
-    both = touch[1:] & touch[:-1]
+def _sole_slides(actor, performer, height, frames_in):
+    """How far each sole moves over the floor from frame to frame while it rests on it (within
+    1.5% of the height of the floor in two frames running) over the frames ``frames_in``, as a
+    share of the body's own step that frame."""
+    soles = actor.vertex_frames[:, performer.feet.soles]
+    down = (soles[:, :, 2] < 0.015 * height) & frames_in[:, None]
+    both = down[1:] & down[:-1]
     step = np.linalg.norm(np.diff(actor.root_path[:, :2], axis=0), axis=1)
-    slide = np.linalg.norm(np.diff(frames[:, :, :2], axis=0), axis=2) / np.maximum(step, 1e-9)[:, None]
+    slide = np.linalg.norm(np.diff(soles[:, :, :2], axis=0), axis=2) / np.maximum(step, 1e-9)[:, None]
     return slide[both]
+
+
+def test_without_planting_the_clips_feet_drift():
+    """The check above can fail: 0 A.D.'s cow carried at its walk's ground speed but with its
+    legs left as the clip has them slides its feet a third of a step a frame."""
+    _need_archive()
+    species = artist.SPECIES["cow"][0]
+    original = artist.paws.plant
+    artist.paws.plant = lambda vertices, *_, **__: vertices
+    try:
+        actor, _, record, _ = _build("cow", species)
+    finally:
+        artist.paws.plant = original
+    walking = np.ones(len(TIMES), bool)
+    for a, b in record["stops_s"]:
+        walking &= ~((TIMES > a - 0.05) & (TIMES < b + 0.05))
+    assert np.median(_sole_slides(actor, artist.performer(species), record["height_m"], walking)) > 0.2
+
+
+def test_planting_holds_a_touching_sole_and_shears_only_the_leg():
+    """A two-vertex leg (a sole, a hip at the leg's top) drifting forwards while its foot touches:
+    the sole is held where it was in the middle of the touch, the hip keeps its path, the shear
+    is carried across the swing and capped at MAX_SHEAR of the height."""
+    n, h = 20, 1.0
+    vertices = np.zeros((n, 2, 3))
+    vertices[:, 0, 0] = 0.01 * np.arange(n)  # the sole drifts 1 cm a frame
+    vertices[:, 1] = [0.0, 0.0, h]
+    vertices[:, 1, 0] = 0.01 * np.arange(n)
+    feet = paws.Feet(np.array([0]), np.array([[1.0, 0.0]]))
+    touch = np.zeros((n, 1), bool)
+    touch[2:9] = True  # middle frame 5
+    planted = paws.plant(vertices, feet, touch, h)
+    assert np.allclose(planted[2:9, 0, 0], 0.05) and np.allclose(planted[:, 0, 1:], 0.0)
+    assert np.allclose(planted[:, 1], vertices[:, 1])
+    assert np.allclose(planted[9:, 0, 0] - vertices[9:, 0, 0], 0.05 - 0.08)  # held after the last touch
+    long = np.zeros((200, 2, 3))
+    long[:, 0, 0] = 0.01 * np.arange(200)
+    capped = paws.plant(long, feet, np.ones((200, 1), bool), h)
+    assert np.abs(capped[:, 0, 0] - long[:, 0, 0]).max() == pytest.approx(paws.MAX_SHEAR * h)
+    dipping = vertices.copy()
+    dipping[3, 0, 2] = -0.02  # a toe in the floor
+    assert paws.plant(dipping, feet, touch, h)[:, :, 2].min() >= 0.0
 
 
 @pytest.mark.parametrize("category", sorted(c for c, options in artist.SPECIES.items() if options[0].trot))
@@ -122,16 +170,17 @@ def test_species_with_a_faster_clip_break_into_it_with_their_feet_still(category
         assert record["trot_mps"] > 1.2 * record["speed_mps"]
         speed = np.linalg.norm(np.diff(actor.root_path[:, :2], axis=0), axis=1) * 30.0
         trotting = np.zeros(len(TIMES), bool)
+        straight = (actor.root_path[:, 0] > 1.0) & (actor.root_path[:, 0] < LINE[-1, 0] - 1.0)  # not turning back
         for a, b in record["trots_s"]:
             assert all(b + 0.6 <= c or d + 0.6 <= a for c, d in record["stops_s"])
-            inside = (TIMES > a + 0.65) & (TIMES < b - 0.65)
+            inside = (TIMES > a + 0.65) & (TIMES < b - 0.65) & straight
             assert np.allclose(speed[inside[1:]], record["trot_mps"], rtol=0.01)
             trotting |= inside
             trotted += 1
-        slides.append(_slides_per_step(actor, record["height_m"], trotting))
+        slides.append(_sole_slides(actor, artist.performer(species), record["height_m"], trotting))
     assert trotted >= 2
     slide = np.median(np.concatenate(slides))
-    assert slide < 0.35, f"{species.actor}: feet slide {slide:.2f} of a step while trotting"
+    assert slide < 0.1, f"{species.actor}: feet slide {slide:.2f} of a step while trotting"
 
 
 def _build(category, species, seed=1):

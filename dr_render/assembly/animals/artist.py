@@ -1,17 +1,16 @@
 """Animals from artist-made models (0 A.D.'s fauna, ``zeroad``) moving with their own clips.
 
-Each category whose 0 A.D. walk clip keeps its feet planted maps to one or more actor files.
-An animal is the actor's mesh in one of its coats (with the props that coat wears), scaled to
-a height drawn for the species, playing its walk clip (in place, as games store it) retimed
-so that its feet keep still on the floor while the body is carried along the locomotion
-planner's path, and at each stop one of the idle and feeding clips its actor file lists (a cow
-grazes, a horse shifts its weight, a dog shakes itself), the two cross-faded. The walk's own
-ground speed is measured from the clip (how fast its feet travel backwards while they touch the
-floor), and the planner's speed is drawn near it, so the retiming stays within what still
-looks like a walk. Species with a faster clip whose feet also hold (the horse's trot, the fox's
-and the chicken's runs) break into it on some stretches between stops: the body speeds up to
-the faster clip's ground speed while the two clips cross-fade, each retimed to the body's speed
-of the moment, so a foot planted in either clip stays planted through the blend.
+Each category whose 0 A.D. walk clip can be played maps to one or more actor files. An animal
+is the actor's mesh in one of its coats (with the props that coat wears), scaled to a height
+drawn for the species, playing its walk clip (in place, as games store it) retimed to the body's
+speed along the locomotion planner's path, and at each stop one of the idle and feeding clips
+its actor file lists (a cow grazes, a horse shifts its weight, a dog shakes itself), the two
+cross-faded. The walk's own ground speed is measured from the clip (how fast its resting soles
+travel backwards, ``feet``), and the planner's speed is drawn near it, so the retiming stays
+within what still looks like a walk; the feet are then planted in the world (``feet.plant``).
+Species with a faster clip (the horse's trot, the fox's and the chicken's runs) break into it on
+some stretches between stops: the body speeds up to the faster clip's ground speed while the two
+clips cross-fade, each retimed to the body's speed of the moment.
 """
 
 from __future__ import annotations
@@ -21,6 +20,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import feet as paws
 from . import zeroad
 from ..locomotion import BLEND_S, blend_weight, closed_path, path_heading, path_point, yaw
 from ..types import Actor, AssetRecord, Material, Mesh, TextureRef
@@ -33,13 +33,13 @@ class Species:
     trot: str | None = None  # a faster clip (under art/animation/quadraped/, without .dae.cached.psa) whose feet hold
 
 
-# The species whose walk keeps its feet still on the floor once carried at the clip's own ground
-# speed (median slide of a touching foot at most 0.3 of the body's step on a straight path,
-# docs/ANIMALS.md); 0 A.D.'s sheep, deer, bear, rabbit and peacock clips slide, so those
-# categories keep their procedural bodies until feet are planted by IK. Faster clips measured the
-# same way: horse_trot 0.07 (3.0 m/s at 2 m), fox_run 0.06 (1.5 m/s), chicken_run_01 0.06
-# (1.1 m/s); left out: the cow's run (0.36), the horse's gallop (9.5 m/s: no room holds it) and
-# pace (0.50), the pig's run (never two frames on the floor). The mastiff's walk is its run.
+# Per category the 0 A.D. species played. Game clips do not plant their feet exactly, so the
+# feet are planted here (``feet``): the walk's ground speed is how fast its resting soles travel
+# back, and what they drift against that is taken out by shearing the legs (docs/ANIMALS.md).
+# Faster clips whose feet hold once planted: horse_trot (3.0 m/s at 2 m), fox_run, chicken_run_01;
+# left out: the cow's run, the horse's gallop (9.5 m/s: no room holds it) and pace, the pig's run
+# (never two frames on the floor). The mastiff's walk is its run; the rabbit's is a hop and the
+# peacock's a shuffle (its feet swing forwards 2% of its height above the floor): both procedural.
 SPECIES: dict[str, tuple[Species, ...]] = {
     "dog": (Species("mastiff", (0.75, 0.9)),),
     "horse": (Species("horse", (1.9, 2.2), "horse_trot"),),
@@ -48,8 +48,10 @@ SPECIES: dict[str, tuple[Species, ...]] = {
     "goat": (Species("goat", (0.9, 1.1)),),
     "fox": (Species("fox_red", (0.45, 0.55), "fox_run"),),
     "bird": (Species("chicken", (0.4, 0.5), "chicken_run_01"),),
+    "sheep": (Species("sheep1", (0.8, 1.0)),),
+    "deer": (Species("deer", (1.3, 1.6)),),
+    "bear": (Species("bear_brown", (1.0, 1.3)), Species("bear_black", (0.9, 1.2))),
 }
-TOUCH_SHARE = 0.01  # of the height: how near the floor a touching foot is
 RETIME = (0.85, 1.15)  # the planner's speed, as a multiple of the clip's own
 IDLE_AFTER_S, STOP_S, BETWEEN_S = (2.0, 6.0), (2.0, 4.0), (3.0, 7.0)
 TROT_CHANCE, TROT_S = 0.4, (1.5, 3.0)  # of a stretch between stops, for species with a faster clip
@@ -84,22 +86,8 @@ class Performer:
     stops: tuple[tuple[str, np.ndarray, float], ...]  # (clip name, (G, V, 3) frames, frame s): idle and feeding
     walk_speed: float  # model heights per second that the walk's feet travel
     height: float  # of the rest mesh
+    feet: paws.Feet
     trot: tuple[np.ndarray, float, float] | None = None  # (frames, frame s, speed as walk_speed) of the faster clip
-
-
-def clip_ground_speed(frames: np.ndarray, frame_s: float) -> float:
-    """How fast an in-place walk's feet travel backwards (along -x) while they touch the floor:
-    the speed at which the body must be carried for them to stand still (negative: the model
-    faces -x). A vertex touches while it is within 1% of the model's height of the clip's floor,
-    in two frames running: the hoof or paw on the ground, not a fetlock that is merely near its
-    own lowest (counting those, which swing forwards, read the horse's walk 18% slow and its
-    planted hooves slid 0.57 of a step)."""
-    z = frames[..., 2]
-    height = float(np.ptp(frames[0, :, 2]))
-    touch = z < z.min() + TOUCH_SHARE * height
-    both = touch[1:] & touch[:-1]
-    dx = np.diff(frames[..., 0], axis=0)[both]
-    return float(-np.median(dx) / frame_s) if both.any() else 0.0
 
 
 @lru_cache(maxsize=64)
@@ -121,20 +109,21 @@ def performer(species: Species, coat: int = 0) -> Performer:
     offsets = np.cumsum([0] + [len(m.positions) for m in parts[:-1]])
     faces = np.concatenate([m.faces + o for m, o in zip(parts, offsets)])
     part = np.concatenate([np.full(len(m.faces), k) for k, m in enumerate(parts)])
-    floor = walk_frames[:, :len(body.positions), 2].min()  # the body's feet, not a trailing tail
-    rest, walk_frames = rest - [0, 0, floor], walk_frames - [0, 0, floor]
-    stop_frames = [f - [0, 0, f[:, :len(body.positions), 2].min()] for f in stop_frames]
     tri = rest[faces]
     if np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() < 0:  # outward, as ours
         faces = faces[:, ::-1]
-    speed = clip_ground_speed(walk_frames[:, :len(body.positions)], walk.frame_s)
-    speed_sign = np.sign(speed)
-    if speed < 0:  # a model that faces the other way (its walk carries the feet forwards): turned round
-        half_turn = np.diag([-1.0, -1.0, 1.0])
-        rest, walk_frames, speed = rest @ half_turn, walk_frames @ half_turn, -speed
-        stop_frames = [f @ half_turn for f in stop_frames]
+    height = float(np.ptp(rest[:, 2]))
+    legs = paws.find_feet(parts, rest, walk_frames, height)
+    # A model that faces the other way (its walk carries the feet forwards) is turned round.
+    facing = np.diag([-1.0, -1.0, 1.0]) if paws.ground_speed(walk_frames, walk.frame_s, legs, height) < 0 else np.eye(3)
+    rest, walk_frames = rest @ facing, walk_frames @ facing
+    stop_frames = [f @ facing for f in stop_frames]
+    floor = paws.resting_height(walk_frames, legs)  # where the soles rest, not a toe dipping at lift-off
+    rest, walk_frames = rest - [0, 0, floor], walk_frames - [0, 0, floor]
+    walk_frames = paws.even_strides(walk_frames, walk.frame_s, legs, float(rest[:, 2].max()))
+    stop_frames = [f - [0, 0, paws.resting_height(f, legs)] for f in stop_frames]
     height = float(rest[:, 2].max())
-    speed /= height
+    speed = paws.ground_speed(walk_frames, walk.frame_s, legs, height) / height
     if not speed > 0:
         raise zeroad.ZeroADError(f"{species.actor}: its walk clip never puts a foot down")
     uv = np.concatenate([m.uv for m in parts])
@@ -142,23 +131,22 @@ def performer(species: Species, coat: int = 0) -> Performer:
     if not stops:
         raise zeroad.ZeroADError(f"{species.actor}: none of its idle clips fits its mesh's skeleton")
     rear = _rear(rest[:len(body.positions)])
-    standing = [stop for stop in stops if _rear_height(stop[1], rear) >= STANDING_REAR * _rear_height(walk_frames, rear)]
+    walking_rear = _rear_height(walk_frames, rear)
+    standing = [stop for stop in stops if _rear_height(stop[1], rear) >= STANDING_REAR * walking_rear]
     stops = tuple(standing or stops[:1])
     trot = None
     if species.trot:
         clip = zeroad.load_clip(f"art/animation/quadraped/{species.trot}.dae.cached.psa")
         if clip.poses.shape[1] != len(body.bind):
             raise zeroad.ZeroADError(f"{species.actor}: its clip {species.trot} is of another skeleton")
-        frames = np.concatenate([zeroad.skin(m, clip.poses) for m in parts], axis=1) @ turn.T
-        frames = frames - [0, 0, frames[:, :len(body.positions), 2].min()]
-        if speed_sign < 0:
-            frames = frames @ np.diag([-1.0, -1.0, 1.0])
-        trot_speed = clip_ground_speed(frames[:, :len(body.positions)], clip.frame_s) / height
+        frames = np.concatenate([zeroad.skin(m, clip.poses) for m in parts], axis=1) @ turn.T @ facing
+        frames = paws.even_strides(frames - [0, 0, paws.resting_height(frames, legs)], clip.frame_s, legs, height)
+        trot_speed = paws.ground_speed(frames, clip.frame_s, legs, height) / height
         if not trot_speed > speed:
             raise zeroad.ZeroADError(f"{species.actor}: its clip {species.trot} is not faster than its walk")
         trot = (frames, clip.frame_s, trot_speed)
     return Performer(species, actor, look, worn, faces, part, uv, rest, walk_frames, walk.frame_s, stops, speed, height,
-                     trot)
+                     legs, trot)
 
 
 def _rear(body_rest: np.ndarray) -> np.ndarray:
@@ -178,6 +166,11 @@ def _sample(frames: np.ndarray, frame_s: float, t: np.ndarray) -> np.ndarray:
     k = np.floor(u).astype(int)
     f = (u - k)[:, None, None]
     return (1 - f) * frames[k] + f * frames[(k + 1) % len(frames)]
+
+
+def _touching(p: Performer, frames: np.ndarray, frame_s: float, t: np.ndarray) -> np.ndarray:
+    """(T, F) whether each foot touches the floor in a looping clip at times ``t`` (s)."""
+    return paws.touching(frames, p.feet, p.height)[((t / frame_s) % len(frames)).astype(int)].astype(float)
 
 
 def _trots(rng: np.random.Generator, stops: list[tuple[float, float]], times: np.ndarray) -> list[tuple[float, float]]:
@@ -233,14 +226,17 @@ def build_actor(category: str, rng: np.random.Generator, name: str, instance_id:
     s = float(rng.uniform(0, arc[-1])) + np.cumsum(body_speed * dt)
     clip_t = float(rng.uniform(0, 10)) + np.cumsum(body_speed / clip_speed * dt)
     moving = _sample(p.walk, p.walk_frame_s, clip_t)
+    touch = _touching(p, p.walk, p.walk_frame_s, clip_t)
     if trots:
         frames, frame_s, _ = p.trot
         trot_t = float(rng.uniform(0, 10)) + np.cumsum(body_speed / trot_speed * dt)
         moving = (1 - trot)[:, None, None] * moving + trot[:, None, None] * _sample(frames, frame_s, trot_t)
+        touch = (1 - trot)[:, None] * touch + trot[:, None] * _touching(p, frames, frame_s, trot_t)
     pose = (1 - idle)[:, None, None] * moving + idle[:, None, None] * standing
     xy = path_point(closed, arc, s)
     heading = path_heading(closed, arc, s, 0.3 * scale * float(np.ptp(p.rest[:, 0])) + 0.05)
     verts = np.einsum("tij,tvj->tvi", yaw(heading), pose * scale) + np.column_stack([xy, np.zeros(n)])[:, None]
+    verts = paws.plant(verts, p.feet, touch > 0.5, p.height * scale, walking=1 - idle)
     worn = p.props
     textures = [p.coat.texture] + [prop.textures[int(rng.integers(len(prop.textures)))] for prop in worn]
     materials = tuple(Material(f"{name}_{'coat' if k == 0 else f'prop_{k}'}", "image", (0.5, 0.5, 0.5), (0.5, 0.5, 0.5),
