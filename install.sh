@@ -66,6 +66,9 @@ extras=""
 [ "$mode" = "--test" ] && extras="[test]"
 install=(.venv/bin/python -m pip install -q -c "$LOCK")
 "${install[@]}" pip setuptools                       # the locked installer and build backend first,
+# OpenCV comes as opencv-contrib-python-headless; an older venv's opencv-python-headless would
+# share its cv2 folder with it, so it goes first.
+.venv/bin/python -m pip uninstall -q -y opencv-python-headless 2>/dev/null || true
 "${install[@]}" --no-build-isolation -e ".${extras}"  # so that building dr-render itself uses them too
 "${install[@]}" --no-deps "$ANNY"
 echo "dr-render installed in $(pwd)/.venv (versions of $LOCK)"

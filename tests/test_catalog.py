@@ -49,6 +49,23 @@ def test_obj_reader_triangulates_splits_uv_seams_and_resolves_relative_indices()
     assert tex.texture == "Wood.JPG" and tex.opacity == 0.5 and mesh.materials[1].diffuse == (0.8, 0.1, 0.1)
 
 
+
+def test_trimesh_loses_the_texture_names_the_catalogue_needs(tmp_path):
+    """Why the catalogue keeps its own OBJ reader (dr_render/assembly/rooms/obj.py): trimesh reads
+    the same files' shapes, but a texture that lies in the catalogue's archive, not beside the
+    MTL, leaves no name behind, and the renderer loads textures from the archives by name."""
+    import trimesh
+
+    (tmp_path / "m.obj").write_text(OBJ)
+    (tmp_path / "m.mtl").write_text(MTL)
+    scene = trimesh.load(tmp_path / "m.obj", force="scene", process=False)
+    theirs = [g for g in scene.geometry.values()]
+    assert sum(len(g.faces) for g in theirs) == 3  # the shape they read as ours does
+    names = [getattr(g.visual.material, "image", None) for g in theirs if hasattr(g.visual, "material")]
+    assert all(name is None for name in names)
+    assert "Wood.JPG" not in repr([vars(g.visual.material) for g in theirs if hasattr(g.visual, "material")])
+    assert parse_obj(OBJ, parse_mtl(MTL)).materials[2].texture == "Wood.JPG"
+
 PROPS = """# test library
 license=Public domain
 id#1=test#sofa

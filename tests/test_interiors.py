@@ -9,7 +9,7 @@ import pytest
 
 from helpers import furnished_scenes
 
-from dr_render.assembly import assemble
+from dr_render.assembly import assemble, meshes
 from dr_render.assembly.rooms.room import WALL_THICKNESS_M
 from dr_render.spec import load_spec
 
@@ -74,6 +74,61 @@ def test_nothing_intersects_and_everything_rests_on_what_holds_it(scenes):
                 assert min(gaps) < reach, f"{where}: {a.name} is not on a wall"
             else:  # furniture, curtains and clutter stand on the floor
                 assert box[2] < 0.03, f"{where}: {a.name} does not reach the floor ({box[2]:.3f} m)"
+
+
+def _rest_gaps(thing, support) -> np.ndarray:
+    """How far each of the thing's lowest vertices (within 2 mm of its bottom) lies from the
+    support's mesh (trimesh's closest points)."""
+    import trimesh
+
+    surface = trimesh.Trimesh(support.mesh.vertices, support.mesh.faces, process=False)
+    v = thing.mesh.vertices
+    _, distance, _ = trimesh.proximity.closest_point(surface, v[v[:, 2] < v[:, 2].min() + 0.002])
+    return distance
+
+
+def _cushion_contact(cushion, seat) -> tuple[float, int]:
+    """How near the cushion comes to the seat's mesh (trimesh's closest points), and how many of
+    the seat's surface points lie inside the cushion shrunk by 5% (trimesh's inside test)."""
+    import trimesh
+
+    surface = trimesh.Trimesh(seat.mesh.vertices, seat.mesh.faces, process=False)
+    v = cushion.mesh.vertices
+    _, distance, _ = trimesh.proximity.closest_point(surface, v)
+    centre = (v.min(axis=0) + v.max(axis=0)) / 2
+    shrunk = trimesh.Trimesh(centre + 0.95 * (v - centre), cushion.mesh.faces, process=False)
+    points = meshes.surface_points(seat.mesh, 0.01)
+    points = points[np.all((points >= v.min(axis=0)) & (points <= v.max(axis=0)), axis=1)]
+    return float(distance.min()), int(shrunk.contains(points).sum()) if len(points) else 0
+
+
+def test_things_rest_on_their_supports_surface_not_on_its_box(scenes):
+    """Every prop, book and throw stands on its support's mesh, not just inside its box: most of
+    its lowest points lie within 1 cm of the support's surface (a tap or a rim that reached above
+    a counter once left props 7-53 cm in the air). A cushion touches its seat (its
+    lower half comes within 1 cm of it) without cutting into it (cushions set at a fixed seat
+    height hovered or sank 2-4 cm)."""
+    for scene in scenes:
+        objects = {o.name: o for o in scene.objects}
+        for o in scene.objects:
+            support = objects.get(_support_name(o.name) or "")
+            if support is None:
+                continue
+            where = f"{scene.name} seed {scene.seed}: {o.name} on {support.name}"
+            if o.category == "cushion":
+                touch, cut = _cushion_contact(o, support)
+                assert touch < 0.015 and cut == 0, f"{where}: {touch:.3f} m from it, {cut} of its points inside"
+                continue
+            gaps = _rest_gaps(o, support)
+            resting = np.mean(np.abs(gaps) < 0.01)
+            assert resting >= 0.5, f"{where}: {resting:.0%} of its lowest points rest on it " \
+                                   f"(median gap {np.median(gaps):.3f} m)"
+
+
+def test_an_ellipsoid_has_the_semi_axes_it_is_given():
+    ball = meshes.uv_sphere([1.0, 2.0, 3.0], [0.3, 0.1, 0.2], n_rings=30, n_sides=40)
+    assert np.allclose(np.ptp(ball.vertices, axis=0), [0.6, 0.2, 0.4], rtol=0.01)
+    assert np.allclose((ball.vertices.min(axis=0) + ball.vertices.max(axis=0)) / 2, [1.0, 2.0, 3.0])
 
 
 def test_doors_and_doorways_stay_clear(scenes):

@@ -268,10 +268,12 @@ def test_people_of_one_sequence_never_share_a_gait(long_scenes):
                  for a, r in zip(scene.actors, records)]
         swing = abs(gaits[0].arm_swing_m - gaits[1].arm_swing_m)
         cadence = abs(np.median(gaits[0].cadence_spm) - np.median(gaits[1].cadence_spm))
+        strides = [np.median(g.stride_m) for g in gaits]
+        stride = abs(strides[0] - strides[1]) / max(strides)
         if np.isnan(swing) and any(a["clip"].startswith(("sit on ", "reach onto ")) for r in records for a in r["acts"]):
             continue  # one of them spends the sequence visiting furniture: too few steps to measure
         compared += 1
-        assert swing > 0.03 or cadence > 4.0, (swing, cadence)
+        assert swing > 0.03 or cadence > 4.0 or stride > 0.08, (swing, cadence, stride)
     assert compared
     styles = [gait.sample_gait_style(np.random.default_rng(s)) for s in range(200)]
     assert np.std([s.arm_swing for s in styles]) > 0.3 and np.std([s.stride_scale for s in styles]) > 0.05

@@ -34,7 +34,7 @@ def _cast(use: str, rooms: tuple[tuple[str, int], ...]):
 
 @pytest.fixture(scope="module")
 def sitters():
-    return _cast("sit", (("frl_apartment_0", 1), ("hotel_0", 1)))
+    return _cast("sit", (("frl_apartment_0", 0), ("frl_apartment_2", 0)))
 
 
 @pytest.fixture(scope="module")

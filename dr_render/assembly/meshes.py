@@ -80,7 +80,7 @@ def uv_sphere(centre, radii, n_rings: int = 8, n_sides: int = 12, material: int 
     theta = np.linspace(0.0, np.pi, n_rings + 2)[1:-1]
     radii = np.asarray(radii, float)
     centres = np.asarray(centre, float) + np.outer(-np.cos(theta), [0.0, 0.0, radii[2]])
-    ring_radii = np.outer(np.sin(theta), radii[:2])
+    ring_radii = np.outer(np.sin(theta), radii[[1, 0]])  # a vertical tube's rings span y first, then x
     return tube(centres, ring_radii, n_sides=n_sides, material=material)
 
 

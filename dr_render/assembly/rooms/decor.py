@@ -27,6 +27,10 @@ HEADROOM_M = 2.05  # nothing hangs lower than this from the ceiling: people walk
 SURFACE_POOLS = {"table": "prop", "desk": "prop_desk", "kitchen_unit": "prop_kitchen", "cabinet": "prop_cabinet",
                  "nightstand": "prop_nightstand", "filing_cabinet": "prop_desk", "wall_shelf": "prop_cabinet"}
 WALL_SHELF_SHARE = 0.2  # of the wall decor
+# Where a thing rests on a support: its surface seen from above in columns this wide; a top is
+# flat under a footprint when at least FLAT_SHARE of the columns' highest points lie within
+# FLAT_M of their median, and none above it (a tap, a rim, a sink's edge).
+COLUMN_M, FLAT_M, FLAT_SHARE = 0.02, 0.01, 0.8
 MIRROR_SHARE, MAX_MIRRORS = 0.08, 1  # of the wall decor; at most one mirror a room
 NOTICE_BOARD_SHARE = 0.08  # of the wall decor
 
@@ -68,6 +72,43 @@ class Space:
             return False
         self.take(box)
         return True
+
+
+@dataclass(frozen=True)
+class ColumnTops:
+    """A support seen from above: the highest of its surface points in each ``COLUMN_M`` column
+    over a rectangle (NaN where a column holds none), computed once per support."""
+
+    origin: np.ndarray  # x0, y0 of the rectangle
+    tops: np.ndarray  # (columns along x, along y)
+
+    @classmethod
+    def over(cls, points: np.ndarray, rect: np.ndarray) -> "ColumnTops":
+        """Of ``points`` (a support's ``meshes.surface_points``) over ``rect`` (x0, y0, x1, y1)."""
+        shape = np.maximum(np.ceil((rect[2:] - rect[:2]) / COLUMN_M).astype(int), 1)
+        x, y = points[:, 0], points[:, 1]
+        inside = (x >= rect[0]) & (x <= rect[2]) & (y >= rect[1]) & (y <= rect[3])
+        cells = np.minimum(((points[inside, :2] - rect[:2]) / COLUMN_M).astype(int), shape - 1)
+        tops = np.full(int(shape[0] * shape[1]), -np.inf)
+        np.maximum.at(tops, cells[:, 0] * shape[1] + cells[:, 1], points[inside, 2])
+        return cls(np.asarray(rect[:2], float), np.where(np.isfinite(tops), tops, np.nan).reshape(shape))
+
+    def under(self, rect: np.ndarray) -> np.ndarray:
+        """The tops of the columns whose centres lie in ``rect`` (x0, y0, x1, y1)."""
+        lo = np.maximum(np.ceil((rect[:2] - self.origin) / COLUMN_M - 0.5).astype(int), 0)
+        hi = np.minimum(np.floor((rect[2:] - self.origin) / COLUMN_M - 0.5).astype(int) + 1, self.tops.shape)
+        return self.tops[lo[0]:hi[0], lo[1]:hi[1]].ravel()
+
+
+def resting_height(surface: ColumnTops, rect: np.ndarray) -> float | None:
+    """Where a thing with footprint ``rect`` rests on a support: the median column top under it,
+    where the top is flat there; None where it is not (a sink, a tap, a rim, the edge of a board)."""
+    tops = surface.under(rect)
+    if not len(tops) or np.isnan(tops).all():
+        return None
+    rest = float(np.nanmedian(tops))
+    flat = np.abs(tops - rest) <= FLAT_M
+    return rest if flat.mean() >= FLAT_SHARE and not (tops > rest + FLAT_M).any() else None
 
 
 def box_of(mesh: Mesh) -> np.ndarray:
@@ -383,10 +424,12 @@ def _scatter(space: Space, kind: str, entries, wanted: int, tries: int, name_of,
 
 
 def surface_props(support: str, top: np.ndarray, top_z: float, turns: int, space: Space, rng: np.random.Generator,
-                  name: str, support_box: np.ndarray) -> list[tuple[str, FurniturePiece]]:
-    """Things on one top surface (``top``: x0, y0, x1, y1 in the room frame, at ``top_z``; the
-    support's own box in ``space`` is ``support_box``), from the surface's own pool, as many as
-    its area holds (2-7), facing the way the support faces."""
+                  name: str, support_box: np.ndarray, support_mesh: Mesh) -> list[tuple[str, FurniturePiece]]:
+    """Things on one top surface (``top``: x0, y0, x1, y1 in the room frame, at about ``top_z``;
+    the support's own box in ``space`` is ``support_box``, its mesh ``support_mesh``), from the
+    surface's own pool, as many as its area holds (2-7), facing the way the support faces, each
+    resting on the support's surface where it is flat under it (not on a tap or a rim that
+    reaches higher than the top, nor over a sink)."""
     side = min(top[2] - top[0], top[3] - top[1])
     entries = [e for e in entries_for(SURFACE_POOLS.get(support, "prop")) if max(e.size_m[:2]) < 0.7 * side
                and top_z + e.size_m[2] < space.height - 0.05]
@@ -394,41 +437,76 @@ def surface_props(support: str, top: np.ndarray, top_z: float, turns: int, space
         return []
     area = (top[2] - top[0]) * (top[3] - top[1])
     wanted = int(rng.integers(3, 5 + min(6, int(area / 0.15))))
+    surface = ColumnTops.over(meshes.surface_points(support_mesh, COLUMN_M / 2), top)
 
     def pose(piece: FurniturePiece) -> FurniturePiece | None:
         w, d = piece.size[:2] if turns % 2 == 0 else piece.size[1::-1]
         if w > top[2] - top[0] - 0.02 or d > top[3] - top[1] - 0.02:
             return None
         x = rng.uniform(top[0] + w / 2 + 0.01, top[2] - w / 2 - 0.01)
-        return moved(piece, turns, (x, rng.uniform(top[1] + d / 2 + 0.01, top[3] - d / 2 - 0.01), top_z))
+        y = rng.uniform(top[1] + d / 2 + 0.01, top[3] - d / 2 - 0.01)
+        z = resting_height(surface, np.array([x - w / 2, y - d / 2, x + w / 2, y + d / 2]))
+        return None if z is None else moved(piece, turns, (x, y, z))
 
     return _scatter(space, "prop", entries, wanted, 4 * wanted, lambda k: f"{name}_{k}", rng, pose,
                     resting_on=support_box, avoid_openings=False)
 
 
-def cushions(seat: str, footprint: np.ndarray, seat_z: float, turns: int, space: Space, rng: np.random.Generator,
-             name: str, seat_box: np.ndarray) -> list[tuple[str, FurniturePiece]]:
-    """Soft cushions standing on a sofa's or armchair's seat (at ``seat_z``) against its back,
-    2-4 on a sofa, one on an armchair, each in a furnishing fabric of its own."""
+def cushions(seat: str, footprint: np.ndarray, turns: int, space: Space, rng: np.random.Generator,
+             name: str, seat_box: np.ndarray, seat_mesh: Mesh) -> list[tuple[str, FurniturePiece]]:
+    """Soft cushions standing on a sofa's or armchair's seat against its back, 2-4 on a sofa, one
+    on an armchair, each in a furnishing fabric of its own: moved forwards from the back until,
+    let down onto the seat, it rests near the seat's level (the median top of the front half)
+    with its body clear of the backrest."""
     w, d = (footprint[2] - footprint[0], footprint[3] - footprint[1])[:: 1 if turns % 2 == 0 else -1]
     wanted = 1 if seat == "armchair" else int(rng.integers(2, 5))
+    centre = np.array([(footprint[0] + footprint[2]) / 2, (footprint[1] + footprint[3]) / 2, 0.0])
+    c, s_ = round(np.cos(turns * np.pi / 2)), round(np.sin(turns * np.pi / 2))
+    local = (meshes.surface_points(seat_mesh, COLUMN_M / 2) - centre) @ np.array([[c, -s_, 0], [s_, c, 0], [0, 0, 1]])
+    level = np.nanmedian(ColumnTops.over(local, np.array([-w / 2, 0.0, w / 2, d / 2])).tops)
     out = []
     for k in range(wanted):
         cw, ct, ch = float(rng.uniform(0.3, 0.45)), float(rng.uniform(0.1, 0.16)), float(rng.uniform(0.3, 0.42))
         if w < cw + 0.4:
             break
         x = float(rng.uniform(-w / 2 + 0.2 + cw / 2, w / 2 - 0.2 - cw / 2))
-        y = -d / 2 + 0.2 + ct / 2  # just in front of the backrest
         colour = _textile_colour(rng)
         material = Material(f"{name}_{k + 1}", "fabric", colour, tuple(c * 0.75 for c in colour), 0.9,
                             float(rng.uniform(0.004, 0.01)))
-        mesh = meshes.uv_sphere([x, y, ch / 2], [cw / 2, ct / 2, ch / 2], n_rings=10, n_sides=16)
-        piece = FurniturePiece("cushion", (cw, ct, ch), mesh, (material.name,), (material,))
-        placed = moved(piece, turns, ((footprint[0] + footprint[2]) / 2, (footprint[1] + footprint[3]) / 2, seat_z))
+        spot = _cushion_spot(local, level, x, (cw, ct, ch), -d / 2, 0.0)
+        if spot is None:
+            continue
+        mesh = meshes.uv_sphere([x, spot[0], spot[1] + ch / 2], [cw / 2, ct / 2, ch / 2], n_rings=10, n_sides=16)
+        placed = moved(FurniturePiece("cushion", (cw, ct, ch), mesh, (material.name,), (material,)), turns, centre)
         if not space.claim(box_of(placed.mesh), avoid_openings=False, resting_on=seat_box):
             continue
         out.append((f"{name}_{k + 1}", placed))
     return out
+
+
+def _cushion_spot(local: np.ndarray, level: float, x: float, size: tuple[float, float, float], back: float,
+                  front: float) -> tuple[float, float] | None:
+    """(y, z of its lowest point) of the rearmost place between ``back`` and ``front`` where a
+    cushion of ``size`` centred at ``x``, let down onto the seat's surface points ``local`` (the
+    seat's frame) until it touches them, rests within 5 cm below and 3 cm above ``level`` (on
+    the seat, not on the backrest nor down a gap) with its body clear of them."""
+    radii = np.array(size) / 2
+    near = local[np.abs(local[:, 0] - x) < radii[0]]
+    near = near[near[:, 1] < front + radii[1]]
+    for y in np.arange(back + radii[1] + 0.01, front, COLUMN_M):
+        offset = (near[:, :2] - [x, y]) / radii[:2]
+        r2 = (offset ** 2).sum(axis=1)
+        under = (r2 < 1.0) & (near[:, 2] < level + 0.1)  # the seat's points beneath its outline
+        if not under.any():
+            continue
+        # The lower half of the cushion lies rz * (1 - sqrt(1 - r2)) above its lowest point.
+        z = float((near[under, 2] - radii[2] * (1.0 - np.sqrt(1.0 - r2[under]))).max())
+        if not level - 0.05 <= z <= level + 0.03:  # on the backrest, or down a gap between seat cushions
+            continue
+        body = (near - [x, y, z + radii[2]]) / (0.97 * radii)
+        if not ((body ** 2).sum(axis=1) < 1.0).any():
+            return float(y), z
+    return None
 
 
 def throw(bed_mesh: Mesh, footprint: np.ndarray, top_z: float, turns: int, space: Space, rng: np.random.Generator,
@@ -536,7 +614,7 @@ def wall_decor(space: Space, walls: tuple[int, ...], rng: np.random.Generator, p
                 out += [(f"books_on_{name}_{k + 1}", b) for k, b in enumerate(placed.contents)]
                 if not with_books:  # the box is the board's alone
                     out += surface_props("wall_shelf", box[[0, 1, 3, 4]], box[2] + placed.top_m, wall, space, rng,
-                                         f"prop_on_{name}", box)
+                                         f"prop_on_{name}", box, placed.mesh)
             continue
         if hung and draw < WALL_SHELF_SHARE + 0.25:
             entry = hung[int(rng.integers(len(hung)))]

@@ -1,8 +1,8 @@
 """Wavefront OBJ + MTL as plain arrays: positions, triangles, per-vertex UVs, a material
 per face. Written here because trimesh's reader drops ``map_Kd`` file names unless it can
 decode the images itself, and the renderer needs the names to load the textures from the
-catalogue's archives (checked with trimesh 5.2.5: an OBJ whose MTL names a texture it cannot
-open loads with ``SimpleMaterial(image=None)`` and no trace of the name).
+catalogue's archives (trimesh 5.2.5: an OBJ whose MTL names a texture it cannot open loads
+with ``SimpleMaterial(image=None)`` and no trace of the name; tests/test_catalog.py shows it).
 
 Vertices are split wherever one position carries several texture coordinates, so UVs are
 per vertex. Polygons are fanned into triangles; negative (relative) indices are resolved.

@@ -399,14 +399,15 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
         space.take(box)
     items = hangings + pieces
     for s in supports:
+        support = next(p for n, p in pieces if n == s.name)
         if s.kind in BED_KINDS:
-            bed = next(p for n, p in pieces if n == s.name)
-            items += throw(bed.mesh, s.top, s.height, s.turns, space, rng, f"throw_on_{s.name}_1", boxes[s.name])
+            items += throw(support.mesh, s.top, s.height, s.turns, space, rng, f"throw_on_{s.name}_1", boxes[s.name])
             continue
         if s.kind in SEAT_KINDS:
-            items += cushions(s.kind, s.top, s.height, s.turns, space, rng, f"cushion_on_{s.name}", boxes[s.name])
+            items += cushions(s.kind, s.top, s.turns, space, rng, f"cushion_on_{s.name}", boxes[s.name], support.mesh)
             continue
-        props = surface_props(s.kind, s.top, s.height, s.turns, space, rng, f"prop_on_{s.name}", boxes[s.name])
+        props = surface_props(s.kind, s.top, s.height, s.turns, space, rng, f"prop_on_{s.name}", boxes[s.name],
+                              support.mesh)
         if not props and not entries_for("prop"):  # no catalogue: generated boxes and cylinders
             props = [(f"props_on_{s.name}", FurniturePiece("prop", (0.0, 0.0, 0.0),
                                                            meshes.merge(_generated_props(s.top, s.height, rng)),
