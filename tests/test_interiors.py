@@ -76,53 +76,55 @@ def test_nothing_intersects_and_everything_rests_on_what_holds_it(scenes):
                 assert box[2] < 0.03, f"{where}: {a.name} does not reach the floor ({box[2]:.3f} m)"
 
 
-def _rest_gaps(thing, support) -> np.ndarray:
+def _rest_gaps(thing, surface) -> np.ndarray:
     """How far each of the thing's lowest vertices (within 2 mm of its bottom) lies from the
-    support's mesh (trimesh's closest points)."""
+    support's ``surface`` (a trimesh mesh: its closest points)."""
     import trimesh
 
-    surface = trimesh.Trimesh(support.mesh.vertices, support.mesh.faces, process=False)
     v = thing.mesh.vertices
     _, distance, _ = trimesh.proximity.closest_point(surface, v[v[:, 2] < v[:, 2].min() + 0.002])
     return distance
 
 
-def _cushion_contact(cushion, seat) -> tuple[float, int]:
-    """How near the cushion comes to the seat's mesh (trimesh's closest points), and how many of
-    the seat's surface points lie inside the cushion shrunk by 5% (trimesh's inside test)."""
+def _cushion_contact(cushion, surface, seat_points) -> tuple[float, int]:
+    """How near the cushion comes to the seat's ``surface`` (trimesh's closest points), and how many
+    of the seat's surface points lie inside the cushion (the ellipsoid its box holds, shrunk 5%)."""
     import trimesh
 
-    surface = trimesh.Trimesh(seat.mesh.vertices, seat.mesh.faces, process=False)
     v = cushion.mesh.vertices
     _, distance, _ = trimesh.proximity.closest_point(surface, v)
-    centre = (v.min(axis=0) + v.max(axis=0)) / 2
-    shrunk = trimesh.Trimesh(centre + 0.95 * (v - centre), cushion.mesh.faces, process=False)
-    points = meshes.surface_points(seat.mesh, 0.01)
-    points = points[np.all((points >= v.min(axis=0)) & (points <= v.max(axis=0)), axis=1)]
-    return float(distance.min()), int(shrunk.contains(points).sum()) if len(points) else 0
+    centre, radii = (v.min(axis=0) + v.max(axis=0)) / 2, 0.95 * np.ptp(v, axis=0) / 2
+    inside = (((seat_points - centre) / radii) ** 2).sum(axis=1) < 1.0
+    return float(distance.min()), int(inside.sum())
 
 
 def test_things_rest_on_their_supports_surface_not_on_its_box(scenes):
-    """Every prop, book and throw stands on its support's mesh, not just inside its box: most of
+    """Every prop and throw stands on its support's mesh, not just inside its box: most of
     its lowest points lie within 1 cm of the support's surface (a tap or a rim that reached above
-    a counter once left props 7-53 cm in the air). A cushion touches its seat (its
-    lower half comes within 1 cm of it) without cutting into it (cushions set at a fixed seat
-    height hovered or sank 2-4 cm)."""
+    a counter once left props 7-53 cm in the air). A cushion touches its seat (within 1.5 cm)
+    without cutting into it (cushions set at a fixed seat height hovered or sank 2-4 cm)."""
+    import trimesh
+
     for scene in scenes:
         objects = {o.name: o for o in scene.objects}
-        for o in scene.objects:
-            support = objects.get(_support_name(o.name) or "")
-            if support is None:
-                continue
-            where = f"{scene.name} seed {scene.seed}: {o.name} on {support.name}"
-            if o.category == "cushion":
-                touch, cut = _cushion_contact(o, support)
-                assert touch < 0.015 and cut == 0, f"{where}: {touch:.3f} m from it, {cut} of its points inside"
-                continue
-            gaps = _rest_gaps(o, support)
-            resting = np.mean(np.abs(gaps) < 0.01)
-            assert resting >= 0.5, f"{where}: {resting:.0%} of its lowest points rest on it " \
-                                   f"(median gap {np.median(gaps):.3f} m)"
+        held: dict[str, list] = {}
+        for o in scene.objects:  # books on their boards: test_catalogue_bookcases_hold_books_...
+            if _support_name(o.name) in objects and o.category != "books":
+                held.setdefault(_support_name(o.name), []).append(o)
+        for name, things in held.items():
+            support = objects[name]
+            surface = trimesh.Trimesh(support.mesh.vertices, support.mesh.faces, process=False)
+            points = meshes.surface_points(support.mesh, 0.01) if any(o.category == "cushion" for o in things) else None
+            for o in things:
+                where = f"{scene.name} seed {scene.seed}: {o.name} on {name}"
+                if o.category == "cushion":
+                    touch, cut = _cushion_contact(o, surface, points)
+                    assert touch < 0.015 and cut == 0, f"{where}: {touch:.3f} m from it, {cut} of its points inside"
+                    continue
+                gaps = _rest_gaps(o, surface)
+                resting = np.mean(gaps < 0.01)
+                assert resting >= 0.5, f"{where}: {resting:.0%} of its lowest points rest on it " \
+                                       f"(median gap {np.median(gaps):.3f} m)"
 
 
 def test_an_ellipsoid_has_the_semi_axes_it_is_given():
