@@ -120,9 +120,9 @@ def performer(species: Species, coat: int = 0) -> Performer:
     stop_frames = [f @ facing for f in stop_frames]
     floor = paws.resting_height(walk_frames, legs)  # where the soles rest, not a toe dipping at lift-off
     rest, walk_frames = rest - [0, 0, floor], walk_frames - [0, 0, floor]
-    walk_frames = paws.even_strides(walk_frames, walk.frame_s, legs, float(rest[:, 2].max()))
-    stop_frames = [f - [0, 0, paws.resting_height(f, legs)] for f in stop_frames]
     height = float(rest[:, 2].max())
+    walk_frames = paws.even_strides(walk_frames, walk.frame_s, legs, height)
+    stop_frames = [f - [0, 0, paws.resting_height(f, legs)] for f in stop_frames]
     speed = paws.ground_speed(walk_frames, walk.frame_s, legs, height) / height
     if not speed > 0:
         raise zeroad.ZeroADError(f"{species.actor}: its walk clip never puts a foot down")

@@ -64,7 +64,7 @@ def find_feet(meshes: list[zeroad.SkinnedMesh], rest: np.ndarray, walk: np.ndarr
     keys = list(feet)
     soles = np.array([idx[int(np.argmin(np.percentile(z[:, idx], 10, axis=0)))] for idx in feet.values()])
     leg_of = np.full(zeroad.NO_BONE + 1, -1)
-    for b, centre in centres.items():
+    for b in centres:
         if np.median(standing[dominant == b, 2]) < LEG_TOP * height and side_and_end(b) in keys:
             leg_of[b] = keys.index(side_and_end(b))
     member = np.where(bones == zeroad.NO_BONE, -1, leg_of[bones])

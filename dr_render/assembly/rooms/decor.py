@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import meshes
 from .catalog import entries_for
-from .furniture import FurniturePiece, book_row, books, catalog_piece, moved
+from .furniture import FurniturePiece, book_row, books, catalog_piece, moved, quarter_turn
 from .openings import Opening, wall_box, wall_length
 from ..types import Material, Mesh
 
@@ -461,8 +461,7 @@ def cushions(seat: str, footprint: np.ndarray, turns: int, space: Space, rng: np
     w, d = (footprint[2] - footprint[0], footprint[3] - footprint[1])[:: 1 if turns % 2 == 0 else -1]
     wanted = 1 if seat == "armchair" else int(rng.integers(2, 5))
     centre = np.array([(footprint[0] + footprint[2]) / 2, (footprint[1] + footprint[3]) / 2, 0.0])
-    c, s_ = round(np.cos(turns * np.pi / 2)), round(np.sin(turns * np.pi / 2))
-    local = (meshes.surface_points(seat_mesh, COLUMN_M / 2) - centre) @ np.array([[c, -s_, 0], [s_, c, 0], [0, 0, 1]])
+    local = (meshes.surface_points(seat_mesh, COLUMN_M / 2) - centre) @ quarter_turn(turns)  # the seat's own frame
     level = np.nanmedian(ColumnTops.over(local, np.array([-w / 2, 0.0, w / 2, d / 2])).tops)
     out = []
     for k in range(wanted):

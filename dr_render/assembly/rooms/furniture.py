@@ -40,10 +40,15 @@ class FurniturePiece:
     contents: tuple["FurniturePiece", ...] = ()
 
 
+def quarter_turn(quarter_turns: int) -> np.ndarray:
+    """The exact rotation (3, 3) about z by ``quarter_turns`` quarters."""
+    c, s = round(np.cos(quarter_turns * np.pi / 2)), round(np.sin(quarter_turns * np.pi / 2))
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], float)
+
+
 def moved(piece: FurniturePiece, quarter_turns: int, offset) -> FurniturePiece:
     """``piece`` and its contents turned about z by ``quarter_turns`` and then shifted by ``offset``."""
-    c, s = round(np.cos(quarter_turns * np.pi / 2)), round(np.sin(quarter_turns * np.pi / 2))
-    rotation = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], float)
+    rotation = quarter_turn(quarter_turns)
     m = piece.mesh
     mesh = Mesh(m.vertices @ rotation.T + np.asarray(offset, float), m.faces, m.face_material, m.smooth, m.uv,
                 m.sharp_angle_deg)
