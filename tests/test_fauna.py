@@ -183,6 +183,29 @@ def test_species_with_a_faster_clip_break_into_it_with_their_feet_still(category
     assert slide < 0.1, f"{species.actor}: feet slide {slide:.2f} of a step while trotting"
 
 
+def test_a_hop_surges_and_lands_with_its_feet_still():
+    """The rabbit hops: its body goes fast while it pushes off and flies and slow while it lands
+    (the step per frame varies more than twofold along a straight line), and its feet keep still
+    on the floor through the landings. Carried at one speed as a walk, its feet slide: the check
+    can fail."""
+    _need_archive()
+    species = artist.SPECIES["rabbit"][0]
+    assert species.hops
+    tails = {}
+    for hop in (True, False):
+        kind = replace(species, hops=hop)
+        actor, _, record, _ = _build("rabbit", kind)
+        walking = np.ones(len(TIMES), bool)
+        for a, b in record["stops_s"]:
+            walking &= ~((TIMES > a - 0.7) & (TIMES < b + 0.7))
+        tails[hop] = np.percentile(_sole_slides(actor, artist.performer(kind), record["height_m"], walking), 75)
+        if hop:
+            straight = (actor.root_path[:, 0] > 1.0) & (actor.root_path[:, 0] < LINE[-1, 0] - 1.0)
+            step = np.linalg.norm(np.diff(actor.root_path[:, :2], axis=0), axis=1)[(walking & straight)[1:]]
+            assert np.percentile(step, 90) > 2 * np.percentile(step, 10)
+    assert tails[True] < 0.05 and tails[False] > 0.3, tails
+
+
 def _build(category, species, seed=1):
     original = artist.SPECIES[category]
     artist.SPECIES[category] = (species,)

@@ -15,7 +15,7 @@ clips cross-fade, each retimed to the body's speed of the moment.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -31,6 +31,7 @@ class Species:
     actor: str  # file under art/actors/fauna/, without .xml
     height_m: tuple[float, float]  # top of the standing model
     trot: str | None = None  # a faster clip (under art/animation/quadraped/, without .dae.cached.psa) whose feet hold
+    hops: bool = False  # its walk is a hop: the body surges and slows through the cycle (``feet.surge``)
 
 
 # Per category the 0 A.D. species played. Game clips do not plant their feet exactly, so the
@@ -51,7 +52,9 @@ SPECIES: dict[str, tuple[Species, ...]] = {
     "sheep": (Species("sheep1", (0.8, 1.0)),),
     "deer": (Species("deer", (1.3, 1.6)),),
     "bear": (Species("bear_brown", (1.0, 1.3)), Species("bear_black", (0.9, 1.2))),
+    "rabbit": (Species("rabbit1", (0.3, 0.38), hops=True),),
 }
+HOP_TOLERANCE = 0.03  # of the height (``feet.Feet.tolerance``): a hop lands on its front feet unevenly
 RETIME = (0.85, 1.15)  # the planner's speed, as a multiple of the clip's own
 IDLE_AFTER_S, STOP_S, BETWEEN_S = (2.0, 6.0), (2.0, 4.0), (3.0, 7.0)
 TROT_CHANCE, TROT_S = 0.4, (1.5, 3.0)  # of a stretch between stops, for species with a faster clip
@@ -84,10 +87,11 @@ class Performer:
     walk: np.ndarray  # (F, V, 3)
     walk_frame_s: float
     stops: tuple[tuple[str, np.ndarray, float], ...]  # (clip name, (G, V, 3) frames, frame s): idle and feeding
-    walk_speed: float  # model heights per second that the walk's feet travel
+    walk_speed: float  # model heights per second that the walk's feet travel (a hop's mean)
     height: float  # of the rest mesh
     feet: paws.Feet
     trot: tuple[np.ndarray, float, float] | None = None  # (frames, frame s, speed as walk_speed) of the faster clip
+    surge: np.ndarray | None = None  # per walk frame, a hop's body speed as a share of walk_speed
 
 
 @lru_cache(maxsize=64)
@@ -114,6 +118,8 @@ def performer(species: Species, coat: int = 0) -> Performer:
         faces = faces[:, ::-1]
     height = float(np.ptp(rest[:, 2]))
     legs = paws.find_feet(parts, rest, walk_frames, height)
+    if species.hops:
+        legs = replace(legs, tolerance=HOP_TOLERANCE)
     # A model that faces the other way (its walk carries the feet forwards) is turned round.
     facing = np.diag([-1.0, -1.0, 1.0]) if paws.ground_speed(walk_frames, walk.frame_s, legs, height) < 0 else np.eye(3)
     rest, walk_frames = rest @ facing, walk_frames @ facing
@@ -124,6 +130,10 @@ def performer(species: Species, coat: int = 0) -> Performer:
     walk_frames = paws.even_strides(walk_frames, walk.frame_s, legs, height)
     stop_frames = [f - [0, 0, paws.resting_height(f, legs)] for f in stop_frames]
     speed = paws.ground_speed(walk_frames, walk.frame_s, legs, height) / height
+    surge = None
+    if species.hops:
+        surge, speed = paws.surge(walk_frames, walk.frame_s, legs, height)
+        speed /= height
     if not speed > 0:
         raise zeroad.ZeroADError(f"{species.actor}: its walk clip never puts a foot down")
     uv = np.concatenate([m.uv for m in parts])
@@ -146,7 +156,7 @@ def performer(species: Species, coat: int = 0) -> Performer:
             raise zeroad.ZeroADError(f"{species.actor}: its clip {species.trot} is not faster than its walk")
         trot = (frames, clip.frame_s, trot_speed)
     return Performer(species, actor, look, worn, faces, part, uv, rest, walk_frames, walk.frame_s, stops, speed, height,
-                     legs, trot)
+                     legs, trot, surge)
 
 
 def _rear(body_rest: np.ndarray) -> np.ndarray:
@@ -223,8 +233,13 @@ def build_actor(category: str, rng: np.random.Generator, name: str, instance_id:
     body_speed = retime * ((1 - trot) * clip_speed + trot * trot_speed) * (1 - idle)
     dt = np.diff(times, prepend=times[0])
     closed, arc = closed_path(loop)
-    s = float(rng.uniform(0, arc[-1])) + np.cumsum(body_speed * dt)
+    start = float(rng.uniform(0, arc[-1]))
     clip_t = float(rng.uniform(0, 10)) + np.cumsum(body_speed / clip_speed * dt)
+    if p.surge is not None:  # a hop: the body pushes off, flies, lands and slows as the clip does
+        surging = _sample(p.surge[:, None, None], p.walk_frame_s, clip_t)[:, 0, 0]
+        s = start + np.cumsum(body_speed * ((1 - trot) * surging + trot) * dt)
+    else:
+        s = start + np.cumsum(body_speed * dt)
     moving = _sample(p.walk, p.walk_frame_s, clip_t)
     touch = _touching(p, p.walk, p.walk_frame_s, clip_t)
     if trots:

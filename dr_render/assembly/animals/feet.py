@@ -36,6 +36,7 @@ class Feet:
 
     soles: np.ndarray
     weights: np.ndarray
+    tolerance: float = REST_TOLERANCE  # of the height: how near its resting height a touching sole is
 
 
 def find_feet(meshes: list[zeroad.SkinnedMesh], rest: np.ndarray, walk: np.ndarray, height: float) -> Feet:
@@ -89,7 +90,7 @@ def _backwards(frames: np.ndarray, feet: Feet) -> np.ndarray:
 def _resting(frames: np.ndarray, feet: Feet, height: float) -> np.ndarray:
     """(T, F) whether each sole is near its resting height (its 10th percentile over the clip)."""
     z = frames[:, feet.soles, 2]
-    return z < np.percentile(z, 10, axis=0) + REST_TOLERANCE * height
+    return z < np.percentile(z, 10, axis=0) + feet.tolerance * height
 
 
 def touching(frames: np.ndarray, feet: Feet, height: float) -> np.ndarray:
@@ -107,6 +108,24 @@ def ground_speed(frames: np.ndarray, frame_s: float, feet: Feet, height: float) 
     touch = resting & (direction * back > 0)
     speeds = [np.median(back[touch[:, k], k]) for k in range(len(feet.soles)) if touch[:, k].any()]
     return float(np.median(speeds)) if speeds else 0.0
+
+
+def surge(frames: np.ndarray, frame_s: float, feet: Feet, height: float) -> tuple[np.ndarray, float]:
+    """For a gait whose body does not go at one speed through the cycle (a hop: it pushes off,
+    flies, lands and slows), the body's speed in each frame of the looping clip as a share of its
+    mean, and that mean (model units per second): while a foot touches, the body goes as fast as
+    the touching soles travel back (their mean); in between (in flight) the speed is
+    interpolated between the last push-off and the next landing."""
+    back, touch = _backwards(frames, feet) / frame_s, touching(frames, feet, height)
+    count = touch.sum(axis=1)
+    known = np.flatnonzero(count > 0)
+    if not len(known):
+        return np.ones(len(frames)), 0.0
+    speed = (back * touch).sum(axis=1)[known] / count[known]
+    n = len(frames)
+    profile = np.interp(np.arange(n), np.concatenate([known - n, known, known + n]), np.tile(speed, 3))
+    mean = float(profile.mean())
+    return profile / mean, mean
 
 
 def even_strides(frames: np.ndarray, frame_s: float, feet: Feet, height: float) -> np.ndarray:

@@ -33,12 +33,18 @@ class Category:
     neck_up_deg: float
     head: float  # head length / body length
     tail: float  # tail length / body length
-    ears: str  # "pointy" | "floppy" | "long" | "none"
+    ears: str  # "pointy" | "floppy" | "long" | "round" | "none"
     coats: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...]  # (base, secondary)
     pattern_m: float  # coat pattern size: fine fur .. patches
     speeds: tuple[float, float]  # walking, trotting (m/s)
     biped: bool = False
     front_legs: float = 1.0  # front / hind leg length (chimps walk on long arms)
+    face: str = "snout"  # "snout": a tapering muzzle; "round": a round skull, a short muzzle (a cat's);
+    # "ape": a round skull over a bare, jutting face, a brow ridge (a chimp's)
+    tail_angles: tuple[float, float, float] = (0.5, 0.8, 1.1)  # each tail bone's slope below the horizontal (rad)
+    chest: float = 1.0  # the trunk's girth at the shoulders, as a share of its middle's
+    limbs: float = 1.0  # how thick the legs are, as a share of a dog's
+    bare: tuple[float, float, float] = (0.55, 0.38, 0.33)  # bare skin: a round or ape face's nose, an ape's face
 
 
 BROWN, TAN, BLACK, WHITE, GREY = (0.2, 0.1, 0.04), (0.5, 0.32, 0.15), (0.02, 0.02, 0.02), (0.8, 0.78, 0.72), \
@@ -46,8 +52,9 @@ BROWN, TAN, BLACK, WHITE, GREY = (0.2, 0.1, 0.04), (0.5, 0.32, 0.15), (0.02, 0.0
 CATEGORIES = {c.name: c for c in (
     Category("dog", (0.35, 0.6), (0.4, 0.65), 0.22, 0.45, 40, 0.42, 0.6, "floppy",
              ((TAN, BROWN), (BLACK, GREY), (WHITE, TAN), (BROWN, BLACK)), 0.03, (0.9, 1.8)),
-    Category("cat", (0.25, 0.32), (0.24, 0.3), 0.22, 0.3, 35, 0.35, 0.9, "pointy",
-             ((GREY, BLACK), (TAN, (0.6, 0.4, 0.2)), (BLACK, GREY), (WHITE, GREY)), 0.02, (0.5, 1.1)),
+    Category("cat", (0.25, 0.32), (0.22, 0.27), 0.26, 0.3, 35, 0.35, 0.9, "pointy",
+             ((GREY, BLACK), (TAN, (0.6, 0.4, 0.2)), (BLACK, GREY), (WHITE, GREY)), 0.02, (0.5, 1.1),
+             face="round", tail_angles=(-1.0, -1.35, -1.9), limbs=1.3, bare=(0.7, 0.42, 0.42)),
     Category("horse", (0.9, 1.1), (1.4, 1.65), 0.2, 0.7, 50, 0.45, 0.55, "pointy",
              ((BROWN, BLACK), ((0.35, 0.2, 0.1), (0.15, 0.08, 0.04)), (WHITE, GREY), (BLACK, BROWN)), 0.08, (1.3, 2.6)),
     Category("sheep", (0.5, 0.65), (0.6, 0.75), 0.32, 0.3, 30, 0.4, 0.2, "floppy",
@@ -60,8 +67,9 @@ CATEGORIES = {c.name: c for c in (
              ((WHITE, GREY), (BROWN, BLACK), (GREY, WHITE)), 0.05, (0.8, 1.5)),
     Category("deer", (0.7, 0.9), (0.8, 1.05), 0.2, 0.6, 55, 0.4, 0.15, "pointy",
              ((TAN, BROWN), ((0.45, 0.28, 0.14), WHITE)), 0.06, (1.0, 2.0)),
-    Category("chimp", (0.35, 0.45), (0.65, 0.8), 0.26, 0.12, 15, 0.45, 0.0, "none",
-             ((BLACK, (0.08, 0.06, 0.05)), ((0.1, 0.07, 0.05), BLACK)), 0.01, (0.7, 1.3), front_legs=1.25),
+    Category("chimp", (0.42, 0.5), (0.5, 0.62), 0.26, 0.12, 15, 0.45, 0.0, "round",
+             ((BLACK, (0.08, 0.06, 0.05)), ((0.1, 0.07, 0.05), BLACK)), 0.01, (0.7, 1.3), front_legs=1.45,
+             face="ape", chest=1.25, limbs=1.7, bare=(0.42, 0.3, 0.23)),
     Category("bear", (0.9, 1.2), (0.9, 1.15), 0.32, 0.25, 15, 0.4, 0.08, "pointy",
              ((BROWN, BLACK), (BLACK, BROWN), (WHITE, (0.75, 0.72, 0.65))), 0.03, (0.8, 1.5)),
     Category("fox", (0.35, 0.45), (0.35, 0.45), 0.2, 0.35, 35, 0.45, 0.8, "pointy",
@@ -82,7 +90,7 @@ GAITS = {  # phase offset per leg (front_left, front_right, hind_left, hind_righ
 @dataclass(frozen=True, eq=False)
 class AnimalBody:
     category: Category
-    mesh: Mesh  # face materials: 0 coat, 1 dark (nose, eyes, hooves)
+    mesh: Mesh  # face materials: 0 coat, 1 dark (nose, eyes, hooves), 2 bare skin
     weights: np.ndarray
     skeleton: Skeleton
     legs: tuple[tuple[int, int, int], ...]  # (upper, lower, foot) bone indices per leg
@@ -129,11 +137,14 @@ class _Builder:
         rings = np.repeat(np.array(ring_weights), n_sides, axis=0)
         self.parts.append((mesh, np.concatenate([rings, ring_weights[:1], ring_weights[-1:]])))
 
-    def blob(self, centre, radii, bone: int, material: int = 0) -> None:
-        mesh = meshes.uv_sphere(centre, radii, n_rings=6, n_sides=10, material=material)
+    def rigid(self, mesh: Mesh, bone: int) -> None:
+        """A part that follows one bone."""
         w = np.zeros((len(mesh.vertices), len(self.names)))
         w[:, bone] = 1.0
         self.parts.append((mesh, w))
+
+    def blob(self, centre, radii, bone: int, material: int = 0) -> None:
+        self.rigid(meshes.uv_sphere(centre, radii, n_rings=6, n_sides=10, material=material), bone)
 
     def finish(self) -> tuple[Mesh, np.ndarray, Skeleton]:
         mesh = meshes.merge([m for m, _ in self.parts])
@@ -169,8 +180,8 @@ def build_animal(category: Category, rng: np.random.Generator) -> AnimalBody:
     if category.tail > 0:
         tail_len = category.tail * L
         tail_pts = [hip - [0.1 * L, 0, -0.2 * t]]
-        for k in range(3):
-            tail_pts.append(tail_pts[-1] + tail_len / 3 * np.array([-np.cos(0.5 + 0.3 * k), 0.0, -np.sin(0.5 + 0.3 * k)]))
+        for a in category.tail_angles:
+            tail_pts.append(tail_pts[-1] + tail_len / 3 * np.array([-np.cos(a), 0.0, -np.sin(a)]))
         for k in range(3):
             tail_bones.append(b.bone(f"tail_{k}", tail_bones[-1] if tail_bones else root, tail_pts[k], tail_pts[k + 1]))
     legs = []
@@ -193,26 +204,32 @@ def build_animal(category: Category, rng: np.random.Generator) -> AnimalBody:
         foot = b.bone(f"{name}_foot", lower, ankle, toe)
         legs.append((upper, lower, foot))
     # Skin: trunk, neck, head, ears, tail, legs.
-    rump, brisket = hip - [0.18 * L, 0, 0], shoulder + [0.12 * L, 0, 0]
+    axis = (shoulder - hip) / np.linalg.norm(shoulder - hip)  # a chimp's back slopes up to its shoulders
+    rump, brisket = hip - 0.18 * L * axis, shoulder + 0.12 * L * axis
     trunk = np.array([rump, hip, mid, shoulder, brisket])
-    profile = t * np.array([0.55, 0.95, 1.0, 0.95, 0.55])
+    profile = t * np.array([0.55, 0.95, (1 + category.chest) / 2, 0.95 * category.chest, 0.55 * category.chest])
     b.chain_tube(trunk, np.stack([profile * 0.85, profile], axis=1), [root, root, spine, spine], n_sides=16)
     neck_r = 0.45 * t if category.neck > 0.2 else 0.7 * t
     b.chain_tube(np.array([shoulder, head_base]), np.array([[neck_r, neck_r * 1.1], [neck_r * 0.7, neck_r * 0.8]]),
                  [neck], before=spine)
-    head_r = max(0.25 * head_len, 0.6 * neck_r)
-    b.chain_tube(np.array([head_base - (nose - head_base) * 0.15, head_base + (nose - head_base) * 0.45, nose]),
-                 np.array([[head_r, head_r], [head_r * 0.95, head_r * 0.9], [head_r * 0.45, head_r * 0.4]]),
-                 [head, head], before=neck)
-    b.blob(nose, [head_r * 0.22] * 3, head, material=1)
+    if category.face == "snout":
+        head_r = max(0.25 * head_len, 0.6 * neck_r)
+        b.chain_tube(np.array([head_base - (nose - head_base) * 0.15, head_base + (nose - head_base) * 0.45, nose]),
+                     np.array([[head_r, head_r], [head_r * 0.95, head_r * 0.9], [head_r * 0.45, head_r * 0.4]]),
+                     [head, head], before=neck)
+        b.blob(nose, [head_r * 0.22] * 3, head, material=1)
+        eyes = head_base + (nose - head_base) * 0.35 + [0.0, head_r * 0.75, head_r * 0.45]
+        ears_at = head_base + [-0.1 * head_r, head_r * 0.7, head_r * 0.6]
+    else:
+        head_r, skull = _round_head(b, category.face, head_base, head_len, head, neck, neck_r)
+        eyes = skull + head_r * np.array([0.82, 0.42, 0.18 if category.face == "round" else 0.02])
+        ears_at = skull + head_r * np.array([-0.05, 0.55 if category.ears == "pointy" else 0.92,
+                                             0.55 if category.ears == "pointy" else 0.1])
     for side in (1.0, -1.0):
-        eye = head_base + (nose - head_base) * 0.35 + [0.0, side * head_r * 0.75, head_r * 0.45]
-        b.blob(eye, [head_r * 0.14] * 3, head, material=1)
+        mirror = np.array([1.0, side, 1.0])
+        b.blob(eyes * mirror, [head_r * 0.14] * 3, head, material=1)
         if category.ears != "none":
-            size = {"pointy": (0.35, 0.15, 0.55), "floppy": (0.3, 0.12, 0.6), "long": (0.25, 0.12, 1.6)}[category.ears]
-            drop = -1.0 if category.ears == "floppy" else 1.0
-            ear = head_base + [-0.1 * head_r, side * head_r * 0.7, drop * head_r * (0.6 + size[2] * 0.8)]
-            b.blob(ear, np.array(size) * head_r * 1.3, head)
+            b.rigid(_ear(category.ears, ears_at * mirror, head_r, side), head)
     if category.biped:  # folded wings along the body, and a beak
         for side in (1.0, -1.0):
             b.blob(mid + [-0.1 * L, side * 0.9 * half_width, 0.15 * t], [0.55 * L, 0.18 * t, 0.55 * t], spine)
@@ -224,7 +241,7 @@ def build_animal(category: Category, rng: np.random.Generator) -> AnimalBody:
     foot_parts = []
     for upper, lower, foot in legs:
         pts = np.array([b.heads[upper], b.heads[lower], b.heads[foot], b.tails[foot]])
-        r0 = 0.32 * t if not category.biped else 0.12 * t
+        r0 = (0.32 * t if not category.biped else 0.12 * t) * category.limbs
         radii = np.array([[r0, r0 * 1.1], [r0 * 0.55, r0 * 0.6], [toe_r, toe_r * 1.1], [toe_r, toe_r]])
         b.chain_tube(pts, radii, [upper, lower, foot], before=b.parents[upper], n_sides=10, rings_per_segment=3)
         start = sum(len(m.vertices) for m, _ in b.parts[:-1])
@@ -242,13 +259,50 @@ def build_animal(category: Category, rng: np.random.Generator) -> AnimalBody:
                       tuple(foot_parts))
 
 
-def coat_materials(category: Category, rng: np.random.Generator, prefix: str) -> tuple[Material, Material]:
+def _round_head(b: _Builder, face: str, base: np.ndarray, length: float, head: int, neck: int,
+                neck_r: float) -> tuple[float, np.ndarray]:
+    """A round skull in front of the neck (its radius and centre) and its face: a cat's short
+    muzzle and nose, or an ape's bare face jutting under a brow ridge (bare skin: material 2)."""
+    r = max(0.42 * length, 0.75 * neck_r)
+    skull = base + r * np.array([0.55, 0.0, 0.15])
+    b.chain_tube(np.array([base - [0.3 * r, 0, 0], skull - [0.55 * r, 0, 0]]),
+                 np.array([[neck_r * 0.8, neck_r * 0.8], [r * 0.8, r * 0.8]]), [head], before=neck)
+    b.blob(skull, [r, 0.92 * r, 0.9 * r], head)
+    if face == "round":
+        b.blob(skull + r * np.array([0.72, 0.0, -0.32]), r * np.array([0.42, 0.5, 0.34]), head)
+        b.blob(skull + r * np.array([1.08, 0.0, -0.18]), r * np.array([0.1, 0.13, 0.08]), head, material=2)
+    else:
+        b.blob(skull + r * np.array([0.52, 0.0, -0.12]), r * np.array([0.52, 0.72, 0.78]), head, material=2)
+        b.blob(skull + r * np.array([0.88, 0.0, -0.5]), r * np.array([0.45, 0.5, 0.36]), head, material=2)
+        b.blob(skull + r * np.array([0.9, 0.0, 0.2]), r * np.array([0.2, 0.75, 0.14]), head)
+    return r, skull
+
+
+def _ear(kind: str, at: np.ndarray, head_r: float, side: float) -> Mesh:
+    """One ear on the ``side`` (+1 left) of a head facing +x: a pointed cone, a hanging or long
+    ellipsoid, or an ape's round, outstanding disc of bare skin."""
+    if kind == "pointy":
+        tip = at + head_r * np.array([-0.05, side * 0.3, 0.85])
+        ring = np.array([at, at + 0.5 * (tip - at), tip])
+        radii = head_r * np.array([[0.09, 0.34], [0.06, 0.2], [0.01, 0.02]])
+        return meshes.tube(ring, radii, n_sides=8)
+    if kind == "round":
+        return meshes.uv_sphere(at, head_r * np.array([0.3, 0.07, 0.36]), n_rings=6, n_sides=10, material=2)
+    size = {"floppy": (0.3, 0.12, 0.6), "long": (0.25, 0.12, 1.6)}[kind]
+    drop = -1.0 if kind == "floppy" else 1.0
+    centre = at + [0.0, 0.0, (drop * (0.6 + size[2] * 0.8) - 0.6) * head_r]
+    return meshes.uv_sphere(centre, np.array(size) * head_r * 1.3, n_rings=6, n_sides=10)
+
+
+def coat_materials(category: Category, rng: np.random.Generator, prefix: str) -> tuple[Material, Material, Material]:
+    """The coat (material 0), the dark nose, eyes and hooves (1) and bare skin (2)."""
     base, secondary = category.coats[rng.integers(len(category.coats))]
     jitter = rng.uniform(0.85, 1.15)
     base = tuple(float(np.clip(c * jitter, 0, 1)) for c in base)
     return (Material(f"{prefix}_coat", "fabric", base, tuple(float(c) for c in secondary), 0.8,
                      category.pattern_m * rng.uniform(0.8, 1.25)),
-            Material(f"{prefix}_dark", "plain", (0.02, 0.018, 0.016), (0.02, 0.018, 0.016), 0.35))
+            Material(f"{prefix}_dark", "plain", (0.02, 0.018, 0.016), (0.02, 0.018, 0.016), 0.35),
+            Material(f"{prefix}_bare", "skin", category.bare, tuple(0.8 * c for c in category.bare), 0.55, 0.01))
 
 
 @dataclass(frozen=True, eq=False)
