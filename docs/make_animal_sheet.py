@@ -28,14 +28,37 @@ from dr_render.spec import load_spec
 from dr_render.trajectory import sample_rig_path
 
 
+VISIBLE_SHARE = 0.004  # of a tile's pixels: an animal showing less is hidden (behind furniture, out of frame)
+
+
 def tiles(scene_name: str, seed: int, category: str, source: str, width: int, height: int,
-          frames: int = 1) -> list[np.ndarray]:
+          frames: int = 1, tries: int = 4) -> list[np.ndarray]:
     """``frames`` left-view frames (every 8th of the sequence) of one animal of ``category``
-    from ``source`` ("0ad" or "procedural") walking through the room."""
+    from ``source`` ("0ad" or "procedural") walking through the room: of the first ``tries``
+    room seeds from ``seed`` whose floor has room for its loop, the first in which the animal
+    shows on at least ``VISIBLE_SHARE`` of the first frame (else the one it shows most in)."""
+    best: tuple[float, list[np.ndarray]] | None = None
+    room_seed = seed
+    for _ in range(tries):
+        room_seed, images, shown = _render_tile(scene_name, seed, room_seed, category, source, width, height, frames)
+        if best is None or shown > best[0]:
+            best = (shown, images)
+        if shown >= VISIBLE_SHARE:
+            break
+        room_seed += 1
+    for image in best[1]:
+        cv2.putText(image, f"{category} ({source})", (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2,
+                    cv2.LINE_AA)
+    return best[1]
+
+
+def _render_tile(scene_name: str, seed: int, first_room_seed: int, category: str, source: str, width: int,
+                 height: int, frames: int) -> tuple[int, list[np.ndarray], float]:
+    """The room seed used, the frames rendered, and the share of the first frame the animal covers."""
     settings = settings_for("preview", width=width, height=height, n_frames=8 * (frames - 1) + 1, samples=24,
                             trajectory="static")
     size = procedural.CATEGORIES[category].length_m[1]
-    for room_seed in range(seed, seed + 10):  # the first seed whose floor has room for the animal's loop
+    for room_seed in range(first_room_seed, first_room_seed + 10):  # the first seed with room for the loop
         room = assemble(load_spec(scene_name), room_seed, settings.n_frames, settings.fps, n_actors=0)
         rng = rng_for(seed, f"sheet-{category}")
         try:
@@ -44,7 +67,7 @@ def tiles(scene_name: str, seed: int, category: str, source: str, width: int, he
         except NoRoomError:
             continue
     else:
-        raise NoRoomError(f"{scene_name}: no seed from {seed} has room for a {category}")
+        raise NoRoomError(f"{scene_name}: no seed from {first_room_seed} has room for a {category}")
     times = frame_times(settings.n_frames, settings.fps)
     if source == "0ad":
         actor, materials, _, _ = artist.build_actor(category, rng, category, len(room.objects) + 1, times, loop)
@@ -55,12 +78,11 @@ def tiles(scene_name: str, seed: int, category: str, source: str, width: int, he
     with tempfile.TemporaryDirectory() as out:
         render_sequence(SequencePlan(scene, path, {"scene": scene.params, "camera": camera, "n_actors": 1}),
                         settings, out, progress=False)
-        images = [cv2.cvtColor(Sequence(out).load("left", "rgb_png", k), cv2.COLOR_RGB2BGR)
+        sequence = Sequence(out)
+        images = [cv2.cvtColor(sequence.load("left", "rgb_png", k), cv2.COLOR_RGB2BGR)
                   for k in range(0, settings.n_frames, 8)]
-    for image in images:
-        cv2.putText(image, f"{category} ({source})", (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2,
-                    cv2.LINE_AA)
-    return images
+        shown = float((sequence.load("left", "instance", 0) == actor.instance_id).mean())
+    return room_seed, images, shown
 
 
 def main() -> None:

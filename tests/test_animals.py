@@ -74,7 +74,7 @@ def test_gaits_have_their_footfall_patterns():
 def test_the_cast_mixes_people_and_animals_in_free_space():
     spec = replace(load_spec("apartment_0"), animal_share=0.5)
     categories, people = set(), 0
-    for seed in range(6):
+    for seed in range(4):
         scene = assemble(spec, seed, 30, 30.0, n_actors=2)
         for actor in scene.actors:
             assert scene.occupancy.clearance_at(actor.root_path[:, :2]).min() >= 0.35

@@ -23,10 +23,12 @@ pytestmark = pytest.mark.render
 
 @pytest.fixture(scope="module")
 def train_sequence(tmp_path_factory):
-    """288x96 (wide enough for the model's 256 px minimum), 4 frames, rendered by the CLI."""
+    """288x96 (wide enough for the model's 256 px minimum), 4 frames, rendered by the CLI (clean
+    images: the camera effects' own render call is not what these tests are about)."""
     out = tmp_path_factory.mktemp("ds") / "seq"
     cmd = [sys.executable, "-m", "dr_render.cli", "--scene", "apartment_0", "--seed", "3", "--frames", "4",
-           "--resolution", "288x96", "--samples", "8", "--threads", "2", "--quiet", "--out", str(out)]
+           "--resolution", "288x96", "--samples", "8", "--threads", "2", "--camera", "clean", "--quiet",
+           "--out", str(out)]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     return out

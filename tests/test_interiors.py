@@ -76,26 +76,44 @@ def test_nothing_intersects_and_everything_rests_on_what_holds_it(scenes):
                 assert box[2] < 0.03, f"{where}: {a.name} does not reach the floor ({box[2]:.3f} m)"
 
 
-def _rest_gaps(thing, surface) -> np.ndarray:
+NEAR_M = 0.02  # triangles farther than this from a thing's points cannot be within the tolerances below
+
+
+class _Surface:
+    """A support's mesh, asked for the distance from points to its nearest triangle (trimesh's
+    closest points) among the triangles whose boxes come within ``NEAR_M`` of the points' box:
+    the answer is exact up to NEAR_M and "farther" (inf) beyond it, and trimesh's own search
+    over a whole 20k-triangle support was most of the interiors tests' time."""
+
+    def __init__(self, mesh):
+        self.vertices, self.faces = mesh.vertices, mesh.faces
+        corners = mesh.vertices[mesh.faces]
+        self.lo, self.hi = corners.min(axis=1), corners.max(axis=1)
+
+    def distances(self, points: np.ndarray) -> np.ndarray:
+        import trimesh
+
+        near = ((self.hi >= points.min(axis=0) - NEAR_M) & (self.lo <= points.max(axis=0) + NEAR_M)).all(axis=1)
+        if not near.any():
+            return np.full(len(points), np.inf)
+        local = trimesh.Trimesh(self.vertices, self.faces[near], process=False)
+        return trimesh.proximity.closest_point(local, points)[1]
+
+
+def _rest_gaps(thing, surface: _Surface) -> np.ndarray:
     """How far each of the thing's lowest vertices (within 2 mm of its bottom) lies from the
-    support's ``surface`` (a trimesh mesh: its closest points)."""
-    import trimesh
-
+    support's ``surface``."""
     v = thing.mesh.vertices
-    _, distance, _ = trimesh.proximity.closest_point(surface, v[v[:, 2] < v[:, 2].min() + 0.002])
-    return distance
+    return surface.distances(v[v[:, 2] < v[:, 2].min() + 0.002])
 
 
-def _cushion_contact(cushion, surface, seat_points) -> tuple[float, int]:
-    """How near the cushion comes to the seat's ``surface`` (trimesh's closest points), and how many
-    of the seat's surface points lie inside the cushion (the ellipsoid its box holds, shrunk 5%)."""
-    import trimesh
-
+def _cushion_contact(cushion, surface: _Surface, seat_points) -> tuple[float, int]:
+    """How near the cushion comes to the seat's ``surface``, and how many of the seat's surface
+    points lie inside the cushion (the ellipsoid its box holds, shrunk 5%)."""
     v = cushion.mesh.vertices
-    _, distance, _ = trimesh.proximity.closest_point(surface, v)
     centre, radii = (v.min(axis=0) + v.max(axis=0)) / 2, 0.95 * np.ptp(v, axis=0) / 2
     inside = (((seat_points - centre) / radii) ** 2).sum(axis=1) < 1.0
-    return float(distance.min()), int(inside.sum())
+    return float(surface.distances(v).min()), int(inside.sum())
 
 
 def test_things_rest_on_their_supports_surface_not_on_its_box(scenes):
@@ -103,8 +121,6 @@ def test_things_rest_on_their_supports_surface_not_on_its_box(scenes):
     its lowest points lie within 1 cm of the support's surface (a tap or a rim that reached above
     a counter once left props 7-53 cm in the air). A cushion touches its seat (within 1.5 cm)
     without cutting into it (cushions set at a fixed seat height hovered or sank 2-4 cm)."""
-    import trimesh
-
     for scene in scenes:
         objects = {o.name: o for o in scene.objects}
         held: dict[str, list] = {}
@@ -113,7 +129,7 @@ def test_things_rest_on_their_supports_surface_not_on_its_box(scenes):
                 held.setdefault(_support_name(o.name), []).append(o)
         for name, things in held.items():
             support = objects[name]
-            surface = trimesh.Trimesh(support.mesh.vertices, support.mesh.faces, process=False)
+            surface = _Surface(support.mesh)
             points = meshes.surface_points(support.mesh, 0.01) if any(o.category == "cushion" for o in things) else None
             for o in things:
                 where = f"{scene.name} seed {scene.seed}: {o.name} on {name}"

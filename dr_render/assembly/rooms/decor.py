@@ -492,17 +492,21 @@ def _cushion_spot(local: np.ndarray, level: float, x: float, size: tuple[float, 
     radii = np.array(size) / 2
     near = local[np.abs(local[:, 0] - x) < radii[0]]
     near = near[near[:, 1] < front + radii[1]]
+    near = near[np.argsort(near[:, 1], kind="stable")]
     for y in np.arange(back + radii[1] + 0.01, front, COLUMN_M):
-        offset = (near[:, :2] - [x, y]) / radii[:2]
+        # Only the points within the cushion's depth can be under it or in its body.
+        lo, hi = np.searchsorted(near[:, 1], [y - radii[1], y + radii[1]])
+        near_y = near[lo:hi]
+        offset = (near_y[:, :2] - [x, y]) / radii[:2]
         r2 = (offset ** 2).sum(axis=1)
-        under = (r2 < 1.0) & (near[:, 2] < level + 0.1)  # the seat's points beneath its outline
+        under = (r2 < 1.0) & (near_y[:, 2] < level + 0.1)  # the seat's points beneath its outline
         if not under.any():
             continue
         # The lower half of the cushion lies rz * (1 - sqrt(1 - r2)) above its lowest point.
-        z = float((near[under, 2] - radii[2] * (1.0 - np.sqrt(1.0 - r2[under]))).max())
+        z = float((near_y[under, 2] - radii[2] * (1.0 - np.sqrt(1.0 - r2[under]))).max())
         if not level - 0.05 <= z <= level + 0.03:  # on the backrest, or down a gap between seat cushions
             continue
-        body = (near - [x, y, z + radii[2]]) / (0.97 * radii)
+        body = (near_y - [x, y, z + radii[2]]) / (0.97 * radii)
         if not ((body ** 2).sum(axis=1) < 1.0).any():
             return float(y), z
     return None
