@@ -129,11 +129,9 @@ def performer(species: Species, coat: int = 0) -> Performer:
     height = float(rest[:, 2].max())
     walk_frames = paws.even_strides(walk_frames, walk.frame_s, legs, height)
     stop_frames = [f - [0, 0, paws.resting_height(f, legs)] for f in stop_frames]
-    speed = paws.ground_speed(walk_frames, walk.frame_s, legs, height) / height
-    surge = None
-    if species.hops:
-        surge, speed = paws.surge(walk_frames, walk.frame_s, legs, height)
-        speed /= height
+    surge, speed = paws.surge(walk_frames, walk.frame_s, legs, height) if species.hops else \
+        (None, paws.ground_speed(walk_frames, walk.frame_s, legs, height))
+    speed /= height
     if not speed > 0:
         raise zeroad.ZeroADError(f"{species.actor}: its walk clip never puts a foot down")
     uv = np.concatenate([m.uv for m in parts])
@@ -235,11 +233,10 @@ def build_actor(category: str, rng: np.random.Generator, name: str, instance_id:
     closed, arc = closed_path(loop)
     start = float(rng.uniform(0, arc[-1]))
     clip_t = float(rng.uniform(0, 10)) + np.cumsum(body_speed / clip_speed * dt)
-    if p.surge is not None:  # a hop: the body pushes off, flies, lands and slows as the clip does
-        surging = _sample(p.surge[:, None, None], p.walk_frame_s, clip_t)[:, 0, 0]
-        s = start + np.cumsum(body_speed * ((1 - trot) * surging + trot) * dt)
-    else:
-        s = start + np.cumsum(body_speed * dt)
+    pace = 1.0  # a hop's body pushes off, flies, lands and slows as its clip does
+    if p.surge is not None:
+        pace = (1 - trot) * _sample(p.surge[:, None, None], p.walk_frame_s, clip_t)[:, 0, 0] + trot
+    s = start + np.cumsum(body_speed * pace * dt)
     moving = _sample(p.walk, p.walk_frame_s, clip_t)
     touch = _touching(p, p.walk, p.walk_frame_s, clip_t)
     if trots:
