@@ -92,10 +92,10 @@ def test_the_cast_mixes_people_and_animals_in_free_space():
 
 
 @pytest.mark.render
-@pytest.mark.parametrize("animals, source", [(None, "procedural"), (("deer",), "0ad")])
+@pytest.mark.parametrize("animals, source", [(None, "procedural"), (("deer",), "0ad"), (("rabbit",), "0ad")])
 def test_animal_deformation_flow_matches_projected_vertex_motion(tmp_path, animals, source):
     """Flow on an animal is the projected motion of its skinned surface, for a procedural body
-    and an artist model whose legs the foot planting shears."""
+    and artist models whose legs the foot planting shears (the deer walking, the rabbit hopping)."""
     from dr_render.cameras import pixel_grid, project, unproject
     from dr_render.pipeline import render_sequence
     from dr_render.io.sequence import Sequence
