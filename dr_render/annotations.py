@@ -125,8 +125,11 @@ def track_annotations(points_world: np.ndarray, point_instance: np.ndarray, K: n
 
     ``xy_px`` (N, 2) pixel position (pixel centres at integer coordinates), ``depth_m`` (N,)
     camera z, ``xyz_world`` (N, 3), ``instance`` (N,) and ``visible`` (N,): the point is in
-    the image, in front of the camera, and a pixel next to it shows its instance at its depth
-    (within 2 cm or 1%), i.e. it is not hidden by another surface or by its own body."""
+    the image, in front of the camera, and not hidden by another surface or by its own body.
+    A pixel next to it must show its instance at its depth (within 2 cm or 1%: at a silhouette
+    the pixels may see the surface a little off the point); where all four pixels around it
+    show its instance, the depth interpolated there must agree within 5 mm or 0.3% (exact on
+    planes), since 1% of a few metres is more than a small animal's leg lies in front of its body."""
     points_world = np.asarray(points_world, np.float64).reshape(-1, 3)
     xy, z = project(points_world, K, world2cam)
     height, width = depth_m.shape
@@ -134,8 +137,16 @@ def track_annotations(points_world: np.ndarray, point_instance: np.ndarray, K: n
     if len(points_world):
         inside = (z > 0) & (xy[:, 0] >= -0.5) & (xy[:, 0] <= width - 0.5) & (xy[:, 1] >= -0.5) & (xy[:, 1] <= height - 0.5)
         tol = np.maximum(0.02, 0.01 * z)
-        for r, c in pixel_neighbours(xy[:, 0], xy[:, 1], depth_m.shape):
-            visible |= inside & (instance_id[r, c] == point_instance) & (np.abs(depth_m[r, c] - z) <= tol)
+        fu, fv = xy[:, 0] - np.floor(xy[:, 0]), xy[:, 1] - np.floor(xy[:, 1])
+        enclosed, inverse = np.ones(len(z), bool), np.zeros(len(z))
+        for (r, c), weight in zip(pixel_neighbours(xy[:, 0], xy[:, 1], depth_m.shape),
+                                  ((1 - fu) * (1 - fv), (1 - fu) * fv, fu * (1 - fv), fu * fv)):
+            own = (instance_id[r, c] == point_instance) & (depth_m[r, c] > 0)
+            visible |= inside & own & (np.abs(depth_m[r, c] - z) <= tol)
+            enclosed &= own
+            inverse += weight / np.where(own, depth_m[r, c], 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            visible &= ~enclosed | (np.abs(1.0 / inverse - z) <= np.maximum(0.005, 0.003 * z))
     return {"xy_px": xy.astype(np.float32), "depth_m": z.astype(np.float32), "xyz_world": points_world.astype(np.float32),
             "instance": np.asarray(point_instance, np.int32), "visible": visible}
 
@@ -221,11 +232,13 @@ TRACK_POINTS_PER_ACTOR = 256
 
 def track_point_indices(scene: AssembledScene) -> list[np.ndarray]:
     """Per actor, the vertices whose motion the point tracks follow: an even spread over the
-    mesh (every k-th vertex), the same for every frame."""
+    mesh's distinct points (every k-th; a vertex split at a texture seam counts once, or a
+    small mesh would track the same point several times), the same for every frame."""
     out = []
     for actor in scene.actors:
-        n = len(actor.rest.vertices)
-        out.append(np.linspace(0, n - 1, min(n, TRACK_POINTS_PER_ACTOR)).round().astype(int))
+        distinct = np.sort(np.unique(actor.rest.vertices, axis=0, return_index=True)[1])
+        n = len(distinct)
+        out.append(distinct[np.linspace(0, n - 1, min(n, TRACK_POINTS_PER_ACTOR)).round().astype(int)])
     return out
 
 

@@ -16,8 +16,8 @@ import numpy as np
 from .cameras import VIEWS, other_view, pixel_grid, project, to_camera, unproject
 from .annotations import semantic_lut
 from .srgb import linear_to_srgb8, srgb8_to_linear
-from .geometry import (depth_edges, disparity_as_flow, reprojection_flow, silhouette_edges, splat_visibility,
-                       visible_in_target, warp)
+from .geometry import (depth_edges, disparity_as_flow, pixel_neighbours, reprojection_flow, silhouette_edges,
+                       splat_visibility, visible_in_target, warp)
 from .io.sequence import Sequence, SequenceError
 from .io.storage import relative_error
 
@@ -31,6 +31,7 @@ ACTOR_NO_WORSE_THAN_STILL = 0.002
 # whose 3x3 neighbourhood shows their own instance (flow sampled across a silhouette mixes two
 # motions). Measured: 0.007-0.01 px at 96x72, 0.03-0.06 at 320x180.
 ACTOR_TRACK_MEDIAN_PX = 0.2
+TRACK_SUPPORT_SPREAD_PX = 0.25  # tracks whose four flow pixels differ more from their mean are not checked
 DISPARITY_REL_ERR = 1e-4
 STEREO_DEPTH_AGREEMENT_MIN = 0.85
 # On textured pixels, the image error with the disparity against that with the disparity off by
@@ -210,7 +211,9 @@ def check_static_flow(seq: Sequence) -> list[CheckResult]:
 def check_actor_flow(seq: Sequence) -> list[CheckResult]:
     """Warping frame t+-1 with the flow reproduces frame t on actor pixels seen in both frames
     (same instance at both ends, depth continuous along the flow: no occlusion), and it does
-    so at least as well as assuming no motion at all."""
+    so at least as well as assuming no motion at all. Both ends keep off silhouettes: a landing
+    spot beside one samples the image bilinearly across it, mixing in the occluder's colour
+    (a small animal sinking behind a table's edge failed on that alone)."""
     fg = _foreground_ids(seq)
     out = []
     for kind, step in (("flow_fwd", 1), ("flow_bwd", -1)):
@@ -225,11 +228,14 @@ def check_actor_flow(seq: Sequence) -> list[CheckResult]:
                 if not actor.any():
                     continue
                 flow = seq.load(view, kind, frame)
-                same = warp(seq.load(view, "instance", other).astype(np.float32), flow, cv2.INTER_NEAREST) == ids
-                depth_there = warp(seq.load(view, "depth", other), flow, cv2.INTER_NEAREST)
+                ids_other, depth_other = seq.load(view, "instance", other), seq.load(view, "depth", other)
+                same = warp(ids_other.astype(np.float32), flow, cv2.INTER_NEAREST) == ids
+                depth_there = warp(depth_other, flow, cv2.INTER_NEAREST)
+                edge_there = warp(silhouette_edges(ids_other, depth_other).astype(np.float32), flow, cv2.INTER_LINEAR)
                 with np.errstate(invalid="ignore"):
                     continuous = np.abs(depth_there - depth) <= 0.05 * depth + 0.05  # actors move < 5 cm/frame
-                seen = actor & same & continuous
+                    clear = edge_there == 0  # none of the four pixels the bilinear warp reads is on an edge
+                seen = actor & same & continuous & clear
                 rgb, rgb_other = _rgb01(seq, view, frame), _rgb01(seq, view, other)
                 with_flow.append(np.abs(warp(rgb_other, flow) - rgb).mean(axis=-1)[seen])
                 without.append(np.abs(rgb_other - rgb).mean(axis=-1)[seen])
@@ -246,7 +252,13 @@ def check_actor_flow(seq: Sequence) -> list[CheckResult]:
 
 def check_actor_tracks(seq: Sequence) -> list[CheckResult]:
     """The actors' flow checked geometrically, whatever the image shows (blurred, noisy): every
-    track visible in both frames, on its own surface, moved by the flow lands where it is."""
+    track visible in both frames, on its own surface, moved by the flow lands where it is. On its
+    own surface: the pixel nearest the track shows its instance, and the flows of the four pixels
+    it is interpolated from differ from their mean by at most ``TRACK_SUPPORT_SPREAD_PX``. Where
+    they differ more, the pixels see two motions (a silhouette, or a small animal's ear before
+    its head: a few cm apart at a few metres, no depth jump by any relative bar), and the
+    interpolation is the flow of neither: on a rabbit at 640x360 every track with spread
+    under 0.11 px moved within 0.05 px of its flow, and every one over 0.7 px by 0.4 px or more."""
     out, n = [], seq.n_frames
     for kind, step in (("flow_fwd", 1), ("flow_bwd", -1)):
         errors, motion = [], []
@@ -256,14 +268,14 @@ def check_actor_tracks(seq: Sequence) -> list[CheckResult]:
                 ids = seq.load(view, "instance", frame)
                 both = here["visible"] & there["visible"]
                 xy, instance = here["xy_px"][both], here["instance"][both]
-                rows, cols = np.rint(xy[:, 1]).astype(int), np.rint(xy[:, 0]).astype(int)
-                own = np.ones(len(xy), bool)
-                for dr in (-1, 0, 1):
-                    for dc in (-1, 0, 1):
-                        own &= ids[np.clip(rows + dr, 0, ids.shape[0] - 1), np.clip(cols + dc, 0, ids.shape[1] - 1)] == instance
+                rows = np.clip(np.rint(xy[:, 1]).astype(int), 0, ids.shape[0] - 1)
+                cols = np.clip(np.rint(xy[:, 0]).astype(int), 0, ids.shape[1] - 1)
+                flow = seq.load(view, kind, frame)
+                support = np.stack([flow[r, c] for r, c in pixel_neighbours(xy[:, 0], xy[:, 1], ids.shape)])
+                spread = np.linalg.norm(support - support.mean(axis=0), axis=-1).max(axis=0, initial=0.0)
+                own = (ids[rows, cols] == instance) & (spread <= TRACK_SUPPORT_SPREAD_PX)
                 if not own.any():
                     continue
-                flow = seq.load(view, kind, frame)
                 at = xy[own].astype(np.float32)
                 sampled = np.stack([cv2.remap(flow[..., c], at[:, 0:1], at[:, 1:2], cv2.INTER_LINEAR)[:, 0]
                                     for c in range(2)], axis=1)

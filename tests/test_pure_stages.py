@@ -184,3 +184,26 @@ def test_exposure_brings_the_log_average_to_the_key_within_its_range():
     assert exposure_ev([sky], [np.arange(16).reshape(4, 4) >= 8]) == pytest.approx(np.log2(EXPOSURE_KEY / 0.05))
     assert exposure_ev([np.full((2, 2, 3), 1e-6)], [np.ones((2, 2), bool)]) == EXPOSURE_RANGE_EV[1]
     assert linear_to_srgb8(np.array([0.09]), ev=1.0)[0] == linear_to_srgb8(np.array([0.18]))[0]
+
+
+def test_a_track_behind_its_own_body_is_hidden_and_seam_copies_count_once():
+    """A point 2.5 cm behind the surface of its own body at 3.6 m (a rabbit's far flank) is
+    hidden, though within 1% of the depth; on the surface, or at a silhouette, it is visible.
+    A vertex split at a texture seam is tracked once."""
+    from types import SimpleNamespace
+
+    from dr_render.annotations import track_annotations, track_point_indices
+    from dr_render.cameras import Intrinsics
+
+    K = Intrinsics(32, 24, 30.0, 30.0, 15.5, 11.5).K
+    depth = np.full((24, 32), 3.6, np.float32)
+    ids = np.full((24, 32), 7, np.uint16)
+    ids[:, 20:] = 3  # another instance from column 20 on
+    pixels = np.array([[10.3, 8.6], [10.3, 8.6], [19.6, 8.6]])
+    z = np.array([3.6, 3.625, 3.61])
+    points = np.column_stack([(pixels - K[:2, 2]) / np.diag(K)[:2] * z[:, None], z])
+    visible = track_annotations(points, np.array([7, 7, 7]), K, np.eye(4), depth, ids)["visible"]
+    assert visible.tolist() == [True, False, True]
+    rest = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 1, 0]], float)
+    scene = SimpleNamespace(actors=[SimpleNamespace(rest=SimpleNamespace(vertices=rest))])
+    assert sorted(track_point_indices(scene)[0].tolist()) == [0, 1, 3]
