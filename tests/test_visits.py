@@ -34,7 +34,8 @@ def _cast(use: str, rooms: tuple[tuple[str, int], ...]):
 
 @pytest.fixture(scope="module")
 def sitters():
-    return _cast("sit", (("frl_apartment_0", 0), ("frl_apartment_2", 0)))
+    # apartment_0 seed 2: its sofa's second sitter once put the shins 5 cm into the next piece
+    return _cast("sit", (("frl_apartment_0", 0), ("frl_apartment_2", 0), ("apartment_0", 2)))
 
 
 @pytest.fixture(scope="module")

@@ -41,6 +41,7 @@ BACK_GAP_M = 0.03  # between the buttocks and the backrest or cushions
 SINK_M = 0.01  # the seat gives this much under the buttocks
 TOLERANCE_M = 0.015  # a vertex this far below the seat's surface is in it
 KNEE_PAST_EDGE_M = 0.03
+LEGS_BELOW_M = 0.35  # a seated body's feet and shins: what stands on the floor in front of the seat
 HEEL_CLEAR_M = 0.13  # ankles this far in front of the seat's edge: the calves clear it when standing
 SHIN_ANGLES = np.radians(np.arange(0.0, 36.0, 5.0))  # forward lean of the shins, tried in turn
 APPROACH_M = 0.4  # from the standing place in front of the seat to the walking path
@@ -293,9 +294,18 @@ def _seat_spot(body: Visitor, seat: Place, field: _HeightField, u: float, behind
         hip_z += miss
         if abs(miss) < 0.003:
             break
-    if field.depth_below(verts).max() > TOLERANCE_M:
+    if field.depth_below(verts).max() > TOLERANCE_M or not _legs_on_free_floor(verts, seat, occupancy):
         return None
     return VisitSpot(seat.name, "sit", stand, facing, stand + APPROACH_M * field.front, z, root=root)
+
+
+def _legs_on_free_floor(verts: np.ndarray, seat: Place, occupancy: OccupancyGrid) -> bool:
+    """Whether the seated body's feet and shins (below ``LEGS_BELOW_M``), where they are not over
+    the seat, stand on free floor: not in a coffee table or the armchair beside the sofa."""
+    x0, y0, x1, y1 = seat.box
+    low = verts[verts[:, 2] < LEGS_BELOW_M, :2]
+    off = ~((low[:, 0] > x0 - 0.02) & (low[:, 0] < x1 + 0.02) & (low[:, 1] > y0 - 0.02) & (low[:, 1] < y1 + 0.02))
+    return bool(occupancy.clearance_at(low[off]).min(initial=1.0) > 0.0)
 
 
 def _counter_spot(body: Visitor, top: Place, field: _HeightField, u: float, side: int,
