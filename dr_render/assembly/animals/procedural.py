@@ -52,7 +52,7 @@ BROWN, TAN, BLACK, WHITE, GREY = (0.2, 0.1, 0.04), (0.5, 0.32, 0.15), (0.02, 0.0
 CATEGORIES = {c.name: c for c in (
     Category("dog", (0.35, 0.6), (0.4, 0.65), 0.22, 0.45, 40, 0.42, 0.6, "floppy",
              ((TAN, BROWN), (BLACK, GREY), (WHITE, TAN), (BROWN, BLACK)), 0.03, (0.9, 1.8)),
-    Category("cat", (0.25, 0.32), (0.22, 0.27), 0.26, 0.3, 35, 0.35, 0.9, "pointy",
+    Category("cat", (0.25, 0.32), (0.22, 0.27), 0.3, 0.3, 35, 0.35, 0.9, "pointy",
              ((GREY, BLACK), (TAN, (0.6, 0.4, 0.2)), (BLACK, GREY), (WHITE, GREY)), 0.02, (0.5, 1.1),
              face="round", tail_angles=(-1.0, -1.35, -1.9), limbs=1.3, bare=(0.7, 0.42, 0.42)),
     Category("horse", (0.9, 1.1), (1.4, 1.65), 0.2, 0.7, 50, 0.45, 0.55, "pointy",
