@@ -74,8 +74,8 @@ CATEGORIES = {c.name: c for c in (
              ((BROWN, BLACK), (BLACK, BROWN), (WHITE, (0.75, 0.72, 0.65))), 0.03, (0.8, 1.5)),
     Category("fox", (0.35, 0.45), (0.35, 0.45), 0.2, 0.35, 35, 0.45, 0.8, "pointy",
              (((0.6, 0.25, 0.06), WHITE), ((0.45, 0.2, 0.06), (0.1, 0.06, 0.03))), 0.04, (0.8, 1.6)),
-    Category("rabbit", (0.2, 0.28), (0.18, 0.25), 0.3, 0.15, 30, 0.5, 0.15, "long",
-             ((GREY, WHITE), (TAN, WHITE), (WHITE, GREY)), 0.02, (0.4, 0.9)),
+    Category("rabbit", (0.16, 0.22), (0.18, 0.25), 0.42, 0.15, 30, 0.5, 0.15, "long",
+             ((GREY, WHITE), (TAN, WHITE), (WHITE, GREY)), 0.02, (0.4, 0.9), face="round", chest=0.8),
     Category("bird", (0.2, 0.3), (0.35, 0.5), 0.4, 0.45, 70, 0.4, 0.3, "none",
              ((WHITE, (0.85, 0.6, 0.3)), (BROWN, TAN), (BLACK, (0.1, 0.15, 0.1))), 0.02, (0.5, 0.9), biped=True),
 )}
