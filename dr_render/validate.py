@@ -247,7 +247,15 @@ def check_actor_flow(seq: Sequence) -> list[CheckResult]:
                                f"{len(err)} actor pixels of the {_image_used(seq)}"))
             out.append(_result(seq, name, "photometric error minus that of no motion", e_flow - e_still, "<=",
                                ACTOR_NO_WORSE_THAN_STILL, f"no motion: {e_still:.4f}"))
+        elif fg:
+            out.append(_too_few(seq, f"actor_flow_{kind[5:]}", "photometric error", f"{len(err)} actor pixels"))
     return out
+
+
+def _too_few(seq: Sequence, check: str, metric: str, seen: str) -> CheckResult:
+    """A check with too little to judge from (actors small, hidden or out of view): passed, and says so."""
+    return CheckResult(seq.root.name, check, metric, float("nan"), "-", True,
+                       f"too few to judge (skipped): {seen} to check, {MIN_PIXELS} needed")
 
 
 def check_actor_tracks(seq: Sequence) -> list[CheckResult]:
@@ -287,6 +295,9 @@ def check_actor_tracks(seq: Sequence) -> list[CheckResult]:
             out.append(_result(seq, f"actor_tracks_{kind[5:]}", "median px error of tracks moved by the flow",
                                float(np.median(err)), "<=", ACTOR_TRACK_MEDIAN_PX,
                                f"{len(err)} track points, median motion {np.median(moved):.2f} px"))
+        elif _foreground_ids(seq):
+            out.append(_too_few(seq, f"actor_tracks_{kind[5:]}", "median px error of tracks moved by the flow",
+                                f"{sum(len(e) for e in errors)} track points"))
     return out
 
 

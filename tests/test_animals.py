@@ -178,5 +178,8 @@ def test_validate_passes_on_a_rabbit_hopping_behind_a_table(tmp_path):
     assert [a.category for a in plan.scene.actors][:1] == ["rabbit"]
     render_sequence(plan, settings, tmp_path, progress=False)
     results = validate_sequence(tmp_path)
-    assert {"actor_flow_fwd", "actor_flow_bwd"} <= {r.check for r in results}
     assert all(r.passed for r in results), [r for r in results if not r.passed]
+    judged = {r.check: r.detail for r in results if r.check.startswith("actor_")}
+    assert "too few" not in judged["actor_flow_fwd"] + judged["actor_flow_bwd"]
+    # Of its tracks, too few are seen over the table to judge from: the report says so.
+    assert "too few to judge" in judged["actor_tracks_fwd"]
