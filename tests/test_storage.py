@@ -88,7 +88,7 @@ def test_the_dr_set_stores_its_kinds_only_and_validates(dr_sequence):
     skipped = {r.check: r.detail for r in results if r.detail.startswith(SKIPPED)}
     assert set(skipped) == {"scene_flow", "occlusion_stereo", "occlusion_fwd", "occlusion_bwd", "normals", "semantic"}
     assert "scene_flow_fwd" in skipped["occlusion_fwd"]
-    ran = {r.check for r in results} - set(skipped)
+    ran = {r.check for r in results if "too few" not in r.detail} - set(skipped)
     assert {"static_flow_fwd", "actor_tracks_fwd", "stereo_left", "sgbm", "ids", "cameras"} <= ran
 
 
