@@ -168,12 +168,12 @@ def test_every_category_renders_at_tiny_resolution(tmp_path):
 @pytest.mark.render
 def test_validate_passes_on_a_rabbit_hopping_behind_a_table(tmp_path):
     """room_0 seed 5: a small rabbit 3.6 m away shows its back over a table and sinks behind it.
-    validate's actor-flow check once failed there (0.06 against 0.04, forward only) as landing
-    spots beside the table's edge sampled the table's white; the flow was right (the oracle above)."""
+    validate's actor-flow check once failed there (0.10 against 0.04 at this size, forward only) as
+    landing spots beside the table's edge sampled the table's white; the flow was right (the oracle above)."""
     from dr_render.pipeline import plan_sequence, render_sequence
     from dr_render.validate import validate_sequence
 
-    settings = replace(TINY, width=320, height=180, n_frames=6, samples=4)
+    settings = replace(TINY, width=240, height=135, n_frames=6, samples=4)
     plan = plan_sequence("room_0", 5, settings, animal_share=1.0, animals=("rabbit",))
     assert [a.category for a in plan.scene.actors][:1] == ["rabbit"]
     render_sequence(plan, settings, tmp_path, progress=False)
