@@ -17,7 +17,7 @@ import numpy as np
 
 from .assembly.types import AssembledScene
 from .cameras import VIEWS, invert_rigid, project, to_camera, unproject
-from .geometry import occlusion_mask, pixel_neighbours
+from .geometry import bilinear_neighbours, occlusion_mask
 from .io.files import write_mask
 from .srgb import linear_to_srgb8
 from .io.layout import SequenceLayout, looks_whole
@@ -137,10 +137,8 @@ def track_annotations(points_world: np.ndarray, point_instance: np.ndarray, K: n
     if len(points_world):
         inside = (z > 0) & (xy[:, 0] >= -0.5) & (xy[:, 0] <= width - 0.5) & (xy[:, 1] >= -0.5) & (xy[:, 1] <= height - 0.5)
         tol = np.maximum(0.02, 0.01 * z)
-        fu, fv = xy[:, 0] - np.floor(xy[:, 0]), xy[:, 1] - np.floor(xy[:, 1])
         enclosed, inverse = np.ones(len(z), bool), np.zeros(len(z))
-        for (r, c), weight in zip(pixel_neighbours(xy[:, 0], xy[:, 1], depth_m.shape),
-                                  ((1 - fu) * (1 - fv), (1 - fu) * fv, fu * (1 - fv), fu * fv)):
+        for (r, c), weight in bilinear_neighbours(xy[:, 0], xy[:, 1], depth_m.shape):
             own = (instance_id[r, c] == point_instance) & (depth_m[r, c] > 0)
             visible |= inside & own & (np.abs(depth_m[r, c] - z) <= tol)
             enclosed &= own

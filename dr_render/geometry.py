@@ -92,6 +92,14 @@ def pixel_neighbours(u: np.ndarray, v: np.ndarray, shape: tuple[int, int]):
             yield np.clip(v0 + dy, 0, height - 1).astype(int), np.clip(u0 + dx, 0, width - 1).astype(int)
 
 
+def bilinear_neighbours(u: np.ndarray, v: np.ndarray, shape: tuple[int, int]):
+    """((rows, cols), weight) of the 2x2 pixel centres around (u, v): ``pixel_neighbours`` with
+    the bilinear interpolation's weights."""
+    with np.errstate(invalid="ignore"):
+        fu, fv = np.nan_to_num(u - np.floor(u)), np.nan_to_num(v - np.floor(v))
+    return zip(pixel_neighbours(u, v, shape), ((1 - fu) * (1 - fv), (1 - fu) * fv, fu * (1 - fv), fu * fv))
+
+
 def occlusion_mask(points_target_cam: np.ndarray, K: np.ndarray, depth_target: np.ndarray,
                    valid_source: np.ndarray) -> np.ndarray:
     """Source pixels whose surface point is not seen by the target view: it projects outside
@@ -112,10 +120,7 @@ def occlusion_mask(points_target_cam: np.ndarray, K: np.ndarray, depth_target: n
     in_front = np.zeros(z.shape, bool)
     inverse = np.zeros(z.shape)
     all_valid = np.ones(z.shape, bool)
-    with np.errstate(invalid="ignore"):
-        fu, fv = np.nan_to_num(u - np.floor(u)), np.nan_to_num(v - np.floor(v))
-    for (r, c), weight in zip(pixel_neighbours(u, v, depth_target.shape),
-                              ((1 - fu) * (1 - fv), (1 - fu) * fv, fu * (1 - fv), fu * fv)):
+    for (r, c), weight in bilinear_neighbours(u, v, depth_target.shape):
         d = depth_target[r, c]
         match |= (d > 0) & (np.abs(d - z) <= tol)
         in_front |= (d > 0) & (d < z * 0.97 - 0.01)

@@ -28,8 +28,9 @@ ACTOR_PHOTOMETRIC_MAX = 0.04  # mean abs sRGB difference in [0, 1]
 ACTOR_NO_WORSE_THAN_STILL = 0.002
 # Point tracks (mesh vertices, projected with the cameras) moved by the flow sampled where they
 # are must land on their own positions in the neighbouring frame: median error in px, on tracks
-# whose 3x3 neighbourhood shows their own instance (flow sampled across a silhouette mixes two
-# motions). Measured: 0.007-0.01 px at 96x72, 0.03-0.06 at 320x180.
+# whose nearest pixel shows their own instance and whose four flow pixels see one motion (flow
+# interpolated across two motions is neither). Measured: 0.007-0.01 px at 96x72, 0.006-0.033 at
+# 320x180 over the 13 animal categories.
 ACTOR_TRACK_MEDIAN_PX = 0.2
 TRACK_SUPPORT_SPREAD_PX = 0.25  # tracks whose four flow pixels differ more from their mean are not checked
 DISPARITY_REL_ERR = 1e-4
@@ -252,10 +253,13 @@ def check_actor_flow(seq: Sequence) -> list[CheckResult]:
     return out
 
 
-def _too_few(seq: Sequence, check: str, metric: str, seen: str) -> CheckResult:
-    """A check with too little to judge from (actors small, hidden or out of view): passed, and says so."""
-    return CheckResult(seq.root.name, check, metric, float("nan"), "-", True,
-                       f"too few to judge (skipped): {seen} to check, {MIN_PIXELS} needed")
+TOO_FEW = "too few to judge (skipped)"
+
+
+def _too_few(seq: Sequence, check: str, metric: str, seen: str, needed: int = MIN_PIXELS) -> CheckResult:
+    """A check with too little to judge from (actors small, hidden or out of view; a tiny render's
+    texture): passed, and says so."""
+    return CheckResult(seq.root.name, check, metric, float("nan"), "-", True, f"{TOO_FEW}: {seen} to check, {needed} needed")
 
 
 def check_actor_tracks(seq: Sequence) -> list[CheckResult]:
@@ -491,8 +495,7 @@ def check_sgbm(seq: Sequence) -> list[CheckResult]:
         within += int((np.abs(estimate - truth) <= 1.0)[keep].sum())
         total += int(keep.sum())
     if total < SGBM_MIN_PIXELS:
-        return [CheckResult(seq.root.name, "sgbm", "share within 1 px", float("nan"), f">= {SGBM_WITHIN_1PX_MIN:g}",
-                            True, "too few textured pixels to judge (skipped)")]
+        return [_too_few(seq, "sgbm", "share within 1 px", f"{total} textured pixels", SGBM_MIN_PIXELS)]
     return [_result(seq, "sgbm", "share within 1 px", within / total, ">=", SGBM_WITHIN_1PX_MIN, f"{total} pixels")]
 
 

@@ -171,7 +171,7 @@ def test_validate_passes_on_a_rabbit_hopping_behind_a_table(tmp_path):
     validate's actor-flow check once failed there (0.10 against 0.04 at this size, forward only) as
     landing spots beside the table's edge sampled the table's white; the flow was right (the oracle above)."""
     from dr_render.pipeline import plan_sequence, render_sequence
-    from dr_render.validate import validate_sequence
+    from dr_render.validate import TOO_FEW, validate_sequence
 
     settings = replace(TINY, width=240, height=135, n_frames=6, samples=4)
     plan = plan_sequence("room_0", 5, settings, animal_share=1.0, animals=("rabbit",))
@@ -180,6 +180,6 @@ def test_validate_passes_on_a_rabbit_hopping_behind_a_table(tmp_path):
     results = validate_sequence(tmp_path)
     assert all(r.passed for r in results), [r for r in results if not r.passed]
     judged = {r.check: r.detail for r in results if r.check.startswith("actor_")}
-    assert "too few" not in judged["actor_flow_fwd"] + judged["actor_flow_bwd"]
+    assert TOO_FEW not in judged["actor_flow_fwd"] + judged["actor_flow_bwd"]
     # Of its tracks, too few are seen over the table to judge from: the report says so.
-    assert "too few to judge" in judged["actor_tracks_fwd"]
+    assert TOO_FEW in judged["actor_tracks_fwd"]

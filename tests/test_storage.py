@@ -18,7 +18,7 @@ from dr_render.io.sequence import Sequence, SequenceError
 from dr_render.settings import settings_for
 from dr_render.io.storage import (CAMERA_MODES, FLOAT_KINDS, PRECISIONS, STORE_SETS, StorageError, absolute_error,
                                   relative_error, sequence_layout, stored_kinds, work_kinds)
-from dr_render.validate import SKIPPED, validate_sequence
+from dr_render.validate import SKIPPED, TOO_FEW, validate_sequence
 from helpers import CLI_TINY
 
 
@@ -88,7 +88,7 @@ def test_the_dr_set_stores_its_kinds_only_and_validates(dr_sequence):
     skipped = {r.check: r.detail for r in results if r.detail.startswith(SKIPPED)}
     assert set(skipped) == {"scene_flow", "occlusion_stereo", "occlusion_fwd", "occlusion_bwd", "normals", "semantic"}
     assert "scene_flow_fwd" in skipped["occlusion_fwd"]
-    ran = {r.check for r in results if "too few" not in r.detail} - set(skipped)
+    ran = {r.check for r in results if TOO_FEW not in r.detail} - set(skipped)
     assert {"static_flow_fwd", "actor_tracks_fwd", "stereo_left", "sgbm", "ids", "cameras"} <= ran
 
 

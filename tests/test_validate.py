@@ -11,7 +11,7 @@ import pytest
 
 from dr_render.io.exr import write_exr
 from dr_render.io.sequence import Sequence
-from dr_render.validate import validate_sequence
+from dr_render.validate import TOO_FEW, validate_sequence
 
 pytestmark = pytest.mark.render
 
@@ -49,7 +49,7 @@ def test_a_real_render_passes_every_check(cli_sequence, static_sequence):
         assert {"completeness", "static_flow_fwd", "static_flow_bwd", "stereo_left", "stereo_right", "cameras",
                 "ids", "sgbm"} <= checks
     assert {"actor_flow_fwd", "actor_flow_bwd", "actor_tracks_fwd", "actor_tracks_bwd"} <= \
-        {r.check for r in validate_sequence(cli_sequence.root) if "too few" not in r.detail}
+        {r.check for r in validate_sequence(cli_sequence.root) if TOO_FEW not in r.detail}
 
 
 def test_sgbm_agrees_on_a_real_render_and_catches_scaled_disparity(sgbm_sequence, tmp_path):
