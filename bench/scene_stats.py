@@ -12,7 +12,8 @@ per scene and seed, then the medians over all of them:
 - s/frame: wall seconds of the first stereo frame (scene build and first sync) and the mean
   of the later ones (persistent data: only what moved is synced again);
 - sync s/view: Cycles' synchronisation time per view after the first frame (from the EXR
-  headers; the issue's bar is 0.2 s), with ``--frames`` 2 or more.
+  headers; the issue's bar is 0.2 s), with ``--frames`` 2 or more: the mean over the views, as
+  the rebuilds fall on the first view rendered after the frame or the blur changes.
 
 ``--by-category`` also prints, over all frames, each category's share of the pixels and the
 share of those above the gradient threshold: where the untextured pixels are.
@@ -87,7 +88,7 @@ def measure(scene: str, seed: int, frames: int) -> dict:
             "visible": float(np.median(visible)), "textured": float(np.median([t.mean() for t in tex])),
             "largest": float(np.median(largest)), "first_s": float(steps[0]),
             "later_s": float(steps[1:].mean()) if len(steps) > 1 else float("nan"),
-            "sync_s": float(np.median(syncs)) if syncs else float("nan"), "categories": categories}
+            "sync_s": float(np.mean(syncs)) if syncs else float("nan"), "categories": categories}
 
 
 def main() -> None:

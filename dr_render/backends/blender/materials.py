@@ -19,12 +19,15 @@ COLOR_ATTRIBUTE = "vertex_color"
 # into AOVs of the single-sample ground-truth layer (scene flow and occlusion come from them).
 NEXT_ATTRIBUTE, PREV_ATTRIBUTE = "next_position", "prev_position"
 NORMAL_AOV = "normal_world"
-GROUND_TRUTH_AOVS = (NEXT_ATTRIBUTE, PREV_ATTRIBUTE, NORMAL_AOV)
+# Per-face instance id (a float attribute, exact for ids below 2**24), written into an AOV: the
+# static objects share one Blender mesh (scene_builder), so Cycles' object index cannot tell them apart.
+INSTANCE_ATTRIBUTE = "instance_id"
+GROUND_TRUTH_AOVS = {NEXT_ATTRIBUTE: "COLOR", PREV_ATTRIBUTE: "COLOR", NORMAL_AOV: "COLOR", INSTANCE_ATTRIBUTE: "VALUE"}
 
 
 def _ground_truth_aovs(nodes, links) -> None:
-    """AOV outputs every material carries: neighbouring-frame positions of the surface point
-    and its geometric (unbumped, smooth-interpolated) world normal."""
+    """AOV outputs every material carries: neighbouring-frame positions of the surface point,
+    its geometric (unbumped, smooth-interpolated) world normal and its instance id."""
     for name in (NEXT_ATTRIBUTE, PREV_ATTRIBUTE):
         attr = nodes.new("ShaderNodeAttribute")
         attr.attribute_type = "GEOMETRY"
@@ -36,6 +39,12 @@ def _ground_truth_aovs(nodes, links) -> None:
     out = nodes.new("ShaderNodeOutputAOV")
     out.aov_name = NORMAL_AOV
     links.new(geometry.outputs["Normal"], out.inputs["Color"])
+    attr = nodes.new("ShaderNodeAttribute")
+    attr.attribute_type = "GEOMETRY"
+    attr.attribute_name = INSTANCE_ATTRIBUTE
+    out = nodes.new("ShaderNodeOutputAOV")
+    out.aov_name = INSTANCE_ATTRIBUTE
+    links.new(attr.outputs["Fac"], out.inputs["Value"])
 
 
 def _ramp(nodes, links, fac_socket, low, high, lo_pos=0.0, hi_pos=1.0):

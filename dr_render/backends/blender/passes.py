@@ -35,10 +35,10 @@ def decode_depth(z: np.ndarray) -> np.ndarray:
 
 
 def decode_instance_ids(index: np.ndarray) -> np.ndarray:
-    """Object-index pass (first sample, integers stored as floats) to uint16 ids; 0 = background."""
+    """The instance-id AOV (first sample, integers stored as floats) to uint16 ids; 0 = background."""
     ids = np.rint(index)
     if np.any(np.abs(index - ids) > 1e-3):
-        raise ValueError("object index pass holds non-integer values: it must come from the first sample only")
+        raise ValueError("instance id AOV holds non-integer values: it must come from the first sample only")
     return ids.astype(np.uint16)
 
 
@@ -52,7 +52,7 @@ def decode_aov_vector(aov: np.ndarray) -> np.ndarray:
 def read_cycles_exr(path) -> dict[str, dict[str, np.ndarray]]:
     """Passes of a Cycles multilayer EXR per view layer and pass name, e.g.
     ``out["ViewLayer"]["Combined"]`` (H, W, 4), ``out[layer]["Depth"]`` (H, W),
-    ``out[layer]["Vector"]`` (H, W, 4), ``out[layer]["Object Index"]`` (H, W), colour AOVs (H, W, 4)."""
+    ``out[layer]["Vector"]`` (H, W, 4), value AOVs (H, W), colour AOVs (H, W, 4)."""
     channels = read_exr_channels(path)
     passes: dict[tuple[str, str], dict[str, np.ndarray]] = {}
     for name, pixels in channels.items():

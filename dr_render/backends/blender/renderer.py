@@ -18,7 +18,7 @@ from ...errors import DrRenderError
 from ...io.exr import read_exr_header
 from ...settings import RenderSettings
 from . import import_bpy
-from .materials import GROUND_TRUTH_AOVS, NEXT_ATTRIBUTE, NORMAL_AOV, PREV_ATTRIBUTE
+from .materials import GROUND_TRUTH_AOVS, INSTANCE_ATTRIBUTE, NEXT_ATTRIBUTE, NORMAL_AOV, PREV_ATTRIBUTE
 from .passes import decode_aov_vector, decode_depth, decode_flow, decode_instance_ids, read_cycles_exr
 from .scene_builder import FRAME_OFFSET, MULTIVIEW_SUFFIX, build_scene, draw_paths, set_neighbour_positions
 
@@ -140,15 +140,15 @@ def _configure_layers(scene, settings: RenderSettings) -> None:
     second, so differing lists leave the truth's AOVs empty or scramble the beauty image."""
     beauty = scene.view_layers[0]
     beauty.name = BEAUTY_LAYER
-    beauty.use_pass_z = beauty.use_pass_vector = beauty.use_pass_object_index = False
+    beauty.use_pass_z = beauty.use_pass_vector = False
     truth = scene.view_layers.new(TRUTH_LAYER)
     truth.samples = 1
     truth.cycles.use_denoising = False
-    truth.use_pass_z = truth.use_pass_vector = truth.use_pass_object_index = True
+    truth.use_pass_z = truth.use_pass_vector = True
     for layer in (beauty, truth):
-        for name in GROUND_TRUTH_AOVS:
+        for name, kind in GROUND_TRUTH_AOVS.items():
             aov = layer.aovs.add()
-            aov.name, aov.type = name, "COLOR"
+            aov.name, aov.type = name, kind
 
 
 class BlenderRenderer:
@@ -187,11 +187,10 @@ class BlenderRenderer:
         """The left view of ``frame`` at ``METER_SAMPLES`` and without blur: what the sequence's
         exposure, and from it the phone's shutter, is metered from before any image is made."""
         self._pose(frame)
-        self.scene.camera = self._cameras["left"]
         cycles, shutter = self.scene.cycles, self.shutter_frames
         samples, cycles.samples, self.shutter_frames = cycles.samples, min(cycles.samples, METER_SAMPLES), 0.0
         try:
-            stems = self._render_calls(Path(self._tmp.name), "meter")
+            stems = self._render_calls(Path(self._tmp.name), {"left": "meter"})["left"]
         finally:
             cycles.samples, self.shutter_frames = samples, shutter
         view = "_left" if self._multiview else ""  # multiview writes <name>_<view>.exr for both views
@@ -204,38 +203,39 @@ class BlenderRenderer:
 
     def render_frame(self, frame: int, views: tuple[str, ...] = VIEWS) -> dict[str, RenderedView]:
         """Both views of ``frame`` (or those named: benches measuring one view)."""
-        scene = self.scene
         self._pose(frame)
         tmp = Path(self._tmp.name)
         if self._multiview:  # Blender writes <name>_<view>.exr for each view
-            scene.camera = self._cameras["left"]
-            stems = self._render_calls(tmp, "frame")
+            stems = self._render_calls(tmp, {"left": "frame"})["left"]
             views = {view: _decode([tmp / f"{stem}_{view}.exr" for stem in stems]) for view in VIEWS}
             # Each view's header carries the time of the whole call: count it once.
             views["right"] = replace(views["right"], render_seconds=0.0)
             return views
-        out = {}
-        for view in views:
-            scene.camera = self._cameras[view]
-            out[view] = _decode([tmp / f"{stem}.exr" for stem in self._render_calls(tmp, view)])
-        return out
+        stems = self._render_calls(tmp, {view: view for view in views})
+        return {view: _decode([tmp / f"{stem}.exr" for stem in stems[view]]) for view in views}
 
-    def _render_calls(self, folder: Path, name: str) -> list[str]:
-        """Render the frame into ``folder``: both layers in one call, or, with motion blur, the
-        image blurred and then the ground truth sharp; the file stems written."""
+    def _render_calls(self, folder: Path, names: dict[str, str]) -> dict[str, list[str]]:
+        """Render the frame from each view's camera into ``folder`` as ``names[view]``: both
+        layers in one call, or, with motion blur, the image blurred and then the ground truth
+        sharp; the file stems written per view. With blur the views' images come first and then
+        their ground truth: each switch of blur on or off rebuilds the room's BVH (0.1 s here)."""
         bpy, scene = self._bpy, self.scene
         image, truth = scene.view_layers[BEAUTY_LAYER], scene.view_layers[TRUTH_LAYER]
-        calls = [(name, True, True, 0.0)] if not self.shutter_frames else [
-            (f"{name}_image", True, False, self.shutter_frames), (f"{name}_truth", False, True, 0.0)]
-        for stem, with_image, with_truth, shutter in calls:
+        calls = [("", True, True, 0.0)] if not self.shutter_frames else [
+            ("_image", True, False, self.shutter_frames), ("_truth", False, True, 0.0)]
+        stems: dict[str, list[str]] = {view: [] for view in names}
+        for suffix, with_image, with_truth, shutter in calls:
             image.use, truth.use = with_image, with_truth
             scene.render.use_motion_blur = shutter > 0
             if shutter > 0:
                 scene.render.motion_blur_shutter, scene.render.motion_blur_position = shutter, "CENTER"
-            scene.render.filepath = str(folder / f"{stem}.exr")
-            with _output_to(self._log_path):
-                bpy.ops.render.render(write_still=True, scene=scene.name)
-        return [stem for stem, *_ in calls]
+            for view, name in names.items():
+                scene.camera = self._cameras[view]
+                stems[view].append(name + suffix)
+                scene.render.filepath = str(folder / f"{name}{suffix}.exr")
+                with _output_to(self._log_path):
+                    bpy.ops.render.render(write_still=True, scene=scene.name)
+        return stems
 
     def close(self) -> None:
         self._tmp.cleanup()
@@ -255,7 +255,7 @@ def _decode(exr_paths: list[Path]) -> RenderedView:
         depth_m=decode_depth(truth["Depth"]),
         flow_fwd_px=flow_fwd,
         flow_bwd_px=flow_bwd,
-        instance_id=decode_instance_ids(truth["Object Index"]),
+        instance_id=decode_instance_ids(truth[INSTANCE_ATTRIBUTE]),
         next_position_world=decode_aov_vector(truth[NEXT_ATTRIBUTE]),
         prev_position_world=decode_aov_vector(truth[PREV_ATTRIBUTE]),
         normal_world=decode_aov_vector(truth[NORMAL_AOV]),

@@ -7,41 +7,87 @@ samples at frames -1 and N (which give flow at the ends) are Blender frames 0 an
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ...assembly.types import Actor, AssembledScene, Light, Mesh
 from ...cameras import VIEWS, StereoCameraPath, opencv_to_blender
-from .materials import COLOR_ATTRIBUTE, NEXT_ATTRIBUTE, PREV_ATTRIBUTE, REST_ATTRIBUTE, build_material
+from .materials import (COLOR_ATTRIBUTE, INSTANCE_ATTRIBUTE, NEXT_ATTRIBUTE, PREV_ATTRIBUTE, REST_ATTRIBUTE,
+                        build_material)
 
 FRAME_OFFSET = 1
 SENSOR_WIDTH_MM = 36.0
 
 
-def _mesh_data(bpy, name: str, mesh: Mesh, rest: np.ndarray, positions: np.ndarray, materials: list):
+@dataclass(frozen=True)
+class MeshPart:
+    """One object's share of a Blender mesh: world-space vertices (``positions``; ``rest`` for
+    the materials' texture space), its materials in slot order and its instance id."""
+
+    mesh: Mesh
+    rest: np.ndarray
+    positions: np.ndarray
+    materials: list
+    instance_id: int
+
+
+def _mesh_data(bpy, name: str, parts: list[MeshPart]):
+    """A Blender mesh holding ``parts`` side by side (no vertex shared between them), with the
+    union of their materials, each face's instance id and each part's shading."""
+    offsets = np.cumsum([0] + [len(p.positions) for p in parts])
+    faces = np.concatenate([p.mesh.faces + o for p, o in zip(parts, offsets)])
+    slots: dict[str, int] = {}
+    for part in parts:
+        for mat in part.materials:
+            slots.setdefault(mat.name, len(slots))
     data = bpy.data.meshes.new(name)
-    data.from_pydata(positions.tolist(), [], mesh.faces.tolist())
-    data.polygons.foreach_set("material_index", mesh.face_material.astype(np.int32))
-    for mat in materials:
+    data.from_pydata(np.concatenate([p.positions for p in parts]).tolist(), [], faces.tolist())
+    for mat in {mat.name: mat for part in parts for mat in part.materials}.values():
         data.materials.append(mat)
-    for name, values in ((REST_ATTRIBUTE, rest), (NEXT_ATTRIBUTE, positions), (PREV_ATTRIBUTE, positions)):
-        attr = data.attributes.new(name, "FLOAT_VECTOR", "POINT")
-        attr.data.foreach_set("vector", values.astype(np.float32).ravel())
-    if mesh.colors is not None:
+    data.polygons.foreach_set("material_index", np.concatenate(
+        [np.array([slots[m.name] for m in p.materials], np.int32)[p.mesh.face_material] for p in parts]))
+    per_vertex = {REST_ATTRIBUTE: [p.rest for p in parts], NEXT_ATTRIBUTE: [p.positions for p in parts],
+                  PREV_ATTRIBUTE: [p.positions for p in parts]}
+    for attr_name, values in per_vertex.items():
+        attr = data.attributes.new(attr_name, "FLOAT_VECTOR", "POINT")
+        attr.data.foreach_set("vector", np.concatenate(values).astype(np.float32).ravel())
+    ids = data.attributes.new(INSTANCE_ATTRIBUTE, "FLOAT", "FACE")
+    ids.data.foreach_set("value", np.concatenate(
+        [np.full(len(p.mesh.faces), p.instance_id, np.float32) for p in parts]))
+    if any(p.mesh.colors is not None for p in parts):  # read by vertex_color materials only
+        rgb = np.concatenate([p.mesh.colors if p.mesh.colors is not None else np.zeros((len(p.positions), 3))
+                              for p in parts])
         colors = data.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
-        colors.data.foreach_set("color", np.column_stack([mesh.colors, np.ones(len(mesh.colors))]).astype(np.float32).ravel())
-    if mesh.uv is not None:
+        colors.data.foreach_set("color", np.column_stack([rgb, np.ones(len(rgb))]).astype(np.float32).ravel())
+    if any(p.mesh.uv is not None for p in parts):  # read by image materials only
+        uv = np.concatenate([p.mesh.uv if p.mesh.uv is not None else np.zeros((len(p.positions), 2)) for p in parts])
         layer = data.uv_layers.new(name="UVMap")
         loop_vertices = np.empty(len(data.loops), np.int32)
         data.loops.foreach_get("vertex_index", loop_vertices)
-        layer.data.foreach_set("uv", mesh.uv[loop_vertices].astype(np.float32).ravel())
-    if mesh.smooth:
-        data.shade_smooth()
-        if mesh.sharp_angle_deg is not None:
-            data.set_sharp_from_angle(angle=float(np.radians(mesh.sharp_angle_deg)))
+        layer.data.foreach_set("uv", uv[loop_vertices].astype(np.float32).ravel())
+    _mark_sharp_edges(data, parts, offsets)  # first: Blender's angle test also marks every face smooth
+    data.polygons.foreach_set("use_smooth", np.concatenate([np.full(len(p.mesh.faces), p.mesh.smooth) for p in parts]))
     data.update()
     return data
+
+
+def _mark_sharp_edges(data, parts: list[MeshPart], offsets: np.ndarray) -> None:
+    """Edges sharper than their part's ``sharp_angle_deg`` stay crisp (Blender's own test of the
+    angle, applied once per distinct angle and kept on that angle's parts)."""
+    angles = [p.mesh.sharp_angle_deg if p.mesh.smooth else None for p in parts]
+    if all(a is None for a in angles):
+        return
+    edge_vertices = np.empty(2 * len(data.edges), np.int32)
+    data.edges.foreach_get("vertices", edge_vertices)
+    edge_part = np.searchsorted(offsets, edge_vertices[0::2], side="right") - 1
+    sharp, found = np.zeros(len(data.edges), bool), np.empty(len(data.edges), bool)
+    for angle in {a for a in angles if a is not None}:
+        data.set_sharp_from_angle(angle=float(np.radians(angle)))
+        data.edges.foreach_get("use_edge_sharp", found)
+        sharp |= found & np.isin(edge_part, [k for k, a in enumerate(angles) if a == angle])
+    data.edges.foreach_set("use_edge_sharp", sharp)
 
 
 def write_pc2(path: Path, frames: np.ndarray) -> None:
@@ -56,10 +102,9 @@ def write_pc2(path: Path, frames: np.ndarray) -> None:
 def _add_actor(bpy, collection, actor: Actor, materials: dict, cache_dir: Path):
     """A deforming actor: its mesh is overwritten every frame from a PC2 cache, so the
     topology is constant and Cycles' vector pass includes the deformation."""
-    data = _mesh_data(bpy, actor.name, actor.rest, actor.rest.vertices, actor.vertex_frames[FRAME_OFFSET],
-                      [materials[m] for m in actor.materials])
+    data = _mesh_data(bpy, actor.name, [MeshPart(actor.rest, actor.rest.vertices, actor.vertex_frames[FRAME_OFFSET],
+                                                 [materials[m] for m in actor.materials], actor.instance_id)])
     obj = bpy.data.objects.new(actor.name, data)
-    obj.pass_index = actor.instance_id
     collection.objects.link(obj)
     cache = cache_dir / f"{actor.name}.pc2"
     write_pc2(cache, actor.vertex_frames)
@@ -180,18 +225,49 @@ def set_neighbour_positions(obj, actor: Actor, frame: int) -> None:
     data.update()
 
 
+STATIC_NAME = "static_scene"
+
+
+def _add_static_objects(bpy, scene, scene_data: AssembledScene, materials: dict) -> None:
+    """Everything that never moves as one Blender object, the lamps (emissive) as their own.
+
+    Why one object with a hidden twin: Cycles rebuilds the BVH of every mesh it holds flat
+    whenever anything moves, and a moving actor or a switch of view layer or camera made it
+    rebuild the whole room on every call (0.1-0.2 s each on the furnished rooms). A mesh with a
+    second user is kept as an instance with its own BVH, built once; one instance for the
+    whole room traces as fast as the flat meshes, where one instance per object took 10%
+    longer (docs/PERFORMANCE.md). The twin is a speck 100 m below the floor, seen by shadow
+    rays only; the lamps stay apart so that it emits nothing."""
+    def part(item):
+        return MeshPart(item.mesh, item.mesh.vertices, item.mesh.vertices, [materials[m] for m in item.materials],
+                        item.instance_id)
+
+    def is_lamp(item):
+        return any(scene_data.materials[m].kind == "emissive" for m in item.materials)
+
+    collection = scene.collection
+    for item in filter(is_lamp, scene_data.objects):
+        collection.objects.link(bpy.data.objects.new(item.name, _mesh_data(bpy, item.name, [part(item)])))
+    parts = [part(item) for item in scene_data.objects if not is_lamp(item)]
+    if not parts:
+        return
+    data = _mesh_data(bpy, f"{scene.name}_{STATIC_NAME}", parts)
+    collection.objects.link(bpy.data.objects.new(f"{scene.name}_{STATIC_NAME}", data))
+    twin = bpy.data.objects.new(f"{scene.name}_{STATIC_NAME}_twin", data)
+    twin.location, twin.scale = (0.0, 0.0, -100.0), (1e-4, 1e-4, 1e-4)
+    twin.visible_camera = twin.visible_diffuse = twin.visible_glossy = False
+    twin.visible_transmission = twin.visible_volume_scatter = False
+    twin.hide_select = True
+    collection.objects.link(twin)
+
+
 def build_scene(bpy, scene, scene_data: AssembledScene, path: StereoCameraPath,
                 cache_dir: Path) -> tuple[dict[str, object], list]:
     """Fill ``scene`` (empty); returns the camera object per view and the actor objects (in
     ``scene_data.actors`` order)."""
     materials = {name: build_material(bpy, m) for name, m in scene_data.materials.items()}
     collection = scene.collection
-    for item in scene_data.objects:
-        data = _mesh_data(bpy, item.name, item.mesh, item.mesh.vertices, item.mesh.vertices,
-                          [materials[m] for m in item.materials])
-        obj = bpy.data.objects.new(item.name, data)
-        obj.pass_index = item.instance_id
-        collection.objects.link(obj)
+    _add_static_objects(bpy, scene, scene_data, materials)
     actor_objects = [_add_actor(bpy, collection, actor, materials, cache_dir) for actor in scene_data.actors]
     for light in scene_data.lights:
         _add_light(bpy, collection, light)
