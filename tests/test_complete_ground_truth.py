@@ -1,10 +1,15 @@
 """Occlusions, scene flow, disparity change, normals and exact flow at silhouettes, checked
 against independent computations on real renders."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from helpers import TINY, fixed_camera, moving_ball_scene, wall_scene
+from scipy.spatial.transform import Rotation
 
+from dr_render.assembly import meshes
+from dr_render.assembly.types import StaticObject
 from dr_render.cameras import Intrinsics, pixel_grid, unproject
 from dr_render.geometry import depth_edges, splat_visibility, warp
 from dr_render.pipeline import SequencePlan, render_sequence
@@ -132,3 +137,32 @@ def test_scene_flow_reprojects_onto_the_flow(ball_sequence):
         uv = (points @ seq.K.T)[..., :2] / points[..., 2:3]
         err = np.linalg.norm(uv - pixel_grid(96, 72) - seq.load("left", f"flow_{kind}", 1), axis=-1)
         assert err.mean() < 0.005
+
+
+def test_each_part_of_the_one_static_mesh_keeps_its_shading_and_its_id(tmp_path):
+    """The renderer builds every static object into one Blender mesh: three boxes turned to
+    show three faces each, flat, smooth with 35-degree sharp edges (both must show only the
+    rotated faces' normals) and smooth without (corner-averaged normals), each with its own id."""
+    turn = Rotation.from_euler("zx", [40.0, -25.0], degrees=True).as_matrix()
+    shading = {3: dict(smooth=False), 4: dict(smooth=True, sharp_angle_deg=35.0), 5: dict(smooth=True)}
+    base = wall_scene(3.0)
+    boxes = []
+    for (instance_id, kw), x in zip(shading.items(), (-0.75, 0.0, 0.75)):
+        cube = meshes.box([-0.22] * 3, [0.22] * 3)
+        mesh = replace(cube, vertices=cube.vertices @ turn.T + [x, 1.6, 0.0], **kw)
+        boxes.append(StaticObject(f"box_{instance_id}", "prop", instance_id, mesh, ("grey",)))
+    scene = replace(base, objects=base.objects + tuple(boxes))
+    settings = TINY.__class__(**{**TINY.to_dict(), "n_frames": 1, "width": 96, "height": 72})
+    render_sequence(SequencePlan(scene, fixed_camera(Intrinsics.from_hfov(96, 72, 80.0)), {}), settings, tmp_path,
+                    progress=False)
+    seq = Sequence(tmp_path)
+    ids, normal = seq.load("left", "instance", 0), seq.load("left", "normal", 0)
+    faces = np.concatenate([turn.T, -turn.T]) @ seq.world2cam("left", 0)[:3, :3].T  # rows: the boxes' face normals
+    on_a_face = {}
+    for instance_id in shading:
+        seen = normal[ids == instance_id]
+        assert len(seen) > 100, instance_id
+        on_a_face[instance_id] = np.mean(np.abs(seen @ faces.T - 1.0).min(axis=1) < 1e-3)
+    assert on_a_face[3] == 1.0 and on_a_face[4] == 1.0, on_a_face
+    assert on_a_face[5] < 0.2, on_a_face
+    assert set(np.unique(ids)) == {1, 3, 4, 5}

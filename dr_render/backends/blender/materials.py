@@ -28,23 +28,18 @@ GROUND_TRUTH_AOVS = {NEXT_ATTRIBUTE: "COLOR", PREV_ATTRIBUTE: "COLOR", NORMAL_AO
 def _ground_truth_aovs(nodes, links) -> None:
     """AOV outputs every material carries: neighbouring-frame positions of the surface point,
     its geometric (unbumped, smooth-interpolated) world normal and its instance id."""
-    for name in (NEXT_ATTRIBUTE, PREV_ATTRIBUTE):
+    for name, value, aov_input in ((NEXT_ATTRIBUTE, "Vector", "Color"), (PREV_ATTRIBUTE, "Vector", "Color"),
+                                   (INSTANCE_ATTRIBUTE, "Fac", "Value")):
         attr = nodes.new("ShaderNodeAttribute")
         attr.attribute_type = "GEOMETRY"
         attr.attribute_name = name
         out = nodes.new("ShaderNodeOutputAOV")
         out.aov_name = name
-        links.new(attr.outputs["Vector"], out.inputs["Color"])
+        links.new(attr.outputs[value], out.inputs[aov_input])
     geometry = nodes.new("ShaderNodeNewGeometry")
     out = nodes.new("ShaderNodeOutputAOV")
     out.aov_name = NORMAL_AOV
     links.new(geometry.outputs["Normal"], out.inputs["Color"])
-    attr = nodes.new("ShaderNodeAttribute")
-    attr.attribute_type = "GEOMETRY"
-    attr.attribute_name = INSTANCE_ATTRIBUTE
-    out = nodes.new("ShaderNodeOutputAOV")
-    out.aov_name = INSTANCE_ATTRIBUTE
-    links.new(attr.outputs["Fac"], out.inputs["Value"])
 
 
 def _ramp(nodes, links, fac_socket, low, high, lo_pos=0.0, hi_pos=1.0):
