@@ -59,8 +59,9 @@ def test_operators_assemble_and_render_a_frame_like_the_cli(addon, cli_sequence,
     assert bpy.ops.dr_render.assemble() == {"FINISHED"}
     scene = next(s for s in bpy.data.scenes if s.name.startswith("dr_apartment_0_seed5"))
     names = {obj.name.split(".")[0] for obj in scene.objects}  # Blender adds .001 where the file has the name
-    # Everything static is one object (scene_builder._add_static_objects).
-    assert {f"{scene.name}_cam_left", f"{scene.name}_cam_right", "path_camera", f"{scene.name}_static_scene"} <= names
+    from dr_render.backends.blender.scene_builder import STATIC_NAME  # everything static is one object
+
+    assert {f"{scene.name}_cam_left", f"{scene.name}_cam_right", "path_camera", f"{scene.name}_{STATIC_NAME}"} <= names
     assert any(n.startswith("person_") for n in names)
     cam = scene.objects[f"{scene.name}_cam_left"]
     assert cam.animation_data is not None  # the rig is animated: scrub the timeline

@@ -38,13 +38,11 @@ def _mesh_data(bpy, name: str, parts: list[MeshPart]):
     union of their materials, each face's instance id and each part's shading."""
     offsets = np.cumsum([0] + [len(p.positions) for p in parts])
     faces = np.concatenate([p.mesh.faces + o for p, o in zip(parts, offsets)])
-    slots: dict[str, int] = {}
-    for part in parts:
-        for mat in part.materials:
-            slots.setdefault(mat.name, len(slots))
+    unique = {mat.name: mat for part in parts for mat in part.materials}  # in order of first use
+    slots = {mat_name: k for k, mat_name in enumerate(unique)}
     data = bpy.data.meshes.new(name)
     data.from_pydata(np.concatenate([p.positions for p in parts]).tolist(), [], faces.tolist())
-    for mat in {mat.name: mat for part in parts for mat in part.materials}.values():
+    for mat in unique.values():
         data.materials.append(mat)
     data.polygons.foreach_set("material_index", np.concatenate(
         [np.array([slots[m.name] for m in p.materials], np.int32)[p.mesh.face_material] for p in parts]))
@@ -251,9 +249,10 @@ def _add_static_objects(bpy, scene, scene_data: AssembledScene, materials: dict)
     parts = [part(item) for item in scene_data.objects if not is_lamp(item)]
     if not parts:
         return
-    data = _mesh_data(bpy, f"{scene.name}_{STATIC_NAME}", parts)
-    collection.objects.link(bpy.data.objects.new(f"{scene.name}_{STATIC_NAME}", data))
-    twin = bpy.data.objects.new(f"{scene.name}_{STATIC_NAME}_twin", data)
+    name = f"{scene.name}_{STATIC_NAME}"
+    data = _mesh_data(bpy, name, parts)
+    collection.objects.link(bpy.data.objects.new(name, data))
+    twin = bpy.data.objects.new(f"{name}_twin", data)
     twin.location, twin.scale = (0.0, 0.0, -100.0), (1e-4, 1e-4, 1e-4)
     twin.visible_camera = twin.visible_diffuse = twin.visible_glossy = False
     twin.visible_transmission = twin.visible_volume_scatter = False
