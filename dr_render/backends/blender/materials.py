@@ -81,6 +81,10 @@ GRAIN_CONTRAST = {"plaster": 0.4, "wallpaper": 0.45, "paint": 0.3, "wood": 0.2, 
 PLANK_LENGTH_M = 1.2  # of a floor board; rows are staggered by a third of it
 PLANK_JOINT_M = 0.002  # the dark gap between boards
 PILE_SHADING_M, PILE_SHADING_CONTRAST = 0.12, 0.3  # patches where a carpet's pile lies one way or the other
+# Walls and ceilings (plaster, paper) also vary at a scale coarser than the grain: the strokes
+# of the trowel or the roller, the clouding of a paper's print. A wall a few metres off spans
+# 1-2 cm a pixel at the preview size, where the 3 cm grain alone blurs to a flat colour.
+STROKE_SIZE_M, STROKE_CONTRAST = 0.1, 0.25
 
 
 def _grained(nodes, links, coords, colour, contrast: float, size_m: float = GRAIN_SIZE_M):
@@ -142,6 +146,7 @@ def _pattern(nodes, links, material: Material, coords):
         wave = _bands(nodes, links, flat.outputs["Vector"], "DIAGONAL", scale / 4.0, 0.3, 1.0)
         wave.wave_profile = "SIN"
         stripes = _ramp(nodes, links, wave.outputs["Factor"], low, high, 0.45, 0.55)
+        stripes = _grained(nodes, links, coords, stripes, STROKE_CONTRAST, STROKE_SIZE_M)
         return _grained(nodes, links, coords, stripes, GRAIN_CONTRAST[kind]), wave.outputs["Factor"]
     if kind == "print":  # a printed page: lines of words in ink (secondary colour) on paper (base colour)
         return _printed(nodes, links, coords, material.pattern_scale_m, high, low)
@@ -160,6 +165,7 @@ def _pattern(nodes, links, material: Material, coords):
     if kind == "plaster":  # painted plaster: broad mottling of the paint over the grain of the plaster
         mottle = _noise(nodes, links, coords, scale, 4.0)
         colour = _ramp(nodes, links, mottle, low, high, 0.3, 0.7)
+        colour = _grained(nodes, links, coords, colour, STROKE_CONTRAST, STROKE_SIZE_M)
         return _grained(nodes, links, coords, colour, GRAIN_CONTRAST[kind]), mottle
     noise = nodes.new("ShaderNodeTexNoise")
     noise.inputs["Scale"].default_value = scale
