@@ -26,7 +26,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from dr_render.backends.blender.renderer import BlenderRenderer
@@ -34,13 +33,7 @@ from dr_render.pipeline import plan_sequence, render_sequence
 from dr_render.io.sequence import Sequence
 from dr_render.settings import settings_for
 from dr_render.spec import known_scenes
-
-
-def textured(srgb8: np.ndarray) -> np.ndarray:
-    """Where the grey-level gradient exceeds 0.01 (Sobel / 8 on the sRGB image)."""
-    grey = cv2.cvtColor(srgb8, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
-    gx, gy = cv2.Sobel(grey, cv2.CV_32F, 1, 0) / 8.0, cv2.Sobel(grey, cv2.CV_32F, 0, 1) / 8.0
-    return np.hypot(gx, gy) > 0.01
+from dr_render.validate import textured
 
 
 def by_category(seq: Sequence, ids: list[np.ndarray], tex: list[np.ndarray]) -> dict[str, tuple[int, int]]:

@@ -110,10 +110,17 @@ def _rgb01(seq: Sequence, view: str, frame: int) -> np.ndarray:
     return linear_to_srgb8(srgb8_to_linear(png), -ev).astype(np.float32) / 255.0
 
 
-def _textured(rgb01: np.ndarray) -> np.ndarray:
-    """Pixels whose grey-level gradient (3x3 Sobel) exceeds 0.1: where a shift changes the colour."""
-    gray = cv2.cvtColor(rgb01, cv2.COLOR_RGB2GRAY)
-    return np.hypot(cv2.Sobel(gray, cv2.CV_32F, 1, 0), cv2.Sobel(gray, cv2.CV_32F, 0, 1)) > 0.1
+PHOTOMETRIC_GRADIENT = 0.0125  # per pixel: the photometric checks judge only where a shift changes the colour
+
+
+def textured(srgb: np.ndarray, threshold: float = 0.01) -> np.ndarray:
+    """Pixels of an sRGB image (8-bit, or float in [0, 1]) whose grey-level gradient per pixel
+    (3x3 Sobel / 8) exceeds ``threshold``: where a shift changes the colour. The default is issue
+    20's bar for a textured pixel (bench/scene_stats.py)."""
+    grey = cv2.cvtColor(srgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    if srgb.dtype == np.uint8:
+        grey /= 255.0
+    return np.hypot(cv2.Sobel(grey, cv2.CV_32F, 1, 0), cv2.Sobel(grey, cv2.CV_32F, 0, 1)) > 8 * threshold
 
 
 # Surfaces whose colour is a reflection of elsewhere or what lies behind them (view_dependent, glass): their
@@ -326,7 +333,7 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
                      for shift in (0.0, STEREO_PHOTOMETRIC_PROBE_PX, -STEREO_PHOTOMETRIC_PROBE_PX)]
             ids_there = warp(seq.load(other, "instance", frame).astype(np.float32), flow, cv2.INTER_NEAREST)
             seen_elsewhere = np.isin(seq.load(view, "instance", frame), view_dependent) | np.isin(ids_there, view_dependent)
-            keep = visible & _textured(rgb) & ~seen_elsewhere & np.isfinite(diffs[1]) & np.isfinite(diffs[2])
+            keep = visible & textured(rgb, PHOTOMETRIC_GRADIENT) & ~seen_elsewhere & np.isfinite(diffs[1]) & np.isfinite(diffs[2])
             photo.append(np.stack([d[keep] for d in diffs]))
         rel = np.concatenate(rel_errs)
         share = sum(a for a, _ in agree) / max(sum(b for _, b in agree), 1)
