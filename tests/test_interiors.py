@@ -275,6 +275,30 @@ def test_a_catalogue_texture_and_a_procedural_picture_reach_the_image(tmp_path):
     assert colours.std(axis=0).max() > 0.03, "the picture's colour fields all look alike"
 
 
+@pytest.mark.render
+@pytest.mark.parametrize("colour", [(0.75, 0.7, 0.62), (0.35, 0.4, 0.45)])
+def test_a_plastered_wall_a_few_metres_off_keeps_its_texture_at_the_preview_pixel_size(tmp_path, colour):
+    """A room's painted plaster 3.5 m away, at 1.5 cm a pixel (a wall at the preview's 320x180):
+    over half its pixels pass issue 20's gradient bar. Its 3 cm grain alone blurs to 41% there;
+    the 10 cm strokes bring it to 51%."""
+    from helpers import TINY, fixed_camera, wall_scene
+
+    from dr_render.assembly.types import Material
+    from dr_render.cameras import Intrinsics
+    from dr_render.pipeline import SequencePlan, render_sequence
+    from dr_render.io.sequence import Sequence
+    from dr_render.validate import textured
+
+    plaster = Material("grey", "plaster", colour, tuple(0.9 * c for c in colour), 0.8, 0.5)  # as room.py's wall_paint
+    base = wall_scene(3.5)
+    intrinsics = Intrinsics.from_hfov(96, 72, 23.0)
+    assert 3.5 / intrinsics.fx == pytest.approx(0.015, rel=0.05)
+    render_sequence(SequencePlan(replace(base, materials={**base.materials, "grey": plaster}), fixed_camera(intrinsics), {}),
+                    replace(TINY, n_frames=1, width=96, height=72), tmp_path / "seq", progress=False)
+    share = textured(Sequence(tmp_path / "seq").load("left", "rgb_png", 0))[4:-4, 4:-4].mean()
+    assert share > 0.46, share
+
+
 def _pane_at_2m(scene, tmp_path, size=(64, 48)):
     """``scene`` rendered from the origin looking along +y (``size``, two frames), with instance 2
     a pane at y = 2 m filling the centre: its pixels there carry the pane's own id, depth and
