@@ -333,7 +333,8 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
                      for shift in (0.0, STEREO_PHOTOMETRIC_PROBE_PX, -STEREO_PHOTOMETRIC_PROBE_PX)]
             ids_there = warp(seq.load(other, "instance", frame).astype(np.float32), flow, cv2.INTER_NEAREST)
             seen_elsewhere = np.isin(seq.load(view, "instance", frame), view_dependent) | np.isin(ids_there, view_dependent)
-            keep = visible & textured(rgb, PHOTOMETRIC_GRADIENT) & ~seen_elsewhere & np.isfinite(diffs[1]) & np.isfinite(diffs[2])
+            keep = (visible & textured(rgb, PHOTOMETRIC_GRADIENT) & ~seen_elsewhere
+                    & np.isfinite(diffs[1]) & np.isfinite(diffs[2]))
             photo.append(np.stack([d[keep] for d in diffs]))
         rel = np.concatenate(rel_errs)
         share = sum(a for a, _ in agree) / max(sum(b for _, b in agree), 1)

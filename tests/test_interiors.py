@@ -293,8 +293,9 @@ def test_a_plastered_wall_a_few_metres_off_keeps_its_texture_at_the_preview_pixe
     base = wall_scene(3.5)
     intrinsics = Intrinsics.from_hfov(96, 72, 23.0)
     assert 3.5 / intrinsics.fx == pytest.approx(0.015, rel=0.05)
-    render_sequence(SequencePlan(replace(base, materials={**base.materials, "grey": plaster}), fixed_camera(intrinsics), {}),
-                    replace(TINY, n_frames=1, width=96, height=72), tmp_path / "seq", progress=False)
+    scene = replace(base, materials={**base.materials, "grey": plaster})
+    render_sequence(SequencePlan(scene, fixed_camera(intrinsics), {}), replace(TINY, n_frames=1, width=96, height=72),
+                    tmp_path / "seq", progress=False)
     share = textured(Sequence(tmp_path / "seq").load("left", "rgb_png", 0))[4:-4, 4:-4].mean()
     assert share > 0.46, share
 
