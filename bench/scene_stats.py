@@ -6,7 +6,7 @@ Renders every named scene at each seed on the preview preset (``--frames`` frame
 per scene and seed, then the medians over all of them:
 - instances: objects and actors in the assembled scene;
 - visible: distinct instance ids in the left view (median over the frames);
-- textured: share of left-view pixels whose grey-level gradient exceeds 0.01 (Sobel / 8 on
+- textured: share of left-view pixels whose grey-level gradient exceeds 0.01 (`validate.textured`: Sobel / 8 on
   the sRGB PNG, as in the issue);
 - largest: share of the frame covered by its largest instance (a bare wall scores high);
 - s/frame: wall seconds of the first stereo frame (scene build and first sync) and the mean
