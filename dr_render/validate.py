@@ -494,9 +494,9 @@ def check_sgbm(seq: Sequence) -> list[CheckResult]:
                                         P2=32 * block**2, uniquenessRatio=10, disp12MaxDiff=1,
                                         mode=cv2.STEREO_SGBM_MODE_HH)
         estimate = matcher.compute(left, right).astype(np.float32) / 16.0
-        textured = cv2.Laplacian(left.astype(np.float32), cv2.CV_32F, ksize=3)
-        textured = cv2.GaussianBlur(np.abs(textured), (5, 5), 0) > 4.0
-        keep = (estimate > 0) & textured & (truth > 0) & ~depth_edges(seq.load("left", "depth", frame), radius_px=2)
+        laplacian = cv2.Laplacian(left.astype(np.float32), cv2.CV_32F, ksize=3)
+        matchable = cv2.GaussianBlur(np.abs(laplacian), (5, 5), 0) > 4.0  # what block matching locks on
+        keep = (estimate > 0) & matchable & (truth > 0) & ~depth_edges(seq.load("left", "depth", frame), radius_px=2)
         keep &= ~cv2.dilate(np.isin(seq.load("left", "instance", frame), view_dependent).astype(np.uint8),
                             np.ones((5, 5), np.uint8)).astype(bool)  # mirrors and glass match what they show
         keep[:, :n_disp] = False  # no match possible left of numDisparities

@@ -279,8 +279,8 @@ def test_a_catalogue_texture_and_a_procedural_picture_reach_the_image(tmp_path):
 @pytest.mark.parametrize("colour", [(0.75, 0.7, 0.62), (0.35, 0.4, 0.45)])
 def test_a_plastered_wall_a_few_metres_off_keeps_its_texture_at_the_preview_pixel_size(tmp_path, colour):
     """A room's painted plaster 3.5 m away, at 1.5 cm a pixel (a wall at the preview's 320x180):
-    over half its pixels pass issue 20's gradient bar. Its 3 cm grain alone blurs to 41% there;
-    the 10 cm strokes bring it to 51%."""
+    more than 46% of its pixels pass issue 20's gradient bar. Its 3 cm grain alone blurs to 40%
+    there; the 10 cm strokes bring it to 51%."""
     from helpers import TINY, fixed_camera, wall_scene
 
     from dr_render.assembly.types import Material
