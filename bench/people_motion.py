@@ -96,7 +96,7 @@ def main() -> None:
         body = clothing.dress(human_body.build_shape(params), clothing.sample_outfit(rng, params))
         style, pace = gait.sample_gait_style(rng), float(rng.uniform(*PACE_RANGE))
         show = locomotion.walk_only(body.skeleton, style, pace, times, fps)
-        straight = measure_gait(body.mesh.vertices, posed_vertices(body, show.rotations, show.root),
+        straight = measure_gait(body.mesh.vertices, posed_vertices(body, show.rotations, show.root, fps),
                                 np.arange(len(times)) > fps, fps)  # after the first second
         strides.append(np.median(straight.stride_m))
         cadences.append(np.median(straight.cadence_spm))

@@ -30,7 +30,7 @@ def walk(seed: int, others: list[gait.GaitStyle]) -> tuple[np.ndarray, np.ndarra
     style = gait.sample_gait_style(rng, others)
     pace = float(rng.uniform(*PACE_RANGE))
     show = locomotion.walk_only(body.skeleton, style, pace, frame_times(int(2.5 * FPS), FPS), FPS)
-    return posed_vertices(body, show.rotations, show.root), body.mesh.faces, style, pace
+    return posed_vertices(body, show.rotations, show.root, FPS), body.mesh.faces, style, pace
 
 
 def side_view(verts: np.ndarray, faces: np.ndarray) -> np.ndarray:

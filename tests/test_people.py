@@ -237,7 +237,7 @@ def _walk(body, style, speed_ratio=1.0, seconds=12.0):
     angle = np.linspace(0, 2 * np.pi, 400, endpoint=False)
     show = locomotion.walk_only(body.skeleton, style, speed_ratio, times, 30.0,
                                 3.0 * np.column_stack([np.cos(angle), np.sin(angle)]))
-    verts = posed_vertices(body, show.rotations, show.root)
+    verts = posed_vertices(body, show.rotations, show.root, 30.0)
     return measure_gait(body.mesh.vertices, verts, np.ones(len(times), bool), 30.0)
 
 
@@ -327,7 +327,7 @@ def test_gestures_put_the_hands_and_head_where_they_say_and_keep_the_feet_still(
             hand = heads[len(heads) // 4: -len(heads) // 4, j["RightHand"], 2]
             assert mid[j["RightHand"], 0] - mid[j["Spine1"], 0] > 0.1 and np.ptp(hand) > 0.03
         assert abs(look[0]) < 5 and abs(look[-1]) < 5  # eased in and out from the standing pose
-        verts = posed_vertices(body, motion.rotations, motion.root)
+        verts = posed_vertices(body, motion.rotations, motion.root, motion.fps)
         soles = body.sole_vertices
         assert np.abs(verts[:, soles, :2] - verts[:1, soles, :2]).max() < 1e-6, name
         assert verts[:, soles, 2].min() == pytest.approx(0.0, abs=1e-9)
@@ -361,6 +361,9 @@ def test_a_held_phone_lies_against_the_palm_and_moves_rigidly_with_the_hand(body
     held = props.holding_phone(body, "Right")
     phone = np.arange(len(body.mesh.vertices), len(held.mesh.vertices))
     assert len(phone) == 8 and np.all(held.mesh.face_material[len(body.mesh.faces):] == props.PHONE_SLOT)
+    corners = held.mesh.vertices[phone]
+    extent = sorted(np.linalg.svd(corners - corners.mean(axis=0), full_matrices=False)[1] / np.sqrt(2.0))
+    np.testing.assert_allclose(extent, sorted(props.PHONE_SIZE_M), atol=1e-9)  # a box of the phone's size, not flat
     hand = held.skeleton.index("RightHand")
     skin_of_hand = body.mesh.vertices[body.weights[:, hand] > 0.5]
     faces = held.mesh.faces[len(body.mesh.faces):]
@@ -370,7 +373,7 @@ def test_a_held_phone_lies_against_the_palm_and_moves_rigidly_with_the_hand(body
     style = gait.sample_gait_style(np.random.default_rng(0))
     times = frame_times(60, 30.0)
     show = locomotion.walk_only(held.skeleton, style, 1.0, times, 30.0)
-    posed = posed_vertices(held, show.rotations, show.root)
+    posed = posed_vertices(held, show.rotations, show.root, 30.0)
     verts = posed[:, phone]
     edges = np.linalg.norm(verts[:, :, None] - verts[:, None], axis=3)
     assert np.abs(edges - edges[0]).max() < 1e-9  # rigid

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from .animals import artist, procedural, zeroad
-from .people import byo, clothing, gait, human_body, props, visits
+from .people import byo, cloth, clothing, gait, human_body, props, visits
 from . import locomotion
 from .locomotion import NoRoomError
-from .people.retarget import skin
+from .people.retarget import joint_heads, skin
 from ..errors import DrRenderError
 from ..spec import ANIMAL_SOURCES, PeopleSources
 from .types import Actor, AssetRecord, Material, OccupancyGrid, Place
@@ -123,15 +123,21 @@ def _stock_body(rng: np.random.Generator, name: str):
     params = human_body.sample_shape_params(rng)
     outfit = clothing.sample_outfit(rng, params)
     body = clothing.dress(human_body.build_shape(params), outfit)
-    info = {"shape": {k: round(v, 4) for k, v in params.items()}, "outfit": vars(outfit)}
-    return body, clothing.outfit_materials(rng, name, params), info
+    info = {"shape": {k: round(v, 4) for k, v in params.items()}, "outfit": outfit.record()}
+    return body, clothing.outfit_materials(rng, name, params, outfit), info
 
 
-def posed_vertices(body, rotations: np.ndarray, root: np.ndarray) -> np.ndarray:
+def posed_vertices(body, rotations: np.ndarray, root: np.ndarray, fps: float) -> np.ndarray:
     """(T, V, 3) skinned vertices of a body (``human_body`` or ``byo``), each frame lifted or
-    lowered so that its lowest sole point is on the floor while it stands."""
+    lowered so that its lowest sole point is on the floor while it stands; loose garments swing
+    (``cloth``)."""
     verts = skin(body.mesh.vertices, body.weights, body.skeleton, rotations, root)
-    verts[:, :, 2] += locomotion.floor_correction(verts[:, body.sole_vertices, 2].min(axis=1))[:, None]
+    lift = locomotion.floor_correction(verts[:, body.sole_vertices, 2].min(axis=1))
+    verts[:, :, 2] += lift[:, None]
+    if body.freedom is not None and body.freedom.any():
+        joints = joint_heads(body.skeleton, rotations, root)
+        joints[:, :, 2] += lift[:, None]
+        verts = cloth.simulate(body, verts, joints, fps)
     return verts
 
 
@@ -187,7 +193,7 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
         info.update({"speed_mps": speed, "gait": style.record(), "stride_m": round(cycle.stride_m, 3),
                      "loop_centre": loop.mean(axis=0).tolist(),
                      "acts": [{"start_s": round(a, 3), "end_s": round(b, 3), "clip": c} for a, b, c in show.acts]})
-    verts = posed_vertices(body, rotations, root)
+    verts = posed_vertices(body, rotations, root, fps)
     roots = np.column_stack([floor_xy, np.zeros(len(times))])
     stature = float(body.mesh.vertices[:, 2].max())
     actor = Actor(name, "person", instance_id, body.mesh, tuple(m.name for m in materials), verts, roots,

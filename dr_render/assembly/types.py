@@ -9,8 +9,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+GARMENT_FABRICS = ("jersey", "cotton", "denim", "wool", "fleece", "leather", "synthetic")
 MATERIAL_KINDS = ("paint", "plaster", "glass", "wallpaper", "wood", "tile", "fabric", "metal", "plastic", "skin", "hair", "emissive", "plain",
-                  "image", "vertex_color", "print", "planks", "carpet", "finish")
+                  "image", "vertex_color", "print", "planks", "carpet", "finish",
+                  *GARMENT_FABRICS)
+# Prints a garment's fabric may carry, drawn on its texture coordinates (``Mesh.corner_uv``).
+MOTIFS = ("solid", "stripes", "pinstripes", "checks", "plaid", "dots", "florals", "graphic")
+# Details a garment's fabric draws at its true place: a shirt's button placket, a jacket's zip,
+# a hoodie's pouch pocket, a pair of jeans' pockets and seams, a shoe's laces.
+TRIMS = ("", "buttons", "zip", "pocket", "pockets", "laces")
+# Garments' texture coordinates (metres, ``people.garments``): the front panel's u is round the body
+# from its middle, the back panel's is offset by GARMENT_BACK_U and the limbs' by GARMENT_LIMB_U.
+GARMENT_BACK_U, GARMENT_LIMB_U = 10.0, 20.0
 
 
 @dataclass(frozen=True)
@@ -34,7 +44,9 @@ class Material:
     are boards ``pattern_scale_m`` wide laid along x, each its own tone between the two colours;
     ``carpet`` is a pile of ``pattern_scale_m`` tufts with the broader shading of a trodden pile.
     ``finish`` is the surface of a catalogue model that gives only a colour: lacquer, laminate,
-    plastic, with the faint unevenness every real finish has."""
+    plastic, with the faint unevenness every real finish has. Garment fabrics (``GARMENT_FABRICS``)
+    show their weave or knit at true scale, ``motif`` printed in ``secondary_color`` at a
+    ``pattern_scale_m`` repeat on the mesh's ``corner_uv`` and their ``trim``."""
 
     name: str
     kind: str
@@ -49,6 +61,8 @@ class Material:
     # Walls: below this height (m, 0 = none) tongue-and-groove boards in ``dado_color`` under a rail.
     dado_m: float = 0.0
     dado_color: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    motif: str = "solid"
+    trim: str = ""
 
     def __post_init__(self) -> None:
         if (self.kind == "image") != (self.texture is not None):
@@ -60,6 +74,12 @@ class Material:
                 raise ValueError(f"material {self.name!r}: colour components must be in [0, 1]")
         if self.dado_m and (self.kind not in ("plaster", "wallpaper") or not 0.3 <= self.dado_m <= 1.8):
             raise ValueError(f"material {self.name!r}: a dado (0.3-1.8 m) is for plaster and wallpaper walls")
+        if (self.motif != "solid" or self.trim) and self.kind not in GARMENT_FABRICS:
+            raise ValueError(f"material {self.name!r}: prints and trims are for garment fabrics "
+                             f"({', '.join(GARMENT_FABRICS)})")
+        if self.motif not in MOTIFS or self.trim not in TRIMS:
+            raise ValueError(f"material {self.name!r}: unknown motif {self.motif!r} or trim {self.trim!r}; "
+                             f"motifs: {', '.join(MOTIFS)}; trims: {', '.join(t for t in TRIMS if t)}")
         if self.pattern_scale_m <= 0:
             raise ValueError(f"material {self.name!r}: pattern_scale_m must be positive")
         if not 0.0 <= self.transmission <= 1.0 or (self.transmission > 0) != (self.kind == "glass"):
@@ -75,7 +95,8 @@ class Material:
 @dataclass(frozen=True, eq=False)
 class Mesh:
     """Triangle mesh. ``face_material`` indexes the owning object's ``materials``; ``uv``
-    holds texture coordinates per vertex, for image materials."""
+    holds texture coordinates per vertex, for image materials; ``corner_uv`` per face corner, in
+    metres, for garments (their prints break at seams, which per-vertex coordinates cannot)."""
 
     vertices: np.ndarray  # (V, 3) float64, metres
     faces: np.ndarray  # (F, 3) int64
@@ -84,6 +105,7 @@ class Mesh:
     uv: np.ndarray | None = None  # (V, 2)
     sharp_angle_deg: float | None = None  # smooth shading, but edges sharper than this stay crisp
     colors: np.ndarray | None = None  # (V, 3) linear RGB per vertex, for vertex_color materials
+    corner_uv: np.ndarray | None = None  # (F, 3, 2)
 
     def __post_init__(self) -> None:
         if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
@@ -96,6 +118,8 @@ class Mesh:
             raise ValueError("face_material needs one entry per face")
         if self.colors is not None and self.colors.shape != (len(self.vertices), 3):
             raise ValueError(f"colors must be (V, 3) with V = {len(self.vertices)}, got {self.colors.shape}")
+        if self.corner_uv is not None and self.corner_uv.shape != (len(self.faces), 3, 2):
+            raise ValueError(f"corner_uv must be (F, 3, 2) with F = {len(self.faces)}, got {self.corner_uv.shape}")
         if self.uv is not None and self.uv.shape != (len(self.vertices), 2):
             raise ValueError(f"uv must be (V, 2) with V = {len(self.vertices)}, got {self.uv.shape}")
 

@@ -1,10 +1,10 @@
-"""Clothes, shoes, hair and eyes for a MakeHuman body, as skinned meshes that move with it.
+"""Outfits, hair and eyes for a MakeHuman body, as one skinned mesh that moves with it.
 
-Garments are shells: the body faces a garment covers, copied and pushed out along the
-vertex normals by the fabric's thickness, skinned with the weights of the body vertices
-they came from (so they deform with the body and keep constant topology). The skin under
-a garment is dropped. Skirts and hair use the base mesh's own skirt and hair-cap helpers.
-Which bones a face follows (its dominant bone) and its rest height decide what covers it.
+An outfit is a set of garments layered as people wear them (shoes, a bottom or a skirt, a top
+or a dress, sometimes an open jacket or cardigan over it), each a surface of its own with ease,
+hems and a collar where it has one (``garments``), made of a fabric with a print and colours
+(``fabrics``); loose parts swing (``cloth``). The skin under a garment is dropped. Hair uses the
+base mesh's hair-cap helper. Sampled per person and recorded (``Outfit.record``).
 """
 
 from __future__ import annotations
@@ -13,23 +13,47 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import human_body as hb
+from . import fabrics, garments as gm, human_body as hb
+from ... import srgb
 from ..types import Material, Mesh
 
-SLOTS = ("skin", "top", "bottom", "shoes", "hair", "sclera", "iris")
-TORSO = {"Hips", "LowerBack", "Spine", "Spine1", "LeftShoulder", "RightShoulder", "LHipJoint", "RHipJoint"}
-UPPER_ARMS = {"LeftArm", "RightArm"}
-FOREARMS = {"LeftForeArm", "RightForeArm"}
-THIGHS = {"LeftUpLeg", "RightUpLeg"}
-SHINS = {"LeftLeg", "RightLeg"}
-FEET = {"LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase"}
+SLOTS = ("skin", "top", "bottom", "shoes", "hair", "sclera", "iris", "outer", "sole")
+LAYER_SLOT = {"top": "top", "outer": "outer", "bottom": "bottom", "shoes": "shoes"}
+
+
+@dataclass(frozen=True)
+class Garment:
+    """One garment of an outfit: its type (``garments.GARMENT_TYPES``), its look, and for skirts
+    how long (m past the type's hem, up is positive) and how flared it is."""
+
+    type: str
+    look: fabrics.Look
+    length_m: float = 0.0
+    flare: float = 0.0
+
+    @property
+    def kind(self) -> gm.GarmentType:
+        return gm.GARMENT_TYPES[self.type]
+
+    def record(self) -> dict:
+        kind = self.kind
+        return {"type": self.type, "fit": "loose" if kind.loose else "fitted", "simulated": kind.simulated,
+                "material": self.look.fabric, "pattern": self.look.pattern, "colour": list(self.look.colour),
+                **({"print_colour": list(self.look.ink), "repeat_m": self.look.repeat_m}
+                   if self.look.pattern != "solid" else {})}
 
 
 @dataclass(frozen=True)
 class Outfit:
-    sleeves: str  # "short" | "long"
-    bottom: str  # "trousers" | "shorts" | "skirt"
+    garments: tuple[Garment, ...]  # inner layers first
     head: str  # "long hair" | "short hair" | "cap"
+    sole: tuple[float, float, float] = (0.9, 0.9, 0.9)  # sRGB of the shoes' soles
+
+    def layer(self, name: str) -> Garment | None:
+        return next((g for g in self.garments if g.kind.layer == name), None)
+
+    def record(self) -> dict:
+        return {"garments": [g.record() for g in self.garments], "head": self.head}
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,85 +63,105 @@ class DressedBody:
     skeleton: hb.Skeleton
     outfit: Outfit | None  # None: a body that brings its own clothes (user characters)
     sole_vertices: np.ndarray  # indices of the vertices at the bottom of the shoes (foot contact)
+    freedom: np.ndarray | None = None  # (V,) how far each vertex may swing on its own (0: it follows the skin)
+    garment: np.ndarray | None = None  # (V,) index into outfit.garments, -1 for skin, hair and eyes
+
+
+def _choice(rng: np.random.Generator, options: dict[str, float]) -> str:
+    names = list(options)
+    p = np.array([options[n] for n in names])
+    return str(rng.choice(names, p=p / p.sum()))
 
 
 def sample_outfit(rng: np.random.Generator, params: dict[str, float]) -> Outfit:
+    """Garments as people in a flat or an office wear them, by sex; looks drawn per garment."""
     female = params["gender"] < 0.5
-    bottoms = ("trousers", "shorts", "skirt") if female else ("trousers", "shorts")
-    weights = (0.55, 0.15, 0.3) if female else (0.8, 0.2)
+    skin = tuple(float(c) for c in srgb.linear_to_srgb8(np.asarray(skin_tone(params, 0.0))) / 255.0)
+    picked: list[str] = []
+    if female and rng.random() < 0.18:
+        picked.append("dress")
+    else:
+        picked.append(_choice(rng, {"skirt": 0.25, "jeans": 0.35, "trousers": 0.25, "shorts": 0.15} if female else
+                              {"jeans": 0.45, "trousers": 0.4, "shorts": 0.15}))
+        picked.append(_choice(rng, {"t-shirt": 0.35, "shirt": 0.25, "sweater": 0.2, "hoodie": 0.2}))
+    if picked[-1] != "hoodie" and rng.random() < 0.3:
+        picked.append(_choice(rng, {"jacket": 0.55, "cardigan": 0.45}))
+    bare_legs = picked[0] in ("dress", "skirt", "shorts")
+    picked.insert(0, _choice(rng, {"sneakers": 0.5, "boots": 0.0 if bare_legs else 0.2,
+                                   "flats": 0.35 if female else 0.03}))
+    outfit = []
+    for name in picked:
+        kind = gm.GARMENT_TYPES[name]
+        look = fabrics.sample_look(rng, name, kind.layer, kind.fabrics, skin)
+        skirt = (float(rng.uniform(-0.12, 0.06)), float(rng.uniform(0.12, 0.35))) if kind.skirt is not None else (0, 0)
+        outfit.append(Garment(name, look, *skirt))
     heads = ("long hair", "short hair", "cap")
-    return Outfit(str(rng.choice(["short", "long"], p=[0.45, 0.55])), str(rng.choice(bottoms, p=weights)),
-                  str(rng.choice(heads, p=[0.6, 0.3, 0.1] if female else [0.1, 0.75, 0.15])))
+    head = str(rng.choice(heads, p=[0.6, 0.3, 0.1] if female else [0.1, 0.75, 0.15]))
+    return Outfit(tuple(outfit), head, fabrics.sole_colour(rng))
 
 
-def _shell(vertices: np.ndarray, normals: np.ndarray, faces: np.ndarray, thickness: float):
-    """New vertices (copies of the faces' vertices pushed out), their source indices, new faces."""
-    used, local = hb.compact(vertices, faces)
-    return vertices[used] + thickness * normals[used], used, local
+class _Parts:
+    """The dressed mesh as it grows: vertices, faces, their slots, weights and per-vertex data."""
+
+    def __init__(self) -> None:
+        self.vertices, self.faces, self.slots, self.weights = [], [], [], []
+        self.freedom, self.garment, self.uv = [], [], []
+        self.count = 0
+
+    def add(self, vertices, faces, slot, weights, freedom=None, garment=-1, uv=None) -> None:
+        self.vertices.append(vertices)
+        self.faces.append(faces + self.count)
+        self.slots.append(np.broadcast_to(np.asarray(slot), (len(faces),)))
+        self.weights.append(weights)
+        self.freedom.append(np.zeros(len(vertices)) if freedom is None else freedom)
+        self.garment.append(np.full(len(vertices), garment))
+        self.uv.append(np.zeros((len(faces), 3, 2)) if uv is None else uv)
+        self.count += len(vertices)
 
 
 def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
-    """The body with the outfit on; one mesh, face materials in ``SLOTS`` order. Coverage is
-    decided per quad of the base mesh, whose edge loops ring the limbs and the waist, so hems
-    run straight round the body."""
+    """The body with the outfit on; one mesh, face materials in ``SLOTS`` order."""
+    body = gm.Body.of(shape)
     verts, weights, sk = shape.vertices, shape.weights, shape.skeleton
-    quads = hb.load_base_mesh().groups["body"]
-    normals = hb.vertex_normals(verts, hb.triangulate(quads))
-    owner = np.array(sk.names)[weights[quads].mean(axis=1).argmax(axis=1)]
-    z = verts[quads].mean(axis=1)[:, 2]
-    joint_z = {n: sk.heads[sk.index(n), 2] for n in ("LeftLeg", "LeftFoot", "LowerBack", "LeftForeArm", "LeftHand", "Head")}
-    waist = joint_z["LowerBack"]
-
-    def owned_by(names: set[str]) -> np.ndarray:
-        return np.isin(owner, list(names))
-
-    arms = UPPER_ARMS | (FOREARMS if outfit.sleeves == "long" else set())
-    sleeve_end = joint_z["LeftHand"] + 0.03 if outfit.sleeves == "long" else joint_z["LeftForeArm"] + 0.06
-    top = (owned_by(TORSO) & (z > waist - 0.06)) | (owned_by(arms) & (z > sleeve_end))
-    legs = THIGHS | (SHINS if outfit.bottom == "trousers" else set())
-    hem = {"trousers": joint_z["LeftFoot"] + 0.04, "shorts": joint_z["LeftLeg"] + 0.12,
-           "skirt": joint_z["LeftLeg"] + 0.35}[outfit.bottom]  # under a skirt: briefs
-    bottom = owned_by(TORSO | legs) & (z <= waist) & (z > hem) & ~top
-    shoes = owned_by(FEET) | (z < joint_z["LeftFoot"] + 0.03)
-    skin = ~(top | bottom | shoes)
-
-    parts_v, parts_src, parts_f, parts_m = [], [], [], []
-    count = 0
-
-    def add(new_vertices: np.ndarray, source: np.ndarray, faces: np.ndarray, slot: np.ndarray | int) -> None:
-        nonlocal count
-        parts_v.append(new_vertices)
-        parts_src.append(source)
-        parts_f.append(faces + count)
-        parts_m.append(np.broadcast_to(np.asarray(slot), (len(faces),)))
-        count += len(new_vertices)
-
-    used, local = hb.compact(verts, hb.triangulate(quads[skin]))
-    add(verts[used], used, local, SLOTS.index("skin"))
-    for mask, slot, thickness in ((top, "top", 0.012), (bottom, "bottom", 0.009), (shoes, "shoes", 0.012)):
-        add(*_shell(verts, normals, hb.triangulate(quads[mask]), thickness), SLOTS.index(slot))
-    if outfit.bottom == "skirt":
-        add(*_helper("helper-skirt", verts, 0.0), SLOTS.index("bottom"))
+    worn = np.zeros(len(verts))
+    hidden = np.zeros(len(body.quads), bool)
+    parts = _Parts()
+    for index, garment in enumerate(outfit.garments):
+        kind = garment.kind
+        slot = SLOTS.index(LAYER_SLOT[kind.layer])
+        pieces = [gm.body_piece(body, kind, worn)]
+        if kind.skirt is not None:
+            under = pieces[0] if kind.layer == "bottom" else gm.body_piece(body, gm.GARMENT_TYPES["briefs"], worn)
+            pieces = ([] if kind.layer == "bottom" else pieces) + [under, gm.skirt_piece(body, kind, garment.length_m,
+                                                                                         garment.flare)]
+        for piece in pieces:
+            hidden |= piece.covers
+            slots = np.where(piece.sole_faces, SLOTS.index("sole"), slot)
+            parts.add(piece.vertices, piece.faces, slots, piece.weights, piece.freedom, index, piece.corner_uv)
+    used, local = hb.compact(verts, hb.triangulate(body.quads[~hidden]))
+    parts.add(verts[used], local, SLOTS.index("skin"), weights[used])
     hair = hb.load_base_mesh().groups["helper-hair"]
     if outfit.head != "long hair":  # short hair and caps keep the crown of the hair helper
-        hair = hair[verts[hair].mean(axis=1)[:, 2] > joint_z["Head"] + 0.06]
+        hair = hair[verts[hair].mean(axis=1)[:, 2] > body.z("Head") + 0.06]
     head_slot = SLOTS.index("top") if outfit.head == "cap" else SLOTS.index("hair")
-    add(*_shell(verts, hb.vertex_normals(verts, hb.triangulate(hair)), hb.triangulate(hair),
-                0.01 if outfit.head == "cap" else 0.003), head_slot)
+    hair_tris = hb.triangulate(hair)
+    src, faces = hb.compact(verts, hair_tris)
+    lift = 0.01 if outfit.head == "cap" else 0.003
+    parts.add(verts[src] + lift * hb.vertex_normals(verts, hair_tris)[src], faces, head_slot, weights[src])
     for eye in ("helper-l-eye", "helper-r-eye"):
-        v, src, f = _helper(eye, verts, 0.0)
-        facing = hb.vertex_normals(v, f)[f].mean(axis=1)
-        add(v, src, f, np.where(facing[:, 0] > 0.8, SLOTS.index("iris"), SLOTS.index("sclera")))
-    vertices = np.concatenate(parts_v)
-    mesh = Mesh(vertices, np.concatenate(parts_f), np.concatenate(parts_m).astype(np.int64), smooth=True)
+        src, faces = hb.compact(verts, hb.group_triangles(eye))
+        v = verts[src]
+        facing = hb.vertex_normals(v, faces)[faces].mean(axis=1)
+        parts.add(v, faces, np.where(facing[:, 0] > 0.8, SLOTS.index("iris"), SLOTS.index("sclera")), weights[src])
+    vertices = np.concatenate(parts.vertices)
+    lift = vertices[:, 2].min()  # soles stand on z = 0
+    vertices = vertices - [0.0, 0.0, lift]
+    skeleton = hb.Skeleton(sk.names, sk.parents, sk.heads - [0, 0, lift], sk.tails - [0, 0, lift])
+    mesh = Mesh(vertices, np.concatenate(parts.faces), np.concatenate(parts.slots).astype(np.int64), smooth=True,
+                corner_uv=np.concatenate(parts.uv))
     soles = np.flatnonzero(vertices[:, 2] < 0.02)
-    return DressedBody(mesh, weights[np.concatenate(parts_src)], sk, outfit, soles)
-
-
-def _helper(group: str, vertices: np.ndarray, thickness: float):
-    faces = hb.group_triangles(group)
-    normals = hb.vertex_normals(vertices, faces)
-    return _shell(vertices, normals, faces, thickness)
+    return DressedBody(mesh, np.concatenate(parts.weights), skeleton, outfit, soles, np.concatenate(parts.freedom),
+                       np.concatenate(parts.garment))
 
 
 SKIN_TONES = np.array([  # linear RGB, light to dark (spread of human skin albedo)
@@ -126,31 +170,36 @@ HAIR_COLOURS = np.array([[0.01, 0.008, 0.006], [0.05, 0.025, 0.012], [0.16, 0.08
                          [0.35, 0.33, 0.31]])
 
 
-def outfit_materials(rng: np.random.Generator, prefix: str, params: dict[str, float]) -> tuple[Material, ...]:
-    """Materials in ``SLOTS`` order: skin tone follows the sampled ancestry, hair greys with age."""
-    darkness = params.get("african", 0.33) * 0.85 + params.get("asian", 0.33) * 0.3 + rng.uniform(-0.1, 0.15)
-    tone = np.array([np.interp(np.clip(darkness, 0, 1) * 4, np.arange(5), SKIN_TONES[:, c]) for c in range(3)])
-    skin = tuple(float(c) for c in tone)
+def skin_tone(params: dict[str, float], jitter: float) -> tuple[float, float, float]:
+    """Linear skin albedo from the sampled ancestry, ``jitter`` darker or lighter along the anchors."""
+    darkness = params.get("african", 0.33) * 0.85 + params.get("asian", 0.33) * 0.3 + jitter
+    return tuple(float(np.interp(np.clip(darkness, 0, 1) * 4, np.arange(5), SKIN_TONES[:, c])) for c in range(3))
+
+
+def outfit_materials(rng: np.random.Generator, prefix: str, params: dict[str, float],
+                     outfit: Outfit | None = None) -> tuple[Material, ...]:
+    """Materials in ``SLOTS`` order: skin tone follows the sampled ancestry, hair greys with age,
+    garments wear their looks (bodies without an outfit get plain cotton ones)."""
+    skin = skin_tone(params, float(rng.uniform(-0.1, 0.15)))
     hair_pick = HAIR_COLOURS[4] if params["age"] > 0.72 and rng.random() < 0.7 else HAIR_COLOURS[rng.integers(4)]
     hair = tuple(float(c) for c in hair_pick * rng.uniform(0.8, 1.1))
-
-    def fabric(lo: float, hi: float) -> tuple[float, float, float]:
-        return tuple(float(c) for c in rng.uniform(lo, hi, 3) * rng.uniform(0.3, 1.0))
-
-    top, bottom = fabric(0.04, 0.75), fabric(0.02, 0.4)
-    for _ in range(10):  # a top of the wearer's skin colour reads as a bare chest
-        if np.linalg.norm(np.subtract(top, skin)) > 0.15:
-            break
-        top = fabric(0.04, 0.75)
-    shoes = tuple(float(c) for c in np.full(3, rng.uniform(0.01, 0.5)) * [1.0, 0.9, 0.8])
     iris = tuple(float(c) for c in rng.choice([[0.05, 0.025, 0.01], [0.1, 0.07, 0.03], [0.08, 0.12, 0.16]]))
     scale = lambda c, k: tuple(float(x * k) for x in c)  # noqa: E731
+
+    def worn(layer: str) -> Material:
+        garment = outfit.layer(layer) if outfit is not None else None
+        if garment is None:
+            plain = fabrics.Look("cotton", "solid", (0.5, 0.5, 0.5), (0.5, 0.5, 0.5), 0.0)
+            return fabrics.material(f"{prefix}_{LAYER_SLOT[layer]}", plain, "")
+        return fabrics.material(f"{prefix}_{LAYER_SLOT[layer]}", garment.look, garment.kind.trim)
+
+    sole = fabrics.linear(outfit.sole if outfit is not None else (0.9, 0.9, 0.9))
     return (
         Material(f"{prefix}_skin", "skin", skin, scale(skin, 0.8), 0.45, 0.01),
-        Material(f"{prefix}_top", "fabric", top, scale(top, 0.6), 0.85, float(rng.uniform(0.003, 0.02))),
-        Material(f"{prefix}_bottom", "fabric", bottom, scale(bottom, 0.6), 0.8, float(rng.uniform(0.003, 0.01))),
-        Material(f"{prefix}_shoes", "plastic", shoes, scale(shoes, 0.7), 0.5, 0.02),
+        worn("top"), worn("bottom"), worn("shoes"),
         Material(f"{prefix}_hair", "hair", hair, scale(hair, 0.5), 0.4, 0.004),
         Material(f"{prefix}_sclera", "plain", (0.75, 0.72, 0.68), (0.75, 0.72, 0.68), 0.2),
         Material(f"{prefix}_iris", "plain", iris, iris, 0.2),
+        worn("outer"),
+        Material(f"{prefix}_sole", "synthetic", sole, scale(sole, 0.8), 0.6, 0.02),
     )

@@ -32,10 +32,12 @@ def holding_phone(body: DressedBody, side: str) -> DressedBody:
     points = body.mesh.vertices[body.weights[:, hand] > 0.5]
     flat = points - points.mean(axis=0)
     flat -= np.outer(flat @ along, along)
-    normal = np.linalg.svd(flat, full_matrices=False)[2][-1]  # across the hand's thinnest extent
+    # Across the hand's thinnest extent: of the two directions square to ``along`` (the third,
+    # ``along`` itself, has no spread left), the one it spreads less along.
+    normal = np.linalg.svd(flat, full_matrices=False)[2][1]
     if normal[1] * wrist[1] > 0:  # the palm faces the body: in from the hand's side
         normal = -normal
-    depth = float(np.percentile(flat @ normal, 90))  # from the hand's middle to its palm (curled fingers aside)
+    depth = float((flat @ normal).max())  # from the hand's middle to its palm
     width = np.cross(along, normal)  # (width, along, normal) right-handed: the faces keep their outward winding
     centre = points.mean(axis=0) + along * (PHONE_ALONG_M - (points.mean(axis=0) - wrist) @ along) \
         + normal * (depth + PHONE_GAP_M + PHONE_SIZE_M[2] / 2)
@@ -44,12 +46,16 @@ def holding_phone(body: DressedBody, side: str) -> DressedBody:
     frame = np.column_stack([width, along, normal])  # box axes -> world
     vertices = box.vertices @ frame.T + centre
     n = len(body.mesh.vertices)
+    corner_uv = body.mesh.corner_uv
     mesh = replace(body.mesh, vertices=np.vstack([body.mesh.vertices, vertices]),
                    faces=np.vstack([body.mesh.faces, box.faces + n]),
-                   face_material=np.concatenate([body.mesh.face_material, np.full(len(box.faces), PHONE_SLOT)]))
+                   face_material=np.concatenate([body.mesh.face_material, np.full(len(box.faces), PHONE_SLOT)]),
+                   corner_uv=None if corner_uv is None else np.concatenate([corner_uv, np.zeros((len(box.faces), 3, 2))]))
     weights = np.vstack([body.weights, np.zeros((len(vertices), body.weights.shape[1]))])
     weights[n:, hand] = 1.0
-    return replace(body, mesh=mesh, weights=weights)
+    grown = {name: None if value is None else np.concatenate([value, np.full(len(vertices), fill)])
+             for name, value, fill in (("freedom", body.freedom, 0.0), ("garment", body.garment, -1))}
+    return replace(body, mesh=mesh, weights=weights, **grown)
 
 
 def phone_material(prefix: str, rng: np.random.Generator) -> Material:

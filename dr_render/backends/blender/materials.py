@@ -10,7 +10,7 @@ import hashlib
 import tempfile
 from pathlib import Path
 
-from ...assembly.types import Material, TextureRef
+from ...assembly.types import GARMENT_BACK_U, GARMENT_FABRICS, Material, TextureRef
 from ...io.archives import read_member
 
 REST_ATTRIBUTE = "rest_position"
@@ -248,6 +248,158 @@ def _dado(nodes, links, coords, upper_colour, upper_height, material: Material):
             _mixed(nodes, links, "FLOAT", below, upper_height, relief))
 
 
+# Each garment fabric: (size of its fine structure in m, its contrast, bump strength, sheen weight).
+# The structure sits at its true size (a knit's wales, a twill's diagonals, a leather's grain):
+# at the preview size most of it is under a pixel and shows as the fabric's shading and texture.
+WEAVE = {"jersey": (0.0015, 0.12, 0.25, 0.3), "cotton": (0.001, 0.1, 0.2, 0.1), "denim": (0.002, 0.22, 0.35, 0.0),
+         "wool": (0.005, 0.22, 0.5, 0.5), "fleece": (0.006, 0.12, 0.3, 0.8), "leather": (0.0015, 0.1, 0.3, 0.0),
+         "synthetic": (0.004, 0.08, 0.15, 0.1)}
+# The broader unevenness of each fabric (heather, slubs, a denim's streaks, a leather's creases):
+# (size along u, size along v, contrast). Denim's streaks run along the leg.
+SLUB = {"jersey": (0.02, 0.02, 0.1), "cotton": (0.03, 0.03, 0.08), "denim": (0.004, 0.06, 0.3),
+        "wool": (0.012, 0.012, 0.18), "fleece": (0.015, 0.015, 0.14), "leather": (0.025, 0.025, 0.2),
+        "synthetic": (0.04, 0.04, 0.1)}
+STITCH_M = 0.003  # the width of a stitched seam line
+
+
+def _uv(nodes):
+    node = nodes.new("ShaderNodeUVMap")
+    node.uv_map = "UVMap"
+    return node.outputs["UV"]
+
+
+def _uv_axes(nodes, links, uv):
+    xyz = nodes.new("ShaderNodeSeparateXYZ")
+    links.new(uv, xyz.inputs["Vector"])
+    return xyz.outputs["X"], xyz.outputs["Y"]
+
+
+def _stripe(nodes, links, value, period: float, duty: float, phase: float = 0.0):
+    """1 on the first ``duty`` of every ``period`` of ``value``, else 0."""
+    cycle = _math(nodes, links, "FRACT", _math(nodes, links, "ADD", _math(nodes, links, "MULTIPLY", value, 1.0 / period),
+                                               phase), 0.0)
+    return _math(nodes, links, "LESS_THAN", cycle, duty)
+
+
+def _within(nodes, links, value, low: float, high: float):
+    return _math(nodes, links, "MULTIPLY", _math(nodes, links, "GREATER_THAN", value, low),
+                 _math(nodes, links, "LESS_THAN", value, high))
+
+
+def _motif(nodes, links, material: Material, uv):
+    """0..1 share of the print's ink at each point, on the garment's coordinates (metres)."""
+    u, v = _uv_axes(nodes, links, uv)
+    r = material.pattern_scale_m
+    motif = material.motif
+    if motif == "stripes":  # round the body (and round a sleeve)
+        return _stripe(nodes, links, v, r, 0.42)
+    if motif == "pinstripes":  # fine lines down the garment (and down a leg)
+        return _stripe(nodes, links, u, r, 0.12)
+    if motif == "checks":  # gingham: half where one band crosses, full where both do
+        return _math(nodes, links, "MULTIPLY", _math(nodes, links, "ADD", _stripe(nodes, links, u, r, 0.5),
+                                                     _stripe(nodes, links, v, r, 0.5)), 0.5)
+    if motif == "plaid":  # broad bands both ways, half strength, with a thin full-strength line between
+        broad = _math(nodes, links, "ADD", _stripe(nodes, links, u, r, 0.3), _stripe(nodes, links, v, r, 0.3))
+        line = _math(nodes, links, "MAXIMUM", _stripe(nodes, links, u, r, 0.06, 0.5), _stripe(nodes, links, v, r, 0.06, 0.5))
+        return _math(nodes, links, "MINIMUM", _math(nodes, links, "ADD", _math(nodes, links, "MULTIPLY", broad, 0.35),
+                                                    line), 1.0)
+    if motif in ("dots", "florals"):
+        cells = nodes.new("ShaderNodeTexVoronoi")
+        cells.inputs["Scale"].default_value = 1.0 / r
+        cells.inputs["Randomness"].default_value = 0.0 if motif == "dots" else 0.9
+        if motif == "florals":  # petals: the cells' distance warped by a fine noise
+            warp = nodes.new("ShaderNodeVectorMath")
+            warp.operation = "ADD"
+            links.new(uv, warp.inputs[0])
+            links.new(_noise(nodes, links, uv, 3.0 / r, 2.0), warp.inputs[1])
+            links.new(warp.outputs["Vector"], cells.inputs["Vector"])
+        else:
+            links.new(uv, cells.inputs["Vector"])
+        return _math(nodes, links, "LESS_THAN", cells.outputs["Distance"], 0.22 if motif == "dots" else 0.38)
+    if motif == "graphic":  # a print on the chest of the front panel: blotches of ink inside a frame
+        inside = _math(nodes, links, "MULTIPLY", _within(nodes, links, u, -r / 2, r / 2),
+                       _within(nodes, links, v, -0.9 * r, 0.1 * r))
+        blotch = _math(nodes, links, "GREATER_THAN", _noise(nodes, links, uv, 6.0 / r, 3.0), 0.5)
+        frame = _math(nodes, links, "LESS_THAN", _math(nodes, links, "MULTIPLY",  # 1 outside the inner box
+                                                       _within(nodes, links, u, -0.42 * r, 0.42 * r),
+                                                       _within(nodes, links, v, -0.82 * r, 0.02 * r)), 0.5)
+        return _math(nodes, links, "MULTIPLY", inside, _math(nodes, links, "MAXIMUM", blotch, frame))
+    return None
+
+
+def _trim(nodes, links, material: Material, uv):
+    """(0..1 share of stitching or hardware, its colour) of the garment's trim, or None."""
+    u, v = _uv_axes(nodes, links, uv)
+    trim = material.trim
+    if trim == "buttons":  # a placket down the front's middle with buttons every 9 cm
+        button = _math(nodes, links, "MULTIPLY", _within(nodes, links, u, -0.006, 0.006),
+                       _stripe(nodes, links, v, 0.09, 0.13))
+        placket = _math(nodes, links, "MULTIPLY", _within(nodes, links, _math(nodes, links, "ABSOLUTE", u, 0.0),
+                                                          0.014, 0.014 + STITCH_M / 2), 0.6)
+        return _math(nodes, links, "MAXIMUM", button, placket), (0.75, 0.72, 0.66)
+    if trim == "pocket":  # a hoodie's pouch: its stitched outline across the belly
+        ring = _math(nodes, links, "SUBTRACT", _math(nodes, links, "MULTIPLY", _within(nodes, links, u, -0.13, 0.13),
+                                                     _within(nodes, links, v, -0.42, -0.22)),
+                     _math(nodes, links, "MULTIPLY", _within(nodes, links, u, -0.125, 0.125),
+                           _within(nodes, links, v, -0.415, -0.225)))
+        return _math(nodes, links, "MULTIPLY", ring, 0.7), (0.02, 0.02, 0.02)
+    if trim == "pockets":  # back pockets: two stitched outlines under the waist, in a lighter thread
+        ring = None
+        for lo, hi in ((GARMENT_BACK_U + 0.03, GARMENT_BACK_U + 0.16), (GARMENT_BACK_U - 0.16, GARMENT_BACK_U - 0.03)):
+            outer = _math(nodes, links, "MULTIPLY", _within(nodes, links, u, lo, hi), _within(nodes, links, v, -0.5, -0.34))
+            inner = _math(nodes, links, "MULTIPLY", _within(nodes, links, u, lo + STITCH_M, hi - STITCH_M),
+                          _within(nodes, links, v, -0.5 + STITCH_M, -0.34 - STITCH_M))
+            one = _math(nodes, links, "SUBTRACT", outer, inner)
+            ring = one if ring is None else _math(nodes, links, "MAXIMUM", ring, one)
+        return ring, (0.55, 0.4, 0.2)
+    return None
+
+
+def _garment(nodes, links, material: Material, bsdf) -> None:
+    """A garment's fabric: its print and trim on its own coordinates, its weave or knit at true size
+    as colour and bump, its broader unevenness, and the sheen of knits and pile."""
+    uv = _uv(nodes)
+    colour = nodes.new("ShaderNodeRGB")
+    colour.outputs[0].default_value = (*material.base_color, 1.0)
+    colour = colour.outputs[0]
+    ink = _motif(nodes, links, material, uv)
+    if ink is not None:
+        colour = _mixed(nodes, links, "RGBA", ink, colour, material.secondary_color)
+    trim = _trim(nodes, links, material, uv)
+    if trim is not None:
+        colour = _mixed(nodes, links, "RGBA", trim[0], colour, trim[1])
+    size, contrast, strength, sheen = WEAVE[material.kind]
+    if material.kind == "denim":  # a twill: diagonal ribs
+        weave = _bands(nodes, links, uv, "DIAGONAL", 1.0 / size, 0.5, 1.0).outputs["Factor"]
+    elif material.kind in ("wool", "jersey"):  # knitted wales running down the garment
+        weave = _bands(nodes, links, uv, "X", 1.0 / size, 0.3, 1.0).outputs["Factor"]
+    elif material.kind == "leather":
+        cells = nodes.new("ShaderNodeTexVoronoi")
+        cells.inputs["Scale"].default_value = 1.0 / size
+        links.new(uv, cells.inputs["Vector"])
+        weave = cells.outputs["Distance"]
+    else:  # plain weaves and pile: a fine noise
+        weave = _noise(nodes, links, uv, 1.0 / size, 4.0)
+    lo, hi = 1.0 - contrast / 2, 1.0 + contrast / 2
+    colour = _multiplied(nodes, links, colour, _ramp(nodes, links, weave, (lo, lo, lo), (hi, hi, hi)))
+    su, sv, slub_contrast = SLUB[material.kind]
+    stretch = nodes.new("ShaderNodeVectorMath")
+    stretch.operation = "MULTIPLY"
+    stretch.inputs[1].default_value = (1.0 / su, 1.0 / sv, 1.0)
+    links.new(uv, stretch.inputs[0])
+    lo, hi = 1.0 - slub_contrast / 2, 1.0 + slub_contrast / 2
+    colour = _multiplied(nodes, links, colour, _ramp(nodes, links, _noise(nodes, links, stretch.outputs["Vector"], 1.0, 3.0),
+                                                     (lo, lo, lo), (hi, hi, hi), 0.3, 0.7))
+    links.new(colour, bsdf.inputs["Base Color"])
+    bump = nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value = strength
+    bump.inputs["Distance"].default_value = 0.001
+    links.new(weave, bump.inputs["Height"])
+    links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    bsdf.inputs["Sheen Weight"].default_value = sheen
+    bsdf.inputs["Sheen Roughness"].default_value = 0.4
+
+
 def _rest_position(nodes):
     attr = nodes.new("ShaderNodeAttribute")
     attr.attribute_type = "GEOMETRY"
@@ -308,6 +460,9 @@ def build_material(bpy, material: Material):
         texture.image = _load_image(bpy, material.texture)
         links.new(_grained(nodes, links, _rest_position(nodes), texture.outputs["Color"], GRAIN_CONTRAST["image"]),
                   bsdf.inputs["Base Color"])
+        return mat
+    if material.kind in GARMENT_FABRICS:
+        _garment(nodes, links, material, bsdf)
         return mat
     coords = _rest_position(nodes)
     color, height = _pattern(nodes, links, material, coords)

@@ -59,16 +59,23 @@ def _mesh_data(bpy, name: str, parts: list[MeshPart]):
                               for p in parts])
         colors = data.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
         colors.data.foreach_set("color", np.column_stack([rgb, np.ones(len(rgb))]).astype(np.float32).ravel())
-    if any(p.mesh.uv is not None for p in parts):  # read by image materials only
-        uv = np.concatenate([p.mesh.uv if p.mesh.uv is not None else np.zeros((len(p.positions), 2)) for p in parts])
+    if any(p.mesh.uv is not None or p.mesh.corner_uv is not None for p in parts):  # image and garment materials
         layer = data.uv_layers.new(name="UVMap")
-        loop_vertices = np.empty(len(data.loops), np.int32)
-        data.loops.foreach_get("vertex_index", loop_vertices)
-        layer.data.foreach_set("uv", uv[loop_vertices].astype(np.float32).ravel())
+        layer.data.foreach_set("uv", np.concatenate([_corner_uv(p.mesh) for p in parts]).astype(np.float32).ravel())
     _mark_sharp_edges(data, parts, offsets)  # first: Blender's angle test also marks every face smooth
     data.polygons.foreach_set("use_smooth", np.concatenate([np.full(len(p.mesh.faces), p.mesh.smooth) for p in parts]))
     data.update()
     return data
+
+
+def _corner_uv(mesh) -> np.ndarray:
+    """(3F, 2) texture coordinates per face corner, in the order of Blender's loops (from_pydata
+    keeps each triangle's corners in order): the mesh's own per corner or per vertex, else zeros."""
+    if mesh.corner_uv is not None:
+        return mesh.corner_uv.reshape(-1, 2)
+    if mesh.uv is not None:
+        return mesh.uv[mesh.faces.ravel()]
+    return np.zeros((3 * len(mesh.faces), 2))
 
 
 def _mark_sharp_edges(data, parts: list[MeshPart], offsets: np.ndarray) -> None:

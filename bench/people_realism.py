@@ -1,0 +1,134 @@
+"""How the people are dressed, and how their clothes sit and move: the figures of docs/PEOPLE.md.
+
+Casts: the people of ``--seeds`` seeds of ``--scenes`` (assembled as a sequence would be):
+garment types seen, the share of people wearing a simulated garment, the share of patterned
+garments. Fit and motion: ``--people`` stock people walking ``--frames`` frames in a straight
+line: the median ease of fitted tops over the torso (garment to the nearest skin point, cm), the
+90th percentile swing of loose hems about where their skinned garment would put them relative
+to the hips (cm), the deepest garment vertex inside the posed body in any frame (mm; against the
+skin's own normals) and the cloth simulation's seconds per sequence.
+
+Usage: .venv/bin/python bench/people_realism.py [--scenes office_2 frl_apartment_1 hotel_0]
+       [--seeds 20] [--people 24] [--frames 300]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import time
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from dr_render.assembly import assemble, frame_times
+from dr_render.assembly.actors import PACE_RANGE
+from dr_render.assembly.people import cloth, clothing, gait, garments, human_body
+from dr_render.assembly.people.retarget import joint_heads, skin
+from dr_render.assembly import locomotion
+from dr_render.spec import load_spec
+
+
+def cast_figures(scenes: list[str], seeds: int) -> None:
+    types, patterned, garments_seen, simulated, people = collections.Counter(), 0, 0, 0, 0
+    for scene in scenes:
+        for seed in range(seeds):
+            assembled = assemble(load_spec(scene), seed, 2, 30.0)
+            for record in assembled.params["actors"]:
+                if "outfit" not in record:
+                    continue
+                worn = record["outfit"]["garments"]
+                people += 1
+                simulated += any(g["simulated"] for g in worn)
+                for g in worn:
+                    types[g["type"]] += 1
+                    if g["type"] not in ("sneakers", "boots", "flats"):
+                        garments_seen += 1
+                        patterned += g["pattern"] != "solid"
+    print(f"casts: {people} people in {len(scenes)} scenes x {seeds} seeds")
+    print(f"  garment types seen: {len(types)} ({', '.join(f'{k} {v}' for k, v in types.most_common())})")
+    print(f"  people with a simulated garment: {simulated / max(people, 1):.0%}")
+    print(f"  patterned garments (shoes left out): {patterned / max(garments_seen, 1):.0%}")
+
+
+def _posed_skin(shape: human_body.BodyShape, rotations, root, lift) -> tuple[np.ndarray, np.ndarray]:
+    """(T, S, 3) the undressed body's skin posed as the dressed one is, and its faces."""
+    group = human_body.load_base_mesh().vertex_groups["body"]
+    faces = human_body.triangulate(human_body.load_base_mesh().groups["body"])
+    remap = np.full(len(shape.vertices), -1)
+    remap[group] = np.arange(len(group))
+    rest = shape.vertices[group] - [0.0, 0.0, lift]
+    posed = skin(rest, shape.weights[group], _lifted(shape.skeleton, lift), rotations, root)
+    return posed, remap[faces]
+
+
+def _lifted(skeleton: human_body.Skeleton, lift: float) -> human_body.Skeleton:
+    return human_body.Skeleton(skeleton.names, skeleton.parents, skeleton.heads - [0, 0, lift],
+                               skeleton.tails - [0, 0, lift])
+
+
+def fit_figures(people: int, frames: int) -> None:
+    fps = 30.0
+    times = frame_times(frames, fps)
+    ease, swings, deepest, sim_seconds = [], [], [], []
+    for seed in range(people):
+        rng = np.random.default_rng(seed)
+        params = human_body.sample_shape_params(rng)
+        outfit = clothing.sample_outfit(rng, params)
+        shape = human_body.build_shape(params)
+        body = clothing.dress(shape, outfit)
+        lift = float(body.skeleton.heads[0, 2] - shape.skeleton.heads[0, 2]) * -1.0
+        skin_rest = shape.vertices[human_body.load_base_mesh().vertex_groups["body"]] - [0, 0, lift]
+        for k, g in enumerate(outfit.garments):
+            if g.kind.layer == "top" and not g.kind.loose:
+                mine = body.mesh.vertices[body.garment == k]
+                torso = (mine[:, 2] > body.skeleton.heads[body.skeleton.index("Hips"), 2]) & \
+                        (mine[:, 2] < body.skeleton.heads[body.skeleton.index("Spine1"), 2]) & (np.abs(mine[:, 1]) < 0.13)
+                ease.append(np.median(cKDTree(skin_rest).query(mine[torso])[0]))
+        style = gait.sample_gait_style(rng)
+        show = locomotion.walk_only(body.skeleton, style, float(rng.uniform(*PACE_RANGE)), times, fps)
+        skinned = skin(body.mesh.vertices, body.weights, body.skeleton, show.rotations, show.root)
+        correction = locomotion.floor_correction(skinned[:, body.sole_vertices, 2].min(axis=1))
+        skinned[:, :, 2] += correction[:, None]
+        joints = joint_heads(body.skeleton, show.rotations, show.root)
+        joints[:, :, 2] += correction[:, None]
+        started = time.perf_counter()
+        moved = cloth.simulate(body, skinned, joints, fps) if body.freedom.any() else skinned
+        sim_seconds.append(time.perf_counter() - started)
+        hems = np.flatnonzero(body.freedom > 0.8)
+        if len(hems):
+            walking = slice(int(fps), None)  # after the first second's start
+            swings.append(np.percentile(np.linalg.norm(moved[walking, hems] - skinned[walking, hems], axis=2), 90))
+        posed_skin, faces = _posed_skin(shape, show.rotations, show.root, lift)
+        posed_skin[:, :, 2] += correction[:, None]
+        clothes = np.flatnonzero(body.garment >= 0)
+        depth = 0.0
+        for t in range(0, len(times), 10):
+            normals = human_body.vertex_normals(posed_skin[t], faces)
+            _, nearest = cKDTree(posed_skin[t]).query(moved[t, clothes])
+            inside = -np.einsum("ij,ij->i", moved[t, clothes] - posed_skin[t][nearest], normals[nearest])
+            depth = max(depth, float(inside.max()))
+        deepest.append(depth)
+    print(f"fit and motion: {people} people walking {frames} frames")
+    print(f"  median torso ease of fitted tops: {100 * np.median(ease):.2f} cm (over {len(ease)} tops)")
+    print(f"  loose hems' swing, 90th percentile while walking: {100 * np.median(swings):.1f} cm "
+          f"(median over {len(swings)} people; lowest {100 * np.min(swings):.1f} cm)" if swings else "  no loose hems")
+    print(f"  deepest garment vertex inside the body: {1000 * np.max(deepest):.1f} mm "
+          f"(median person {1000 * np.median(deepest):.1f} mm)")
+    print(f"  cloth simulation: {np.mean(sim_seconds):.2f} s per person per {frames}-frame sequence")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--scenes", nargs="+", default=["office_2", "frl_apartment_1", "hotel_0"])
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--people", type=int, default=24)
+    parser.add_argument("--frames", type=int, default=300)
+    args = parser.parse_args()
+    print("garment types known:", len([g for g in garments.GARMENT_TYPES if g != "briefs"]))
+    cast_figures(args.scenes, args.seeds)
+    fit_figures(args.people, args.frames)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,126 @@
+"""Render docs/people_sheet.png: stock people in their outfits, each from the front, the side and
+the back while walking, and (last column) a moment of their own performance: sitting where the
+person visits a seat, else later in the walk. The room keeps its shell (floor, walls, windows,
+lights) and loses its furniture, so that nothing stands between the camera and the person.
+
+Usage: .venv/bin/python docs/make_people_sheet.py [--scene apartment_0] [--people 12] [--size 640x360]
+       [--samples 32] [--out docs/people_sheet.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from dr_render.assembly import assemble, frame_times
+from dr_render.assembly.actors import build_person
+from dr_render.cameras import Intrinsics, StereoCameraPath, look_at
+from dr_render.io.sequence import Sequence
+from dr_render.pipeline import SequencePlan, render_sequence
+from dr_render.seeding import rng_for
+from dr_render.settings import parse_resolution, settings_for
+from dr_render.spec import load_spec
+
+SHELL = {"floor", "wall", "ceiling", "window", "door", "light_fixture", "curtain", "radiator", "picture"}
+DISTANCE_M = 3.2  # of the camera from the person, at most (less where a wall is nearer)
+SEATED = ("sofa", "armchair")  # the furniture a sitter needs kept
+FPS = 30.0
+
+
+def _person(scene_name: str, seed: int, frames: int, sitting: bool):
+    """The room and one person in it; when ``sitting``, the first (room, person) try from
+    ``seed`` whose person sits down."""
+    times = frame_times(frames, FPS)
+    for attempt in range(150 if sitting else 1):
+        room = assemble(load_spec(scene_name), seed + 100 * (attempt // 15), frames, FPS, n_actors=0)
+        rng = rng_for(seed + 1000 * attempt, "people-sheet")
+        centre = np.mean(room.room_bounds, axis=0)[:2]
+        actor, materials, record, _ = build_person(rng, "person_1", len(room.objects) + 1, room.occupancy, times,
+                                                   None if sitting else centre, places=room.places if sitting else ())
+        sat = [a for a in record["acts"] if a["clip"].startswith("sit on")]
+        if not sitting or sat:
+            return room, actor, materials, record, sat
+    raise RuntimeError(f"{scene_name} seed {seed}: nobody sat down in 150 tries")
+
+
+def _tiles(scene_name: str, seed: int, width: int, height: int, samples: int, sitting: bool) -> list[np.ndarray]:
+    """Left-view tiles of one person: front, side and back at the walk's first frame, and a
+    fourth look (seated when ``sitting``)."""
+    frames = 240 if sitting else 4
+    room, actor, materials, record, sat = _person(scene_name, seed, frames, sitting)
+    keep = SHELL | (set(SEATED) if sitting else set())
+    room = replace(room, objects=tuple(o for o in room.objects if o.category in keep), places=())
+    scene = replace(room, actors=(actor,), materials={**room.materials, **{m.name: m for m in materials}})
+    moments = [0, 0, 0, 3]
+    if sat:
+        seated = int(round((0.5 * (sat[0]["start_s"] + sat[0]["end_s"])) * FPS))
+        moments = [seated] * 4
+    intrinsics = Intrinsics.from_hfov(width, height, 55.0)
+    cams = []
+    for k, frame in enumerate(moments):
+        at = actor.root_path[frame + 1]
+        ahead = actor.root_path[min(frame + 6, len(actor.root_path) - 1)] - actor.root_path[max(frame - 4, 0)]
+        heading = ahead[:2] / max(np.linalg.norm(ahead[:2]), 1e-9) if np.linalg.norm(ahead[:2]) > 1e-3 \
+            else np.array([1.0, 0.0])
+        # A sitter's back is to the seat: filmed from the front, both front quarters and closer in.
+        angle = ([0.0, -np.pi / 4, np.pi / 4, 0.0] if sat else [0.0, np.pi / 2, np.pi, np.pi / 4])[k]
+        c, s = np.cos(angle), np.sin(angle)
+        direction = np.array([c * heading[0] - s * heading[1], s * heading[0] + c * heading[1], 0.0])
+        tall = actor.vertex_frames[frame + 1][:, 2].max()
+        (x0, y0, _), (x1, y1, _) = room.room_bounds
+        for distance in np.linspace(DISTANCE_M if k < 3 or not sat else 2.0, 1.6, 9):  # as far as the room allows
+            eye = at + direction * distance + [0, 0, 1.1]
+            inside = x0 + 0.25 < eye[0] < x1 - 0.25 and y0 + 0.25 < eye[1] < y1 - 0.25
+            if inside and room.occupancy.clearance_at(eye[None, :2])[0] > 0.3:
+                break
+        cams.append(look_at(eye, at + [0, 0, 0.5 * tall]))
+    # The renderer renders every frame of the path: one per tile, each with its own camera.
+    scene = replace(scene, n_frames=len(moments),
+                    actors=(replace(actor, vertex_frames=actor.vertex_frames[[m + 1 for m in [moments[0]] + moments + [moments[-1]]]],
+                                    root_path=actor.root_path[[m + 1 for m in [moments[0]] + moments + [moments[-1]]]]),))
+    path = StereoCameraPath(intrinsics, 0.1, FPS, np.stack([cams[0], *cams, cams[-1]]))
+    settings = settings_for("preview", width=width, height=height, n_frames=len(moments), samples=samples,
+                            camera_effects="clean", store="stereo")
+    with tempfile.TemporaryDirectory() as out:
+        render_sequence(SequencePlan(scene, path, {"scene": scene.params, "camera": {}, "n_actors": 1}), settings, out,
+                        progress=False)
+        sequence = Sequence(out)
+        tiles = [cv2.cvtColor(sequence.load("left", "rgb_png", k), cv2.COLOR_RGB2BGR) for k in range(len(moments))]
+    outfit = ", ".join(g["type"] for g in record["outfit"]["garments"])
+    views = ("seated front", "seated, right", "seated, left", "seated, close") if sat else \
+        ("front", "side", "back", "three-quarter")
+    for tile, view in zip(tiles, views):
+        cv2.putText(tile, f"seed {seed} {view}: {outfit}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
+                    cv2.LINE_AA)
+    return tiles
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--scene", default="apartment_0")
+    parser.add_argument("--people", type=int, default=12)
+    parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--size", default="640x360")
+    parser.add_argument("--samples", type=int, default=32)
+    parser.add_argument("--sitting-every", type=int, default=3, help="every Nth person is filmed sitting too")
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "people_sheet.png")
+    args = parser.parse_args()
+    width, height = parse_resolution(args.size)
+    rows = []
+    for k in range(args.people):
+        seed = args.first_seed + k
+        rows.append(np.concatenate(_tiles(args.scene, seed, width, height, args.samples,
+                                          sitting=args.sitting_every > 0 and k % args.sitting_every == args.sitting_every - 1),
+                                   axis=1))
+        print(f"person {k + 1}/{args.people} done", flush=True)
+    cv2.imwrite(str(args.out), np.concatenate(rows, axis=0))
+    print(args.out)
+
+
+if __name__ == "__main__":
+    main()

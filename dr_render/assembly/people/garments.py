@@ -1,0 +1,406 @@
+"""Garments as surfaces of their own over a MakeHuman body: ease, hems, collars, open fronts.
+
+A garment starts from the body quads it covers, pushed out by its type's ease, and is then
+relaxed (Laplacian smoothing) with every vertex kept at least its contact gap off the skin and
+off the garments already worn beneath it: it rests on what stands out (shoulders, chest,
+shoulder blades, buttocks) and bridges what is hollow (between the breasts, the small of the
+back, the spine groove, between the buttocks), as cloth does. Skirts and a dress's skirt hang
+from the hips on the base mesh's skirt helper, flared. Open edges get a hem turned in by the
+fabric's thickness; shirts and jackets a collar. Each vertex is skinned with relaxed weights of
+the body vertex it came from, so fitted garments follow the skin without its every crease; its
+``freedom`` (0 to 1) says how far it may swing on its own (``cloth`` simulates that).
+
+Every garment also gets texture coordinates in metres, per face corner (``Mesh.corner_uv``):
+the torso in a front and a back panel (u round the body from the panel's middle, v up from the
+chest joint), the limbs as tubes (u round the limb from its front, v down it), so prints keep
+their true size and break at side seams as sewn cloth does. The back panel's u is offset by
+``types.GARMENT_BACK_U``, the limbs' by ``GARMENT_LIMB_U``, so a material can tell where it
+is (a chest print, back pockets).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+
+from . import human_body as hb
+from ..types import GARMENT_BACK_U, GARMENT_LIMB_U
+
+TORSO = {"Hips", "LowerBack", "Spine", "Spine1", "LeftShoulder", "RightShoulder", "LHipJoint", "RHipJoint"}
+UPPER_ARMS = {"LeftArm", "RightArm"}
+FOREARMS = {"LeftForeArm", "RightForeArm"}
+THIGHS = {"LeftUpLeg", "RightUpLeg"}
+SHINS = {"LeftLeg", "RightLeg"}
+FEET = {"LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase"}
+# Each limb's axis (from one joint's head to another's) and the bones whose faces wrap round it.
+LIMBS = {(f"{s}Arm", f"{s}Hand"): {f"{s}Arm", f"{s}ForeArm", f"{s}Hand"} for s in ("Left", "Right")} | \
+        {(f"{s}UpLeg", f"{s}Foot"): {f"{s}UpLeg", f"{s}Leg", f"{s}Foot", f"{s}ToeBase"} for s in ("Left", "Right")}
+LAYERS = ("shoes", "bottom", "top", "outer")  # dressing order: inner first
+LAYER_GAP_M = 0.006  # the least gap between a garment and the one beneath it
+RELAX_STEPS = 14
+HEM_DEPTH_M = 0.005  # how far a hem turns in
+
+
+@dataclass(frozen=True)
+class GarmentType:
+    """What a kind of garment covers and how it sits.  ``ease_m``: how far it starts off the
+    skin before it relaxes; ``contact_m``: the least gap where it rests; ``hem``: tops' hem
+    height below the waist joint (m); ``loose_m``: how far above its lower hem it swings free
+    (tops) or 0; ``skirt``: the hem height above the knee of a skirt hanging from the hips."""
+
+    name: str
+    layer: str
+    fabrics: tuple[str, ...]
+    ease_m: float
+    contact_m: float
+    sleeves: str = ""  # "", "short", "long"
+    legs: str = ""  # "", "short", "long", "briefs" (under a skirt)
+    hem: float = 0.1
+    loose_m: float = 0.0
+    skirt: float | None = None
+    open_front: bool = False
+    collar: bool = False
+    trim: str = ""  # detail the fabric draws: "buttons", "zip", "pocket", "pockets", "laces"
+    sole_m: float = 0.0
+    taper: float = 1.0  # how fast it closes in under what holds it up (m in per m down): 0 falls straight
+
+    @property
+    def simulated(self) -> bool:
+        """Whether any part of it swings on its own (a skirt, an open front, a long top's hem)."""
+        return self.loose_m > 0 or self.skirt is not None
+
+    @property
+    def loose(self) -> bool:
+        """Whether it hangs free of the body (a skirt, a dress, an open jacket) rather than fitting it."""
+        return self.skirt is not None or self.open_front
+
+
+GARMENT_TYPES = {g.name: g for g in (
+    GarmentType("t-shirt", "top", ("jersey",), 0.024, 0.008, sleeves="short", hem=0.1, taper=0.3),
+    GarmentType("shirt", "top", ("cotton",), 0.028, 0.008, sleeves="long", hem=0.12, loose_m=0.1, collar=True, taper=0.2,
+                trim="buttons"),
+    GarmentType("sweater", "top", ("wool",), 0.032, 0.010, sleeves="long", hem=0.1, loose_m=0.06, taper=0.2),
+    GarmentType("hoodie", "top", ("fleece",), 0.040, 0.012, sleeves="long", hem=0.1, loose_m=0.08, trim="pocket",
+                taper=0.1),
+    GarmentType("dress", "top", ("jersey", "cotton"), 0.020, 0.007, sleeves="short", hem=0.0, legs="briefs", taper=0.3,
+                skirt=0.05),
+    GarmentType("jacket", "outer", ("leather", "denim", "cotton", "synthetic"), 0.048, 0.012, sleeves="long",
+                hem=0.14, loose_m=0.3, open_front=True, collar=True, trim="zip", taper=0.05),
+    GarmentType("cardigan", "outer", ("wool",), 0.042, 0.010, sleeves="long", hem=0.16, loose_m=0.3,
+                open_front=True, trim="buttons", taper=0.1),
+    GarmentType("skirt", "bottom", ("cotton", "wool", "denim", "jersey"), 0.016, 0.006, legs="briefs", skirt=0.08),
+    GarmentType("jeans", "bottom", ("denim",), 0.016, 0.005, legs="long", trim="pockets", taper=0.22),
+    GarmentType("trousers", "bottom", ("cotton", "wool"), 0.026, 0.007, legs="long", trim="pockets", taper=0.06),
+    GarmentType("shorts", "bottom", ("cotton", "denim"), 0.026, 0.007, legs="short", trim="pockets", taper=0.1),
+    GarmentType("briefs", "bottom", ("jersey",), 0.006, 0.004, legs="briefs"),  # under skirts, not drawn alone
+    GarmentType("sneakers", "shoes", ("synthetic",), 0.008, 0.005, trim="laces", sole_m=0.022),
+    GarmentType("boots", "shoes", ("leather",), 0.008, 0.005, trim="laces", sole_m=0.025),
+    GarmentType("flats", "shoes", ("leather", "synthetic"), 0.004, 0.003, sole_m=0.008),
+)}
+
+
+@dataclass(frozen=True, eq=False)
+class Body:
+    """The undressed body as garments see it: rest vertices, normals, skin weights, the
+    quads of its surface, which bone each quad follows, and its joints' heights."""
+
+    shape: hb.BodyShape
+    normals: np.ndarray
+    quads: np.ndarray
+    owner: np.ndarray  # (Q,) bone name of each quad
+    quad_z: np.ndarray  # (Q,) rest height of each quad's centre
+
+    @classmethod
+    def of(cls, shape: hb.BodyShape) -> "Body":
+        quads = hb.load_base_mesh().groups["body"]
+        normals = hb.vertex_normals(shape.vertices, hb.triangulate(quads))
+        owner = np.array(shape.skeleton.names)[shape.weights[quads].mean(axis=1).argmax(axis=1)]
+        return cls(shape, normals, quads, owner, shape.vertices[quads].mean(axis=1)[:, 2])
+
+    def z(self, joint: str) -> float:
+        return float(self.shape.skeleton.heads[self.shape.skeleton.index(joint), 2])
+
+    def owned_by(self, names: set[str]) -> np.ndarray:
+        return np.isin(self.owner, list(names))
+
+
+@dataclass(frozen=True, eq=False)
+class Piece:
+    """One garment's surface: rest vertices, triangles, skin weights, freedom per vertex,
+    texture coordinates per face corner (metres), and the body quads it covers (skin hidden)."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    weights: np.ndarray
+    freedom: np.ndarray
+    corner_uv: np.ndarray  # (F, 3, 2)
+    covers: np.ndarray  # (Q,) bool
+    sole_faces: np.ndarray  # (F,) bool: the underside of a shoe
+
+
+def coverage(body: Body, garment: GarmentType) -> np.ndarray:
+    """The body quads a garment covers (per quad, so its hems follow the base mesh's edge loops)."""
+    z = body.quad_z
+    waist, knee, ankle = body.z("LowerBack"), body.z("LeftLeg"), body.z("LeftFoot")
+    if garment.layer == "shoes":
+        top = {"sneakers": ankle + 0.03, "boots": knee - 0.17, "flats": 0.045}[garment.name]
+        feet = body.owned_by(FEET) | body.owned_by(SHINS)
+        return feet & (z < top)
+    if garment.layer in ("top", "outer"):
+        sleeve_end = {"long": body.z("LeftHand") + 0.035, "short": body.z("LeftForeArm") + 0.07}[garment.sleeves]
+        arms = UPPER_ARMS | (FOREARMS if garment.sleeves == "long" else set())
+        return (body.owned_by(TORSO) & (z > waist - garment.hem)) | (body.owned_by(arms) & (z > sleeve_end))
+    legs = THIGHS | (SHINS if garment.legs == "long" else set())
+    hem = {"long": ankle + 0.035, "short": knee + 0.13, "briefs": knee + 0.34}[garment.legs]
+    return body.owned_by(TORSO | legs) & (z <= waist + 0.02) & (z > hem)
+
+
+def _adjacency(n: int, faces: np.ndarray) -> sparse.csr_matrix:
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    edges = np.unique(np.sort(np.concatenate([edges, edges[:, ::-1]]), axis=1), axis=0)
+    rows, cols = np.concatenate([edges[:, 0], edges[:, 1]]), np.concatenate([edges[:, 1], edges[:, 0]])
+    return sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+
+
+def boundary_edges(faces: np.ndarray) -> np.ndarray:
+    """(E, 2) directed edges that only one triangle uses, in that triangle's winding."""
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    _, inverse, counts = np.unique(np.sort(edges, axis=1), axis=0, return_inverse=True, return_counts=True)
+    return edges[counts[inverse.ravel()] == 1]
+
+
+def _smoothing(n: int, faces: np.ndarray) -> sparse.csr_matrix:
+    """Row-normalised neighbour averaging; vertices on an open edge average along that edge only,
+    so hems keep their round instead of shrinking shut."""
+    adjacency = _adjacency(n, faces)
+    rim = boundary_edges(faces)
+    on_rim = np.zeros(n, bool)
+    on_rim[rim.ravel()] = True
+    rim_adjacency = _adjacency(n, np.column_stack([rim, rim[:, :1]])) if len(rim) else adjacency * 0
+    adjacency = sparse.diags((~on_rim).astype(float)) @ adjacency + sparse.diags(on_rim.astype(float)) @ rim_adjacency
+    degree = np.asarray(adjacency.sum(axis=1)).ravel()
+    return sparse.diags(1.0 / np.maximum(degree, 1.0)) @ adjacency
+
+
+DRAPE_REACH_M = 0.35  # how far below what holds it up a garment still hangs from it
+ANGLE_BINS = 36
+SLEEVE_TAPER = 0.35
+
+
+def _axis_frame(points: np.ndarray, start: np.ndarray, end: np.ndarray):
+    """Per point: distance down the axis ``start`` -> ``end``, angle round it, radius, radial unit."""
+    axis = (end - start) / np.linalg.norm(end - start)
+    front = np.array([1.0, 0.0, 0.0]) - axis * axis[0]
+    front /= np.linalg.norm(front)
+    side = np.cross(axis, front)
+    rel = points - start
+    down = rel @ axis
+    radial = rel - np.outer(down, axis)
+    radius = np.linalg.norm(radial, axis=1)
+    return down, np.arctan2(radial @ side, radial @ front), radius, radial / np.maximum(radius, 1e-9)[:, None], axis
+
+
+def hang(base: np.ndarray, normals: np.ndarray, offset: np.ndarray, start: np.ndarray, end: np.ndarray,
+         taper: float, limit: np.ndarray) -> np.ndarray:
+    """Radial heights off the skin of cloth that hangs: each point stands ``offset`` off the skin, or
+    further where the cloth comes down from a point above it (within ``DRAPE_REACH_M`` down the
+    axis ``start`` -> ``end`` and one angle bin either side) that stands further out, closing in by
+    ``taper`` per metre down; at most ``limit``. Only skin facing sideways holds cloth up."""
+    down, angle, radius, _, axis = _axis_frame(base, start, end)
+    bins = np.floor((angle + np.pi) / (2 * np.pi) * ANGLE_BINS).astype(np.int64) % ANGLE_BINS
+    reach = radius + offset
+    holds = np.abs(normals @ axis) < 0.7
+    out = reach.copy()
+    for b in range(ANGLE_BINS):
+        mine = np.flatnonzero(bins == b)
+        near = np.flatnonzero(holds & np.isin(bins, [(b - 1) % ANGLE_BINS, b, (b + 1) % ANGLE_BINS]))
+        if not len(mine) or not len(near):
+            continue
+        drop = down[mine][:, None] - down[near][None, :]
+        hung = np.where((drop > 0) & (drop < DRAPE_REACH_M), reach[near][None, :] - taper * drop, -np.inf)
+        out[mine] = np.maximum(out[mine], hung.max(axis=1))
+    return np.minimum(out - radius, limit)
+
+
+def relax(base: np.ndarray, normals: np.ndarray, faces: np.ndarray, start: np.ndarray, floor_m: np.ndarray,
+          limit_m: float, steps: int = RELAX_STEPS) -> np.ndarray:
+    """``start`` smoothed ``steps`` times without shrinking (Taubin's two-step smoothing), each
+    time held between ``floor_m`` (per vertex) and ``limit_m`` off ``base`` along its normals:
+    the muscles' relief smooths out, the garment keeps its size."""
+    average = _smoothing(len(base), faces)
+    x = start
+    for _ in range(steps):
+        for factor in (0.5, -0.53):
+            x = x + factor * (average @ x - x)
+        height = np.einsum("ij,ij->i", x - base, normals)
+        x = x + normals * (np.clip(height, None, limit_m).clip(floor_m) - height)[:, None]
+    return x
+
+
+def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: GarmentType,
+           floor: np.ndarray) -> np.ndarray:
+    """Where a garment's vertices (over body vertices ``used``) first stand: off the skin by half
+    their ease (at least ``floor``), and where they hang from something above, as ``hang`` says:
+    round the body's vertical axis on the torso, round each limb's axis on the limbs."""
+    shape, sk = body.shape, body.shape.skeleton
+    base = shape.vertices[used]
+    offset = np.maximum(floor, 0.5 * garment.ease_m)
+    limit = 3.0 * garment.ease_m + floor
+    bone = np.array(sk.names)[shape.weights[used].argmax(axis=1)]
+    height = offset.copy()
+    radial = normals.copy()
+    spine = sk.heads[sk.index("Spine1")]
+    regions = [(~np.isin(bone, list(set().union(*LIMBS.values()))), spine + [0, 0, 1], spine - [0, 0, 1])]
+    regions += [(np.isin(bone, list(bones)), sk.heads[sk.index(a)], sk.heads[sk.index(b)])
+                for (a, b), bones in LIMBS.items()]
+    for k, (mask, top, bottom) in enumerate(regions):
+        if mask.any():  # sleeves (regions 1 and 2) follow the arm more closely than the body's cloth falls
+            taper = max(garment.taper, SLEEVE_TAPER) if k in (1, 2) else garment.taper
+            height[mask] = hang(base[mask], normals[mask], offset[mask], top, bottom, taper, limit[mask])
+            radial[mask] = _axis_frame(base[mask], top, bottom)[3]
+    return base + normals * offset[:, None] + radial * (height - offset)[:, None]
+
+
+def smoothed_weights(weights: np.ndarray, faces: np.ndarray, steps: int) -> np.ndarray:
+    average = _smoothing(len(weights), faces)
+    for _ in range(steps):
+        weights = 0.5 * weights + 0.5 * (average @ weights)
+    return weights / weights.sum(axis=1, keepdims=True)
+
+
+def _panel_uv(points: np.ndarray, faces: np.ndarray, axis_point: np.ndarray) -> np.ndarray:
+    """(F, 3, 2) torso coordinates: front and back panels split at the sides (each face on the
+    panel its centre lies on), u the arc round the body from the panel's middle (plus
+    ``GARMENT_BACK_U`` behind), v the height over ``axis_point``."""
+    rel = points[:, :2] - axis_point[:2]
+    angle = np.arctan2(rel[:, 1], rel[:, 0])
+    radius = np.linalg.norm(rel, axis=1)
+    centre_angle = np.arctan2(rel[faces].mean(axis=1)[:, 1], rel[faces].mean(axis=1)[:, 0])
+    middle = np.where(np.abs(centre_angle) < np.pi / 2, 0.0, np.pi)[:, None]
+    around = (angle[faces] - middle + np.pi) % (2 * np.pi) - np.pi
+    u = around * radius[faces].mean(axis=1, keepdims=True) + np.where(middle > 0, GARMENT_BACK_U, 0.0)
+    return np.stack([u, points[faces][:, :, 2] - axis_point[2]], axis=-1)
+
+
+def _tube_uv(points: np.ndarray, faces: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """(F, 3, 2) limb coordinates: u the arc round the axis ``start`` -> ``end`` from its front
+    (seam at the back), v the distance down the axis."""
+    axis = (end - start) / np.linalg.norm(end - start)
+    front = np.array([1.0, 0.0, 0.0]) - axis * axis[0]
+    front /= np.linalg.norm(front)
+    side = np.cross(axis, front)
+    rel = points - start
+    along = rel @ axis
+    radial = rel - np.outer(along, axis)
+    angle = np.arctan2(radial @ side, radial @ front)
+    radius = np.linalg.norm(radial, axis=1)
+    first = angle[faces][:, :1]
+    around = first + (angle[faces] - first + np.pi) % (2 * np.pi) - np.pi  # unwrapped within each face
+    return np.stack([GARMENT_LIMB_U + around * radius[faces].mean(axis=1, keepdims=True), -along[faces]], axis=-1)
+
+
+def texture_coordinates(points: np.ndarray, faces: np.ndarray, face_bone: np.ndarray,
+                        skeleton: hb.Skeleton) -> np.ndarray:
+    """(F, 3, 2) coordinates in metres: limb faces as tubes round their limb, the rest as panels."""
+    out = _panel_uv(points, faces, skeleton.heads[skeleton.index("Spine1")])
+    for (root, tip), bones in LIMBS.items():
+        mask = np.isin(face_bone, list(bones))
+        if mask.any():
+            out[mask] = _tube_uv(points, faces[mask], skeleton.heads[skeleton.index(root)],
+                                 skeleton.heads[skeleton.index(tip)])
+    return out
+
+
+def _add_band(points, faces, weights, freedom, edges, offset):
+    """A strip of quads off the directed open ``edges``: each edge's vertices copied and moved by
+    ``offset`` (per copied vertex), wound to continue the surface. Returns the grown arrays."""
+    ring = np.unique(edges.ravel())
+    copy = np.full(len(points), -1, np.int64)
+    copy[ring] = len(points) + np.arange(len(ring))
+    a, b = edges[:, 0], edges[:, 1]
+    strip = np.concatenate([np.column_stack([b, a, copy[a]]), np.column_stack([b, copy[a], copy[b]])])
+    return (np.vstack([points, points[ring] + offset(ring)]), np.vstack([faces, strip]),
+            np.vstack([weights, weights[ring]]), np.concatenate([freedom, freedom[ring]]), len(strip))
+
+
+def body_piece(body: Body, garment: GarmentType, worn: np.ndarray) -> Piece:
+    """A garment grown from the body quads it covers; ``worn`` (per body vertex, updated in place)
+    is how far out the garments already on reach."""
+    shape, sk = body.shape, body.shape.skeleton
+    covers = coverage(body, garment)
+    quads = body.quads[covers]
+    if garment.open_front:  # the front left open down its middle, wider towards the hem
+        centre = body.shape.vertices[quads].mean(axis=1)
+        chest = body.z("Spine1")
+        half = 0.025 + 0.05 * np.clip((chest - centre[:, 2]) / 0.4, 0.0, 1.0)
+        quads = quads[~((centre[:, 0] > 0.03) & (np.abs(centre[:, 1]) < half) & body.owned_by(TORSO)[covers])]
+    tris = hb.triangulate(quads)
+    used, faces = hb.compact(shape.vertices, tris)
+    base, normals = shape.vertices[used], body.normals[used]
+    floor = np.maximum(garment.contact_m, worn[used] + LAYER_GAP_M)
+    points = relax(base, normals, faces, draped(body, used, normals, garment, floor), floor,
+                   3.0 * garment.ease_m + float(floor.max()))
+    if garment.sole_m:  # the sole: the underside pushed down, the rest of the shoe stays
+        points[:, 2] -= garment.sole_m * np.clip((0.03 - base[:, 2]) / 0.03, 0.0, 1.0)
+    heights = np.einsum("ij,ij->i", points - base, normals)
+    np.maximum.at(worn, used, heights)
+    weights = smoothed_weights(shape.weights[used], faces, 4 if garment.layer != "shoes" else 1)
+    freedom = np.zeros(len(points))
+    if garment.loose_m:
+        lower = body.z("LowerBack") - garment.hem
+        freedom = np.clip((lower + garment.loose_m - base[:, 2]) / garment.loose_m, 0.0, 1.0)
+        torso = np.isin(np.array(sk.names)[shape.weights[used].argmax(axis=1)], list(TORSO))
+        freedom *= torso * (1.0 if garment.open_front else 0.5)
+    bone = np.array(sk.names)[shape.weights[used].argmax(axis=1)]
+    n_surface = len(faces)
+    normals_all = normals.copy()
+    if garment.collar:  # a collar standing up round the neck opening, turned out a little
+        rim = boundary_edges(faces)
+        neck = (points[rim[:, 0], 2] > body.z("Neck") - 0.05) & (points[rim[:, 1], 2] > body.z("Neck") - 0.05)
+        if neck.any():
+            up = np.array([0.0, 0.0, 0.032])
+            points, faces, weights, freedom, _ = _add_band(points, faces, weights, freedom, rim[neck],
+                                                               lambda ring: up + 0.006 * normals_all[ring])
+            normals_all = np.vstack([normals_all, normals_all[np.unique(rim[neck].ravel())]])
+            bone = np.concatenate([bone, bone[np.unique(rim[neck].ravel())]])
+    rim = boundary_edges(faces)
+    points, faces, weights, freedom, _ = _add_band(points, faces, weights, freedom, rim,
+                                                   lambda ring: -HEM_DEPTH_M * normals_all[ring])
+    bone = np.concatenate([bone, bone[np.unique(rim.ravel())]])
+    uv = texture_coordinates(points, faces, bone[faces[:, 0]], sk)
+    sole = np.zeros(len(faces), bool)
+    if garment.sole_m:
+        sole[:n_surface] = points[faces[:n_surface]].mean(axis=1)[:, 2] < -0.1 * garment.sole_m
+    return Piece(points, faces, weights, freedom, uv, covers, sole)
+
+
+def skirt_piece(body: Body, garment: GarmentType, length_m: float, flare: float) -> Piece:
+    """A skirt (or a dress's skirt) on the base mesh's skirt helper: from the waist (a dress: the
+    top's hem) down to ``garment.skirt + length_m`` above the knee, flared by ``flare`` (m out per m
+    below the hips), weighted more to the hips the lower it hangs; it swings freely towards its hem."""
+    shape, sk = body.shape, body.shape.skeleton
+    tris = hb.group_triangles("helper-skirt")
+    waist, hips, knee = body.z("LowerBack"), body.z("Hips"), body.z("LeftLeg")
+    hem = knee + garment.skirt + length_m
+    top = waist + 0.02  # a dress's skirt overlaps its top
+    z = shape.vertices[tris].mean(axis=1)[:, 2]
+    used, faces = hb.compact(shape.vertices, tris[(z > hem) & (z < top)])
+    points = shape.vertices[used].copy()
+    centre = points.mean(axis=0)
+    radial = points[:, :2] - centre[:2]
+    radial /= np.maximum(np.linalg.norm(radial, axis=1, keepdims=True), 1e-9)
+    drop = np.clip(hips - points[:, 2], 0.0, None)
+    points[:, :2] += radial * (garment.ease_m + flare * drop)[:, None]
+    freedom = np.clip((hips + 0.04 - points[:, 2]) / max(hips + 0.04 - hem, 1e-3), 0.0, 1.0)
+    hip_weights = np.zeros_like(shape.weights[used])
+    hip_weights[:, sk.index("Hips")] = 1.0
+    weights = smoothed_weights(shape.weights[used], faces, 6)
+    weights = (1 - 0.6 * freedom[:, None]) * weights + 0.6 * freedom[:, None] * hip_weights
+    rim = boundary_edges(faces)
+    outward = np.column_stack([radial, np.zeros(len(radial))])
+    points, faces, weights, freedom, _ = _add_band(points, faces, weights, freedom, rim,
+                                                   lambda ring: -HEM_DEPTH_M * outward[ring])
+    uv = _panel_uv(points, faces, sk.heads[sk.index("Spine1")])
+    return Piece(points, faces, weights, freedom, uv, np.zeros(len(body.quads), bool), np.zeros(len(faces), bool))
