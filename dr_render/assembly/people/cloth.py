@@ -81,8 +81,10 @@ def simulate(body, skinned: np.ndarray, joints: np.ndarray, fps: float) -> np.nd
     radii = capsule_radii(body) + CAPSULE_MARGIN_M
     dt = 1.0 / (fps * SUBSTEPS)
     out = skinned.copy()
-    x = skinned[0, loose].copy()
+    x = _constrained(skinned[0, loose].copy(), skinned[0, loose], _normals(skinned[0][keep], faces, len(keep))[loose_local],
+                     freedom, capsules[0], radii)
     v = np.zeros_like(x)
+    out[0, loose] = x
     for t in range(1, len(skinned)):
         start, end = skinned[t - 1, loose], skinned[t, loose]
         normals = _normals(skinned[t][keep], faces, len(keep))[loose_local]

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import sparse
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from . import human_body as hb
 from ..types import GARMENT_BACK_U, GARMENT_LIMB_U
@@ -40,7 +41,7 @@ LIMBS = {(f"{s}Arm", f"{s}Hand"): {f"{s}Arm", f"{s}ForeArm", f"{s}Hand"} for s i
 LAYERS = ("shoes", "bottom", "top", "outer")  # dressing order: inner first
 LAYER_GAP_M = 0.006  # the least gap between a garment and the one beneath it
 RELAX_STEPS = 14
-HEM_DEPTH_M = 0.005  # how far a hem turns in
+HEM_DEPTH_M = 0.005  # how far a hem turns in (at most half its way back to the skin)
 
 
 @dataclass(frozen=True)
@@ -111,13 +112,22 @@ class Body:
     quads: np.ndarray
     owner: np.ndarray  # (Q,) bone name of each quad
     quad_z: np.ndarray  # (Q,) rest height of each quad's centre
+    room: np.ndarray  # (V,) 0 where the upper arm and the torso meet (the armpit), rising to 1 PINCH_M off
 
     @classmethod
     def of(cls, shape: hb.BodyShape) -> "Body":
         quads = hb.load_base_mesh().groups["body"]
         normals = hb.vertex_normals(shape.vertices, hb.triangulate(quads))
-        owner = np.array(shape.skeleton.names)[shape.weights[quads].mean(axis=1).argmax(axis=1)]
-        return cls(shape, normals, quads, owner, shape.vertices[quads].mean(axis=1)[:, 2])
+        names = np.array(shape.skeleton.names)
+        owner = names[shape.weights[quads].mean(axis=1).argmax(axis=1)]
+        skin = np.unique(quads)
+        bone = names[shape.weights[skin].argmax(axis=1)]
+        arm, torso = np.isin(bone, list(UPPER_ARMS)), np.isin(bone, list(TORSO))
+        room = np.ones(len(shape.vertices))
+        for near, far in ((arm, torso), (torso, arm)):  # each side's distance from the other
+            room[skin[near]] = np.clip(cKDTree(shape.vertices[skin[far]]).query(shape.vertices[skin[near]])[0]
+                                       / PINCH_M, 0.0, 1.0)
+        return cls(shape, normals, quads, owner, shape.vertices[quads].mean(axis=1)[:, 2], room)
 
     def z(self, joint: str) -> float:
         return float(self.shape.skeleton.heads[self.shape.skeleton.index(joint), 2])
@@ -187,6 +197,9 @@ def _smoothing(n: int, faces: np.ndarray) -> sparse.csr_matrix:
 DRAPE_REACH_M = 0.35  # how far below what holds it up a garment still hangs from it
 ANGLE_BINS = 36
 SLEEVE_TAPER = 0.35
+# Under the arm, where the arm swings against the torso, cloth keeps to its contact gap: within
+# this distance of the other side's skin its ease (and how far it may hang) shrinks to nothing.
+PINCH_M = 0.08
 
 
 def _axis_frame(points: np.ndarray, start: np.ndarray, end: np.ndarray):
@@ -224,10 +237,44 @@ def hang(base: np.ndarray, normals: np.ndarray, offset: np.ndarray, start: np.nd
     return np.minimum(out - radius, limit)
 
 
+SLICE_M = 0.015  # the height of the cross-sections a top is stretched taut across
+
+
+def spanned(points: np.ndarray, centre: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """How much further out (m, along the horizontal ray from ``centre``, at most ``limit``) each
+    point must stand for every horizontal cross-section to be convex: cloth stretched across the
+    body bridges what is hollow side to side (between the breasts, the spine's groove)."""
+    out = np.zeros(len(points))
+    rel = points[:, :2] - centre[:2]
+    radius = np.linalg.norm(rel, axis=1)
+    direction = rel / np.maximum(radius, 1e-9)[:, None]
+    level = np.floor(points[:, 2] / SLICE_M).astype(np.int64)
+    for z in np.unique(level):
+        mine = np.flatnonzero(level == z)
+        if len(mine) < 4:
+            continue
+        try:
+            hull = ConvexHull(rel[mine])
+        except QhullError:
+            continue
+        a = rel[mine][hull.vertices]
+        b = np.roll(a, -1, axis=0)
+        edge = b - a  # the ray t * d (t > 0) meets edge a + s * edge (0 <= s <= 1) where t = cross(a, e) / cross(d, e)
+        d = direction[mine]
+        denom = d[:, None, 0] * edge[None, :, 1] - d[:, None, 1] * edge[None, :, 0]
+        t = (a[None, :, 0] * edge[None, :, 1] - a[None, :, 1] * edge[None, :, 0]) / np.where(np.abs(denom) > 1e-12,
+                                                                                              denom, np.nan)
+        s = (a[None, :, 0] * d[:, None, 1] - a[None, :, 1] * d[:, None, 0]) / np.where(np.abs(denom) > 1e-12, denom,
+                                                                                         np.nan)
+        hit = np.where((t > 0) & (s >= -1e-9) & (s <= 1 + 1e-9), t, -np.inf).max(axis=1)
+        out[mine] = np.clip(hit - radius[mine], 0.0, limit[mine])
+    return np.nan_to_num(out, neginf=0.0)
+
+
 def relax(base: np.ndarray, normals: np.ndarray, faces: np.ndarray, start: np.ndarray, floor_m: np.ndarray,
-          limit_m: float, steps: int = RELAX_STEPS) -> np.ndarray:
+          limit_m: np.ndarray, steps: int = RELAX_STEPS) -> np.ndarray:
     """``start`` smoothed ``steps`` times without shrinking (Taubin's two-step smoothing), each
-    time held between ``floor_m`` (per vertex) and ``limit_m`` off ``base`` along its normals:
+    time held between ``floor_m`` and ``limit_m`` (per vertex) off ``base`` along its normals:
     the muscles' relief smooths out, the garment keeps its size."""
     average = _smoothing(len(base), faces)
     x = start
@@ -235,7 +282,7 @@ def relax(base: np.ndarray, normals: np.ndarray, faces: np.ndarray, start: np.nd
         for factor in (0.5, -0.53):
             x = x + factor * (average @ x - x)
         height = np.einsum("ij,ij->i", x - base, normals)
-        x = x + normals * (np.clip(height, None, limit_m).clip(floor_m) - height)[:, None]
+        x = x + normals * (np.maximum(np.minimum(height, limit_m), floor_m) - height)[:, None]
     return x
 
 
@@ -246,8 +293,9 @@ def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: Garment
     round the body's vertical axis on the torso, round each limb's axis on the limbs."""
     shape, sk = body.shape, body.shape.skeleton
     base = shape.vertices[used]
-    offset = np.maximum(floor, 0.5 * garment.ease_m)
-    limit = 3.0 * garment.ease_m + floor
+    room = body.room[used]
+    offset = floor + room * np.maximum(0.5 * garment.ease_m - floor, 0.0)
+    limit = floor + room * 3.0 * garment.ease_m
     bone = np.array(sk.names)[shape.weights[used].argmax(axis=1)]
     height = offset.copy()
     radial = normals.copy()
@@ -260,7 +308,14 @@ def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: Garment
             taper = max(garment.taper, SLEEVE_TAPER) if k in (1, 2) else garment.taper
             height[mask] = hang(base[mask], normals[mask], offset[mask], top, bottom, taper, limit[mask])
             radial[mask] = _axis_frame(base[mask], top, bottom)[3]
-    return base + normals * offset[:, None] + radial * (height - offset)[:, None]
+    points = base + normals * offset[:, None] + radial * (height - offset)[:, None]
+    torso = regions[0][0]
+    if garment.layer in ("top", "outer", "bottom") and torso.any():  # stretched across the torso's hollows
+        rel = points[torso, :2] - spine[:2]
+        across = np.column_stack([rel / np.maximum(np.linalg.norm(rel, axis=1, keepdims=True), 1e-9),
+                                  np.zeros(torso.sum())])
+        points[torso] += across * spanned(points[torso], spine, limit[torso] - height[torso])[:, None]
+    return points
 
 
 def smoothed_weights(weights: np.ndarray, faces: np.ndarray, steps: int) -> np.ndarray:
@@ -341,12 +396,12 @@ def body_piece(body: Body, garment: GarmentType, worn: np.ndarray) -> Piece:
     base, normals = shape.vertices[used], body.normals[used]
     floor = np.maximum(garment.contact_m, worn[used] + LAYER_GAP_M)
     points = relax(base, normals, faces, draped(body, used, normals, garment, floor), floor,
-                   3.0 * garment.ease_m + float(floor.max()))
+                   floor + body.room[used] * 3.0 * garment.ease_m)
     if garment.sole_m:  # the sole: the underside pushed down, the rest of the shoe stays
         points[:, 2] -= garment.sole_m * np.clip((0.03 - base[:, 2]) / 0.03, 0.0, 1.0)
     heights = np.einsum("ij,ij->i", points - base, normals)
     np.maximum.at(worn, used, heights)
-    weights = smoothed_weights(shape.weights[used], faces, 4 if garment.layer != "shoes" else 1)
+    weights = smoothed_weights(shape.weights[used], faces, 2 if garment.layer != "shoes" else 1)
     freedom = np.zeros(len(points))
     if garment.loose_m:
         lower = body.z("LowerBack") - garment.hem
@@ -364,10 +419,12 @@ def body_piece(body: Body, garment: GarmentType, worn: np.ndarray) -> Piece:
             points, faces, weights, freedom, _ = _add_band(points, faces, weights, freedom, rim[neck],
                                                                lambda ring: up + 0.006 * normals_all[ring])
             normals_all = np.vstack([normals_all, normals_all[np.unique(rim[neck].ravel())]])
+            heights = np.concatenate([heights, heights[np.unique(rim[neck].ravel())]])
             bone = np.concatenate([bone, bone[np.unique(rim[neck].ravel())]])
     rim = boundary_edges(faces)
     points, faces, weights, freedom, _ = _add_band(points, faces, weights, freedom, rim,
-                                                   lambda ring: -HEM_DEPTH_M * normals_all[ring])
+                                                   lambda ring: -np.minimum(HEM_DEPTH_M, 0.5 * heights[ring])[:, None]
+                                                   * normals_all[ring])
     bone = np.concatenate([bone, bone[np.unique(rim.ravel())]])
     uv = texture_coordinates(points, faces, bone[faces[:, 0]], sk)
     sole = np.zeros(len(faces), bool)

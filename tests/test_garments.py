@@ -1,0 +1,177 @@
+"""Garments: their ease over the body, the hollows they bridge, their layers and texture
+coordinates; the cloth step's swing, bounds and determinism; outfits as recorded; a print
+rendered by Cycles at its true size; flow on simulated cloth against its projected vertices."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from dr_render.assembly import frame_times, locomotion
+from dr_render.assembly.actors import posed_vertices
+from dr_render.assembly.people import cloth, clothing, gait, garments, human_body
+
+SHOES = ("sneakers", "boots", "flats")
+
+
+def _person(seed: int):
+    rng = np.random.default_rng(seed)
+    params = human_body.sample_shape_params(rng)
+    outfit = clothing.sample_outfit(rng, params)
+    shape = human_body.build_shape(params)
+    return shape, outfit, clothing.dress(shape, outfit)
+
+
+@pytest.fixture(scope="module")
+def people():
+    return [_person(seed) for seed in range(12)]
+
+
+def _skin_rest(shape, body) -> np.ndarray:
+    """The undressed body's skin where the dressed body stands (lifted onto its soles)."""
+    lift = body.skeleton.heads[0, 2] - shape.skeleton.heads[0, 2]
+    return shape.vertices[human_body.load_base_mesh().vertex_groups["body"]] + [0.0, 0.0, lift]
+
+
+def test_outfits_span_the_garment_types_with_prints_and_are_recorded():
+    outfits = [clothing.sample_outfit(np.random.default_rng(s), human_body.sample_shape_params(np.random.default_rng(s)))
+               for s in range(60)]
+    worn = [g for o in outfits for g in o.garments]
+    assert len({g.type for g in worn}) >= 10
+    clothes = [g for g in worn if g.type not in SHOES]
+    assert np.mean([g.look.pattern != "solid" for g in clothes]) >= 0.2
+    assert all(o.layer("shoes") is not None and (o.layer("bottom") or o.layer("top").type == "dress") for o in outfits)
+    record = outfits[0].record()
+    assert {"type", "fit", "simulated", "material", "pattern", "colour"} <= set(record["garments"][0])
+    assert all(0.0 <= c <= 1.0 for g in record["garments"] for c in g["colour"])
+
+
+def test_fitted_tops_stand_off_the_torso_by_their_ease_and_never_nearer_than_their_contact_gap(people):
+    eases = []
+    for shape, outfit, body in people:
+        tree = cKDTree(_skin_rest(shape, body))
+        bare = cKDTree(body.mesh.vertices[body.garment < 0])  # skin left showing: a garment's edge meets it
+        for k, garment in enumerate(outfit.garments):
+            mine = body.mesh.vertices[body.garment == k]
+            gap = tree.query(mine)[0]
+            inner = bare.query(mine)[0] > 0.015
+            if garment.kind.skirt is None:  # grown off the skin: away from its edges, as far off as its contact gap,
+                # but where another part's skin is nearer (the arm at the torso's side, the other leg at the crotch)
+                # and over shoes' toe boxes (MakeHuman's toes stand apart under them)
+                share = np.mean(gap[inner] > 0.9 * garment.kind.contact_m)
+                assert share > (0.8 if garment.type in SHOES else 0.98), (garment.type, share)
+            if garment.kind.layer == "top" and not garment.kind.loose:
+                sk = body.skeleton
+                torso = (mine[:, 2] > sk.heads[sk.index("Hips"), 2]) & (mine[:, 2] < sk.heads[sk.index("Spine1"), 2]) \
+                    & (np.abs(mine[:, 1]) < 0.13)
+                eases.append(np.median(gap[torso]))
+    assert len(eases) >= 5 and np.median(eases) >= 0.015  # a shell pushed out along the normals stood 1 cm off
+
+
+def _cleft(points: np.ndarray, sk) -> float:
+    """How far the front sinks at the middle below the chest beside it (m), at the height where
+    the chest stands furthest out 8 cm off the middle: between the breasts."""
+    chest = sk.heads[sk.index("Spine1")]
+    front = points[(points[:, 0] > chest[0] + 0.03) & (np.abs(points[:, 2] - chest[2] + 0.05) < 0.1)]
+    side = front[np.abs(np.abs(front[:, 1]) - 0.08) < 0.015]
+    band = front[np.abs(front[:, 2] - side[np.argmax(side[:, 0]), 2]) < 0.015]
+    middle = np.median(band[np.abs(band[:, 1]) < 0.01, 0])
+    return float(np.median(band[np.abs(np.abs(band[:, 1]) - 0.08) < 0.015, 0]) - middle)
+
+
+def test_a_top_bridges_the_hollow_between_the_breasts(people):
+    """The skin sinks 1-2 cm between the breasts; a top stretches across instead of following it."""
+    checked = 0
+    for shape, outfit, body in people:
+        top = next(k for k, g in enumerate(outfit.garments) if g.kind.layer == "top")
+        if shape.params["gender"] < 0.5:
+            assert _cleft(_skin_rest(shape, body), body.skeleton) > 0.01
+            assert _cleft(body.mesh.vertices[body.garment == top], body.skeleton) < 0.002, outfit.garments[top].type
+            checked += 1
+    assert checked >= 4
+
+
+def test_each_layer_stands_outside_the_one_beneath_it(people):
+    for shape, outfit, body in people:
+        tree = cKDTree(_skin_rest(shape, body))
+        layers = {g.kind.layer: k for k, g in enumerate(outfit.garments)}
+        if "outer" in layers:
+            top_gap = np.median(tree.query(body.mesh.vertices[body.garment == layers["top"]])[0])
+            outer_gap = np.median(tree.query(body.mesh.vertices[body.garment == layers["outer"]])[0])
+            assert outer_gap > top_gap
+
+
+def test_garment_texture_coordinates_are_metres_along_the_cloth(people):
+    """Prints keep their true size: a garment face's edges are as long in its texture coordinates
+    as on the garment (within the stretch of unrolling a curved surface)."""
+    for _, outfit, body in people[:4]:
+        faces = np.flatnonzero(body.garment[body.mesh.faces[:, 0]] >= 0)
+        tri = body.mesh.vertices[body.mesh.faces[faces]]
+        uv = body.mesh.corner_uv[faces]
+        ratio = np.linalg.norm(uv[:, 1] - uv[:, 0], axis=1) / np.maximum(np.linalg.norm(tri[:, 1] - tri[:, 0], axis=1),
+                                                                          1e-9)
+        assert 0.85 < np.median(ratio) < 1.15 and np.percentile(ratio, 90) < 1.6, np.percentile(ratio, [10, 50, 90])
+
+
+def _loose_person():
+    for seed in range(40):
+        shape, outfit, body = _person(seed)
+        if any(g.kind.skirt is not None for g in outfit.garments):
+            return shape, outfit, body
+    raise AssertionError("no skirt in 40 seeds")
+
+
+def _walk_then_stand(body, seconds_walking: float = 3.0, seconds_still: float = 2.0):
+    fps = 30.0
+    times = frame_times(int((seconds_walking + seconds_still) * fps), fps)
+    show = locomotion.walk_only(body.skeleton, gait.sample_gait_style(np.random.default_rng(1)), 1.0, times, fps)
+    stop = int(seconds_walking * fps)
+    rotations, root = show.rotations.copy(), show.root.copy()
+    rotations[stop:], root[stop:] = rotations[stop], root[stop]  # stops dead mid-stride: the cloth swings on
+    return rotations, root, stop, fps
+
+
+def test_a_skirt_swings_while_walking_settles_when_still_and_repeats_bit_for_bit():
+    _, _, body = _loose_person()
+    rotations, root, stop, fps = _walk_then_stand(body)
+    hem = body.freedom > 0.8
+    stiff = body.freedom == 0
+    plain = replace(body, freedom=np.zeros_like(body.freedom))
+    skinned = posed_vertices(plain, rotations, root, fps)
+    moved = posed_vertices(body, rotations, root, fps)
+    assert np.array_equal(moved[:, stiff], skinned[:, stiff])  # what does not swing follows the skin exactly
+    swing = np.linalg.norm(moved[:, hem] - skinned[:, hem], axis=2)
+    assert np.percentile(swing[int(fps):stop], 90) > 0.03  # lags and swings by centimetres while walking
+    step = np.linalg.norm(np.diff(moved[:, hem], axis=0), axis=2).max(axis=1)  # the hem's fastest point, per frame
+    assert np.all(np.diff(moved[stop + 1:, stiff], axis=0) == 0)  # the body stands still from the stop on
+    assert step[stop + 2] > 0.004  # the skirt swings on after the body stops
+    assert step[-5:].max() < 0.1 * step[stop + 2]  # and comes to rest within two seconds
+    assert np.array_equal(moved, posed_vertices(body, rotations, root, fps))  # the same vertices, bit for bit
+
+
+def test_swinging_cloth_stays_outside_its_skinned_garment_and_the_legs():
+    from dr_render.assembly.people.retarget import joint_heads, skin
+
+    _, _, body = _loose_person()
+    rotations, root, _, fps = _walk_then_stand(body, 2.0, 0.5)
+    loose = np.flatnonzero(body.freedom > 0)
+    skinned = posed_vertices(replace(body, freedom=np.zeros_like(body.freedom)), rotations, root, fps)
+    moved = posed_vertices(body, rotations, root, fps)
+    raw = skin(body.mesh.vertices[body.sole_vertices], body.weights[body.sole_vertices], body.skeleton, rotations, root)
+    heads = joint_heads(body.skeleton, rotations, root)
+    heads[:, :, 2] += locomotion.floor_correction(raw[:, :, 2].min(axis=1))[:, None]
+    capsules, radii = cloth.capsule_ends(heads, body.skeleton), cloth.capsule_radii(body)
+    for t in range(0, len(moved), 5):
+        normals = human_body.vertex_normals(skinned[t], body.mesh.faces)[loose]
+        offset = moved[t, loose] - skinned[t, loose]
+        against_leg = np.zeros(len(loose), bool)
+        for (a, b), r in zip(capsules[t], radii):  # the knee, where two capsules meet, gets a few mm
+            distance = cloth._segment_distance(moved[t, loose], a, b)[0]
+            assert distance.min() > r + cloth.CAPSULE_MARGIN_M - 0.005
+            against_leg |= distance < r + cloth.CAPSULE_MARGIN_M + 0.001
+        # Never inside the eased garment nor further than its swing from it, but where a leg holds it out.
+        assert np.einsum("ij,ij->i", offset, normals)[~against_leg].min() > -1e-6
+        assert np.linalg.norm(offset, axis=1)[~against_leg].max() <= cloth.MAX_SWING_M + 1e-9
