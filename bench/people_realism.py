@@ -5,8 +5,10 @@ garment types seen, the share of people wearing a simulated garment, the share o
 garments. Fit and motion: ``--people`` stock people walking ``--frames`` frames in a straight
 line: the median ease of fitted tops over the torso (garment to the nearest skin point, cm), the
 90th percentile swing of loose hems about where their skinned garment would put them relative
-to the hips (cm), the deepest garment vertex inside the posed body in any frame (mm; against the
-skin's own normals) and the cloth simulation's seconds per sequence.
+to the hips (cm), the deepest garment vertex inside the posed body in any tenth frame (mm, along
+the normal of the nearest skin point: this counts where the skinning swings the arm into a top's
+side; the skin's own such overlap is printed beside it) and the cloth simulation's seconds per
+sequence.
 
 Usage: .venv/bin/python bench/people_realism.py [--scenes office_2 frl_apartment_1 hotel_0]
        [--seeds 20] [--people 24] [--frames 300]
@@ -102,19 +104,29 @@ def fit_figures(people: int, frames: int) -> None:
         posed_skin, faces = _posed_skin(shape, show.rotations, show.root, lift)
         posed_skin[:, :, 2] += correction[:, None]
         clothes = np.flatnonzero(body.garment >= 0)
-        depth = 0.0
+        depth = {"any": 0.0, "skin": 0.0}
         for t in range(0, len(times), 10):
             normals = human_body.vertex_normals(posed_skin[t], faces)
-            _, nearest = cKDTree(posed_skin[t]).query(moved[t, clothes])
+            tree = cKDTree(posed_skin[t])
+            nearest = tree.query(moved[t, clothes])[1]
             inside = -np.einsum("ij,ij->i", moved[t, clothes] - posed_skin[t][nearest], normals[nearest])
-            depth = max(depth, float(inside.max()))
+            depth["any"] = max(depth["any"], float(inside.max()))
+            # The skin's own overlap (the skinning swings the arm into the torso), for reference: skin
+            # points inside the skin of a neighbour within 2 cm that faces them.
+            other = tree.query(posed_skin[t], k=12)[1][:, 1:]
+            gap = posed_skin[t][:, None] - posed_skin[t][other]
+            inside = -np.einsum("ikj,ikj->ik", gap, normals[other])
+            depth["skin"] = max(depth["skin"], float(np.where(np.linalg.norm(gap, axis=2) < 0.02, inside, 0).max()))
         deepest.append(depth)
     print(f"fit and motion: {people} people walking {frames} frames")
     print(f"  median torso ease of fitted tops: {100 * np.median(ease):.2f} cm (over {len(ease)} tops)")
     print(f"  loose hems' swing, 90th percentile while walking: {100 * np.median(swings):.1f} cm "
           f"(median over {len(swings)} people; lowest {100 * np.min(swings):.1f} cm)" if swings else "  no loose hems")
-    print(f"  deepest garment vertex inside the body: {1000 * np.max(deepest):.1f} mm "
-          f"(median person {1000 * np.median(deepest):.1f} mm)")
+    for name, what in (("any", "deepest garment vertex inside the skin"),
+                       ("skin", "for reference, the skin inside its own skin (the skinning's overlap)")):
+        figures = [d[name] for d in deepest]
+        print(f"  {what}: {1000 * np.max(figures):.1f} mm (median person {1000 * np.median(figures):.1f} mm, "
+              f"90th percentile {1000 * np.percentile(figures, 90):.1f} mm)")
     print(f"  cloth simulation: {np.mean(sim_seconds):.2f} s per person per {frames}-frame sequence")
 
 

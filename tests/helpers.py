@@ -118,6 +118,26 @@ def plan_cast(scene_name: str, seed: int, settings: RenderSettings, n_actors: in
     return SequencePlan(scene, path, {"scene": scene.params, "camera": camera, "n_actors": n_actors})
 
 
+def surface_flow(seq, actor, faces: np.ndarray, view: str, frame: int):
+    """For the pixels of ``view`` at ``frame`` that show ``actor`` on its triangles ``faces``
+    (indices into its rest faces): the rendered forward flow, the flow of those surface points
+    projected from the actor's vertices at ``frame`` and ``frame + 1`` (an independent oracle),
+    their world points, and the projected points. None where fewer than 5 pixels show them."""
+    from dr_render.cameras import pixel_grid, project, unproject
+
+    mask = seq.load(view, "instance", frame) == actor.instance_id
+    points = unproject(seq.load(view, "depth", frame), seq.K, seq.cam2world(view, frame))[mask]
+    triangles = actor.rest.faces[faces]
+    face, bary, dist = locate_on_triangles(points, actor.vertex_frames[frame + 1][triangles])
+    on = dist < 1e-3
+    if on.sum() < 5:
+        return None
+    moved = np.einsum("pk,pkj->pj", bary[on], actor.vertex_frames[frame + 2][triangles[face[on]]])
+    uv, _ = project(moved, seq.K, seq.world2cam(view, frame + 1))
+    pixels = pixel_grid(*mask.shape[::-1])[mask][on]
+    return seq.load(view, "flow_fwd", frame)[mask][on], uv - pixels, points[on], uv
+
+
 def locate_on_triangles(points: np.ndarray, tri: np.ndarray):
     """For each point on a surface of triangles (F, 3, 3): the triangle it lies on, its
     barycentric weights and its distance from that triangle's plane (inf: on none)."""

@@ -62,7 +62,7 @@ def test_characters_join_the_cast_and_are_recorded(character):
     glb = str(character / "character.glb")
     scene = assemble(_people_only("room_0"), 2, 40, 30.0, n_actors=1, people=PeopleSources(characters=(glb,)))
     actor = scene.actors[0]
-    assert len(actor.rest.vertices) == 13936
+    assert len(actor.rest.vertices) == len(np.load(character / "character_source.npz")["vertices"])
     assert np.linalg.norm(np.diff(actor.root_path, axis=0), axis=1).sum() > 0.3  # it walks
     assert actor.vertex_frames[:, :, 2].min() > -0.005
     records = {a.source: a for a in scene.assets}

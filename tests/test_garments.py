@@ -175,3 +175,60 @@ def test_swinging_cloth_stays_outside_its_skinned_garment_and_the_legs():
         # Never inside the eased garment nor further than its swing from it, but where a leg holds it out.
         assert np.einsum("ij,ij->i", offset, normals)[~against_leg].min() > -1e-6
         assert np.linalg.norm(offset, axis=1)[~against_leg].max() <= cloth.MAX_SWING_M + 1e-9
+
+
+@pytest.mark.parametrize("motif, across", [("stripes", 0), ("pinstripes", 1)])
+def test_a_print_renders_at_its_true_size_on_the_garment_coordinates(tmp_path, motif, across):
+    """A wall 2 m off at 1 cm a pixel, its texture coordinates its own (x, z) in metres, printed
+    with 10 cm stripes: round a body (rows of the image) or down a leg (columns), 10 px apart."""
+    from helpers import TINY, fixed_camera, wall_scene
+
+    from dr_render.assembly.types import Material, StaticObject
+    from dr_render.cameras import Intrinsics
+    from dr_render.io.sequence import Sequence
+    from dr_render.pipeline import SequencePlan, render_sequence
+
+    base = wall_scene(2.0)
+    wall = base.objects[0]
+    corners = wall.mesh.vertices[wall.mesh.faces]
+    mesh = replace(wall.mesh, corner_uv=corners[:, :, [0, 2]].copy())
+    fabric = Material("grey", "cotton", (0.7, 0.7, 0.7), (0.05, 0.05, 0.05), 0.8, 0.1, motif=motif)
+    scene = replace(base, objects=(StaticObject(wall.name, wall.category, wall.instance_id, mesh, wall.materials),),
+                    materials={**base.materials, "grey": fabric})
+    intrinsics = Intrinsics.from_hfov(96, 72, float(np.degrees(2 * np.arctan(48 / 200))))
+    render_sequence(SequencePlan(scene, fixed_camera(intrinsics), {}), replace(TINY, n_frames=1, width=96, height=72),
+                    tmp_path / "seq", progress=False)
+    grey = Sequence(tmp_path / "seq").load("left", "rgb_png", 0).astype(float).mean(axis=2)
+    profile = grey.mean(axis=1 - across)[4:-4]  # along the image's rows (stripes) or columns (pinstripes)
+    spectrum = np.abs(np.fft.rfft(profile - profile.mean()))
+    period = len(profile) / (1 + np.argmax(spectrum[1:]))
+    assert period == pytest.approx(10.0, rel=0.12), period
+    assert grey.std(axis=1 - across).mean() < 0.3 * profile.std()  # the other way it is one colour
+
+
+def test_flow_on_a_swinging_skirt_and_open_jacket_matches_their_projected_vertices(tmp_path):
+    """room_0 seed 0's person wears a skirt and an open jacket, both simulated: Cycles' flow on
+    them equals the motion of their simulated surface points, projected (the skinned-point oracle
+    of the arm test, on cloth the solver moved)."""
+    from helpers import TINY, plan_cast, surface_flow
+
+    from dr_render.io.sequence import Sequence
+    from dr_render.pipeline import render_sequence
+
+    settings = replace(TINY, width=160, height=120, samples=4)
+    plan = plan_cast("room_0", 0, settings, 1, animal_share=0.0)
+    worn = {g["type"]: g for g in plan.scene.params["actors"][0]["outfit"]["garments"]}
+    assert worn["skirt"]["simulated"] and worn["jacket"]["simulated"]
+    render_sequence(plan, settings, tmp_path, progress=False)
+    seq, actor = Sequence(tmp_path), plan.scene.actors[0]
+    slots = [actor.materials.index(f"{actor.name}_{slot}") for slot in ("bottom", "outer")]
+    cloth_faces = np.flatnonzero(np.isin(actor.rest.face_material, slots))
+    checked = 0
+    for view in ("left", "right"):
+        for frame in (0, 1):
+            found = surface_flow(seq, actor, cloth_faces, view, frame)
+            if found is not None:
+                flow, oracle, _, _ = found
+                assert np.linalg.norm(flow - oracle, axis=1).mean() < 0.01, view
+                checked += 1
+    assert checked >= 2

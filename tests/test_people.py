@@ -5,13 +5,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from helpers import TINY, locate_on_triangles, plan_cast
+from helpers import TINY, plan_cast, surface_flow
 from scipy.spatial.transform import Rotation
 
 from dr_render.assembly import assemble, frame_times, locomotion
 from dr_render.assembly.people import clothing, gait, gestures, human_body, motion_capture, retarget
 from dr_render.assembly.actors import posed_vertices
-from dr_render.cameras import pixel_grid, project, unproject
+from dr_render.cameras import project
 from dr_render.motion_metrics import measure_gait, walking_frames
 from dr_render.spec import load_spec
 
@@ -194,28 +194,18 @@ def test_deforming_arm_flow_matches_projected_skinned_vertices(tmp_path):
     render_sequence(plan, settings, tmp_path, progress=False)
     seq = Sequence(tmp_path)
     actor = plan.scene.actors[0]
-    faces = actor.rest.faces
-    arm_vertices = _arm_vertex_mask(actor)
-    arm_faces = np.flatnonzero(arm_vertices[faces].all(axis=1))
+    arm_faces = np.flatnonzero(_arm_vertex_mask(actor)[actor.rest.faces].all(axis=1))
     checked = 0
     for view in ("left", "right"):
         frame = 1
-        ids = seq.load(view, "instance", frame)
-        mask = ids == actor.instance_id
-        points = unproject(seq.load(view, "depth", frame), seq.K, seq.cam2world(view, frame))[mask]
-        tri = actor.vertex_frames[frame + 1][faces[arm_faces]]
-        face, bary, dist = locate_on_triangles(points, tri)
-        on_arm = dist < 1e-3
-        if on_arm.sum() < 5:
+        found = surface_flow(seq, actor, arm_faces, view, frame)
+        if found is None:
             continue
-        moved = np.einsum("pk,pkj->pj", bary[on_arm], actor.vertex_frames[frame + 2][faces[arm_faces[face[on_arm]]]])
-        uv, _ = project(moved, seq.K, seq.world2cam(view, frame + 1))
-        pixels = pixel_grid(settings.width, settings.height)[mask][on_arm]
-        flow = seq.load(view, "flow_fwd", frame)[mask][on_arm]
-        err = np.linalg.norm(flow - (uv - pixels), axis=1)
+        flow, oracle, points, uv = found
+        err = np.linalg.norm(flow - oracle, axis=1)
         assert err.mean() < 0.01, f"{view}: arm flow off by {err.mean():.4f} px"
         shift = actor.root_path[frame + 2] - actor.root_path[frame + 1]  # the body's own travel alone
-        rigid, _ = project(points[on_arm] + shift, seq.K, seq.world2cam(view, frame + 1))
+        rigid, _ = project(points + shift, seq.K, seq.world2cam(view, frame + 1))
         assert np.linalg.norm(uv - rigid, axis=1).mean() > 0.05  # the arm swings: deformation shows in flow
         checked += 1
     assert checked >= 1
@@ -272,6 +262,8 @@ def test_people_of_one_sequence_never_share_a_gait(long_scenes):
         stride = abs(strides[0] - strides[1]) / max(strides)
         if np.isnan(swing) and any(a["clip"].startswith(("sit on ", "reach onto ")) for r in records for a in r["acts"]):
             continue  # one of them spends the sequence visiting furniture: too few steps to measure
+        if not all(len(g.stride_m) for g in gaits):
+            continue  # a short walk between acts, no whole stride of one foot to measure
         compared += 1
         assert swing > 0.03 or cadence > 4.0 or stride > 0.08, (swing, cadence, stride)
     assert compared

@@ -127,17 +127,17 @@ def _stock_body(rng: np.random.Generator, name: str):
     return body, clothing.outfit_materials(rng, name, params, outfit), info
 
 
-def posed_vertices(body, rotations: np.ndarray, root: np.ndarray, fps: float) -> np.ndarray:
+def posed_vertices(body, rotations: np.ndarray, root: np.ndarray, fps: float, clearance=None) -> np.ndarray:
     """(T, V, 3) skinned vertices of a body (``human_body`` or ``byo``), each frame lifted or
     lowered so that its lowest sole point is on the floor while it stands; loose garments swing
-    (``cloth``)."""
+    (``cloth``), clear of the furniture where ``clearance`` (the floor's) is given."""
     verts = skin(body.mesh.vertices, body.weights, body.skeleton, rotations, root)
     lift = locomotion.floor_correction(verts[:, body.sole_vertices, 2].min(axis=1))
     verts[:, :, 2] += lift[:, None]
     if body.freedom is not None and body.freedom.any():
         joints = joint_heads(body.skeleton, rotations, root)
         joints[:, :, 2] += lift[:, None]
-        verts = cloth.simulate(body, verts, joints, fps)
+        verts = cloth.simulate(body, verts, joints, fps, clearance)
     return verts
 
 
@@ -193,7 +193,7 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
         info.update({"speed_mps": speed, "gait": style.record(), "stride_m": round(cycle.stride_m, 3),
                      "loop_centre": loop.mean(axis=0).tolist(),
                      "acts": [{"start_s": round(a, 3), "end_s": round(b, 3), "clip": c} for a, b, c in show.acts]})
-    verts = posed_vertices(body, rotations, root, fps)
+    verts = posed_vertices(body, rotations, root, fps, occupancy.clearance_at)
     roots = np.column_stack([floor_xy, np.zeros(len(times))])
     stature = float(body.mesh.vertices[:, 2].max())
     actor = Actor(name, "person", instance_id, body.mesh, tuple(m.name for m in materials), verts, roots,

@@ -6,7 +6,9 @@ times a frame (position-based: after each step the constraints move it, and its 
 what it moved). Constraints: it strays no more than ``MAX_SWING_M`` times its freedom from the
 skinned garment, never inside that garment's surface (which has its ease over the skin, so it
 never passes into the body or a seat the body rests on), and never inside the capsules round the
-legs (a stride kicks the skirt forward instead of passing through it).
+legs (a stride kicks the skirt forward instead of passing through it), and not into furniture
+(where a swing would take it nearer a piece than its skinned place, it stays there; where it
+is over a piece's footprint all the same, the piece pushes it back towards the hips).
 
 Why this solver (docs/PEOPLE.md): a mass-spring net or Blender's cloth simulate folds the
 garments do not need at this size, cost seconds a frame and need a collider mesh; warp-lang
@@ -25,6 +27,8 @@ MAX_SWING_M = 0.14
 LEG_CAPSULES = (("LeftUpLeg", "LeftLeg"), ("LeftLeg", "LeftFoot"), ("RightUpLeg", "RightLeg"),
                 ("RightLeg", "RightFoot"))
 CAPSULE_MARGIN_M = 0.006
+FURNITURE_MARGIN_M = 0.1  # cloth this near furniture swings no nearer to it than its skinned place
+FURNITURE_PUSH_M = 0.2  # the furthest a piece pushes cloth back
 
 
 def capsule_ends(joints: np.ndarray, skeleton) -> np.ndarray:
@@ -65,9 +69,11 @@ def _normals(points: np.ndarray, faces: np.ndarray, n: int) -> np.ndarray:
     return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
 
 
-def simulate(body, skinned: np.ndarray, joints: np.ndarray, fps: float) -> np.ndarray:
+def simulate(body, skinned: np.ndarray, joints: np.ndarray, fps: float, clearance=None) -> np.ndarray:
     """(T, V, 3) ``skinned`` with the loose vertices (``body.freedom`` > 0) swinging about it;
-    ``joints`` (T, B, 3): the posed heads of the bones, as lifted as the skinned frames."""
+    ``joints`` (T, B, 3): the posed heads of the bones, as lifted as the skinned frames;
+    ``clearance`` (floor points -> metres to the nearest furniture or wall): cloth does not swing
+    into a piece of furniture the person walks by, reaches onto or sits on."""
     loose = np.flatnonzero(body.freedom > 0)
     faces = body.mesh.faces[np.isin(body.mesh.faces, loose).any(axis=1)]
     local = np.full(len(body.freedom), -1)
@@ -78,11 +84,12 @@ def simulate(body, skinned: np.ndarray, joints: np.ndarray, fps: float) -> np.nd
     stiffness = STIFFNESS / np.maximum(freedom, 0.05) ** 2
     damping = 2.0 * DAMPING_RATIO * np.sqrt(stiffness)
     capsules = capsule_ends(joints, body.skeleton)
+    hips = joints[:, body.skeleton.index("Hips"), :2]
     radii = capsule_radii(body) + CAPSULE_MARGIN_M
     dt = 1.0 / (fps * SUBSTEPS)
     out = skinned.copy()
     x = _constrained(skinned[0, loose].copy(), skinned[0, loose], _normals(skinned[0][keep], faces, len(keep))[loose_local],
-                     freedom, capsules[0], radii)
+                     freedom, capsules[0], radii, clearance, hips[0])
     v = np.zeros_like(x)
     out[0, loose] = x
     for t in range(1, len(skinned)):
@@ -95,13 +102,14 @@ def simulate(body, skinned: np.ndarray, joints: np.ndarray, fps: float) -> np.nd
             previous = x
             v = v + dt * (stiffness[:, None] * (target - x) - damping[:, None] * (v - target_v))
             x = x + dt * v
-            x = _constrained(x, target, normals, freedom, (1 - w) * capsules[t - 1] + w * capsules[t], radii)
+            x = _constrained(x, target, normals, freedom, (1 - w) * capsules[t - 1] + w * capsules[t], radii,
+                             clearance, (1 - w) * hips[t - 1] + w * hips[t])
             v = (x - previous) / dt
         out[t, loose] = x
     return out
 
 
-def _constrained(x, target, normals, freedom, capsule_ends, radii) -> np.ndarray:
+def _constrained(x, target, normals, freedom, capsule_ends, radii, clearance=None, centre_xy=None) -> np.ndarray:
     """``x`` moved to meet the constraints (module docstring)."""
     offset = x - target
     outward = np.einsum("ij,ij->i", offset, normals)
@@ -116,4 +124,25 @@ def _constrained(x, target, normals, freedom, capsule_ends, radii) -> np.ndarray
         if inside.any():
             away = (x[inside] - closest[inside]) / np.maximum(dist[inside], 1e-9)[:, None]
             x[inside] = closest[inside] + away * r
+    if clearance is not None:  # near furniture, no nearer to it than the skinned garment is
+        room = clearance(x[:, :2])
+        held = room < np.minimum(clearance(target[:, :2]), FURNITURE_MARGIN_M)
+        x[held] = target[held]
+        x = _out_of_furniture(x, clearance, centre_xy)
+    return x
+
+
+def _out_of_furniture(x: np.ndarray, clearance, centre_xy: np.ndarray) -> np.ndarray:
+    """Cloth over a piece's footprint (a skirt's flare against a cabinet's front) pushed back
+    towards the wearer's hips, to the first free floor within ``FURNITURE_PUSH_M``."""
+    blocked = np.flatnonzero(clearance(x[:, :2]) <= 0.0)
+    if not len(blocked):
+        return x
+    back = centre_xy - x[blocked, :2]
+    back /= np.maximum(np.linalg.norm(back, axis=1, keepdims=True), 1e-9)
+    steps = np.linspace(0.01, FURNITURE_PUSH_M, 15)
+    tried = x[blocked, None, :2] + steps[None, :, None] * back[:, None, :]
+    free = clearance(tried) > 0.0
+    first = np.where(free.any(axis=1), free.argmax(axis=1), len(steps) - 1)
+    x[blocked, :2] = tried[np.arange(len(blocked)), first]
     return x

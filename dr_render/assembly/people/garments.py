@@ -161,7 +161,8 @@ def coverage(body: Body, garment: GarmentType) -> np.ndarray:
     if garment.layer in ("top", "outer"):
         sleeve_end = {"long": body.z("LeftHand") + 0.035, "short": body.z("LeftForeArm") + 0.07}[garment.sleeves]
         arms = UPPER_ARMS | (FOREARMS if garment.sleeves == "long" else set())
-        return (body.owned_by(TORSO) & (z > waist - garment.hem)) | (body.owned_by(arms) & (z > sleeve_end))
+        # Round the body at its hem, buttocks and the tops of the thighs included, so the hem runs level.
+        return (body.owned_by(TORSO | THIGHS) & (z > waist - garment.hem)) | (body.owned_by(arms) & (z > sleeve_end))
     legs = THIGHS | (SHINS if garment.legs == "long" else set())
     hem = {"long": ankle + 0.035, "short": knee + 0.13, "briefs": knee + 0.34}[garment.legs]
     return body.owned_by(TORSO | legs) & (z <= waist + 0.02) & (z > hem)
@@ -200,6 +201,9 @@ SLEEVE_TAPER = 0.35
 # Under the arm, where the arm swings against the torso, cloth keeps to its contact gap: within
 # this distance of the other side's skin its ease (and how far it may hang) shrinks to nothing.
 PINCH_M = 0.08
+CROTCH_BELOW_HIPS_M = 0.08
+SOLE_FLAT_M, SOLE_RIM_M = 0.012, 0.035  # shoes: the skin below the first stands on the sole's flat underside  # how far below the hip joints the legs part
+WEIGHT_SMOOTHING = 2  # steps: a garment follows the skin without its every crease
 
 
 def _axis_frame(points: np.ndarray, start: np.ndarray, end: np.ndarray):
@@ -300,13 +304,22 @@ def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: Garment
     height = offset.copy()
     radial = normals.copy()
     spine = sk.heads[sk.index("Spine1")]
-    regions = [(~np.isin(bone, list(set().union(*LIMBS.values()))), spine + [0, 0, 1], spine - [0, 0, 1])]
-    regions += [(np.isin(bone, list(bones)), sk.heads[sk.index(a)], sk.heads[sk.index(b)])
-                for (a, b), bones in LIMBS.items()]
+    # A top's hem over the buttocks (skin the thighs carry) hangs from the body as the rest of it does.
+    limbs = {axis: bones for axis, bones in LIMBS.items()
+             if garment.layer not in ("top", "outer") or axis[0].endswith("Arm")}
+    # Above the crotch a bottom is one piece round the hips: it spans the cleft of the buttocks.
+    legs_start = base[:, 2] < body.z("Hips") - CROTCH_BELOW_HIPS_M
+    on_limb = [np.isin(bone, list(bones)) & (legs_start | axis[0].endswith("Arm")) for axis, bones in limbs.items()]
+    regions = [(~np.any(on_limb, axis=0), spine + [0, 0, 1], spine - [0, 0, 1])]
+    regions += [(mask, sk.heads[sk.index(a)], sk.heads[sk.index(b)]) for mask, (a, b) in zip(on_limb, limbs)]
     for k, (mask, top, bottom) in enumerate(regions):
         if mask.any():  # sleeves (regions 1 and 2) follow the arm more closely than the body's cloth falls
             taper = max(garment.taper, SLEEVE_TAPER) if k in (1, 2) else garment.taper
-            height[mask] = hang(base[mask], normals[mask], offset[mask], top, bottom, taper, limit[mask])
+            # A trouser leg also hangs from the buttock and hip above it, on its own side.
+            side = np.sign(top[1]) * base[:, 1] > 0.03 if k > 2 else np.zeros(len(base), bool)
+            group = mask | (regions[0][0] & side)
+            heights = hang(base[group], normals[group], offset[group], top, bottom, taper, limit[group])
+            height[mask] = heights[mask[group]]
             radial[mask] = _axis_frame(base[mask], top, bottom)[3]
     points = base + normals * offset[:, None] + radial * (height - offset)[:, None]
     torso = regions[0][0]
@@ -397,17 +410,25 @@ def body_piece(body: Body, garment: GarmentType, worn: np.ndarray) -> Piece:
     floor = np.maximum(garment.contact_m, worn[used] + LAYER_GAP_M)
     points = relax(base, normals, faces, draped(body, used, normals, garment, floor), floor,
                    floor + body.room[used] * 3.0 * garment.ease_m)
-    if garment.sole_m:  # the sole: the underside pushed down, the rest of the shoe stays
-        points[:, 2] -= garment.sole_m * np.clip((0.03 - base[:, 2]) / 0.03, 0.0, 1.0)
+    if garment.sole_m:  # the sole: a flat underside sole_m below the foot's, its rim graded up to the upper
+        points[:, 2] -= garment.sole_m * np.clip((SOLE_RIM_M - base[:, 2]) / (SOLE_RIM_M - SOLE_FLAT_M), 0.0, 1.0)
+        flat = base[:, 2] < SOLE_FLAT_M
+        points[flat, 2] = -garment.sole_m
     heights = np.einsum("ij,ij->i", points - base, normals)
     np.maximum.at(worn, used, heights)
-    weights = smoothed_weights(shape.weights[used], faces, 2 if garment.layer != "shoes" else 1)
+    weights = shape.weights[used].copy()
+    if garment.layer in ("top", "outer"):  # a top's hem over the buttocks hangs from the hips, not the thighs
+        legs = [sk.index(b) for b in THIGHS | SHINS]
+        weights[:, sk.index("Hips")] += weights[:, legs].sum(axis=1)
+        weights[:, legs] = 0.0
+    weights = smoothed_weights(weights, faces, WEIGHT_SMOOTHING if garment.layer != "shoes" else 1)
     freedom = np.zeros(len(points))
     if garment.loose_m:
         lower = body.z("LowerBack") - garment.hem
         freedom = np.clip((lower + garment.loose_m - base[:, 2]) / garment.loose_m, 0.0, 1.0)
-        torso = np.isin(np.array(sk.names)[shape.weights[used].argmax(axis=1)], list(TORSO))
-        freedom *= torso * (1.0 if garment.open_front else 0.5)
+        arm = np.isin(np.array(sk.names)[shape.weights[used].argmax(axis=1)], list(UPPER_ARMS | FOREARMS))
+        front = base[:, 0] > sk.heads[sk.index("Spine")][0]
+        freedom *= ~arm * np.where(front & garment.open_front, 1.0, 0.4)  # open fronts swing most
     bone = np.array(sk.names)[shape.weights[used].argmax(axis=1)]
     n_surface = len(faces)
     normals_all = normals.copy()
