@@ -12,7 +12,7 @@ from scipy.spatial import cKDTree
 
 from dr_render.assembly import frame_times, locomotion
 from dr_render.assembly.actors import posed_vertices
-from dr_render.assembly.people import cloth, clothing, gait, garments, human_body
+from dr_render.assembly.people import cloth, clothing, gait, human_body
 
 SHOES = ("sneakers", "boots", "flats")
 
