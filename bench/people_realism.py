@@ -84,8 +84,8 @@ def fit_figures(people: int, frames: int) -> None:
         for k, g in enumerate(outfit.garments):
             if g.kind.layer == "top" and not g.kind.loose:
                 mine = body.mesh.vertices[body.garment == k]
-                torso = (mine[:, 2] > body.skeleton.heads[body.skeleton.index("Hips"), 2]) & \
-                        (mine[:, 2] < body.skeleton.heads[body.skeleton.index("Spine1"), 2]) & (np.abs(mine[:, 1]) < 0.13)
+                hips, chest = (body.skeleton.heads[body.skeleton.index(j), 2] for j in ("Hips", "Spine1"))
+                torso = (mine[:, 2] > hips) & (mine[:, 2] < chest) & (np.abs(mine[:, 1]) < 0.13)
                 ease.append(np.median(cKDTree(skin_rest).query(mine[torso])[0]))
         style = gait.sample_gait_style(rng)
         show = locomotion.walk_only(body.skeleton, style, float(rng.uniform(*PACE_RANGE)), times, fps)

@@ -80,9 +80,9 @@ def _tiles(scene_name: str, seed: int, width: int, height: int, samples: int, si
                 break
         cams.append(look_at(eye, at + [0, 0, 0.5 * tall]))
     # The renderer renders every frame of the path: one per tile, each with its own camera.
-    scene = replace(scene, n_frames=len(moments),
-                    actors=(replace(actor, vertex_frames=actor.vertex_frames[[m + 1 for m in [moments[0]] + moments + [moments[-1]]]],
-                                    root_path=actor.root_path[[m + 1 for m in [moments[0]] + moments + [moments[-1]]]]),))
+    picked = [m + 1 for m in [moments[0], *moments, moments[-1]]]  # the path's frames -1 .. n, one per tile
+    scene = replace(scene, n_frames=len(moments), actors=(replace(actor, vertex_frames=actor.vertex_frames[picked],
+                                                                  root_path=actor.root_path[picked]),))
     path = StereoCameraPath(intrinsics, 0.1, FPS, np.stack([cams[0], *cams, cams[-1]]))
     settings = settings_for("preview", width=width, height=height, n_frames=len(moments), samples=samples,
                             camera_effects="clean", store="stereo")
@@ -114,9 +114,8 @@ def main() -> None:
     rows = []
     for k in range(args.people):
         seed = args.first_seed + k
-        rows.append(np.concatenate(_tiles(args.scene, seed, width, height, args.samples,
-                                          sitting=args.sitting_every > 0 and k % args.sitting_every == args.sitting_every - 1),
-                                   axis=1))
+        sitting = args.sitting_every > 0 and k % args.sitting_every == args.sitting_every - 1
+        rows.append(np.concatenate(_tiles(args.scene, seed, width, height, args.samples, sitting), axis=1))
         print(f"person {k + 1}/{args.people} done", flush=True)
     cv2.imwrite(str(args.out), np.concatenate(rows, axis=0))
     print(args.out)

@@ -37,8 +37,10 @@ def _skin_rest(shape, body) -> np.ndarray:
 
 
 def test_outfits_span_the_garment_types_with_prints_and_are_recorded():
-    outfits = [clothing.sample_outfit(np.random.default_rng(s), human_body.sample_shape_params(np.random.default_rng(s)))
-               for s in range(60)]
+    outfits = []
+    for seed in range(60):
+        rng = np.random.default_rng(seed)
+        outfits.append(clothing.sample_outfit(rng, human_body.sample_shape_params(rng)))
     worn = [g for o in outfits for g in o.garments]
     assert len({g.type for g in worn}) >= 10
     clothes = [g for g in worn if g.type not in SHOES]

@@ -88,8 +88,9 @@ def simulate(body, skinned: np.ndarray, joints: np.ndarray, fps: float, clearanc
     radii = capsule_radii(body) + CAPSULE_MARGIN_M
     dt = 1.0 / (fps * SUBSTEPS)
     out = skinned.copy()
-    x = _constrained(skinned[0, loose].copy(), skinned[0, loose], _normals(skinned[0][keep], faces, len(keep))[loose_local],
-                     freedom, capsules[0], radii, clearance, hips[0])
+    first_normals = _normals(skinned[0][keep], faces, len(keep))[loose_local]
+    x = _constrained(skinned[0, loose].copy(), skinned[0, loose], first_normals, freedom, capsules[0], radii,
+                     clearance, hips[0])
     v = np.zeros_like(x)
     out[0, loose] = x
     for t in range(1, len(skinned)):

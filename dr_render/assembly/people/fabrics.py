@@ -45,7 +45,8 @@ PRINTS = {
     "trousers": (("checks", 0.15), ("pinstripes", 0.15)),
     "shorts": (("checks", 0.2), ("pinstripes", 0.1), ("florals", 0.1)),
 }
-REPEAT_M = {"stripes": (0.012, 0.05), "pinstripes": (0.008, 0.02), "checks": (0.015, 0.05), "plaid": (0.06, 0.14), "dots": (0.02, 0.05),
+REPEAT_M = {"stripes": (0.012, 0.05), "pinstripes": (0.008, 0.02), "checks": (0.015, 0.05), "plaid": (0.06, 0.14),
+            "dots": (0.02, 0.05),
             "florals": (0.05, 0.1), "graphic": (0.16, 0.24)}
 # Roughness of each fabric (the sheen of knits and fleece is the backend's).
 ROUGHNESS = {"jersey": 0.85, "cotton": 0.8, "denim": 0.85, "wool": 0.95, "fleece": 0.95, "leather": 0.45,

@@ -80,7 +80,8 @@ class GarmentType:
 
 GARMENT_TYPES = {g.name: g for g in (
     GarmentType("t-shirt", "top", ("jersey",), 0.024, 0.008, sleeves="short", hem=0.1, taper=0.3),
-    GarmentType("shirt", "top", ("cotton",), 0.028, 0.008, sleeves="long", hem=0.12, loose_m=0.1, collar=True, taper=0.2,
+    GarmentType("shirt", "top", ("cotton",), 0.028, 0.008, sleeves="long", hem=0.12, loose_m=0.1, collar=True,
+                taper=0.2,
                 trim="buttons"),
     GarmentType("sweater", "top", ("wool",), 0.032, 0.010, sleeves="long", hem=0.1, loose_m=0.06, taper=0.2),
     GarmentType("hoodie", "top", ("fleece",), 0.040, 0.012, sleeves="long", hem=0.1, loose_m=0.08, trim="pocket",
@@ -201,8 +202,8 @@ SLEEVE_TAPER = 0.35
 # Under the arm, where the arm swings against the torso, cloth keeps to its contact gap: within
 # this distance of the other side's skin its ease (and how far it may hang) shrinks to nothing.
 PINCH_M = 0.08
-CROTCH_BELOW_HIPS_M = 0.08
-SOLE_FLAT_M, SOLE_RIM_M = 0.012, 0.035  # shoes: the skin below the first stands on the sole's flat underside  # how far below the hip joints the legs part
+CROTCH_BELOW_HIPS_M = 0.08  # how far below the hip joints the legs part
+SOLE_FLAT_M, SOLE_RIM_M = 0.012, 0.035  # shoes: skin below the first stands on the flat sole, graded up to the second
 WEIGHT_SMOOTHING = 2  # steps: a garment follows the skin without its every crease
 
 

@@ -47,10 +47,12 @@ def holding_phone(body: DressedBody, side: str) -> DressedBody:
     vertices = box.vertices @ frame.T + centre
     n = len(body.mesh.vertices)
     corner_uv = body.mesh.corner_uv
+    if corner_uv is not None:  # the phone has no print
+        corner_uv = np.concatenate([corner_uv, np.zeros((len(box.faces), 3, 2))])
     mesh = replace(body.mesh, vertices=np.vstack([body.mesh.vertices, vertices]),
                    faces=np.vstack([body.mesh.faces, box.faces + n]),
                    face_material=np.concatenate([body.mesh.face_material, np.full(len(box.faces), PHONE_SLOT)]),
-                   corner_uv=None if corner_uv is None else np.concatenate([corner_uv, np.zeros((len(box.faces), 3, 2))]))
+                   corner_uv=corner_uv)
     weights = np.vstack([body.weights, np.zeros((len(vertices), body.weights.shape[1]))])
     weights[n:, hand] = 1.0
     grown = {name: None if value is None else np.concatenate([value, np.full(len(vertices), fill)])

@@ -276,8 +276,8 @@ def _uv_axes(nodes, links, uv):
 
 def _stripe(nodes, links, value, period: float, duty: float, phase: float = 0.0):
     """1 on the first ``duty`` of every ``period`` of ``value``, else 0."""
-    cycle = _math(nodes, links, "FRACT", _math(nodes, links, "ADD", _math(nodes, links, "MULTIPLY", value, 1.0 / period),
-                                               phase), 0.0)
+    scaled = _math(nodes, links, "ADD", _math(nodes, links, "MULTIPLY", value, 1.0 / period), phase)
+    cycle = _math(nodes, links, "FRACT", scaled, 0.0)
     return _math(nodes, links, "LESS_THAN", cycle, duty)
 
 
@@ -300,7 +300,8 @@ def _motif(nodes, links, material: Material, uv):
                                                      _stripe(nodes, links, v, r, 0.5)), 0.5)
     if motif == "plaid":  # broad bands both ways, half strength, with a thin full-strength line between
         broad = _math(nodes, links, "ADD", _stripe(nodes, links, u, r, 0.3), _stripe(nodes, links, v, r, 0.3))
-        line = _math(nodes, links, "MAXIMUM", _stripe(nodes, links, u, r, 0.06, 0.5), _stripe(nodes, links, v, r, 0.06, 0.5))
+        line = _math(nodes, links, "MAXIMUM", _stripe(nodes, links, u, r, 0.06, 0.5),
+                     _stripe(nodes, links, v, r, 0.06, 0.5))
         return _math(nodes, links, "MINIMUM", _math(nodes, links, "ADD", _math(nodes, links, "MULTIPLY", broad, 0.35),
                                                     line), 1.0)
     if motif in ("dots", "florals"):
@@ -346,7 +347,8 @@ def _trim(nodes, links, material: Material, uv):
     if trim == "pockets":  # back pockets: two stitched outlines under the waist, in a lighter thread
         ring = None
         for lo, hi in ((GARMENT_BACK_U + 0.03, GARMENT_BACK_U + 0.16), (GARMENT_BACK_U - 0.16, GARMENT_BACK_U - 0.03)):
-            outer = _math(nodes, links, "MULTIPLY", _within(nodes, links, u, lo, hi), _within(nodes, links, v, -0.5, -0.34))
+            outer = _math(nodes, links, "MULTIPLY", _within(nodes, links, u, lo, hi),
+                          _within(nodes, links, v, -0.5, -0.34))
             inner = _math(nodes, links, "MULTIPLY", _within(nodes, links, u, lo + STITCH_M, hi - STITCH_M),
                           _within(nodes, links, v, -0.5 + STITCH_M, -0.34 - STITCH_M))
             one = _math(nodes, links, "SUBTRACT", outer, inner)
@@ -388,8 +390,8 @@ def _garment(nodes, links, material: Material, bsdf) -> None:
     stretch.inputs[1].default_value = (1.0 / su, 1.0 / sv, 1.0)
     links.new(uv, stretch.inputs[0])
     lo, hi = 1.0 - slub_contrast / 2, 1.0 + slub_contrast / 2
-    colour = _multiplied(nodes, links, colour, _ramp(nodes, links, _noise(nodes, links, stretch.outputs["Vector"], 1.0, 3.0),
-                                                     (lo, lo, lo), (hi, hi, hi), 0.3, 0.7))
+    slub = _noise(nodes, links, stretch.outputs["Vector"], 1.0, 3.0)
+    colour = _multiplied(nodes, links, colour, _ramp(nodes, links, slub, (lo, lo, lo), (hi, hi, hi), 0.3, 0.7))
     links.new(colour, bsdf.inputs["Base Color"])
     bump = nodes.new("ShaderNodeBump")
     bump.inputs["Strength"].default_value = strength
