@@ -234,3 +234,39 @@ def test_flow_on_a_swinging_skirt_and_open_jacket_matches_their_projected_vertic
                 assert np.linalg.norm(flow - oracle, axis=1).mean() < 0.01, view
                 checked += 1
     assert checked >= 2
+
+
+def test_a_sleeve_folds_in_the_crook_of_a_bent_elbow_and_lies_smooth_when_straight(people):
+    """The rest pose, then the left elbow bent 90 degrees: the long sleeve's cloth ripples out by
+    millimetres round the elbow, most on the inside of the bend, never into the arm, and not at all
+    in the rest pose (nor away from the joint)."""
+    from scipy.spatial.transform import Rotation
+
+    from dr_render.assembly.people import folds
+    from dr_render.assembly.people.retarget import skin
+
+    _, outfit, body = next(p for p in people if p[1].layer("top").kind.sleeves == "long")
+    sk = body.skeleton
+    rotations = np.repeat(np.eye(3)[None, None], len(sk.names), axis=1).repeat(2, axis=0)
+    forearm = sk.index("LeftForeArm")
+    down = folds._axis(sk, "LeftForeArm")
+    hinge = np.cross(down, [1.0, 0.0, 0.0])  # the elbow flexes: the forearm swings forward
+    bend = Rotation.from_rotvec(np.radians(90) * hinge / np.linalg.norm(hinge)).as_matrix()
+    below = [b for b in range(len(sk.names)) if b == forearm or sk.names[b].startswith(("LeftHand", "LThumb"))
+             or sk.names[b] in ("LeftFingerBase",)]
+    rotations[1, below] = bend
+    root = np.repeat(sk.heads[:1], 2, axis=0)
+    plain = skin(body.mesh.vertices, body.weights, sk, rotations, root)
+    folded = folds.apply(body.folds, plain, rotations, sk)
+    moved = folded - plain
+    assert np.abs(moved[0]).max() == 0.0  # the rest pose: no folds
+    elbow = body.folds.vertices[body.folds.joint == 0]  # folds.JOINTS[0] is the left elbow
+    normals = human_body.vertex_normals(plain[1], body.mesh.faces)[elbow]
+    out = np.einsum("ij,ij->i", moved[1, elbow], normals)
+    assert out.min() > -1e-9 and out.max() > 0.003  # out from the sleeve, millimetres deep
+    crook = (bend @ down) - down
+    facing = np.einsum("ij,j->i", normals, crook / np.linalg.norm(crook))
+    inside, outside = facing > 0.7, facing < 0.0
+    assert np.percentile(out[inside], 90) > 1.5 * np.percentile(out[outside], 90)  # gathered in the crook
+    others = np.setdiff1d(np.arange(len(body.mesh.vertices)), elbow)
+    assert np.abs(moved[1, others]).max() == 0.0  # nothing folds away from the bent joint

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .animals import artist, procedural, zeroad
-from .people import byo, cloth, clothing, gait, human_body, props, visits
+from .people import byo, cloth, clothing, folds, gait, human_body, props, visits
 from . import locomotion
 from .locomotion import NoRoomError
 from .people.retarget import joint_heads, skin
@@ -129,11 +129,14 @@ def _stock_body(rng: np.random.Generator, name: str):
 
 def posed_vertices(body, rotations: np.ndarray, root: np.ndarray, fps: float, clearance=None) -> np.ndarray:
     """(T, V, 3) skinned vertices of a body (``human_body`` or ``byo``), each frame lifted or
-    lowered so that its lowest sole point is on the floor while it stands; loose garments swing
-    (``cloth``), clear of the furniture where ``clearance`` (the floor's) is given."""
+    lowered so that its lowest sole point is on the floor while it stands; fitted garments fold
+    (``folds``) and loose ones swing (``cloth``), clear of the furniture where ``clearance`` (the
+    floor's) is given."""
     verts = skin(body.mesh.vertices, body.weights, body.skeleton, rotations, root)
     lift = locomotion.floor_correction(verts[:, body.sole_vertices, 2].min(axis=1))
     verts[:, :, 2] += lift[:, None]
+    if body.folds is not None:
+        verts = folds.apply(body.folds, verts, rotations, body.skeleton)
     if body.freedom is not None and body.freedom.any():
         joints = joint_heads(body.skeleton, rotations, root)
         joints[:, :, 2] += lift[:, None]

@@ -3,7 +3,7 @@
 An outfit is a set of garments layered as people wear them (shoes, a bottom or a skirt, a top
 or a dress, sometimes an open jacket or cardigan over it), each a surface of its own with ease,
 hems and a collar where it has one (``garments``), made of a fabric with a print and colours
-(``fabrics``); loose parts swing (``cloth``). The skin under a garment is dropped. Hair uses the
+(``fabrics``); loose parts swing (``cloth``), fitted ones fold where joints bend (``folds``). The skin under a garment is dropped. Hair uses the
 base mesh's hair-cap helper. Sampled per person and recorded (``Outfit.record``).
 """
 
@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import fabrics, garments as gm, human_body as hb
+from .folds import FoldMap, fold_map
 from ... import srgb
 from ..types import Material, Mesh
 
@@ -65,6 +66,7 @@ class DressedBody:
     sole_vertices: np.ndarray  # indices of the vertices at the bottom of the shoes (foot contact)
     freedom: np.ndarray | None = None  # (V,) how far each vertex may swing on its own (0: it follows the skin)
     garment: np.ndarray | None = None  # (V,) index into outfit.garments, -1 for skin, hair and eyes
+    folds: FoldMap | None = None  # where fitted cloth folds as joints bend
 
 
 def _choice(rng: np.random.Generator, options: dict[str, float]) -> str:
@@ -160,8 +162,11 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
     mesh = Mesh(vertices, np.concatenate(parts.faces), np.concatenate(parts.slots).astype(np.int64), smooth=True,
                 corner_uv=np.concatenate(parts.uv))
     soles = np.flatnonzero(vertices[:, 2] < 0.02)
-    return DressedBody(mesh, np.concatenate(parts.weights), skeleton, outfit, soles, np.concatenate(parts.freedom),
-                       np.concatenate(parts.garment))
+    freedom, garment = np.concatenate(parts.freedom), np.concatenate(parts.garment)
+    shoes = [k for k, g in enumerate(outfit.garments) if g.kind.layer == "shoes"]
+    folding = (garment >= 0) & (freedom == 0) & ~np.isin(garment, shoes)
+    return DressedBody(mesh, np.concatenate(parts.weights), skeleton, outfit, soles, freedom, garment,
+                       fold_map(vertices, mesh.faces, folding, skeleton))
 
 
 SKIN_TONES = np.array([  # linear RGB, light to dark (spread of human skin albedo)
