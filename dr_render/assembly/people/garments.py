@@ -205,6 +205,7 @@ PINCH_M = 0.08
 CROTCH_BELOW_HIPS_M = 0.08  # how far below the hip joints the legs part
 SOLE_FLAT_M, SOLE_RIM_M = 0.012, 0.035  # shoes: skin below the first stands on the flat sole, graded up to the second
 WEIGHT_SMOOTHING = 2  # steps: a garment follows the skin without its every crease
+HEM_ON_HIPS = 0.25  # of a top's skin weights on the thighs, the share moved onto the hips
 
 
 def _axis_frame(points: np.ndarray, start: np.ndarray, end: np.ndarray):
@@ -418,10 +419,10 @@ def body_piece(body: Body, garment: GarmentType, worn: np.ndarray) -> Piece:
     heights = np.einsum("ij,ij->i", points - base, normals)
     np.maximum.at(worn, used, heights)
     weights = shape.weights[used].copy()
-    if garment.layer in ("top", "outer"):  # a top's hem over the buttocks hangs from the hips, not the thighs
-        legs = [sk.index(b) for b in THIGHS | SHINS]
-        weights[:, sk.index("Hips")] += weights[:, legs].sum(axis=1)
-        weights[:, legs] = 0.0
+    if garment.layer in ("top", "outer"):  # a top's hem over the thighs hangs from the hips as much as it moves
+        legs = [sk.index(b) for b in THIGHS | SHINS]  # with them: a stride lifts it most of the way the thigh goes
+        weights[:, sk.index("Hips")] += HEM_ON_HIPS * weights[:, legs].sum(axis=1)
+        weights[:, legs] *= 1.0 - HEM_ON_HIPS
     weights = smoothed_weights(weights, faces, WEIGHT_SMOOTHING if garment.layer != "shoes" else 1)
     freedom = np.zeros(len(points))
     if garment.loose_m:
