@@ -15,9 +15,9 @@ MATERIAL_KINDS = ("paint", "plaster", "glass", "wallpaper", "wood", "tile", "fab
                   *GARMENT_FABRICS)
 # Prints a garment's fabric may carry, drawn on its texture coordinates (``Mesh.corner_uv``).
 MOTIFS = ("solid", "stripes", "pinstripes", "checks", "plaid", "dots", "florals", "graphic")
-# Details a garment's fabric draws at its true place: a shirt's button placket, a jacket's zip,
-# a hoodie's pouch pocket, a pair of jeans' pockets and seams, a shoe's laces.
-TRIMS = ("", "buttons", "zip", "pocket", "pockets", "laces")
+# Details a garment's fabric draws at their true place: a shirt's button placket, a hoodie's pouch
+# pocket, the stitched back pockets of jeans and trousers.
+TRIMS = ("", "buttons", "pocket", "pockets")
 # Garments' texture coordinates (metres, ``people.garments``): the front panel's u is round the body
 # from its middle, the back panel's is offset by GARMENT_BACK_U and the limbs' by GARMENT_LIMB_U.
 GARMENT_BACK_U, GARMENT_LIMB_U = 10.0, 20.0

@@ -38,7 +38,6 @@ FEET = {"LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase"}
 # Each limb's axis (from one joint's head to another's) and the bones whose faces wrap round it.
 LIMBS = {(f"{s}Arm", f"{s}Hand"): {f"{s}Arm", f"{s}ForeArm", f"{s}Hand"} for s in ("Left", "Right")} | \
         {(f"{s}UpLeg", f"{s}Foot"): {f"{s}UpLeg", f"{s}Leg", f"{s}Foot", f"{s}ToeBase"} for s in ("Left", "Right")}
-LAYERS = ("shoes", "bottom", "top", "outer")  # dressing order: inner first
 LAYER_GAP_M = 0.006  # the least gap between a garment and the one beneath it
 RELAX_STEPS = 14
 HEM_DEPTH_M = 0.005  # how far a hem turns in (at most half its way back to the skin)
@@ -63,7 +62,7 @@ class GarmentType:
     skirt: float | None = None
     open_front: bool = False
     collar: bool = False
-    trim: str = ""  # detail the fabric draws: "buttons", "zip", "pocket", "pockets", "laces"
+    trim: str = ""  # detail the fabric draws (types.TRIMS)
     sole_m: float = 0.0
     taper: float = 1.0  # how fast it closes in under what holds it up (m in per m down): 0 falls straight
 
@@ -89,7 +88,7 @@ GARMENT_TYPES = {g.name: g for g in (
     GarmentType("dress", "top", ("jersey", "cotton"), 0.020, 0.007, sleeves="short", hem=0.0, legs="briefs", taper=0.3,
                 skirt=0.05),
     GarmentType("jacket", "outer", ("leather", "denim", "cotton", "synthetic"), 0.048, 0.012, sleeves="long",
-                hem=0.14, loose_m=0.3, open_front=True, collar=True, trim="zip", taper=0.05),
+                hem=0.14, loose_m=0.3, open_front=True, collar=True, taper=0.05),
     GarmentType("cardigan", "outer", ("wool",), 0.042, 0.010, sleeves="long", hem=0.16, loose_m=0.3,
                 open_front=True, trim="buttons", taper=0.1),
     GarmentType("skirt", "bottom", ("cotton", "wool", "denim", "jersey"), 0.016, 0.006, legs="briefs", skirt=0.08),
@@ -97,8 +96,8 @@ GARMENT_TYPES = {g.name: g for g in (
     GarmentType("trousers", "bottom", ("cotton", "wool"), 0.026, 0.007, legs="long", trim="pockets", taper=0.06),
     GarmentType("shorts", "bottom", ("cotton", "denim"), 0.026, 0.007, legs="short", trim="pockets", taper=0.1),
     GarmentType("briefs", "bottom", ("jersey",), 0.006, 0.004, legs="briefs"),  # under skirts, not drawn alone
-    GarmentType("sneakers", "shoes", ("synthetic",), 0.008, 0.005, trim="laces", sole_m=0.022),
-    GarmentType("boots", "shoes", ("leather",), 0.008, 0.005, trim="laces", sole_m=0.025),
+    GarmentType("sneakers", "shoes", ("synthetic",), 0.008, 0.005, sole_m=0.022),
+    GarmentType("boots", "shoes", ("leather",), 0.008, 0.005, sole_m=0.025),
     GarmentType("flats", "shoes", ("leather", "synthetic"), 0.004, 0.003, sole_m=0.008),
 )}
 
@@ -357,15 +356,7 @@ def _panel_uv(points: np.ndarray, faces: np.ndarray, axis_point: np.ndarray) -> 
 def _tube_uv(points: np.ndarray, faces: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
     """(F, 3, 2) limb coordinates: u the arc round the axis ``start`` -> ``end`` from its front
     (seam at the back), v the distance down the axis."""
-    axis = (end - start) / np.linalg.norm(end - start)
-    front = np.array([1.0, 0.0, 0.0]) - axis * axis[0]
-    front /= np.linalg.norm(front)
-    side = np.cross(axis, front)
-    rel = points - start
-    along = rel @ axis
-    radial = rel - np.outer(along, axis)
-    angle = np.arctan2(radial @ side, radial @ front)
-    radius = np.linalg.norm(radial, axis=1)
+    along, angle, radius, _, _ = _axis_frame(points, start, end)
     first = angle[faces][:, :1]
     around = first + (angle[faces] - first + np.pi) % (2 * np.pi) - np.pi  # unwrapped within each face
     return np.stack([GARMENT_LIMB_U + around * radius[faces].mean(axis=1, keepdims=True), -along[faces]], axis=-1)
