@@ -10,8 +10,12 @@ the normal of the nearest skin point: this counts where the skinning swings the 
 side; the skin's own such overlap is printed beside it) and the cloth simulation's seconds per
 sequence.
 
+With ``--render SCENE SEED``: the preview preset's seconds per stereo frame of that sequence,
+with its assembly (cloth included) spread over the frames, for the before/after comparison (run it
+on an idle machine, and on the older commit with the same command).
+
 Usage: .venv/bin/python bench/people_realism.py [--scenes office_2 frl_apartment_1 hotel_0]
-       [--seeds 20] [--people 24] [--frames 300]
+       [--seeds 20] [--people 24] [--frames 300] [--render office_2 1]
 """
 
 from __future__ import annotations
@@ -130,13 +134,35 @@ def fit_figures(people: int, frames: int) -> None:
     print(f"  cloth simulation: {np.mean(sim_seconds):.2f} s per person per {frames}-frame sequence")
 
 
+def render_figures(scene: str, seed: int) -> None:
+    import tempfile
+
+    from dr_render.pipeline import plan_sequence, render_sequence
+    from dr_render.settings import settings_for
+
+    settings = settings_for("preview")
+    started = time.perf_counter()
+    plan = plan_sequence(scene, seed, settings)
+    assembled = time.perf_counter() - started
+    with tempfile.TemporaryDirectory() as out:
+        report = render_sequence(plan, settings, out, progress=False, preview=False)
+    frames = report.frames_rendered
+    print(f"preview render of {scene} seed {seed}: {frames} stereo frames, assembly {assembled:.1f} s, "
+          f"{(assembled + report.wall_seconds) / frames:.2f} s per frame in all ({report.render_seconds / frames:.2f} s "
+          f"of it Cycles')")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--scenes", nargs="+", default=["office_2", "frl_apartment_1", "hotel_0"])
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--people", type=int, default=24)
     parser.add_argument("--frames", type=int, default=300)
+    parser.add_argument("--render", nargs=2, metavar=("SCENE", "SEED"), help="only time a preview render")
     args = parser.parse_args()
+    if args.render:
+        render_figures(args.render[0], int(args.render[1]))
+        return
     print("garment types known:", len([g for g in garments.GARMENT_TYPES if g != "briefs"]))
     cast_figures(args.scenes, args.seeds)
     fit_figures(args.people, args.frames)
