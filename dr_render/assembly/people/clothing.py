@@ -15,7 +15,7 @@ import numpy as np
 
 from . import fabrics, garments as gm, human_body as hb
 from .folds import FoldMap, fold_map
-from ... import srgb
+from ...srgb import linear_to_srgb8
 from ..types import Material, Mesh
 
 SLOTS = ("skin", "top", "bottom", "shoes", "hair", "sclera", "iris", "outer", "sole")
@@ -78,7 +78,7 @@ def _choice(rng: np.random.Generator, options: dict[str, float]) -> str:
 def sample_outfit(rng: np.random.Generator, params: dict[str, float]) -> Outfit:
     """Garments as people in a flat or an office wear them, by sex; looks drawn per garment."""
     female = params["gender"] < 0.5
-    skin = tuple(float(c) for c in srgb.linear_to_srgb8(np.asarray(skin_tone(params, 0.0))) / 255.0)
+    skin = tuple(float(c) for c in linear_to_srgb8(np.asarray(skin_tone(params, 0.0))) / 255.0)
     picked: list[str] = []
     if female and rng.random() < 0.18:
         picked.append("dress")
