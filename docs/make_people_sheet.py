@@ -1,10 +1,10 @@
-"""Render docs/people_sheet.png: stock people in their outfits, each from the front, the side and
+"""Render docs/people_sheet.jpg: stock people in their outfits, each from the front, the side and
 the back while walking, and (last column) a moment of their own performance: sitting where the
 person visits a seat, else later in the walk. The room keeps its shell (floor, walls, windows,
 lights) and loses its furniture, so that nothing stands between the camera and the person.
 
 Usage: .venv/bin/python docs/make_people_sheet.py [--scene apartment_0] [--people 12] [--size 640x360]
-       [--samples 32] [--out docs/people_sheet.png]
+       [--samples 24] [--out docs/people_sheet.jpg]
 """
 
 from __future__ import annotations
@@ -106,9 +106,9 @@ def main() -> None:
     parser.add_argument("--people", type=int, default=12)
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--size", default="640x360")
-    parser.add_argument("--samples", type=int, default=32)
+    parser.add_argument("--samples", type=int, default=24)
     parser.add_argument("--sitting-every", type=int, default=3, help="every Nth person is filmed sitting too")
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "people_sheet.png")
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "people_sheet.jpg")
     args = parser.parse_args()
     width, height = parse_resolution(args.size)
     rows = []
@@ -117,7 +117,7 @@ def main() -> None:
         sitting = args.sitting_every > 0 and k % args.sitting_every == args.sitting_every - 1
         rows.append(np.concatenate(_tiles(args.scene, seed, width, height, args.samples, sitting), axis=1))
         print(f"person {k + 1}/{args.people} done", flush=True)
-    cv2.imwrite(str(args.out), np.concatenate(rows, axis=0))
+    cv2.imwrite(str(args.out), np.concatenate(rows, axis=0), [cv2.IMWRITE_JPEG_QUALITY, 88])  # a PNG: 14 MB
     print(args.out)
 
 
