@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .human_body import summed_normals
+
 SUBSTEPS = 4
 STIFFNESS = 55.0  # 1/s^2 at freedom 1: a swing of about 0.85 s
 DAMPING_RATIO = 0.22
@@ -63,12 +65,6 @@ def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple
     return np.linalg.norm(points - closest, axis=-1), closest
 
 
-def _normals(points: np.ndarray, faces: np.ndarray, n: int) -> np.ndarray:
-    cross = np.cross(points[faces[:, 1]] - points[faces[:, 0]], points[faces[:, 2]] - points[faces[:, 0]])
-    out = np.stack([sum(np.bincount(faces[:, k], cross[:, c], minlength=n) for k in range(3)) for c in range(3)], 1)
-    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
-
-
 def simulate(body, skinned: np.ndarray, joints: np.ndarray, fps: float, clearance=None) -> np.ndarray:
     """(T, V, 3) ``skinned`` with the loose vertices (``body.freedom`` > 0) swinging about it;
     ``joints`` (T, B, 3): the posed heads of the bones, as lifted as the skinned frames;
@@ -88,18 +84,18 @@ def simulate(body, skinned: np.ndarray, joints: np.ndarray, fps: float, clearanc
     radii = capsule_radii(body) + CAPSULE_MARGIN_M
     dt = 1.0 / (fps * SUBSTEPS)
     out = skinned.copy()
-    first_normals = _normals(skinned[0][keep], faces, len(keep))[loose_local]
+    first_normals = summed_normals(skinned[0][keep], faces)[loose_local]
     x = _constrained(skinned[0, loose].copy(), skinned[0, loose], first_normals, freedom, capsules[0], radii,
                      clearance, hips[0])
     v = np.zeros_like(x)
     out[0, loose] = x
     for t in range(1, len(skinned)):
         start, end = skinned[t - 1, loose], skinned[t, loose]
-        normals = _normals(skinned[t][keep], faces, len(keep))[loose_local]
+        normals = summed_normals(skinned[t][keep], faces)[loose_local]
+        target_v = (end - start) * fps
         for s in range(1, SUBSTEPS + 1):
             w = s / SUBSTEPS
             target = (1 - w) * start + w * end
-            target_v = (end - start) * fps
             previous = x
             v = v + dt * (stiffness[:, None] * (target - x) - damping[:, None] * (v - target_v))
             x = x + dt * v

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .human_body import Skeleton
+from .human_body import Skeleton, summed_normals
 
 # (child bone, parent bone): the joint at the child's head.
 JOINTS = (("LeftForeArm", "LeftArm"), ("RightForeArm", "RightArm"), ("LeftLeg", "LeftUpLeg"),
@@ -78,14 +78,8 @@ def apply(fold: FoldMap, posed: np.ndarray, rotations: np.ndarray, skeleton: Ske
     inside /= np.maximum(np.linalg.norm(inside, axis=2, keepdims=True), 1e-9)
     ripple = (0.5 + 0.5 * np.sin(2 * np.pi * fold.along / WAVELENGTH_M + fold.phase)) \
         * np.exp(-(fold.along / WINDOW_M) ** 2)  # out from the garment's place only: never into the skin
-    n = posed.shape[1]
     for t in range(len(posed)):
-        points = posed[t]
-        cross = np.cross(points[fold.faces[:, 1]] - points[fold.faces[:, 0]],
-                         points[fold.faces[:, 2]] - points[fold.faces[:, 0]])
-        normals = np.stack([sum(np.bincount(fold.faces[:, k], cross[:, c], minlength=n) for k in range(3))
-                            for c in range(3)], axis=1)[fold.vertices]
-        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+        normals = summed_normals(posed[t], fold.faces)[fold.vertices]
         facing = np.clip(np.einsum("ij,ij->i", normals, inside[t, fold.joint]), 0.0, 1.0)
         depth = DEPTH_M * bend[t, fold.joint] * (OUTSIDE_SHARE + (1 - OUTSIDE_SHARE) * facing) * ripple
         out[t, fold.vertices] += normals * depth[:, None]

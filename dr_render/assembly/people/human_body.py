@@ -281,6 +281,15 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
 
 
+def summed_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``vertex_normals`` summed with bincount: the same normals, faster, for every posed frame
+    (the cloth step and the folds); vertices no face uses get a zero normal."""
+    cross = np.cross(points[faces[:, 1]] - points[faces[:, 0]], points[faces[:, 2]] - points[faces[:, 0]])
+    out = np.stack([sum(np.bincount(faces[:, k], cross[:, c], minlength=len(points)) for k in range(3))
+                    for c in range(3)], axis=1)
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
+
+
 def compact(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Indices of the vertices the faces use, and the faces renumbered onto them."""
     used = np.unique(faces)
