@@ -5,10 +5,11 @@ garment types seen, the share of people wearing a simulated garment, the share o
 garments. Fit and motion: ``--people`` stock people walking ``--frames`` frames in a straight
 line: the median ease of fitted tops over the torso (garment to the nearest skin point, cm), the
 90th percentile swing of loose hems about where their skinned garment would put them relative
-to the hips (cm), the deepest garment vertex inside the posed body in any tenth frame (mm, along
-the normal of the nearest skin point: this counts where the skinning swings the arm into a top's
-side; the skin's own such overlap is printed beside it) and the cloth simulation's seconds per
-sequence.
+to the hips (cm), the deepest garment vertex inside the posed body (hands left out: they are not in
+the collider) in any tenth frame (mm, along the normal of the nearest point on the skin's triangles;
+with and without the collider; the skin's own overlap, where the skinning swings the arm into the
+torso, is printed beside it) and the seconds to pose a person (skinning,
+folds, the collider and the cloth) per sequence.
 
 With ``--render SCENE SEED``: the preview preset's seconds per stereo frame of that sequence,
 with its assembly (cloth included) spread over the frames, for the before/after comparison (run it
@@ -23,14 +24,15 @@ from __future__ import annotations
 import argparse
 import collections
 import time
+from dataclasses import replace
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from dr_render.assembly import assemble, frame_times
-from dr_render.assembly.actors import PACE_RANGE
-from dr_render.assembly.people import cloth, clothing, gait, garments, human_body
-from dr_render.assembly.people.retarget import joint_heads, skin
+from dr_render.assembly.actors import PACE_RANGE, posed_vertices
+from dr_render.assembly.people import clothing, collider, gait, garments, human_body
+from dr_render.assembly.people.retarget import skin
 from dr_render.assembly import locomotion
 from dr_render.spec import load_spec
 
@@ -96,10 +98,8 @@ def fit_figures(people: int, frames: int) -> None:
         skinned = skin(body.mesh.vertices, body.weights, body.skeleton, show.rotations, show.root)
         correction = locomotion.floor_correction(skinned[:, body.sole_vertices, 2].min(axis=1))
         skinned[:, :, 2] += correction[:, None]
-        joints = joint_heads(body.skeleton, show.rotations, show.root)
-        joints[:, :, 2] += correction[:, None]
         started = time.perf_counter()
-        moved = cloth.simulate(body, skinned, joints, fps) if body.freedom.any() else skinned
+        moved = posed_vertices(body, show.rotations, show.root, fps)
         sim_seconds.append(time.perf_counter() - started)
         hems = np.flatnonzero(body.freedom > 0.8)
         if len(hems):
@@ -108,13 +108,16 @@ def fit_figures(people: int, frames: int) -> None:
         posed_skin, faces = _posed_skin(shape, show.rotations, show.root, lift)
         posed_skin[:, :, 2] += correction[:, None]
         clothes = np.flatnonzero(body.garment >= 0)
-        depth = {"any": 0.0, "skin": 0.0}
+        covered = posed_vertices(replace(body, collider=None), show.rotations, show.root, fps)  # skinning alone
+        collider_skin = skin(body.collider.rest, body.collider.weights, body.skeleton, show.rotations, show.root)
+        collider_skin[:, :, 2] += correction[:, None]
+        depth = {"any": 0.0, "skin": 0.0, "bare": 0.0}
         for t in range(0, len(times), 10):
+            for name, vertices in (("any", moved), ("bare", covered)):
+                inside = collider.depth_inside(vertices[t, clothes], collider_skin[t], body.collider.faces)
+                depth[name] = max(depth[name], float(inside.max()))
             normals = human_body.vertex_normals(posed_skin[t], faces)
             tree = cKDTree(posed_skin[t])
-            nearest = tree.query(moved[t, clothes])[1]
-            inside = -np.einsum("ij,ij->i", moved[t, clothes] - posed_skin[t][nearest], normals[nearest])
-            depth["any"] = max(depth["any"], float(inside.max()))
             # The skin's own overlap (the skinning swings the arm into the torso), for reference: skin
             # points inside the skin of a neighbour within 2 cm that faces them.
             other = tree.query(posed_skin[t], k=12)[1][:, 1:]
@@ -126,12 +129,14 @@ def fit_figures(people: int, frames: int) -> None:
     print(f"  median torso ease of fitted tops: {100 * np.median(ease):.2f} cm (over {len(ease)} tops)")
     print(f"  loose hems' swing, 90th percentile while walking: {100 * np.median(swings):.1f} cm "
           f"(median over {len(swings)} people; lowest {100 * np.min(swings):.1f} cm)" if swings else "  no loose hems")
-    for name, what in (("any", "deepest garment vertex inside the skin"),
+    for name, what in (("any", "deepest garment vertex inside the skin (hands left out)"),
+                       ("bare", "the same, skinned without the collider"),
                        ("skin", "for reference, the skin inside its own skin (the skinning's overlap)")):
         figures = [d[name] for d in deepest]
         print(f"  {what}: {1000 * np.max(figures):.1f} mm (median person {1000 * np.median(figures):.1f} mm, "
               f"90th percentile {1000 * np.percentile(figures, 90):.1f} mm)")
-    print(f"  cloth simulation: {np.mean(sim_seconds):.2f} s per person per {frames}-frame sequence")
+    print(f"  posing the dressed body (skinning, folds, collider, cloth): {np.mean(sim_seconds):.2f} s per person "
+          f"per {frames}-frame sequence")
 
 
 def render_figures(scene: str, seed: int) -> None:

@@ -27,7 +27,10 @@ from dr_render.settings import parse_resolution, settings_for
 from dr_render.spec import load_spec
 
 SHELL = {"floor", "wall", "ceiling", "window", "door", "light_fixture", "curtain", "radiator", "picture"}
-DISTANCE_M = 3.2  # of the camera from the person, at most (less where a wall is nearer)
+DISTANCE_M = 2.8  # of the camera from the person, at most (less where a wall is nearer)
+HFOV_DEG = 70.0  # wide enough that a standing person fits the frame from 1.8 m
+WALKING_ANGLES = (0.0, np.pi / 2, np.pi, np.pi / 4)  # front, side, back, three-quarter
+SEATED_ANGLES = (0.0, -np.pi / 4, np.pi / 4, 0.0)  # a sitter's back is to the seat: front, both quarters, closer
 SEATED = ("sofa", "armchair")  # the furniture a sitter needs kept
 FPS = 30.0
 
@@ -48,6 +51,37 @@ def _person(scene_name: str, seed: int, frames: int, sitting: bool):
     raise RuntimeError(f"{scene_name} seed {seed}: nobody sat down in 150 tries")
 
 
+def _heading(actor, frame: int, seated: bool) -> np.ndarray:
+    """The horizontal way the person faces: a walker's way ahead, a sitter's from the seat to the feet."""
+    if seated:
+        vertices = actor.vertex_frames[frame + 1]
+        feet = vertices[vertices[:, 2] < np.percentile(vertices[:, 2], 3)]
+        ahead = feet[:, :2].mean(axis=0) - vertices[:, :2].mean(axis=0)
+    else:
+        ahead = (actor.root_path[min(frame + 6, len(actor.root_path) - 1)] - actor.root_path[max(frame - 4, 0)])[:2]
+    return ahead / np.linalg.norm(ahead) if np.linalg.norm(ahead) > 1e-3 else np.array([1.0, 0.0])
+
+
+def _camera(room, vertices: np.ndarray, heading: np.ndarray, angle: float, close: bool) -> np.ndarray:
+    """A camera ``angle`` round from the body's front at the furthest distance the room allows
+    (trying directions up to 40 degrees either side before coming nearer) with nothing but
+    floor between it and the person's last 0.7 m, aimed at the body's middle."""
+    tall = vertices[:, 2].max()
+    at = np.array([*vertices[:, :2].mean(axis=0), 0.5 * tall])
+    (x0, y0, _), (x1, y1, _) = room.room_bounds
+    for distance in np.linspace(1.6 if close else DISTANCE_M, 1.2 if close else 1.8, 5):
+        for turn in np.radians([0, 15, -15, 30, -30, 40, -40]):
+            c, s = np.cos(angle + turn), np.sin(angle + turn)
+            direction = np.array([c * heading[0] - s * heading[1], s * heading[0] + c * heading[1], 0.0])
+            eye = at + direction * distance + [0, 0, 1.15 - 0.5 * tall]
+            inside = x0 + 0.3 < eye[0] < x1 - 0.3 and y0 + 0.3 < eye[1] < y1 - 0.3
+            sight = eye[:2] + np.linspace(0.0, 1.0 - 0.7 / distance, 12)[:, None] * (at[:2] - eye[:2])
+            if inside and room.occupancy.clearance_at(eye[None, :2])[0] > 0.35 and \
+                    room.occupancy.clearance_at(sight).min() > 0.05:  # no wall between it and the person
+                return look_at(eye, at)
+    return look_at(eye, at)
+
+
 def _tiles(scene_name: str, seed: int, width: int, height: int, samples: int, sitting: bool) -> list[np.ndarray]:
     """Left-view tiles of one person: front, side and back at the walk's first frame, and a
     fourth look (seated when ``sitting``)."""
@@ -60,25 +94,9 @@ def _tiles(scene_name: str, seed: int, width: int, height: int, samples: int, si
     if sat:
         seated = int(round((0.5 * (sat[0]["start_s"] + sat[0]["end_s"])) * FPS))
         moments = [seated] * 4
-    intrinsics = Intrinsics.from_hfov(width, height, 55.0)
-    cams = []
-    for k, frame in enumerate(moments):
-        at = actor.root_path[frame + 1]
-        ahead = actor.root_path[min(frame + 6, len(actor.root_path) - 1)] - actor.root_path[max(frame - 4, 0)]
-        heading = ahead[:2] / max(np.linalg.norm(ahead[:2]), 1e-9) if np.linalg.norm(ahead[:2]) > 1e-3 \
-            else np.array([1.0, 0.0])
-        # A sitter's back is to the seat: filmed from the front, both front quarters and closer in.
-        angle = ([0.0, -np.pi / 4, np.pi / 4, 0.0] if sat else [0.0, np.pi / 2, np.pi, np.pi / 4])[k]
-        c, s = np.cos(angle), np.sin(angle)
-        direction = np.array([c * heading[0] - s * heading[1], s * heading[0] + c * heading[1], 0.0])
-        tall = actor.vertex_frames[frame + 1][:, 2].max()
-        (x0, y0, _), (x1, y1, _) = room.room_bounds
-        for distance in np.linspace(DISTANCE_M if k < 3 or not sat else 2.0, 1.6, 9):  # as far as the room allows
-            eye = at + direction * distance + [0, 0, 1.1]
-            inside = x0 + 0.25 < eye[0] < x1 - 0.25 and y0 + 0.25 < eye[1] < y1 - 0.25
-            if inside and room.occupancy.clearance_at(eye[None, :2])[0] > 0.3:
-                break
-        cams.append(look_at(eye, at + [0, 0, 0.5 * tall]))
+    intrinsics = Intrinsics.from_hfov(width, height, HFOV_DEG)
+    cams = [_camera(room, actor.vertex_frames[frame + 1], _heading(actor, frame, bool(sat)), angle, sat and k == 3)
+            for k, (frame, angle) in enumerate(zip(moments, SEATED_ANGLES if sat else WALKING_ANGLES))]
     # The renderer renders every frame of the path: one per tile, each with its own camera.
     picked = [m + 1 for m in [moments[0], *moments, moments[-1]]]  # the path's frames -1 .. n, one per tile
     scene = replace(scene, n_frames=len(moments), actors=(replace(actor, vertex_frames=actor.vertex_frames[picked],

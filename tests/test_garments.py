@@ -12,7 +12,7 @@ from scipy.spatial import cKDTree
 
 from dr_render.assembly import frame_times, locomotion
 from dr_render.assembly.actors import posed_vertices
-from dr_render.assembly.people import cloth, clothing, gait, human_body
+from dr_render.assembly.people import cloth, clothing, collider, gait, human_body
 
 SHOES = ("sneakers", "boots", "flats")
 
@@ -161,10 +161,10 @@ def test_swinging_cloth_stays_outside_its_skinned_garment_and_the_legs():
     rotations, root, _, fps = _walk_then_stand(body, 2.0, 0.5)
     loose = np.flatnonzero(body.freedom > 0)
     skinned = posed_vertices(replace(body, freedom=np.zeros_like(body.freedom)), rotations, root, fps)
-    moved = posed_vertices(body, rotations, root, fps)
     raw = skin(body.mesh.vertices[body.sole_vertices], body.weights[body.sole_vertices], body.skeleton, rotations, root)
     heads = joint_heads(body.skeleton, rotations, root)
     heads[:, :, 2] += locomotion.floor_correction(raw[:, :, 2].min(axis=1))[:, None]
+    moved = cloth.simulate(body, skinned, heads, fps)  # the cloth step alone (the body's collider then has its say)
     capsules, radii = cloth.capsule_ends(heads, body.skeleton), cloth.capsule_radii(body)
     for t in range(0, len(moved), 5):
         normals = human_body.vertex_normals(skinned[t], body.mesh.faces)[loose]
@@ -270,3 +270,25 @@ def test_a_sleeve_folds_in_the_crook_of_a_bent_elbow_and_lies_smooth_when_straig
     assert np.percentile(out[inside], 90) > 1.5 * np.percentile(out[outside], 90)  # gathered in the crook
     others = np.setdiff1d(np.arange(len(body.mesh.vertices)), elbow)
     assert np.abs(moved[1, others]).max() == 0.0  # nothing folds away from the bent joint
+
+
+def test_the_posed_body_never_passes_through_its_clothes():
+    from dr_render.assembly.people.retarget import skin
+
+    shape, outfit, body = next(p for p in map(_person, range(40))
+                               if {g.kind.name for g in p[1].garments} >= {"jeans"} and p[1].layer("top").kind.sleeves)
+    rotations, root, _, fps = _walk_then_stand(body, 1.5, 0.0)
+    skin_of = body.collider
+    posed_skin = skin(skin_of.rest, skin_of.weights, body.skeleton, rotations, root)
+    raw = skin(body.mesh.vertices[body.sole_vertices], body.weights[body.sole_vertices], body.skeleton, rotations, root)
+    posed_skin[:, :, 2] += locomotion.floor_correction(raw[:, :, 2].min(axis=1))[:, None]
+    dressed = posed_vertices(body, rotations, root, fps)
+    bare = posed_vertices(replace(body, collider=None), rotations, root, fps)  # the skinning alone
+    cloth_points = skin_of.garment_vertices
+    worst, worst_bare = 0.0, 0.0
+    for t in range(0, len(dressed), 9):
+        worst = max(worst, collider.depth_inside(dressed[t, cloth_points], posed_skin[t], skin_of.faces).max())
+        worst_bare = max(worst_bare, collider.depth_inside(bare[t, cloth_points], posed_skin[t], skin_of.faces).max())
+    assert worst_bare > 0.01  # the skinning swings arms and thighs centimetres into the cloth
+    assert worst < 0.003
+    assert np.array_equal(dressed, posed_vertices(body, rotations, root, fps))  # bit for bit

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .animals import artist, procedural, zeroad
-from .people import byo, cloth, clothing, folds, gait, human_body, props, visits
+from .people import byo, cloth, clothing, collider, folds, gait, human_body, props, visits
 from . import locomotion
 from .locomotion import NoRoomError
 from .people.retarget import joint_heads, skin
@@ -130,17 +130,24 @@ def _stock_body(rng: np.random.Generator, name: str):
 def posed_vertices(body, rotations: np.ndarray, root: np.ndarray, fps: float, clearance=None) -> np.ndarray:
     """(T, V, 3) skinned vertices of a body (``human_body`` or ``byo``), each frame lifted or
     lowered so that its lowest sole point is on the floor while it stands; fitted garments fold
-    (``folds``) and loose ones swing (``cloth``), clear of the furniture where ``clearance`` (the
-    floor's) is given."""
+    (``folds``), are kept outside the posed skin (``collider``) and loose ones swing (``cloth``),
+    clear of the furniture where ``clearance`` (the floor's) is given."""
     verts = skin(body.mesh.vertices, body.weights, body.skeleton, rotations, root)
     lift = locomotion.floor_correction(verts[:, body.sole_vertices, 2].min(axis=1))
     verts[:, :, 2] += lift[:, None]
     if body.folds is not None:
         verts = folds.apply(body.folds, verts, rotations, body.skeleton)
-    if body.freedom is not None and body.freedom.any():
+    if body.collider is None:
+        return verts
+    posed_skin = skin(body.collider.rest, body.collider.weights, body.skeleton, rotations, root)
+    posed_skin[:, :, 2] += lift[:, None]
+    verts = collider.keep_outside(body.collider, verts, posed_skin)
+    if body.freedom.any():
         joints = joint_heads(body.skeleton, rotations, root)
         joints[:, :, 2] += lift[:, None]
         verts = cloth.simulate(body, verts, joints, fps, clearance)
+        swinging = body.freedom[body.collider.garment_vertices] > 0
+        verts = collider.keep_outside(body.collider, verts, posed_skin, swinging)
     return verts
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import fabrics, garments as gm, human_body as hb
+from .collider import Collider, body_parts, collider_for
 from .folds import FoldMap, fold_map
 from ...srgb import linear_to_srgb8
 from ..types import Material, Mesh
@@ -57,6 +58,11 @@ class Outfit:
         return {"garments": [g.record() for g in self.garments], "head": self.head}
 
 
+HANDS = {"LeftHand", "RightHand", "LThumb", "RThumb", "LeftFingerBase", "RightFingerBase", "LeftHandFinger1",
+         "RightHandFinger1"}  # not in the collider: a hand rests on cloth or in a pocket, it does not push it about
+SOLE_UNDERSIDE_M = 0.001  # the shoes' flat undersides (the body stands on them) are not pushed by the collider
+
+
 @dataclass(frozen=True, eq=False)
 class DressedBody:
     mesh: Mesh  # rest pose in the actor frame; face_material indexes SLOTS
@@ -67,6 +73,7 @@ class DressedBody:
     freedom: np.ndarray | None = None  # (V,) how far each vertex may swing on its own (0: it follows the skin)
     garment: np.ndarray | None = None  # (V,) index into outfit.garments, -1 for skin, hair and eyes
     folds: FoldMap | None = None  # where fitted cloth folds as joints bend
+    collider: Collider | None = None  # the whole skin, which the garments are kept outside of
 
 
 def _choice(rng: np.random.Generator, options: dict[str, float]) -> str:
@@ -165,8 +172,12 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
     freedom, garment = np.concatenate(parts.freedom), np.concatenate(parts.garment)
     shoes = [k for k, g in enumerate(outfit.garments) if g.kind.layer == "shoes"]
     folding = (garment >= 0) & (freedom == 0) & ~np.isin(garment, shoes)
+    skin_used, skin_faces = hb.compact(verts, hb.triangulate(body.quads[~body.owned_by(HANDS)]))
+    collider = collider_for(verts[skin_used] - [0.0, 0.0, lift], weights[skin_used], skin_faces,
+                            body_parts(sk.names, weights[skin_used]), vertices, mesh.faces,
+                            np.flatnonzero((garment >= 0) & (vertices[:, 2] > SOLE_UNDERSIDE_M)))
     return DressedBody(mesh, np.concatenate(parts.weights), skeleton, outfit, soles, freedom, garment,
-                       fold_map(vertices, mesh.faces, folding, skeleton))
+                       fold_map(vertices, mesh.faces, folding, skeleton), collider)
 
 
 SKIN_TONES = np.array([  # linear RGB, light to dark (spread of human skin albedo)

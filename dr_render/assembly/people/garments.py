@@ -150,6 +150,17 @@ class Piece:
     sole_faces: np.ndarray  # (F,) bool: the underside of a shoe
 
 
+def _between_legs(body: Body) -> np.ndarray:
+    """(Q,) the quads below the parting of the legs that face the other leg or the floor: the
+    crotch and the inner thighs, which a top's hem passes across rather than into (the cleft of
+    the buttocks, further back, it spans)."""
+    centre = body.shape.vertices[body.quads].mean(axis=1)
+    facing = body.normals[body.quads].mean(axis=1)
+    hips = body.shape.skeleton.heads[body.shape.skeleton.index("Hips")]
+    below = (centre[:, 2] < hips[2] - CROTCH_BELOW_HIPS_M) & (centre[:, 0] > hips[0] - BUTTOCKS_BEHIND_HIPS_M)
+    return below & ((facing[:, 1] * np.sign(centre[:, 1]) < -0.3) | (facing[:, 2] < -0.5))
+
+
 def coverage(body: Body, garment: GarmentType) -> np.ndarray:
     """The body quads a garment covers (per quad, so its hems follow the base mesh's edge loops)."""
     z = body.quad_z
@@ -161,8 +172,10 @@ def coverage(body: Body, garment: GarmentType) -> np.ndarray:
     if garment.layer in ("top", "outer"):
         sleeve_end = {"long": body.z("LeftHand") + 0.035, "short": body.z("LeftForeArm") + 0.07}[garment.sleeves]
         arms = UPPER_ARMS | (FOREARMS if garment.sleeves == "long" else set())
-        # Round the body at its hem, buttocks and the tops of the thighs included, so the hem runs level.
-        return (body.owned_by(TORSO | THIGHS) & (z > waist - garment.hem)) | (body.owned_by(arms) & (z > sleeve_end))
+        # Round the body at its hem, buttocks and the tops of the thighs included, so the hem runs level;
+        # not between the legs, where a top's hem runs across from one thigh to the other.
+        return ((body.owned_by(TORSO | THIGHS) & (z > waist - garment.hem) & ~_between_legs(body))
+                | (body.owned_by(arms) & (z > sleeve_end)))
     legs = THIGHS | (SHINS if garment.legs == "long" else set())
     hem = {"long": ankle + 0.035, "short": knee + 0.13, "briefs": knee + 0.34}[garment.legs]
     return body.owned_by(TORSO | legs) & (z <= waist + 0.02) & (z > hem)
@@ -182,7 +195,7 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     return edges[counts[inverse.ravel()] == 1]
 
 
-def _smoothing(n: int, faces: np.ndarray) -> sparse.csr_matrix:
+def neighbour_average(n: int, faces: np.ndarray) -> sparse.csr_matrix:
     """Row-normalised neighbour averaging; vertices on an open edge average along that edge only,
     so hems keep their round instead of shrinking shut."""
     adjacency = _adjacency(n, faces)
@@ -202,6 +215,7 @@ SLEEVE_TAPER = 0.35
 # this distance of the other side's skin its ease (and how far it may hang) shrinks to nothing.
 PINCH_M = 0.08
 CROTCH_BELOW_HIPS_M = 0.08  # how far below the hip joints the legs part
+BUTTOCKS_BEHIND_HIPS_M = 0.06  # where the cleft of the buttocks begins behind the hip joints
 SOLE_FLAT_M, SOLE_RIM_M = 0.012, 0.035  # shoes: skin below the first stands on the flat sole, graded up to the second
 WEIGHT_SMOOTHING = 2  # steps: a garment follows the skin without its every crease
 HEM_ON_HIPS = 0.25  # of a top's skin weights on the thighs, the share moved onto the hips
@@ -281,7 +295,7 @@ def relax(base: np.ndarray, normals: np.ndarray, faces: np.ndarray, start: np.nd
     """``start`` smoothed ``steps`` times without shrinking (Taubin's two-step smoothing), each
     time held between ``floor_m`` and ``limit_m`` (per vertex) off ``base`` along its normals:
     the muscles' relief smooths out, the garment keeps its size."""
-    average = _smoothing(len(base), faces)
+    average = neighbour_average(len(base), faces)
     x = start
     for _ in range(steps):
         for factor in (0.5, -0.53):
@@ -333,7 +347,7 @@ def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: Garment
 
 
 def smoothed_weights(weights: np.ndarray, faces: np.ndarray, steps: int) -> np.ndarray:
-    average = _smoothing(len(weights), faces)
+    average = neighbour_average(len(weights), faces)
     for _ in range(steps):
         weights = 0.5 * weights + 0.5 * (average @ weights)
     return weights / weights.sum(axis=1, keepdims=True)
