@@ -132,12 +132,15 @@ def occlusion_mask(points_target_cam: np.ndarray, K: np.ndarray, depth_target: n
 
 
 def splat_visibility(points_target_cam: np.ndarray, K: np.ndarray, shape: tuple[int, int],
-                     valid_source: np.ndarray) -> np.ndarray:
+                     valid_source: np.ndarray, target_depth: np.ndarray | None = None) -> np.ndarray:
     """Forward z-buffer: every source pixel's point lands on its nearest target pixel; it is
     visible when it lands inside and is the nearest point landing there, within 1 cm, 1%, or
     the depth step to its own neighbours in the source image (a surface seen at a grazing
     angle lands several of its pixels on one target pixel; they are one surface, not an
-    occlusion). An independent counterpart of ``occlusion_mask``, which reads the target's depth."""
+    occlusion). An independent counterpart of ``occlusion_mask``, which interpolates the target's
+    depth. ``target_depth`` (the target's own depth map), where given, goes into the z-buffer
+    too, so a surface only the target sees (a curtain beside one camera of a wide rig) hides what
+    is behind it; it hides a point only when it is clearly nearer (5% and 2 cm), at its pixel."""
     height, width = shape
     z = points_target_cam[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -154,4 +157,8 @@ def splat_visibility(points_target_cam: np.ndarray, K: np.ndarray, shape: tuple[
         neighbour = padded[dr:dr + z.shape[0], dc:dc + z.shape[1]]
         step = np.fmax(step, np.abs(neighbour - z))
     tol = np.maximum(np.maximum(0.01, 0.01 * z), 1.5 * np.nan_to_num(step))
-    return inside & (z <= zbuf[flat] + tol)
+    visible = inside & (z <= zbuf[flat] + tol)
+    if target_depth is not None:
+        there = target_depth.ravel()[flat]
+        visible &= ~((there > 0) & (there < 0.95 * z - 0.02))
+    return visible

@@ -324,7 +324,8 @@ def check_stereo(seq: Sequence) -> list[CheckResult]:
             flow = disparity_as_flow(disparity, view)
             # Pixels the other camera can see by an independent z-buffer (a near occluder may
             # legitimately hide much of one view from the other): there the matches must agree.
-            seen = splat_visibility(_points_in(seq, view, other, frame, depth), seq.K, depth.shape, valid)
+            seen = splat_visibility(_points_in(seq, view, other, frame, depth), seq.K, depth.shape, valid,
+                                    seq.load(other, "depth", frame))
             inside = np.isfinite(warp(depth, flow, cv2.INTER_NEAREST)) & valid & ~depth_edges(depth) & seen
             visible = visible_in_target(depth, flow, seq.load(other, "depth", frame)) & inside
             agree.append((visible.sum(), inside.sum()))
@@ -574,7 +575,8 @@ def check_occlusion(seq: Sequence) -> list[CheckResult]:
                     target = _points_in(seq, view, target_view, frame, depth)
                 else:
                     target = _cam_points(seq, view, frame) + seq.load(view, f"scene_flow_{direction}", frame)
-                visible = splat_visibility(target, seq.K, depth.shape, depth > 0)
+                visible = splat_visibility(target, seq.K, depth.shape, depth > 0,
+                                           seq.load(target_view, "depth", frame + step))
                 keep = (depth > 0) & ~depth_edges(depth, radius_px=2)  # the two methods may differ at edges
                 agree += int((seq.load(view, kind, frame) == ~visible)[keep].sum())
                 total += int(keep.sum())

@@ -207,3 +207,30 @@ def test_a_track_behind_its_own_body_is_hidden_and_seam_copies_count_once():
     rest = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 1, 0]], float)
     scene = SimpleNamespace(actors=[SimpleNamespace(rest=SimpleNamespace(vertices=rest))])
     assert sorted(track_point_indices(scene)[0].tolist()) == [0, 1, 3]
+
+
+def test_the_z_buffer_check_sees_an_occluder_only_the_target_view_sees():
+    """A wall 3 m away seen by both cameras of a 27 cm rig; beside the left camera a curtain
+    0.5 m away covers the left view's left quarter, which the right view never sees. The right
+    view's pixels behind it are hidden in the left view: the stored masks' method
+    (``occlusion_mask``) says so, and the validator's z-buffer must agree once it holds what
+    the target view sees itself."""
+    from dr_render.geometry import occlusion_mask, splat_visibility
+
+    width, height, baseline = 160, 90, 0.27
+    K = Intrinsics.from_hfov(width, height, 70.0).K
+    wall = np.full((height, width), 3.0)
+    left_depth = wall.copy()
+    left_depth[:, : width // 4] = 0.5  # the curtain, in the left view only
+    right_points = unproject(wall, K, np.eye(4))
+    in_left = right_points + [baseline, 0.0, 0.0]  # the right camera sits +x of the left one
+    valid = wall > 0
+    stored_hidden = occlusion_mask(in_left, K, left_depth, valid)
+    seen = splat_visibility(in_left, K, wall.shape, valid, left_depth)
+    u_left = K[0, 0] * in_left[..., 0] / in_left[..., 2] + K[0, 2]
+    behind_curtain = u_left < width // 4 - 1
+    assert behind_curtain.mean() > 0.1
+    assert stored_hidden[behind_curtain].all() and not seen[behind_curtain].any()
+    clear = (u_left > width // 4 + 1) & (u_left < width - 1)  # away from the curtain's edge and the image's
+    assert clear.mean() > 0.5 and not stored_hidden[clear].any() and seen[clear].all()
+    assert splat_visibility(in_left, K, wall.shape, valid)[behind_curtain].all()  # blind to it without the map
