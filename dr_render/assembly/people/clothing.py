@@ -73,7 +73,7 @@ class DressedBody:
     freedom: np.ndarray | None = None  # (V,) how far each vertex may swing on its own (0: it follows the skin)
     garment: np.ndarray | None = None  # (V,) index into outfit.garments, -1 for skin, hair and eyes
     folds: FoldMap | None = None  # where fitted cloth folds as joints bend
-    collider: Collider | None = None  # the whole skin, which the garments are kept outside of
+    collider: Collider | None = None  # the skin but the hands, which the garments are kept outside of
 
 
 def _choice(rng: np.random.Generator, options: dict[str, float]) -> str:
