@@ -10,7 +10,8 @@ where an arm sinks into the torso, a point's nearest skin may be the torso's whi
 the arm). The pushes are spread over the garment's neighbouring points first (a thigh pushes out
 a bulge of the hem, not a flap), then each point is held to its floor. A point's floor is a share
 of how far it stood off the skin at rest, so a jacket pressed against a shirt stays outside the
-shirt. Plain numpy and KD-trees in a fixed order: the same pose gives the same vertices, bit for
+shirt. Swinging cloth is kept out again after its step, each point on its own, looked for as deep
+as a swing reaches (an open jacket's front edge swung up into the belly). Plain numpy and KD-trees in a fixed order: the same pose gives the same vertices, bit for
 bit.
 """
 
@@ -22,6 +23,7 @@ import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
 
+from .cloth import MAX_SWING_M
 from .garments import neighbour_average
 from .human_body import summed_normals
 
@@ -36,6 +38,7 @@ MAX_DEPTH_M = 0.08
 # (behind the far side of an arm), not in it.
 PATCH_M = 0.02
 SPREAD_STEPS = 6  # how far a push spreads over the garment (about one vertex ring a step)
+SLACK_M = 1e-4  # a point pushed to its floor may measure a rounding short of it: it is there
 
 
 @dataclass(frozen=True)
@@ -63,7 +66,7 @@ def collider_for(rest: np.ndarray, weights: np.ndarray, faces: np.ndarray, part:
     """A collider of the skin ``rest`` (with its skinning ``weights``, ``faces`` and ``body_parts``)
     for the ``garment_vertices`` of the dressed mesh (``vertices``, ``mesh_faces``), their floors
     measured at rest."""
-    gap, _ = _deepest(vertices[garment_vertices], *_planes(rest, faces, part))
+    gap, _ = _deepest(vertices[garment_vertices], _planes(rest, faces, part))
     floor = np.clip(FLOOR_SHARE * gap, FLOOR_MIN_M, FLOOR_MAX_M)
     local = np.full(len(vertices), -1)
     local[garment_vertices] = np.arange(len(garment_vertices))
@@ -78,17 +81,20 @@ def _planes(skin: np.ndarray, faces: np.ndarray, part: np.ndarray):
     return [(skin[part == k], normals[part == k], cKDTree(skin[part == k])) for k in np.unique(part)]
 
 
-def _deepest(points: np.ndarray, *planes) -> tuple[np.ndarray, np.ndarray]:
+def _deepest(points: np.ndarray, planes: list, reach_m: float = MAX_DEPTH_M) -> tuple[np.ndarray, np.ndarray]:
     """Per point, its gap off the skin (m, along the normal of the nearest skin point of each body
-    part, the least of them, leaving out what is not inside that part) and that normal."""
+    part, the least of them, leaving out what is not inside that part or deeper than ``reach_m``)
+    and that normal."""
     best_gap, best_normal = np.full(len(points), np.inf), np.zeros((len(points), 3))
     for skin, normals, tree in planes:
-        distance, nearest = tree.query(points)
-        gap = np.einsum("ij,ij->i", points - skin[nearest], normals[nearest])
+        distance, nearest = tree.query(points, distance_upper_bound=reach_m)  # further: outside or beside it
+        near = np.flatnonzero(distance < reach_m)
+        points_near, distance, nearest = points[near], distance[near], nearest[near]
+        gap = np.einsum("ij,ij->i", points_near - skin[nearest], normals[nearest])
         beside = np.sqrt(np.maximum(distance ** 2 - gap ** 2, 0.0))
-        inside = (gap > -MAX_DEPTH_M) & (beside < PATCH_M)  # behind the skin point, not off to one side of it
-        better = (gap < best_gap) & ((gap >= 0) | inside)
-        best_gap[better], best_normal[better] = gap[better], normals[nearest[better]]
+        inside = (gap > -reach_m) & (beside < PATCH_M)  # behind the skin point, not off to one side of it
+        better = (gap < best_gap[near]) & ((gap >= 0) | inside)
+        best_gap[near[better]], best_normal[near[better]] = gap[better], normals[nearest[better]]
     return best_gap, best_normal
 
 
@@ -99,23 +105,24 @@ def keep_outside(collider: Collider, verts: np.ndarray, posed_skin: np.ndarray,
     after its step, which keeps it outside the fitted garment but not off a wrist it swings into)."""
     out = verts.copy()
     chosen, floor, average = collider.garment_vertices, collider.floor_m, collider.average
-    if only is not None:
-        chosen, floor, average = chosen[only], floor[only], None
+    reach = MAX_DEPTH_M
+    if only is not None:  # swung from outside the skin, as far as a swing goes
+        chosen, floor, average, reach = chosen[only], floor[only], None, MAX_SWING_M
     for t in range(len(verts)):
         planes = _planes(posed_skin[t], collider.faces, collider.part)
         points = out[t, chosen]
-        gap, normal = _deepest(points, *planes)
-        short = gap < floor
+        gap, normal = _deepest(points, planes, reach)
+        short = gap < floor - SLACK_M
         if not short.any():
             continue
         push = (floor - np.minimum(gap, floor))[:, None] * normal
         for _ in range(SPREAD_STEPS if average is not None else 0):
             push = 0.5 * push + 0.5 * (average @ push)
         points += push
-        todo = np.arange(len(chosen))
+        todo = np.flatnonzero(push.any(axis=1))  # the points that did not move were not short
         for _ in range(PASSES):
-            gap, normal = _deepest(points[todo], *planes)
-            short = gap < floor[todo]
+            gap, normal = _deepest(points[todo], planes, reach)
+            short = gap < floor[todo] - SLACK_M
             if not short.any():
                 break
             todo, gap, normal = todo[short], gap[short], normal[short]
