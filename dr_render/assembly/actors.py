@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .animals import artist, procedural, zeroad
-from .people import byo, cloth, clothing, collider, folds, gait, human_body, props, visits
+from .people import byo, cloth, clothing, collider, faces, folds, gait, human_body, props, visits
 from . import locomotion
 from .locomotion import NoRoomError
 from .people.retarget import joint_heads, skin
@@ -127,14 +127,19 @@ def _stock_body(rng: np.random.Generator, name: str):
     return body, clothing.outfit_materials(rng, name, params, outfit), info
 
 
-def posed_vertices(body, rotations: np.ndarray, root: np.ndarray, fps: float, clearance=None) -> np.ndarray:
+def posed_vertices(body, rotations: np.ndarray, root: np.ndarray, fps: float, clearance=None,
+                   face: np.ndarray | None = None) -> np.ndarray:
     """(T, V, 3) skinned vertices of a body (``human_body`` or ``byo``), each frame lifted or
-    lowered so that its lowest sole point is on the floor while it stands; fitted garments fold
+    lowered so that its lowest sole point is on the floor while it stands; the face moves by its
+    expression units' weights ``face`` (T, U; ``faces``) where given; fitted garments fold
     (``folds``), are kept outside the posed skin (``collider``) and loose ones swing (``cloth``),
     clear of the furniture where ``clearance`` (the floor's) is given."""
     verts = skin(body.mesh.vertices, body.weights, body.skeleton, rotations, root)
     lift = locomotion.floor_correction(verts[:, body.sole_vertices, 2].min(axis=1))
     verts[:, :, 2] += lift[:, None]
+    if face is not None and body.face is not None:
+        rig = body.face
+        verts[:, rig.vertices] += faces.posed_offsets(rig, body.weights[rig.vertices], rotations, face)
     if body.folds is not None:
         verts = folds.apply(body.folds, verts, rotations, body.skeleton)
     if body.collider is None:
@@ -203,7 +208,12 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
         info.update({"speed_mps": speed, "gait": style.record(), "stride_m": round(cycle.stride_m, 3),
                      "loop_centre": loop.mean(axis=0).tolist(),
                      "acts": [{"start_s": round(a, 3), "end_s": round(b, 3), "clip": c} for a, b, c in show.acts]})
-    verts = posed_vertices(body, rotations, root, fps, occupancy.clearance_at)
+    face = None
+    if body.face is not None:  # drawn from a child generator: the cast after this person is drawn as before
+        performance = faces.perform(rng.spawn(1)[0], times, info.get("acts", []))
+        face = performance.weights
+        info.update(performance.record())
+    verts = posed_vertices(body, rotations, root, fps, occupancy.clearance_at, face)
     roots = np.column_stack([floor_xy, np.zeros(len(times))])
     stature = float(body.mesh.vertices[:, 2].max())
     actor = Actor(name, "person", instance_id, body.mesh, tuple(m.name for m in materials), verts, roots,

@@ -14,13 +14,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import fabrics, garments as gm, human_body as hb
+from .faces import FaceRig, face_rig
 from .collider import Collider, body_parts, collider_for
 from .folds import FoldMap, fold_map
 from ...srgb import linear_to_srgb8
 from ..types import Material, Mesh
 
-SLOTS = ("skin", "top", "bottom", "shoes", "hair", "sclera", "iris", "outer", "sole")
+SLOTS = ("skin", "top", "bottom", "shoes", "hair", "sclera", "iris", "outer", "sole", "lashes", "pupil")
 LAYER_SLOT = {"top": "top", "outer": "outer", "bottom": "bottom", "shoes": "shoes"}
+# The base mesh's helpers of the face, and the slot each wears: the upper lashes (the lower ones, as
+# solid quads, read as a grey rim under the eye), teeth off-white as the eyes' whites, the tongue as the skin.
+FACE_HELPERS = (("helper-l-eyelashes-2", "lashes"), ("helper-r-eyelashes-2", "lashes"),
+                ("helper-upper-teeth", "sclera"), ("helper-lower-teeth", "sclera"), ("helper-tongue", "skin"))
+IRIS_FACING, PUPIL_FACING = 0.88, 0.985  # of an eye's faces towards the front: the iris about 6 mm across, the pupil 3
 
 
 @dataclass(frozen=True)
@@ -74,6 +80,7 @@ class DressedBody:
     garment: np.ndarray | None = None  # (V,) index into outfit.garments, -1 for skin, hair and eyes
     folds: FoldMap | None = None  # where fitted cloth folds as joints bend
     collider: Collider | None = None  # the skin but the hands, which the garments are kept outside of
+    face: FaceRig | None = None  # what blinks, speech and smiles move
 
 
 def _choice(rng: np.random.Generator, options: dict[str, float]) -> str:
@@ -114,11 +121,13 @@ class _Parts:
 
     def __init__(self) -> None:
         self.vertices, self.faces, self.slots, self.weights = [], [], [], []
-        self.freedom, self.garment, self.uv = [], [], []
+        self.freedom, self.garment, self.uv, self.origin = [], [], [], []
         self.count = 0
 
-    def add(self, vertices, faces, slot, weights, freedom=None, garment=-1, uv=None) -> None:
+    def add(self, vertices, faces, slot, weights, freedom=None, garment=-1, uv=None, origin=None) -> None:
+        """``origin``: the base-mesh vertex each vertex is (what the face's expression units move)."""
         self.vertices.append(vertices)
+        self.origin.append(np.full(len(vertices), -1) if origin is None else origin)
         self.faces.append(faces + self.count)
         self.slots.append(np.broadcast_to(np.asarray(slot), (len(faces),)))
         self.weights.append(weights)
@@ -148,7 +157,7 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
             slots = np.where(piece.sole_faces, SLOTS.index("sole"), slot)
             parts.add(piece.vertices, piece.faces, slots, piece.weights, piece.freedom, index, piece.corner_uv)
     used, local = hb.compact(verts, hb.triangulate(body.quads[~hidden]))
-    parts.add(verts[used], local, SLOTS.index("skin"), weights[used])
+    parts.add(verts[used], local, SLOTS.index("skin"), weights[used], origin=used)
     hair = hb.load_base_mesh().groups["helper-hair"]
     if outfit.head != "long hair":  # short hair and caps keep the crown of the hair helper
         hair = hair[verts[hair].mean(axis=1)[:, 2] > body.z("Head") + 0.06]
@@ -156,12 +165,19 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
     hair_tris = hb.triangulate(hair)
     src, faces = hb.compact(verts, hair_tris)
     lift = 0.01 if outfit.head == "cap" else 0.003
-    parts.add(verts[src] + lift * hb.vertex_normals(verts, hair_tris)[src], faces, head_slot, weights[src])
+    parts.add(verts[src] + lift * hb.vertex_normals(verts, hair_tris)[src], faces, head_slot, weights[src],
+              origin=src)
     for eye in ("helper-l-eye", "helper-r-eye"):
         src, faces = hb.compact(verts, hb.group_triangles(eye))
         v = verts[src]
         facing = hb.vertex_normals(v, faces)[faces].mean(axis=1)
-        parts.add(v, faces, np.where(facing[:, 0] > 0.8, SLOTS.index("iris"), SLOTS.index("sclera")), weights[src])
+        facing = facing[:, 0] / np.linalg.norm(facing, axis=1)
+        slot = np.select([facing > PUPIL_FACING, facing > IRIS_FACING], [SLOTS.index("pupil"), SLOTS.index("iris")],
+                         SLOTS.index("sclera"))
+        parts.add(v, faces, slot, weights[src], origin=src)
+    for helper, slot in FACE_HELPERS:  # what a blink or an open mouth shows
+        src, faces = hb.compact(verts, hb.group_triangles(helper))
+        parts.add(verts[src], faces, SLOTS.index(slot), weights[src], origin=src)
     vertices = np.concatenate(parts.vertices)
     lift = vertices[:, 2].min()  # soles stand on z = 0
     vertices = vertices - [0.0, 0.0, lift]
@@ -177,7 +193,8 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
                             body_parts(sk.names, weights[skin_used]), vertices, mesh.faces,
                             np.flatnonzero((garment >= 0) & (vertices[:, 2] > SOLE_UNDERSIDE_M)))
     return DressedBody(mesh, np.concatenate(parts.weights), skeleton, outfit, soles, freedom, garment,
-                       fold_map(vertices, mesh.faces, folding, skeleton), collider)
+                       fold_map(vertices, mesh.faces, folding, skeleton), collider,
+                       face_rig(shape, np.concatenate(parts.origin)))
 
 
 SKIN_TONES = np.array([  # linear RGB, light to dark (spread of human skin albedo)
@@ -201,6 +218,7 @@ def outfit_materials(rng: np.random.Generator, prefix: str, params: dict[str, fl
     hair = tuple(float(c) for c in hair_pick * rng.uniform(0.8, 1.1))
     iris = tuple(float(c) for c in rng.choice([[0.05, 0.025, 0.01], [0.1, 0.07, 0.03], [0.08, 0.12, 0.16]]))
     scale = lambda c, k: tuple(float(x * k) for x in c)  # noqa: E731
+    lashes = tuple(float(0.008 + 0.1 * c) for c in hair)  # darker than the hair, even where it is grey or fair
 
     def worn(layer: str) -> Material:
         garment = outfit.layer(layer) if outfit is not None else None
@@ -218,4 +236,6 @@ def outfit_materials(rng: np.random.Generator, prefix: str, params: dict[str, fl
         Material(f"{prefix}_iris", "plain", iris, iris, 0.2),
         worn("outer"),
         Material(f"{prefix}_sole", "synthetic", sole, scale(sole, 0.8), 0.6, 0.02),
+        Material(f"{prefix}_lashes", "plain", lashes, lashes, 0.9),
+        Material(f"{prefix}_pupil", "plain", (0.004, 0.004, 0.004), (0.004, 0.004, 0.004), 0.05),  # a wet highlight
     )

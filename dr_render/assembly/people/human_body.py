@@ -97,7 +97,7 @@ def _parse_target(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 @lru_cache(maxsize=None)
-def _target(path: str) -> tuple[np.ndarray, np.ndarray]:
+def target(path: str) -> tuple[np.ndarray, np.ndarray]:
     """A target parsed once per process, and once for all processes through the disk cache."""
     return cached("body-targets", file_stamp(path), lambda: _parse_target(Path(path)), (__file__,))
 
@@ -138,7 +138,7 @@ def shaped_positions(params: dict[str, float]) -> np.ndarray:
     for path, labels in macro_targets():
         w = float(np.prod([weights[t] for t in labels]))
         if w > 1e-4:
-            idx, delta = _target(path)
+            idx, delta = target(path)
             base[idx] += w * delta  # a target names each vertex once (all 564 checked): no np.add.at needed
     return base
 
@@ -222,6 +222,7 @@ class BodyShape:
     skeleton: Skeleton
     weights: np.ndarray  # (V, B)
     stature_m: float
+    scale: float = 1.0  # actor metres per metre of the base mesh: what its targets' offsets are scaled by
 
 
 def sample_shape_params(rng: np.random.Generator) -> dict[str, float]:
@@ -260,7 +261,7 @@ def build_shape(params: dict[str, float]) -> BodyShape:
     skeleton = Skeleton(skeleton.names, skeleton.parents, fit(skeleton.heads), fit(skeleton.tails))
     vertices = fit(vertices)
     return BodyShape(params, vertices, skeleton, skin_weights(skeleton, len(vertices)),
-                     float(scale * (top - floor)))
+                     float(scale * (top - floor)), float(scale))
 
 
 def triangulate(quads: np.ndarray) -> np.ndarray:
