@@ -5,11 +5,11 @@ garment types seen, the share of people wearing a simulated garment, the share o
 garments. Fit and motion: ``--people`` stock people walking ``--frames`` frames in a straight
 line: the median ease of fitted tops over the torso (garment to the nearest skin point, cm), the
 90th percentile swing of loose hems about where their skinned garment would put them relative
-to the hips (cm), the deepest garment vertex inside the posed body (hands left out: they are not in
-the collider) in any tenth frame (mm, along the normal of the nearest point on the skin's triangles;
-with and without the collider; the skin's own overlap, where the skinning swings the arm into the
-torso, is printed beside it) and the seconds to pose a person (skinning,
-folds, the collider and the cloth) per sequence.
+to the hips (cm), the deepest garment vertex inside the posed body in any tenth frame (mm, along
+the normal of the nearest point on the skin's triangles: fitted cloth against the skin but the
+hands, which may be in a pocket; swinging cloth against all of it; with and without the collider;
+the skin's own overlap, where the skinning swings the arm into the torso, is printed beside it)
+and the seconds to pose a person (skinning, folds, the collider and the cloth) per sequence.
 
 With ``--render SCENE SEED``: the preview preset's seconds per stereo frame of that sequence,
 with its assembly (cloth included) spread over the frames, for the before/after comparison (run it
@@ -107,15 +107,20 @@ def fit_figures(people: int, frames: int) -> None:
             swings.append(np.percentile(np.linalg.norm(moved[walking, hems] - skinned[walking, hems], axis=2), 90))
         posed_skin, faces = _posed_skin(shape, show.rotations, show.root, lift)
         posed_skin[:, :, 2] += correction[:, None]
-        clothes = np.flatnonzero(body.garment >= 0)
+        swinging = body.freedom[body.collider.garment_vertices] > 0
+        # Fitted cloth against the skin but the hands (a hand may be in a pocket), swinging cloth against all of it.
+        kept_out = [(body.collider.garment_vertices[~swinging], body.collider.skin_faces(hands=False)),
+                    (body.collider.garment_vertices[swinging], body.collider.skin_faces(hands=True))]
         covered = posed_vertices(replace(body, collider=None), show.rotations, show.root, fps)  # skinning alone
         collider_skin = skin(body.collider.rest, body.collider.weights, body.skeleton, show.rotations, show.root)
         collider_skin[:, :, 2] += correction[:, None]
         depth = {"any": 0.0, "skin": 0.0, "bare": 0.0}
         for t in range(0, len(times), 10):
             for name, vertices in (("any", moved), ("bare", covered)):
-                inside = collider.depth_inside(vertices[t, clothes], collider_skin[t], body.collider.faces)
-                depth[name] = max(depth[name], float(inside.max()))
+                for points, faces in kept_out:
+                    if len(points):
+                        inside = collider.depth_inside(vertices[t, points], collider_skin[t], faces)
+                        depth[name] = max(depth[name], float(inside.max()))
             normals = human_body.vertex_normals(posed_skin[t], faces)
             tree = cKDTree(posed_skin[t])
             # The skin's own overlap (the skinning swings the arm into the torso), for reference: skin
@@ -129,7 +134,7 @@ def fit_figures(people: int, frames: int) -> None:
     print(f"  median torso ease of fitted tops: {100 * np.median(ease):.2f} cm (over {len(ease)} tops)")
     print(f"  loose hems' swing, 90th percentile while walking: {100 * np.median(swings):.1f} cm "
           f"(median over {len(swings)} people; lowest {100 * np.min(swings):.1f} cm)" if swings else "  no loose hems")
-    for name, what in (("any", "deepest garment vertex inside the skin (hands left out)"),
+    for name, what in (("any", "deepest garment vertex inside the skin (fitted cloth: hands left out)"),
                        ("bare", "the same, skinned without the collider"),
                        ("skin", "for reference, the skin inside its own skin (the skinning's overlap)")):
         figures = [d[name] for d in deepest]

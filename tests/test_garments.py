@@ -284,11 +284,16 @@ def test_the_posed_body_never_passes_through_its_clothes():
     posed_skin[:, :, 2] += locomotion.floor_correction(raw[:, :, 2].min(axis=1))[:, None]
     dressed = posed_vertices(body, rotations, root, fps)
     bare = posed_vertices(replace(body, collider=None), rotations, root, fps)  # the skinning alone
-    cloth_points = skin_of.garment_vertices
+    swinging = body.freedom[skin_of.garment_vertices] > 0
+    # Fitted cloth against the skin but the hands (a hand may be in a pocket), swinging cloth against all of it.
+    kept_out = ((skin_of.garment_vertices[~swinging], skin_of.skin_faces(hands=False)),
+                (skin_of.garment_vertices[swinging], skin_of.skin_faces(hands=True)))
     worst, worst_bare = 0.0, 0.0
     for t in range(0, len(dressed), 9):
-        worst = max(worst, collider.depth_inside(dressed[t, cloth_points], posed_skin[t], skin_of.faces).max())
-        worst_bare = max(worst_bare, collider.depth_inside(bare[t, cloth_points], posed_skin[t], skin_of.faces).max())
+        for points, faces in kept_out:
+            if len(points):
+                worst = max(worst, collider.depth_inside(dressed[t, points], posed_skin[t], faces).max())
+                worst_bare = max(worst_bare, collider.depth_inside(bare[t, points], posed_skin[t], faces).max())
     assert worst_bare > 0.01  # the skinning swings arms and thighs centimetres into the cloth
     assert worst < 0.003
     assert np.array_equal(dressed, posed_vertices(body, rotations, root, fps))  # bit for bit

@@ -15,7 +15,7 @@ import numpy as np
 
 from . import fabrics, garments as gm, human_body as hb
 from .faces import FaceRig, face_rig
-from .collider import Collider, body_parts, collider_for
+from .collider import HANDS_PART, Collider, body_parts, collider_for
 from .folds import FoldMap, fold_map
 from ...srgb import linear_to_srgb8
 from ..types import Material, Mesh
@@ -79,7 +79,7 @@ class DressedBody:
     freedom: np.ndarray | None = None  # (V,) how far each vertex may swing on its own (0: it follows the skin)
     garment: np.ndarray | None = None  # (V,) index into outfit.garments, -1 for skin, hair and eyes
     folds: FoldMap | None = None  # where fitted cloth folds as joints bend
-    collider: Collider | None = None  # the skin but the hands, which the garments are kept outside of
+    collider: Collider | None = None  # the skin, which the garments are kept outside of
     face: FaceRig | None = None  # what blinks, speech and smiles move
 
 
@@ -188,9 +188,10 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
     freedom, garment = np.concatenate(parts.freedom), np.concatenate(parts.garment)
     shoes = [k for k, g in enumerate(outfit.garments) if g.kind.layer == "shoes"]
     folding = (garment >= 0) & (freedom == 0) & ~np.isin(garment, shoes)
-    skin_used, skin_faces = hb.compact(verts, hb.triangulate(body.quads[~body.owned_by(HANDS)]))
+    skin_used, skin_faces = hb.compact(verts, hb.triangulate(body.quads))
+    hand = np.isin(skin_used, body.quads[body.owned_by(HANDS)])
     collider = collider_for(verts[skin_used] - [0.0, 0.0, lift], weights[skin_used], skin_faces,
-                            body_parts(sk.names, weights[skin_used]), vertices, mesh.faces,
+                            np.where(hand, HANDS_PART, body_parts(sk.names, weights[skin_used])), vertices, mesh.faces,
                             np.flatnonzero((garment >= 0) & (vertices[:, 2] > SOLE_UNDERSIDE_M)))
     return DressedBody(mesh, np.concatenate(parts.weights), skeleton, outfit, soles, freedom, garment,
                        fold_map(vertices, mesh.faces, folding, skeleton), collider,

@@ -39,6 +39,9 @@ MAX_DEPTH_M = 0.08
 PATCH_M = 0.02
 SPREAD_STEPS = 6  # how far a push spreads over the garment (about one vertex ring a step)
 SLACK_M = 1e-4  # a point pushed to its floor may measure a rounding short of it: it is there
+# The hands keep only the swinging cloth out (a hem swings round a hand): fitted garments meet them
+# where the skinning cannot tell a hand on a thigh from a hand in a pocket.
+HANDS_PART = 3
 
 
 @dataclass(frozen=True)
@@ -46,10 +49,14 @@ class Collider:
     rest: np.ndarray  # (S, 3) the whole skin, covered or not, in the dressed body's rest frame
     weights: np.ndarray  # (S, B)
     faces: np.ndarray  # (F, 3) its triangles
-    part: np.ndarray  # (S,) body_parts: each point's trunk or side
+    part: np.ndarray  # (S,) body_parts: each point's trunk or side, or HANDS_PART
     garment_vertices: np.ndarray  # (G,) indices into the dressed mesh of the points it keeps out
     floor_m: np.ndarray  # (G,) the least gap each keeps off the posed skin
     average: sparse.csr_matrix  # (G, G) neighbour averaging over the garments' surfaces
+
+    def skin_faces(self, hands: bool) -> np.ndarray:
+        """Its triangles, with or without the hands'."""
+        return self.faces if hands else self.faces[(self.part[self.faces] != HANDS_PART).all(axis=1)]
 
 
 def body_parts(bone_names: list[str], weights: np.ndarray) -> np.ndarray:
@@ -66,7 +73,7 @@ def collider_for(rest: np.ndarray, weights: np.ndarray, faces: np.ndarray, part:
     """A collider of the skin ``rest`` (with its skinning ``weights``, ``faces`` and ``body_parts``)
     for the ``garment_vertices`` of the dressed mesh (``vertices``, ``mesh_faces``), their floors
     measured at rest."""
-    gap, _ = _deepest(vertices[garment_vertices], _planes(rest, faces, part))
+    gap, _ = _deepest(vertices[garment_vertices], _planes(rest, faces, part), hands=False)
     floor = np.clip(FLOOR_SHARE * gap, FLOOR_MIN_M, FLOOR_MAX_M)
     local = np.full(len(vertices), -1)
     local[garment_vertices] = np.arange(len(garment_vertices))
@@ -76,17 +83,20 @@ def collider_for(rest: np.ndarray, weights: np.ndarray, faces: np.ndarray, part:
 
 
 def _planes(skin: np.ndarray, faces: np.ndarray, part: np.ndarray):
-    """Per body part: its skin points, their normals and a KD-tree over them."""
+    """Per body part: its number, skin points, their normals and a KD-tree over them."""
     normals = summed_normals(skin, faces)
-    return [(skin[part == k], normals[part == k], cKDTree(skin[part == k])) for k in np.unique(part)]
+    return [(k, skin[part == k], normals[part == k], cKDTree(skin[part == k])) for k in np.unique(part)]
 
 
-def _deepest(points: np.ndarray, planes: list, reach_m: float = MAX_DEPTH_M) -> tuple[np.ndarray, np.ndarray]:
+def _deepest(points: np.ndarray, planes: list, reach_m: float = MAX_DEPTH_M,
+             hands: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Per point, its gap off the skin (m, along the normal of the nearest skin point of each body
-    part, the least of them, leaving out what is not inside that part or deeper than ``reach_m``)
-    and that normal."""
+    part, ``hands`` among them or not, the least of them, leaving out what is not inside that part
+    or deeper than ``reach_m``) and that normal."""
     best_gap, best_normal = np.full(len(points), np.inf), np.zeros((len(points), 3))
-    for skin, normals, tree in planes:
+    for part, skin, normals, tree in planes:
+        if part == HANDS_PART and not hands:
+            continue
         distance, nearest = tree.query(points, distance_upper_bound=reach_m)  # further: outside or beside it
         near = np.flatnonzero(distance < reach_m)
         points_near, distance, nearest = points[near], distance[near], nearest[near]
@@ -105,13 +115,13 @@ def keep_outside(collider: Collider, verts: np.ndarray, posed_skin: np.ndarray,
     after its step, which keeps it outside the fitted garment but not off a wrist it swings into)."""
     out = verts.copy()
     chosen, floor, average = collider.garment_vertices, collider.floor_m, collider.average
-    reach = MAX_DEPTH_M
+    reach, hands = MAX_DEPTH_M, False
     if only is not None:  # swung from outside the skin, as far as a swing goes
-        chosen, floor, average, reach = chosen[only], floor[only], None, MAX_SWING_M
+        chosen, floor, average, reach, hands = chosen[only], floor[only], None, MAX_SWING_M, True
     for t in range(len(verts)):
         planes = _planes(posed_skin[t], collider.faces, collider.part)
         points = out[t, chosen]
-        gap, normal = _deepest(points, planes, reach)
+        gap, normal = _deepest(points, planes, reach, hands)
         short = gap < floor - SLACK_M
         if not short.any():
             continue
@@ -121,7 +131,7 @@ def keep_outside(collider: Collider, verts: np.ndarray, posed_skin: np.ndarray,
         points += push
         todo = np.flatnonzero(push.any(axis=1))  # the points that did not move were not short
         for _ in range(PASSES):
-            gap, normal = _deepest(points[todo], planes, reach)
+            gap, normal = _deepest(points[todo], planes, reach, hands)
             short = gap < floor[todo] - SLACK_M
             if not short.any():
                 break
