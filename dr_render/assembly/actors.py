@@ -9,6 +9,8 @@ renderer's flow includes deformation. Bodies: ``human_body``; clothes: ``clothin
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -156,10 +158,44 @@ def posed_vertices(body, rotations: np.ndarray, root: np.ndarray, fps: float, cl
     return verts
 
 
+@dataclass(frozen=True, eq=False)
+class PlannedPerson:
+    """A person drawn, dressed and given a performance, not yet posed: posing (the collider, the
+    cloth) is most of a person's cost, and a cast whose people walk into each other is drawn again."""
+
+    name: str
+    instance_id: int
+    body: clothing.DressedBody
+    rotations: np.ndarray  # (T, B, 3, 3)
+    root: np.ndarray  # (T, 3)
+    root_path: np.ndarray  # (T, 3) on the floor
+    fps: float
+    face: np.ndarray | None  # (T, U) expression unit weights
+    clearance: Callable[[np.ndarray], np.ndarray] | None  # floor points -> metres to the nearest furniture
+    materials: tuple[str, ...]
+
+    def actor(self) -> Actor:
+        """The posed person."""
+        verts = posed_vertices(self.body, self.rotations, self.root, self.fps, self.clearance, self.face)
+        stature = float(self.body.mesh.vertices[:, 2].max())
+        return Actor(self.name, "person", self.instance_id, self.body.mesh, self.materials, verts, self.root_path,
+                     focus_height_m=0.75 * stature)
+
+
 def build_person(rng: np.random.Generator, name: str, instance_id: int, occupancy: OccupancyGrid,
                  times: np.ndarray, near: np.ndarray | None, sources: PeopleSources = PeopleSources(),
                  index: int = 0, others: tuple[gait.GaitStyle, ...] = (),
                  places: tuple[Place, ...] = ()) -> tuple[Actor, tuple[Material, ...], dict, tuple]:
+    """One person, posed (``plan_person``'s person)."""
+    planned, materials, record, used = plan_person(rng, name, instance_id, occupancy, times, near, sources, index,
+                                                   others, places)
+    return planned.actor(), materials, record, used
+
+
+def plan_person(rng: np.random.Generator, name: str, instance_id: int, occupancy: OccupancyGrid,
+                times: np.ndarray, near: np.ndarray | None, sources: PeopleSources = PeopleSources(),
+                index: int = 0, others: tuple[gait.GaitStyle, ...] = (),
+                places: tuple[Place, ...] = ()) -> tuple[PlannedPerson, tuple[Material, ...], dict, tuple]:
     """One person: body, clothes, materials and a performance. Stock people (or the user's
     characters) walk a loop of free floor in a walking style unlike ``others`` (the people
     cast before) and act at stops, some first visiting one of ``places`` (sitting on a seat,
@@ -213,13 +249,11 @@ def build_person(rng: np.random.Generator, name: str, instance_id: int, occupanc
         performance = faces.perform(rng.spawn(1)[0], times, info.get("acts", []))
         face = performance.weights
         info.update(performance.record())
-    verts = posed_vertices(body, rotations, root, fps, occupancy.clearance_at, face)
     roots = np.column_stack([floor_xy, np.zeros(len(times))])
-    stature = float(body.mesh.vertices[:, 2].max())
-    actor = Actor(name, "person", instance_id, body.mesh, tuple(m.name for m in materials), verts, roots,
-                  focus_height_m=0.75 * stature)
+    planned = PlannedPerson(name, instance_id, body, rotations, root, roots, fps, face, occupancy.clearance_at,
+                            tuple(m.name for m in materials))
     record = {"name": name, **info, "motion": [src for src, _ in used]}
-    return actor, materials, record, tuple(used)
+    return planned, materials, record, tuple(used)
 
 
 def _animal_with_room(occupancy: OccupancyGrid, rng: np.random.Generator, near: np.ndarray | None,
@@ -279,8 +313,8 @@ def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id
                         actor, mats, record = procedural.build_animal_actor(category, rng, name, first_id + i, times, loop)
                         record["source"] = "procedural"
                 else:
-                    actor, mats, record, used = build_person(rng, f"person_{i + 1}", first_id + i, occupancy, times,
-                                                             near, sources, people, tuple(styles), places)
+                    actor, mats, record, used = plan_person(rng, f"person_{i + 1}", first_id + i, occupancy, times,
+                                                            near, sources, people, tuple(styles), places)
                     if "gait" in record:  # SMPL-X people perform their clip as captured
                         styles.append(gait.GaitStyle(**record["gait"]))
                     people += 1
@@ -295,7 +329,8 @@ def place_cast(occupancy: OccupancyGrid, count: int, times: np.ndarray, first_id
             for k, a in enumerate(actors) for b in actors[k + 1:]
         ):
             stock_bodies = people > 0 and not (sources.characters or sources.smplx_model)
-            return actors, materials, params, person_assets(assets, sources, stock_bodies) + animal_assets
+            posed = [a.actor() if isinstance(a, PlannedPerson) else a for a in actors]
+            return posed, materials, params, person_assets(assets, sources, stock_bodies) + animal_assets
     raise CastError(f"could not place {count} actors without them walking into each other on this floor plan; "
                     "ask for fewer (--actors) or take another seed")
 
