@@ -2,7 +2,8 @@
 
 Casts: the people of ``--seeds`` seeds of ``--scenes`` (assembled as a sequence would be):
 garment types seen, the share of people wearing a simulated garment, the share of patterned
-garments. Fit and motion: ``--people`` stock people walking ``--frames`` frames in a straight
+garments. Faces: 60 people's blinks per minute and the longest stretch without one, and how far
+a talking mouth opens and closes. Fit and motion: ``--people`` stock people walking ``--frames`` frames in a straight
 line: the median ease of fitted tops over the torso (garment to the nearest skin point, cm), the
 90th percentile swing of loose hems about where their skinned garment would put them relative
 to the hips (cm), the deepest garment vertex inside the posed body in any tenth frame (mm, along
@@ -31,7 +32,7 @@ from scipy.spatial import cKDTree
 
 from dr_render.assembly import assemble, frame_times
 from dr_render.assembly.actors import PACE_RANGE, posed_vertices
-from dr_render.assembly.people import clothing, collider, gait, garments, human_body
+from dr_render.assembly.people import clothing, collider, faces, gait, garments, human_body
 from dr_render.assembly.people.retarget import skin
 from dr_render.assembly import locomotion
 from dr_render.spec import load_spec
@@ -144,6 +145,25 @@ def fit_figures(people: int, frames: int) -> None:
           f"per {frames}-frame sequence")
 
 
+def face_figures(people: int) -> None:
+    """Blinks and speech of ``people`` faces over a minute, one talking for 5 s of it."""
+    fps, talk = 30.0, [{"start_s": 20.0, "end_s": 25.0, "clip": "talk"}]
+    times = frame_times(int(60 * fps), fps)
+    rates, gaps, opening = [], [], []
+    for seed in range(people):
+        performance = faces.perform(np.random.default_rng(seed), times, talk)
+        blinks = np.asarray(performance.blinks)
+        rates.append(len(blinks))
+        gaps.append(np.diff(np.concatenate([[0], blinks, [len(times) - 1]])).max() / fps)
+        mouth = performance.weights[(times > 20.3) & (times < 24.7), faces.UNITS.index("mouth-open")]
+        opening.append(np.ptp(mouth))
+    print(f"faces: {people} people over 60 s")
+    print(f"  blinks per minute: median {np.median(rates):.0f} (lowest {min(rates)}, highest {max(rates)}); "
+          f"longest time without one {max(gaps):.1f} s")
+    print(f"  talking mouth's opening range (mouth-open unit weight): median {np.median(opening):.2f} "
+          f"(lowest {min(opening):.2f})")
+
+
 def render_figures(scene: str, seed: int) -> None:
     import tempfile
 
@@ -175,6 +195,7 @@ def main() -> None:
         return
     print("garment types known:", len([g for g in garments.GARMENT_TYPES if g != "briefs"]))
     cast_figures(args.scenes, args.seeds)
+    face_figures(60)
     fit_figures(args.people, args.frames)
 
 
