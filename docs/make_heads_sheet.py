@@ -9,19 +9,14 @@ Usage: .venv/bin/python docs/make_heads_sheet.py [--scene apartment_0] [--people
 
 from __future__ import annotations
 
-import argparse
-import tempfile
 from dataclasses import replace
-from pathlib import Path
 
 import cv2
 import numpy as np
 
-from dr_render.cameras import Intrinsics, StereoCameraPath, look_at
-from dr_render.io.sequence import Sequence
-from dr_render.pipeline import SequencePlan, render_sequence
-from dr_render.settings import parse_resolution, settings_for
-from make_people_sheet import FPS, SHELL, _heading, _person
+from dr_render.cameras import Intrinsics, look_at
+from dr_render.settings import parse_resolution
+from make_people_sheet import SHELL, facing, person_in_room, render_tiles, sheet_arguments
 
 HFOV_DEG = 30.0
 DISTANCE_M = 0.75  # of the camera from the head's centre
@@ -44,30 +39,20 @@ def _moment(record: dict) -> tuple[int, str]:
 
 
 def _tiles(scene_name: str, seed: int, width: int, height: int, samples: int) -> list[np.ndarray]:
-    room, actor, materials, record, _ = _person(scene_name, seed, FRAMES, False)
+    room, actor, materials, record, _ = person_in_room(scene_name, seed, FRAMES, False)
     room = replace(room, objects=tuple(o for o in room.objects if o.category in SHELL), places=())
     open_frame = next(f for f in range(FRAMES) if all(abs(f - b) > 8 for b in record["blinks"]))
     moment, shows = _moment(record)
     frames = [open_frame, open_frame, moment]
     cams = []
     for k, frame in enumerate(frames):
-        heading = _heading(actor, frame, False)
+        ahead = facing(actor, frame, False)
         angle = np.pi / 2 if k == 1 else 0.0
         c, s = np.cos(angle), np.sin(angle)
-        direction = np.array([c * heading[0] - s * heading[1], s * heading[0] + c * heading[1], 0.0])
+        direction = np.array([c * ahead[0] - s * ahead[1], s * ahead[0] + c * ahead[1], 0.0])
         centre = _head_centre(actor.vertex_frames[frame + 1])
         cams.append(look_at(centre + DISTANCE_M * direction, centre))
-    picked = [f + 1 for f in [frames[0], *frames, frames[-1]]]  # the path's frames -1 .. n, one per tile
-    scene = replace(room, n_frames=len(frames), materials={**room.materials, **{m.name: m for m in materials}},
-                    actors=(replace(actor, vertex_frames=actor.vertex_frames[picked], root_path=actor.root_path[picked]),))
-    path = StereoCameraPath(Intrinsics.from_hfov(width, height, HFOV_DEG), 0.1, FPS, np.stack([cams[0], *cams, cams[-1]]))
-    settings = settings_for("preview", width=width, height=height, n_frames=len(frames), samples=samples,
-                            camera_effects="clean", store="stereo")
-    with tempfile.TemporaryDirectory() as out:
-        render_sequence(SequencePlan(scene, path, {"scene": scene.params, "camera": {}, "n_actors": 1}), settings, out,
-                        progress=False)
-        sequence = Sequence(out)
-        tiles = [cv2.cvtColor(sequence.load("left", "rgb_png", k), cv2.COLOR_RGB2BGR) for k in range(len(frames))]
+    tiles = render_tiles(room, actor, materials, frames, cams, Intrinsics.from_hfov(width, height, HFOV_DEG), samples)
     for tile, view in zip(tiles, ("front", "side", f"front, {shows} (frame {moment})")):
         cv2.putText(tile, f"seed {seed} {view}: {record['outfit']['head']}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
                     (255, 255, 255), 1, cv2.LINE_AA)
@@ -75,14 +60,7 @@ def _tiles(scene_name: str, seed: int, width: int, height: int, samples: int) ->
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--scene", default="apartment_0")
-    parser.add_argument("--people", type=int, default=12)
-    parser.add_argument("--first-seed", type=int, default=0)
-    parser.add_argument("--size", default="640x360")
-    parser.add_argument("--samples", type=int, default=24)
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "heads_sheet.png")
-    args = parser.parse_args()
+    args = sheet_arguments(__doc__, "heads_sheet.png").parse_args()
     width, height = parse_resolution(args.size)
     rows = []
     for k in range(args.people):

@@ -35,7 +35,7 @@ SEATED = ("sofa", "armchair")  # the furniture a sitter needs kept
 FPS = 30.0
 
 
-def _person(scene_name: str, seed: int, frames: int, sitting: bool):
+def person_in_room(scene_name: str, seed: int, frames: int, sitting: bool):
     """The room and one person in it; when ``sitting``, the first (room, person) try from
     ``seed`` whose person sits down."""
     times = frame_times(frames, FPS)
@@ -51,7 +51,7 @@ def _person(scene_name: str, seed: int, frames: int, sitting: bool):
     raise RuntimeError(f"{scene_name} seed {seed}: nobody sat down in 150 tries")
 
 
-def _heading(actor, frame: int, seated: bool) -> np.ndarray:
+def facing(actor, frame: int, seated: bool) -> np.ndarray:
     """The horizontal way the person faces: a walker's way ahead, a sitter's from the seat to the feet."""
     if seated:
         vertices = actor.vertex_frames[frame + 1]
@@ -86,29 +86,16 @@ def _tiles(scene_name: str, seed: int, width: int, height: int, samples: int, si
     """Left-view tiles of one person: front, side and back at the walk's first frame, and a
     fourth look (seated when ``sitting``)."""
     frames = 240 if sitting else 4
-    room, actor, materials, record, sat = _person(scene_name, seed, frames, sitting)
+    room, actor, materials, record, sat = person_in_room(scene_name, seed, frames, sitting)
     keep = SHELL | (set(SEATED) if sitting else set())
     room = replace(room, objects=tuple(o for o in room.objects if o.category in keep), places=())
-    scene = replace(room, actors=(actor,), materials={**room.materials, **{m.name: m for m in materials}})
     moments = [0, 0, 0, 3]
     if sat:
         seated = int(round((0.5 * (sat[0]["start_s"] + sat[0]["end_s"])) * FPS))
         moments = [seated] * 4
-    intrinsics = Intrinsics.from_hfov(width, height, HFOV_DEG)
-    cams = [_camera(room, actor.vertex_frames[frame + 1], _heading(actor, frame, bool(sat)), angle, sat and k == 3)
+    cams = [_camera(room, actor.vertex_frames[frame + 1], facing(actor, frame, bool(sat)), angle, sat and k == 3)
             for k, (frame, angle) in enumerate(zip(moments, SEATED_ANGLES if sat else WALKING_ANGLES))]
-    # The renderer renders every frame of the path: one per tile, each with its own camera.
-    picked = [m + 1 for m in [moments[0], *moments, moments[-1]]]  # the path's frames -1 .. n, one per tile
-    scene = replace(scene, n_frames=len(moments), actors=(replace(actor, vertex_frames=actor.vertex_frames[picked],
-                                                                  root_path=actor.root_path[picked]),))
-    path = StereoCameraPath(intrinsics, 0.1, FPS, np.stack([cams[0], *cams, cams[-1]]))
-    settings = settings_for("preview", width=width, height=height, n_frames=len(moments), samples=samples,
-                            camera_effects="clean", store="stereo")
-    with tempfile.TemporaryDirectory() as out:
-        render_sequence(SequencePlan(scene, path, {"scene": scene.params, "camera": {}, "n_actors": 1}), settings, out,
-                        progress=False)
-        sequence = Sequence(out)
-        tiles = [cv2.cvtColor(sequence.load("left", "rgb_png", k), cv2.COLOR_RGB2BGR) for k in range(len(moments))]
+    tiles = render_tiles(room, actor, materials, moments, cams, Intrinsics.from_hfov(width, height, HFOV_DEG), samples)
     outfit = ", ".join(g["type"] for g in record["outfit"]["garments"])
     views = ("seated front", "seated, right", "seated, left", "seated, close") if sat else \
         ("front", "side", "back", "three-quarter")
@@ -118,15 +105,39 @@ def _tiles(scene_name: str, seed: int, width: int, height: int, samples: int, si
     return tiles
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+def render_tiles(room, actor, materials, frames: list[int], cams: list[np.ndarray], intrinsics: Intrinsics,
+                 samples: int) -> list[np.ndarray]:
+    """Left-view images (BGR) of ``actor`` in ``room`` at its ``frames``, each through its own
+    camera (world-to-camera ``cams``)."""
+    # The renderer renders every frame of the path: one per tile, each with its own camera.
+    picked = [f + 1 for f in [frames[0], *frames, frames[-1]]]  # the path's frames -1 .. n, one per tile
+    scene = replace(room, n_frames=len(frames), materials={**room.materials, **{m.name: m for m in materials}},
+                    actors=(replace(actor, vertex_frames=actor.vertex_frames[picked], root_path=actor.root_path[picked]),))
+    path = StereoCameraPath(intrinsics, 0.1, FPS, np.stack([cams[0], *cams, cams[-1]]))
+    settings = settings_for("preview", width=intrinsics.width, height=intrinsics.height, n_frames=len(frames),
+                            samples=samples, camera_effects="clean", store="stereo")
+    with tempfile.TemporaryDirectory() as out:
+        render_sequence(SequencePlan(scene, path, {"scene": scene.params, "camera": {}, "n_actors": 1}), settings, out,
+                        progress=False)
+        sequence = Sequence(out)
+        return [cv2.cvtColor(sequence.load("left", "rgb_png", k), cv2.COLOR_RGB2BGR) for k in range(len(frames))]
+
+
+def sheet_arguments(description: str, out: str) -> argparse.ArgumentParser:
+    """The options every sheet of people takes (``out``: its file name under docs/)."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--scene", default="apartment_0")
     parser.add_argument("--people", type=int, default=12)
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--size", default="640x360")
     parser.add_argument("--samples", type=int, default=24)
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent / out)
+    return parser
+
+
+def main() -> None:
+    parser = sheet_arguments(__doc__, "people_sheet.jpg")
     parser.add_argument("--sitting-every", type=int, default=3, help="every Nth person is filmed sitting too")
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "people_sheet.jpg")
     args = parser.parse_args()
     width, height = parse_resolution(args.size)
     rows = []
