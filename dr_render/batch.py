@@ -102,6 +102,12 @@ def _render_args(table: dict, where: str) -> tuple[str, ...]:
             raise JobError(f"{where}: precision: {err}") from None
         args += ["--precision", table["precision"]]
     for path in table.get("motions", []):
+        from .assembly.people.motion_capture import USER_LICENCE, read_bvh
+
+        try:  # read now: a damaged clip is named before the job starts, not in every sequence's log
+            read_bvh(path, USER_LICENCE)
+        except DrRenderError as err:
+            raise JobError(f"{where}: motions: {err}") from None
         args += ["--motion", path]
     for path in table.get("characters", []):
         args += ["--character", path]

@@ -111,8 +111,7 @@ def _render(argv: list[str]) -> int:
     from .pipeline import plan_sequence, render_sequence
 
     out = args.out or Path("out") / f"{args.scene}_seed{args.seed}_{args.preset}"
-    if out.exists() and not out.is_dir():
-        raise DrRenderError(f"--out {out}: is a file, not a folder; name a folder (it is made if missing)")
+    _check_folder(out, "--out")
     plan = plan_sequence(args.scene, args.seed, settings, n_actors=args.actors, replica_root=args.replica_root,
                          people=_people(args), **_cast(args))
     report = render_sequence(plan, settings, out, progress=not args.quiet, preview=not args.no_preview)
@@ -121,6 +120,12 @@ def _render(argv: list[str]) -> int:
     print(f"{report.out_dir}: {total} stereo frames ({report.frames_rendered} rendered, {report.frames_skipped} already "
           f"done), {report.wall_seconds:.1f} s wall, {per_frame:.2f} s per stereo frame")
     return _validate([str(report.out_dir)]) if args.validate else 0
+
+
+def _check_folder(path: Path, what: str) -> None:
+    """An output folder must not be a file."""
+    if path.exists() and not path.is_dir():
+        raise DrRenderError(f"{what} {path}: is a file, not a folder; name a folder (it is made if missing)")
 
 
 def _check_seed(seed: int | None) -> None:
@@ -239,6 +244,7 @@ def _export(argv: list[str]) -> int:
     p.add_argument("--split", default="train", help="split folder to write (train, valid, test, ...)")
     p.add_argument("--no-tracks", action="store_true", help="skip the point tracks (.pth files; they need torch)")
     args = p.parse_args(argv)
+    _check_folder(args.dst, "the exported dataset's root")
     print(export_dynamic_replica(args.src, args.dst, args.split, with_tracks=not args.no_tracks))
     return 0
 

@@ -62,8 +62,13 @@ class RenderReport:
 
 
 def prepare_people(people: PeopleSources) -> PeopleSources:
-    """``people`` with each FBX character converted to glTF by the Blender backend (in a child
-    process), so that assembly reads glTF only and never starts Blender."""
+    """``people`` with each act clip read (a damaged one is named before anything renders, not
+    when an act first plays it) and each FBX character converted to glTF by the Blender backend
+    (in a child process), so that assembly reads glTF only and never starts Blender."""
+    from .assembly.people.motion_capture import USER_LICENCE, read_bvh
+
+    for path in people.motions:
+        read_bvh(path, USER_LICENCE)
     if not any(Path(c).suffix.lower() == ".fbx" for c in people.characters):
         return people
     from .backends.blender.convert_character import fbx_to_glb

@@ -85,6 +85,22 @@ def test_bad_arguments_end_in_one_line(tmp_path):
                          "--out", str(tmp_path / "o"), *TINY), "fake.glb", "not a readable glTF")
 
 
+def test_a_damaged_act_clip_and_an_export_onto_a_file_end_in_one_line_before_anything_renders(tmp_path):
+    broken = tmp_path / "broken.bvh"
+    broken.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition")  # cut off
+    _one_line_error(_cli("--scene", "room_0", "--seed", "1", "--motion", str(broken), "--out", str(tmp_path / "o"),
+                         *TINY), "broken.bvh", "not a readable BVH file")
+    assert not (tmp_path / "o").exists()
+    job = tmp_path / "job.toml"
+    job.write_text(f'name = "t"\nout = "{tmp_path / "j"}"\n[render]\nmotions = ["{broken}"]\n'
+                   '[splits.train]\nsequences = 1\nframes = 2\nscenes = ["room_0"]\n')
+    _one_line_error(_cli("batch", str(job), "--quiet", "--no-estimate"), "motions", "broken.bvh")
+    a_file = tmp_path / "dataset.txt"
+    a_file.write_text("x")
+    _one_line_error(_cli("export", "--format", "dynamic-replica", str(tmp_path), str(a_file)), "dataset.txt",
+                    "is a file, not a folder")
+
+
 def test_a_cast_that_cannot_fit_says_so():
     from dr_render.assembly.actors import CastError, place_cast
     from dr_render.assembly.types import OccupancyGrid
