@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from helpers import array_files
 
+from dr_render.assembly.people.motion_capture import CMU_BVH_FOLDER
 from dr_render.batch import JobError, claim, load_job
 from dr_render.errors import DrRenderError
 from dr_render.io.layout import SequenceLayout
@@ -71,8 +72,10 @@ def test_job_files_are_checked_with_the_reason(tmp_path):
     with pytest.raises(JobError, match="camera must be one of phone, phone-exr, clean"):
         load_job(_job(tmp_path / "e.toml", good + 'camera = "dslr"\n'))
     assert "--camera" in job.sequences[0].args and "clean" in job.sequences[0].args  # from [render]
-    pooled = load_job(_job(tmp_path / "e.toml", good + 'animals = ["dog", "cat"]\nmotions = ["a.bvh"]\n'))
+    clip = CMU_BVH_FOLDER / "01_01.bvh"  # a job's act clips are read when it is loaded
+    pooled = load_job(_job(tmp_path / "e.toml", good + f'animals = ["dog", "cat"]\nmotions = ["{clip}"]\n'))
     assert "--animals" in pooled.sequences[0].args and "dog,cat" in pooled.sequences[0].args
+    assert str(clip) in pooled.sequences[0].args
 
 
 def test_a_stale_lock_is_taken_over_and_a_live_one_is_not(tmp_path):
