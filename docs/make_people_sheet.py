@@ -111,8 +111,9 @@ def render_tiles(room, actor, materials, frames: list[int], cams: list[np.ndarra
     camera (world-to-camera ``cams``)."""
     # The renderer renders every frame of the path: one per tile, each with its own camera.
     picked = [f + 1 for f in [frames[0], *frames, frames[-1]]]  # the path's frames -1 .. n, one per tile
+    shown = replace(actor, vertex_frames=actor.vertex_frames[picked], root_path=actor.root_path[picked])
     scene = replace(room, n_frames=len(frames), materials={**room.materials, **{m.name: m for m in materials}},
-                    actors=(replace(actor, vertex_frames=actor.vertex_frames[picked], root_path=actor.root_path[picked]),))
+                    actors=(shown,))
     path = StereoCameraPath(intrinsics, 0.1, FPS, np.stack([cams[0], *cams, cams[-1]]))
     settings = settings_for("preview", width=intrinsics.width, height=intrinsics.height, n_frames=len(frames),
                             samples=samples, camera_effects="clean", store="stereo")

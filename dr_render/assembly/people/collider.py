@@ -11,8 +11,9 @@ the arm). The pushes are spread over the garment's neighbouring points first (a 
 a bulge of the hem, not a flap), then each point is held to its floor. A point's floor is a share
 of how far it stood off the skin at rest, so a jacket pressed against a shirt stays outside the
 shirt. Swinging cloth is kept out again after its step, each point on its own, looked for as deep
-as a swing reaches (an open jacket's front edge swung up into the belly). Plain numpy and KD-trees in a fixed order: the same pose gives the same vertices, bit for
-bit.
+as a swing reaches (an open jacket's front edge swung up into the belly), the hands among what
+keeps it out. Plain numpy and KD-trees in a fixed order: the same pose gives the same vertices,
+bit for bit.
 """
 
 from __future__ import annotations
