@@ -155,13 +155,23 @@ def _path_digest(path: StereoCameraPath) -> str:
     return h.hexdigest()
 
 
+OPENCV_DISTRIBUTIONS = ("opencv-contrib-python-headless", "opencv-python-headless", "opencv-contrib-python",
+                        "opencv-python")  # any of them provides cv2
+
+
 def _software() -> dict:
     versions = {"dr-render": __version__, "python": platform.python_version()}
-    for dist in ("bpy", "numpy", "openexr", "opencv-python-headless"):
+    for dist in ("bpy", "numpy", "openexr"):
         try:
             versions[dist] = importlib_metadata.version(dist)
         except importlib_metadata.PackageNotFoundError:
             versions[dist] = None
+    for dist in OPENCV_DISTRIBUTIONS:  # the one installed, by its own name
+        try:
+            versions[dist] = importlib_metadata.version(dist)
+            break
+        except importlib_metadata.PackageNotFoundError:
+            continue
     try:
         commit = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
                                 timeout=5, check=False).stdout.strip()

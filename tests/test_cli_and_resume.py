@@ -39,6 +39,7 @@ def test_cli_writes_every_documented_file(cli_sequence):
     assert meta["sampled"]["n_actors"] >= 1
     assert meta["assets"] and all(a["licence"] for a in meta["assets"])
     assert meta["software"]["bpy"] == "5.0.1"
+    assert meta["software"]["opencv-contrib-python-headless"].startswith("4.")  # the OpenCV installed, by its name
     assert meta["status"]["device_last_run"] in ("CPU", *GPU_BACKENDS)  # --device auto
     table = {row["id"]: row for row in meta["instances"]}
     actor_ids = {i for i, row in table.items() if row["foreground"]}
