@@ -74,7 +74,7 @@ def collider_for(rest: np.ndarray, weights: np.ndarray, faces: np.ndarray, part:
     """A collider of the skin ``rest`` (with its skinning ``weights``, ``faces`` and ``body_parts``)
     for the ``garment_vertices`` of the dressed mesh (``vertices``, ``mesh_faces``), their floors
     measured at rest."""
-    gap, _ = _deepest(vertices[garment_vertices], _planes(rest, faces, part), hands=False)
+    gap, _ = _deepest(vertices[garment_vertices], _planes(rest, faces, part, hands=False))
     floor = np.clip(FLOOR_SHARE * gap, FLOOR_MIN_M, FLOOR_MAX_M)
     local = np.full(len(vertices), -1)
     local[garment_vertices] = np.arange(len(garment_vertices))
@@ -83,21 +83,20 @@ def collider_for(rest: np.ndarray, weights: np.ndarray, faces: np.ndarray, part:
                     neighbour_average(len(garment_vertices), garment_faces))
 
 
-def _planes(skin: np.ndarray, faces: np.ndarray, part: np.ndarray):
-    """Per body part: its number, skin points, their normals and a KD-tree over them."""
+def _planes(skin: np.ndarray, faces: np.ndarray, part: np.ndarray, hands: bool):
+    """Per body part (the ``hands`` among them or not): its skin points, their normals and a KD-tree
+    over them."""
     normals = summed_normals(skin, faces)
-    return [(k, skin[part == k], normals[part == k], cKDTree(skin[part == k])) for k in np.unique(part)]
+    parts = [k for k in np.unique(part) if hands or k != HANDS_PART]
+    return [(skin[part == k], normals[part == k], cKDTree(skin[part == k])) for k in parts]
 
 
-def _deepest(points: np.ndarray, planes: list, reach_m: float = MAX_DEPTH_M,
-             hands: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def _deepest(points: np.ndarray, planes: list, reach_m: float = MAX_DEPTH_M) -> tuple[np.ndarray, np.ndarray]:
     """Per point, its gap off the skin (m, along the normal of the nearest skin point of each body
-    part, ``hands`` among them or not, the least of them, leaving out what is not inside that part
-    or deeper than ``reach_m``) and that normal."""
+    part's ``_planes``, the least of them, leaving out what is not inside that part or deeper than
+    ``reach_m``) and that normal."""
     best_gap, best_normal = np.full(len(points), np.inf), np.zeros((len(points), 3))
-    for part, skin, normals, tree in planes:
-        if part == HANDS_PART and not hands:
-            continue
+    for skin, normals, tree in planes:
         distance, nearest = tree.query(points, distance_upper_bound=reach_m)  # further: outside or beside it
         near = np.flatnonzero(distance < reach_m)
         points_near, distance, nearest = points[near], distance[near], nearest[near]
@@ -120,9 +119,9 @@ def keep_outside(collider: Collider, verts: np.ndarray, posed_skin: np.ndarray,
     if only is not None:  # swung from outside the skin, as far as a swing goes
         chosen, floor, average, reach, hands = chosen[only], floor[only], None, MAX_SWING_M, True
     for t in range(len(verts)):
-        planes = _planes(posed_skin[t], collider.faces, collider.part)
+        planes = _planes(posed_skin[t], collider.faces, collider.part, hands)
         points = out[t, chosen]
-        gap, normal = _deepest(points, planes, reach, hands)
+        gap, normal = _deepest(points, planes, reach)
         short = gap < floor - SLACK_M
         if not short.any():
             continue
@@ -132,7 +131,7 @@ def keep_outside(collider: Collider, verts: np.ndarray, posed_skin: np.ndarray,
         points += push
         todo = np.flatnonzero(push.any(axis=1))  # the points that did not move were not short
         for _ in range(PASSES):
-            gap, normal = _deepest(points[todo], planes, reach, hands)
+            gap, normal = _deepest(points[todo], planes, reach)
             short = gap < floor[todo] - SLACK_M
             if not short.any():
                 break
