@@ -67,8 +67,8 @@ def face_rig(shape: hb.BodyShape, origin: np.ndarray) -> FaceRig:
             base_offsets[u, idx] += race[name] * delta
     touched = np.abs(base_offsets).sum(axis=(0, 2)) > 0
     moved = np.flatnonzero((origin >= 0) & touched[np.maximum(origin, 0)])
-    offsets = base_offsets[:, origin[moved]][..., [2, 0, 1]] * 0.1 * shape.scale  # as hb.to_actor_frame
-    return FaceRig(moved, offsets)
+    offsets = base_offsets[:, origin[moved]]
+    return FaceRig(moved, hb.to_actor_frame(offsets.reshape(-1, 3)).reshape(offsets.shape) * shape.scale)
 
 
 def perform(rng: np.random.Generator, times: np.ndarray, acts: list[dict]) -> FacePerformance:
@@ -104,7 +104,9 @@ def perform(rng: np.random.Generator, times: np.ndarray, acts: list[dict]) -> Fa
                 weights[:, UNITS.index(brow)] += raised
             episodes.append(("brows raised", *_frames(times, beat, beat + span)))
     np.clip(weights, 0.0, 1.0, out=weights)
-    weights[:, :2] = np.minimum(weights[:, :2], 1.0 - weights[:, 2:4])  # a narrowed eye closes the rest
+    for side in ("left", "right"):  # a narrowed eye closes the rest of the way
+        closure, slit = UNITS.index(f"eye-{side}-closure"), UNITS.index(f"eye-{side}-slit")
+        weights[:, closure] = np.minimum(weights[:, closure], 1.0 - weights[:, slit])
     return FacePerformance(weights, blinks, tuple(sorted(episodes, key=lambda e: (e[1], e[0]))), rest)
 
 
