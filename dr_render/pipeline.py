@@ -159,19 +159,19 @@ OPENCV_DISTRIBUTIONS = ("opencv-contrib-python-headless", "opencv-python-headles
                         "opencv-python")  # any of them provides cv2
 
 
+def _installed(dist: str) -> str | None:
+    try:
+        return importlib_metadata.version(dist)
+    except importlib_metadata.PackageNotFoundError:
+        return None
+
+
 def _software() -> dict:
     versions = {"dr-render": __version__, "python": platform.python_version()}
-    for dist in ("bpy", "numpy", "openexr"):
-        try:
-            versions[dist] = importlib_metadata.version(dist)
-        except importlib_metadata.PackageNotFoundError:
-            versions[dist] = None
-    for dist in OPENCV_DISTRIBUTIONS:  # the one installed, by its own name
-        try:
-            versions[dist] = importlib_metadata.version(dist)
-            break
-        except importlib_metadata.PackageNotFoundError:
-            continue
+    versions.update({dist: _installed(dist) for dist in ("bpy", "numpy", "openexr")})
+    opencv = next((dist for dist in OPENCV_DISTRIBUTIONS if _installed(dist)), None)  # the one installed, by its name
+    if opencv:
+        versions[opencv] = _installed(opencv)
     try:
         commit = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
                                 timeout=5, check=False).stdout.strip()
