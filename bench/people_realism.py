@@ -61,14 +61,14 @@ def cast_figures(scenes: list[str], seeds: int) -> None:
 
 
 def _posed_skin(shape: human_body.BodyShape, rotations, root, lift) -> tuple[np.ndarray, np.ndarray]:
-    """(T, S, 3) the undressed body's skin posed as the dressed one is, and its faces."""
+    """(T, S, 3) the undressed body's skin posed as the dressed one is, and its triangles."""
     group = human_body.load_base_mesh().vertex_groups["body"]
-    faces = human_body.triangulate(human_body.load_base_mesh().groups["body"])
+    triangles = human_body.triangulate(human_body.load_base_mesh().groups["body"])
     remap = np.full(len(shape.vertices), -1)
     remap[group] = np.arange(len(group))
     rest = shape.vertices[group] - [0.0, 0.0, lift]
     posed = skin(rest, shape.weights[group], _lifted(shape.skeleton, lift), rotations, root)
-    return posed, remap[faces]
+    return posed, remap[triangles]
 
 
 def _lifted(skeleton: human_body.Skeleton, lift: float) -> human_body.Skeleton:
@@ -106,7 +106,7 @@ def fit_figures(people: int, frames: int) -> None:
         if len(hems):
             walking = slice(int(fps), None)  # after the first second's start
             swings.append(np.percentile(np.linalg.norm(moved[walking, hems] - skinned[walking, hems], axis=2), 90))
-        posed_skin, faces = _posed_skin(shape, show.rotations, show.root, lift)
+        posed_skin, skin_triangles = _posed_skin(shape, show.rotations, show.root, lift)
         posed_skin[:, :, 2] += correction[:, None]
         swinging = body.freedom[body.collider.garment_vertices] > 0
         # Fitted cloth against the skin but the hands (a hand may be in a pocket), swinging cloth against all of it.
@@ -118,11 +118,11 @@ def fit_figures(people: int, frames: int) -> None:
         depth = {"any": 0.0, "skin": 0.0, "bare": 0.0}
         for t in range(0, len(times), 10):
             for name, vertices in (("any", moved), ("bare", covered)):
-                for points, faces in kept_out:
+                for points, triangles in kept_out:
                     if len(points):
-                        inside = collider.depth_inside(vertices[t, points], collider_skin[t], faces)
+                        inside = collider.depth_inside(vertices[t, points], collider_skin[t], triangles)
                         depth[name] = max(depth[name], float(inside.max()))
-            normals = human_body.vertex_normals(posed_skin[t], faces)
+            normals = human_body.vertex_normals(posed_skin[t], skin_triangles)
             tree = cKDTree(posed_skin[t])
             # The skin's own overlap (the skinning swings the arm into the torso), for reference: skin
             # points inside the skin of a neighbour within 2 cm that faces them.
