@@ -39,9 +39,8 @@ def _first_hit_slots(body, vertices: np.ndarray, slot: str) -> np.ndarray:
         centre = centres[np.sign(centres[:, 1] - vertices[body.mesh.faces[:, 0], 1].mean()) == side].mean(axis=0)
         eye_normal = mesh.face_normals[body.mesh.face_material == clothing.SLOTS.index(slot)].mean(axis=0)
         origin = centre + 0.05 * eye_normal / np.linalg.norm(eye_normal)
-        hits, _, _ = mesh.ray.intersects_location([origin], [centre - origin], multiple_hits=True)
         index = mesh.ray.intersects_first([origin], [centre - origin])[0]
-        assert index >= 0 and len(hits)
+        assert index >= 0  # the ray hits the face
         out.append(clothing.SLOTS[body.mesh.face_material[index]])
     return np.array(out)
 
