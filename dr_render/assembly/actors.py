@@ -125,8 +125,10 @@ def _stock_body(rng: np.random.Generator, name: str):
     params = human_body.sample_shape_params(rng)
     outfit = clothing.sample_outfit(rng, params)
     body = clothing.dress(human_body.build_shape(params), outfit)
-    info = {"shape": {k: round(v, 4) for k, v in params.items()}, "outfit": outfit.record()}
-    return body, clothing.outfit_materials(rng, name, params, outfit), info
+    materials = clothing.outfit_materials(rng, name, params, outfit)
+    info = {"shape": {k: round(v, 4) for k, v in params.items()}, "outfit": outfit.record(),
+            "hair": clothing.hair_record(body, materials)}
+    return body, materials, info
 
 
 def posed_vertices(body, rotations: np.ndarray, root: np.ndarray, fps: float, clearance=None,

@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 GARMENT_FABRICS = ("jersey", "cotton", "denim", "wool", "fleece", "leather", "synthetic")
-MATERIAL_KINDS = ("paint", "plaster", "glass", "wallpaper", "wood", "tile", "fabric", "metal", "plastic", "skin", "hair", "emissive", "plain",
+MATERIAL_KINDS = ("paint", "plaster", "glass", "wallpaper", "wood", "tile", "fabric", "metal", "plastic", "skin", "hair",
+                  "strands", "emissive", "plain",
                   "image", "vertex_color", "print", "planks", "carpet", "finish",
                   *GARMENT_FABRICS)
 # Prints a garment's fabric may carry, drawn on its texture coordinates (``Mesh.corner_uv``).
@@ -44,7 +45,9 @@ class Material:
     are boards ``pattern_scale_m`` wide laid along x, each its own tone between the two colours;
     ``carpet`` is a pile of ``pattern_scale_m`` tufts with the broader shading of a trodden pile.
     ``finish`` is the surface of a catalogue model that gives only a colour: lacquer, laminate,
-    plastic, with the faint unevenness every real finish has. Garment fabrics (``GARMENT_FABRICS``)
+    plastic, with the faint unevenness every real finish has. ``strands`` is hair as ribbons
+    (``people.hair``): a share of strands in ``secondary_color`` (the greys of greying hair, the lighter
+    strands of the rest), a highlight along each, through the mesh's ``corner_uv`` (u root to tip). Garment fabrics (``GARMENT_FABRICS``)
     show their weave or knit at true scale, ``motif`` printed in ``secondary_color`` at a
     ``pattern_scale_m`` repeat on the mesh's ``corner_uv`` and their ``trim``."""
 

@@ -3,8 +3,10 @@
 An outfit is a set of garments layered as people wear them (shoes, a bottom or a skirt, a top
 or a dress, sometimes an open jacket or cardigan over it), each a surface of its own with ease,
 hems and a collar where it has one (``garments``), made of a fabric with a print and colours
-(``fabrics``); loose parts swing (``cloth``), fitted ones fold where joints bend (``folds``). The skin under a garment is dropped. Hair uses the
-base mesh's hair-cap helper. Sampled per person and recorded (``Outfit.record``).
+(``fabrics``); loose parts swing (``cloth``), fitted ones fold where joints bend (``folds``). The skin under a
+garment is dropped. Hair is strands grown from the scalp (``hair``), which takes the hair's colour under them; a cap
+is the base mesh's hair-cap helper, with the style's strands below its edge. Sampled per person and recorded
+(``Outfit.record``).
 """
 
 from __future__ import annotations
@@ -13,14 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import fabrics, garments as gm, human_body as hb
+from . import fabrics, garments as gm, hair as hr, human_body as hb
 from .faces import FaceRig, face_rig
 from .collider import HANDS_PART, Collider, body_parts, collider_for
 from .folds import FoldMap, fold_map
 from ...srgb import linear_to_srgb8
 from ..types import Material, Mesh
 
-SLOTS = ("skin", "top", "bottom", "shoes", "hair", "sclera", "iris", "outer", "sole", "lashes", "pupil")
+SLOTS = ("skin", "top", "bottom", "shoes", "hair", "sclera", "iris", "outer", "sole", "lashes", "pupil", "strands")
 LAYER_SLOT = {"top": "top", "outer": "outer", "bottom": "bottom", "shoes": "shoes"}
 # The base mesh's helpers of the face, and the slot each wears: the upper lashes (the lower ones, as
 # solid quads, read as a grey rim under the eye), teeth off-white as the eyes' whites, the tongue as the skin.
@@ -54,18 +56,24 @@ class Garment:
 @dataclass(frozen=True)
 class Outfit:
     garments: tuple[Garment, ...]  # inner layers first
-    head: str  # "long hair" | "short hair" | "cap"
+    hair: str  # a style of ``hair.STYLES``
+    cap: bool = False  # a cap on, the style's strands only below its edge
     sole: tuple[float, float, float] = (0.9, 0.9, 0.9)  # sRGB of the shoes' soles
+    hair_seed: int = 0  # what the strands are grown from
 
     def layer(self, name: str) -> Garment | None:
         return next((g for g in self.garments if g.kind.layer == name), None)
 
     def record(self) -> dict:
-        return {"garments": [g.record() for g in self.garments], "head": self.head}
+        return {"garments": [g.record() for g in self.garments], "cap": self.cap}
 
 
 HANDS = {"LeftHand", "RightHand", "LThumb", "RThumb", "LeftFingerBase", "RightFingerBase", "LeftHandFinger1",
          "RightHandFinger1"}  # not in the collider: a hand rests on cloth or in a pocket, it does not push it about
+# Under hair this long the scalp takes the hair's colour, from this far inside the hairline (the strands cover
+# the edge); shorter hair shows the skin between its strands.
+SCALP_SHOWN_M, SCALP_MARGIN_DEG = 0.05, 15.0
+CAP_EDGE_M, CAP_LIFT_M = 0.06, 0.01  # a cap covers the hair helper above the head joint by this much, this far out
 SOLE_UNDERSIDE_M = 0.001  # the shoes' flat undersides (the body stands on them) are not pushed by the collider
 
 
@@ -111,9 +119,13 @@ def sample_outfit(rng: np.random.Generator, params: dict[str, float]) -> Outfit:
         look = fabrics.sample_look(rng, name, kind.layer, kind.fabrics, skin)
         skirt = (float(rng.uniform(-0.12, 0.06)), float(rng.uniform(0.12, 0.35))) if kind.skirt is not None else (0, 0)
         outfit.append(Garment(name, look, *skirt))
-    heads = ("long hair", "short hair", "cap")
-    head = str(rng.choice(heads, p=[0.6, 0.3, 0.1] if female else [0.1, 0.75, 0.15]))
-    return Outfit(tuple(outfit), head, fabrics.sole_colour(rng))
+    styles = hr.FEMALE_STYLES if female else hr.MALE_STYLES
+    heads = [*styles, "cap"]  # one draw, as many as before: what is drawn after it stays
+    head = str(rng.choice(heads, p=np.array([*styles.values(), 0.06 if female else 0.12]) /
+                          (sum(styles.values()) + (0.06 if female else 0.12))))
+    seed = int(rng.spawn(1)[0].integers(2 ** 62))
+    return Outfit(tuple(outfit), "short crop" if head == "cap" else head, head == "cap", fabrics.sole_colour(rng),
+                  seed)
 
 
 class _Parts:
@@ -144,6 +156,7 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
     worn = np.zeros(len(verts))
     hidden = np.zeros(len(body.quads), bool)
     parts = _Parts()
+    rests_on = []  # what hair falls onto: every garment's surface and the skin, with outward normals
     for index, garment in enumerate(outfit.garments):
         kind = garment.kind
         slot = SLOTS.index(LAYER_SLOT[kind.layer])
@@ -156,17 +169,30 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
             hidden |= piece.covers
             slots = np.where(piece.sole_faces, SLOTS.index("sole"), slot)
             parts.add(piece.vertices, piece.faces, slots, piece.weights, piece.freedom, index, piece.corner_uv)
-    used, local = hb.compact(verts, hb.triangulate(body.quads[~hidden]))
-    parts.add(verts[used], local, SLOTS.index("skin"), weights[used], origin=used)
-    hair = hb.load_base_mesh().groups["helper-hair"]
-    if outfit.head != "long hair":  # short hair and caps keep the crown of the hair helper
-        hair = hair[verts[hair].mean(axis=1)[:, 2] > body.z("Head") + 0.06]
-    head_slot = SLOTS.index("top") if outfit.head == "cap" else SLOTS.index("hair")
-    hair_tris = hb.triangulate(hair)
-    src, faces = hb.compact(verts, hair_tris)
-    lift = 0.01 if outfit.head == "cap" else 0.003
-    parts.add(verts[src] + lift * hb.vertex_normals(verts, hair_tris)[src], faces, head_slot, weights[src],
-              origin=src)
+            rests_on.append((piece.vertices, hb.vertex_normals(piece.vertices, piece.faces)))
+    style, head = hr.STYLES[outfit.hair], hr.Head.of(body)
+    scalp = hr.scalp_quads(body, head, style) & ~hidden
+    if outfit.cap:
+        scalp &= body.quad_z < body.z("Head") + CAP_EDGE_M
+    skin_tris = hb.triangulate(body.quads[~hidden])
+    used, local = hb.compact(verts, skin_tris)
+    under_hair = np.isin(skin_tris, body.quads[scalp & hr.scalp_quads(body, head, style, SCALP_MARGIN_DEG)]).all(
+        axis=1) if style.length_m >= SCALP_SHOWN_M else np.zeros(len(skin_tris), bool)
+    parts.add(verts[used], local, np.where(under_hair, SLOTS.index("hair"), SLOTS.index("skin")), weights[used],
+              origin=used)
+    rests_on.append((verts[used], body.normals[used]))
+    strands = hr.grow(body, head, style, scalp, np.concatenate([p for p, _ in rests_on]),
+                      np.concatenate([n for _, n in rests_on]), np.random.default_rng(outfit.hair_seed))
+    if strands.count:
+        strand_vertices, strand_faces, strand_uv = hr.ribbons(strands, head.centre)
+        parts.add(strand_vertices, strand_faces, SLOTS.index("strands"), hr.strand_weights(strands, body),
+                  uv=strand_uv, origin=np.repeat(strands.root_vertex, 2 * strands.points.shape[1]))
+    if outfit.cap:
+        cap = hb.load_base_mesh().groups["helper-hair"]
+        cap = hb.triangulate(cap[verts[cap].mean(axis=1)[:, 2] > body.z("Head") + CAP_EDGE_M])
+        src, faces = hb.compact(verts, cap)
+        parts.add(verts[src] + CAP_LIFT_M * hb.vertex_normals(verts, cap)[src], faces, SLOTS.index("top"),
+                  weights[src], origin=src)
     for eye in ("helper-l-eye", "helper-r-eye"):
         src, faces = hb.compact(verts, hb.group_triangles(eye))
         v = verts[src]
@@ -215,7 +241,8 @@ def outfit_materials(rng: np.random.Generator, prefix: str, params: dict[str, fl
     """Materials in ``SLOTS`` order: skin tone follows the sampled ancestry, hair greys with age,
     garments wear their looks (bodies without an outfit get plain cotton ones)."""
     skin = skin_tone(params, float(rng.uniform(-0.1, 0.15)))
-    hair_pick = HAIR_COLOURS[4] if params["age"] > 0.72 and rng.random() < 0.7 else HAIR_COLOURS[rng.integers(4)]
+    grey = params["age"] > 0.72 and rng.random() < 0.7
+    hair_pick = HAIR_COLOURS[4] if grey else HAIR_COLOURS[rng.integers(4)]
     hair = tuple(float(c) for c in hair_pick * rng.uniform(0.8, 1.1))
     iris = tuple(float(c) for c in rng.choice([[0.05, 0.025, 0.01], [0.1, 0.07, 0.03], [0.08, 0.12, 0.16]]))
     scale = lambda c, k: tuple(float(x * k) for x in c)  # noqa: E731
@@ -239,4 +266,15 @@ def outfit_materials(rng: np.random.Generator, prefix: str, params: dict[str, fl
         Material(f"{prefix}_sole", "synthetic", sole, scale(sole, 0.8), 0.6, 0.02),
         Material(f"{prefix}_lashes", "plain", lashes, lashes, 0.9),
         Material(f"{prefix}_pupil", "plain", (0.004, 0.004, 0.004), (0.004, 0.004, 0.004), 0.05),  # a wet highlight
+        Material(f"{prefix}_strands", "strands", hair, scale(HAIR_COLOURS[1], 1.5) if grey else
+                 scale(hair, 1.6), 0.35),  # greying hair keeps some dark strands
     )
+
+
+def hair_record(body: DressedBody, materials: tuple[Material, ...]) -> dict:
+    """``metadata.json``'s ``hair`` of a stock person: style, kind, strand count, colour (sRGB)."""
+    strands = int(np.count_nonzero(body.mesh.face_material == SLOTS.index("strands"))
+                  // (2 * (hr.STYLES[body.outfit.hair].points - 1)))
+    colour = linear_to_srgb8(np.asarray(materials[SLOTS.index("strands")].base_color)) / 255.0
+    return {**hr.STYLES[body.outfit.hair].record(strands), "colour": [round(float(c), 4) for c in colour],
+            "cap": body.outfit.cap}

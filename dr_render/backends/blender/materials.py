@@ -402,6 +402,28 @@ def _garment(nodes, links, material: Material, bsdf) -> None:
     bsdf.inputs["Sheen Roughness"].default_value = 0.4
 
 
+SECONDARY_STRANDS = 0.3  # the share of a head's strands in the secondary colour
+STRAND_ANISOTROPY = 0.85
+
+
+def _strands(nodes, links, material: Material, bsdf) -> None:
+    """Hair ribbons: each strand its colour (v: the strand's own number), lighter towards the tip
+    (u), and a highlight stretched along it (the tangent follows u)."""
+    u, v = _uv_axes(nodes, links, _uv(nodes))
+    colour = nodes.new("ShaderNodeValToRGB")
+    colour.color_ramp.interpolation = "CONSTANT"
+    colour.color_ramp.elements[0].color = (*material.secondary_color, 1.0)
+    colour.color_ramp.elements[1].position = SECONDARY_STRANDS
+    colour.color_ramp.elements[1].color = (*material.base_color, 1.0)
+    links.new(v, colour.inputs["Factor"])
+    tip = _ramp(nodes, links, u, (0.75, 0.75, 0.75), (1.0, 1.0, 1.0))
+    links.new(_multiplied(nodes, links, colour.outputs["Color"], tip), bsdf.inputs["Base Color"])
+    tangent = nodes.new("ShaderNodeTangent")
+    tangent.direction_type, tangent.uv_map = "UV_MAP", "UVMap"
+    links.new(tangent.outputs["Tangent"], bsdf.inputs["Tangent"])
+    bsdf.inputs["Anisotropic"].default_value = STRAND_ANISOTROPY
+
+
 def _rest_position(nodes):
     attr = nodes.new("ShaderNodeAttribute")
     attr.attribute_type = "GEOMETRY"
@@ -465,6 +487,9 @@ def build_material(bpy, material: Material):
         return mat
     if material.kind in GARMENT_FABRICS:
         _garment(nodes, links, material, bsdf)
+        return mat
+    if material.kind == "strands":
+        _strands(nodes, links, material, bsdf)
         return mat
     coords = _rest_position(nodes)
     color, height = _pattern(nodes, links, material, coords)
