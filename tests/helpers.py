@@ -138,9 +138,14 @@ def surface_flow(seq, actor, faces: np.ndarray, view: str, frame: int):
     return seq.load(view, "flow_fwd", frame)[mask][on], uv - pixels, points[on], uv
 
 
-def locate_on_triangles(points: np.ndarray, tri: np.ndarray):
+def locate_on_triangles(points: np.ndarray, tri: np.ndarray, chunk_bytes: float = 1e8):
     """For each point on a surface of triangles (F, 3, 3): the triangle it lies on, its
-    barycentric weights and its distance from that triangle's plane (inf: on none)."""
+    barycentric weights and its distance from that triangle's plane (inf: on none). Points go a
+    chunk at a time: a head of hair has tens of thousands of triangles."""
+    step = max(1, int(chunk_bytes // (24 * max(len(tri), 1))))
+    if len(points) > step:
+        parts = [locate_on_triangles(points[k:k + step], tri, chunk_bytes) for k in range(0, len(points), step)]
+        return tuple(np.concatenate(p) for p in zip(*parts))
     a, e0, e1 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
     normal = np.cross(e0, e1)
     normal /= np.linalg.norm(normal, axis=1, keepdims=True) + 1e-20

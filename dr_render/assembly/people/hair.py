@@ -102,6 +102,7 @@ BROW_ABOVE_EYES_M = 0.02
 # Of the cranium's radius: the cheeks' half width, where the face starts in front of the centre, how far the
 # forehead and the chin are above and below it. Hair stays out of that box.
 FACE_HALF_WIDTH, FACE_FRONT, FOREHEAD, CHIN_BELOW = 0.85, 0.2, 0.45, 1.7
+FALLS_ON_FACE_M = 0.1  # hair longer than this would fall over the face: it is kept aside
 
 
 @dataclass(frozen=True, eq=False)
@@ -298,7 +299,9 @@ def _grow_paths(style: HairStyle, head: Head, surface: _Surface, roots, normals,
             direction = _unit(direction + style.gravity * STEP_M * down)
         p = p + STEP_M * direction
         offset = np.where(tied, TAIL_CLEARANCE_M, layer * min(1.0, s / VOLUME_RAMP_M)) + ROOT_LIFT_M
-        p = head.clear_of_face(surface.outside(p, offset), side, offset)
+        p = surface.outside(p, offset)
+        if style.length_m > FALLS_ON_FACE_M:
+            p = head.clear_of_face(p, side, offset)
         direction = _unit(p - path[:, k - 1])
         path[:, k] = p
     count = np.minimum(np.ceil(lengths / STEP_M).astype(int), steps)
@@ -372,7 +375,7 @@ def grow(body: gm.Body, head: Head, style: HairStyle, scalp: np.ndarray, surface
         points = _coiled(points, head, rng)
     points = _shaped(style, points, head.centre, rng)
     points[:, 1:] = surface.outside(points[:, 1:].reshape(-1, 3), np.full(points[:, 1:, 0].size, ROOT_LIFT_M),
-                                    passes=1).reshape(points[:, 1:].shape)
+                                    passes=3).reshape(points[:, 1:].shape)
     t = np.linspace(0.0, 1.0, style.points)
     widths = style.width_m * rng.uniform(0.7, 1.3, (len(points), 1)) * (1.0 - 0.65 * t)[None, :]
     return Strands(points, nearest, widths)
