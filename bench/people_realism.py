@@ -2,7 +2,7 @@
 
 Casts: the people of ``--seeds`` seeds of ``--scenes`` (assembled as a sequence would be):
 garment types seen, the share of people wearing a simulated garment, the share of patterned
-garments. Faces: 60 people's blinks per minute and the longest stretch without one, and how far
+garments, the hair styles seen and the strands per head. Faces: 60 people's blinks per minute and the longest stretch without one, and how far
 a talking mouth opens and closes. Fit and motion: ``--people`` stock people walking ``--frames`` frames in a straight
 line: the median ease of fitted tops over the torso (garment to the nearest skin point, cm), the
 90th percentile swing of loose hems about where their skinned garment would put them relative
@@ -13,8 +13,9 @@ the skin's own overlap, where the skinning swings the arm into the torso, is pri
 and the seconds to pose a person (skinning, folds, the collider and the cloth) per sequence.
 
 With ``--render SCENE SEED``: the preview preset's seconds per stereo frame of that sequence,
-with its assembly (cloth included) spread over the frames, for the before/after comparison (run it
-on an idle machine, and on the older commit with the same command).
+with its assembly (cloth and hair included) spread over the frames, the people's vertices and the
+process's peak memory, for the before/after comparison (run it on an idle machine, and on the older
+commit with the same command).
 
 Usage: .venv/bin/python bench/people_realism.py [--scenes office_2 frl_apartment_1 hotel_0]
        [--seeds 20] [--people 24] [--frames 300] [--render office_2 1]
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import resource
 import time
 from dataclasses import replace
 
@@ -40,6 +42,7 @@ from dr_render.spec import load_spec
 
 def cast_figures(scenes: list[str], seeds: int) -> None:
     types, patterned, garments_seen, simulated, people = collections.Counter(), 0, 0, 0, 0
+    styles, strands = collections.Counter(), collections.defaultdict(list)
     for scene in scenes:
         for seed in range(seeds):
             assembled = assemble(load_spec(scene), seed, 2, 30.0)
@@ -48,6 +51,8 @@ def cast_figures(scenes: list[str], seeds: int) -> None:
                     continue
                 worn = record["outfit"]["garments"]
                 people += 1
+                styles[record["hair"]["style"]] += 1
+                strands[record["hair"]["style"]].append(record["hair"]["strands"])
                 simulated += any(g["simulated"] for g in worn)
                 for g in worn:
                     types[g["type"]] += 1
@@ -58,6 +63,9 @@ def cast_figures(scenes: list[str], seeds: int) -> None:
     print(f"  garment types seen: {len(types)} ({', '.join(f'{k} {v}' for k, v in types.most_common())})")
     print(f"  people with a simulated garment: {simulated / max(people, 1):.0%}")
     print(f"  patterned garments (shoes left out): {patterned / max(garments_seen, 1):.0%}")
+    print(f"  hair styles seen: {len(styles)} ({', '.join(f'{k} {v}' for k, v in styles.most_common())})")
+    print(f"  strands per head: fewest {min(min(v) for v in strands.values())}, "
+          + ", ".join(f"{k} {int(np.median(v))}" for k, v in sorted(strands.items())))
 
 
 def _posed_skin(shape: human_body.BodyShape, rotations, root, lift) -> tuple[np.ndarray, np.ndarray]:
@@ -177,9 +185,11 @@ def render_figures(scene: str, seed: int) -> None:
     with tempfile.TemporaryDirectory() as out:
         report = render_sequence(plan, settings, out, progress=False, preview=False)
     frames = report.frames_rendered
+    vertices = sum(a.vertex_frames.shape[1] for a in plan.scene.actors if a.category == "person")
     print(f"preview render of {scene} seed {seed}: {frames} stereo frames, assembly {assembled:.1f} s, "
           f"{(assembled + report.wall_seconds) / frames:.2f} s per frame in all ({report.render_seconds / frames:.2f} s "
-          f"of it Cycles')")
+          f"of it Cycles'); people's vertices {vertices}, peak memory of this process "
+          f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20:.2f} GiB")
 
 
 def main() -> None:

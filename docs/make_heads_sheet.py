@@ -54,7 +54,7 @@ def _tiles(scene_name: str, seed: int, width: int, height: int, samples: int) ->
         cams.append(look_at(centre + DISTANCE_M * direction, centre))
     tiles = render_tiles(room, actor, materials, frames, cams, Intrinsics.from_hfov(width, height, HFOV_DEG), samples)
     for tile, view in zip(tiles, ("front", "side", f"front, {shows} (frame {moment})")):
-        cv2.putText(tile, f"seed {seed} {view}: {record['outfit']['head']}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
+        cv2.putText(tile, f"seed {seed} {view}: {record['hair']['style']}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
                     (255, 255, 255), 1, cv2.LINE_AA)
     return tiles
 
