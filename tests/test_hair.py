@@ -99,6 +99,29 @@ def test_growth_repeats_bit_for_bit_and_another_seed_grows_other_strands():
     assert not np.array_equal(a.mesh.vertices[a.mesh.faces[strands]], c.mesh.vertices[c.mesh.faces[strands]])
 
 
+def test_long_hair_swings_about_its_skinned_place_and_short_hair_follows_the_head(styled):
+    """Walking 2 s: long hair's tips lag and swing about where the skinning puts them (more than
+    3 mm at the 90th percentile, never past their reach), its roots and a buzz stay put, bit for bit."""
+    from dr_render.assembly import frame_times, locomotion
+    from dr_render.assembly.actors import posed_vertices
+    from dr_render.assembly.people import cloth, gait
+
+    times = frame_times(60, 30.0)
+    assert not styled["buzz"][2].freedom[styled["buzz"][2].garment < 0].any()
+    body = styled["long straight"][2]
+    show = locomotion.walk_only(body.skeleton, gait.sample_gait_style(np.random.default_rng(0)), 1.0, times, 30.0)
+    moved = posed_vertices(body, show.rotations, show.root, 30.0)
+    assert moved.tobytes() == posed_vertices(body, show.rotations, show.root, 30.0).tobytes()
+    still = posed_vertices(replace(body, freedom=np.where(body.garment < 0, 0.0, body.freedom)), show.rotations,
+                           show.root, 30.0)
+    strands = np.unique(body.mesh.faces[body.mesh.face_material == clothing.SLOTS.index("strands")])
+    tips, roots = strands[body.freedom[strands] >= 0.3], strands[body.freedom[strands] == 0]
+    swing = np.linalg.norm(moved[15:] - still[15:], axis=2)
+    assert np.percentile(swing[:, tips], 90) > 0.003
+    assert swing[:, tips].max() <= cloth.MAX_SWING_M * hair.SWING_FREEDOM + 1e-9
+    assert swing[:, roots].max() == 0.0
+
+
 def test_hair_is_recorded_and_the_scalp_under_long_hair_takes_its_colour(styled):
     for name in ("long straight", "buzz"):
         shape, outfit, body = styled[name]

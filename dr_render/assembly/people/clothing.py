@@ -186,7 +186,8 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
     if strands.count:
         strand_vertices, strand_faces, strand_uv = hr.ribbons(strands, head.centre)
         parts.add(strand_vertices, strand_faces, SLOTS.index("strands"), hr.strand_weights(strands, body),
-                  uv=strand_uv, origin=np.repeat(strands.root_vertex, 2 * strands.points.shape[1]))
+                  hr.strand_freedom(strands, style), uv=strand_uv,
+                  origin=np.repeat(strands.root_vertex, 2 * strands.points.shape[1]))
     if outfit.cap:
         cap = hb.load_base_mesh().groups["helper-hair"]
         cap = hb.triangulate(cap[verts[cap].mean(axis=1)[:, 2] > body.z("Head") + CAP_EDGE_M])

@@ -397,6 +397,20 @@ def strand_weights(strands: Strands, body: gm.Body) -> np.ndarray:
     return np.repeat((1.0 - share) * root + share * weights[under], 2, axis=0)
 
 
+SWING_FREEDOM = 0.35  # of a long strand's tip (cloth's freedom: up to this share of its swing reach)
+SWING_FROM = 0.25  # of the strand's points: the part nearer the root follows the head
+
+
+def strand_freedom(strands: Strands, style: HairStyle) -> np.ndarray:
+    """(N*P*2,) how far each ribbon vertex may swing about where the skinning puts it (``cloth``):
+    long, cut and tied hair swings from a quarter of the way down, short cuts follow the head."""
+    points = strands.points.shape[1]
+    along = np.clip((np.linspace(0.0, 1.0, points) - SWING_FROM) / (1.0 - SWING_FROM), 0.0, 1.0) ** 1.5
+    swings = style.cut is not None or style.tail == "ponytail"
+    share = np.tile(np.repeat(SWING_FREEDOM * along, 2), strands.count)
+    return share if swings else np.zeros_like(share)
+
+
 def _coiled(points: np.ndarray, head: Head, rng: np.random.Generator) -> np.ndarray:
     """A bun: past the knot, each strand winds round a ball on the crown's back."""
     knot = _gather_point(head, "bun")
