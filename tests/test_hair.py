@@ -122,6 +122,19 @@ def test_long_hair_swings_about_its_skinned_place_and_short_hair_follows_the_hea
     assert swing[:, roots].max() == 0.0
 
 
+def test_everyone_has_eyebrows_above_the_eyes_that_the_brow_units_move(styled):
+    for name in ("bald", "long wavy"):
+        shape, _, body = styled[name]
+        lashes = np.unique(body.mesh.faces[body.mesh.face_material == clothing.SLOTS.index("lashes")])
+        iris = body.mesh.vertices[np.unique(body.mesh.faces[body.mesh.face_material == clothing.SLOTS.index("iris")])]
+        above = lashes[body.mesh.vertices[lashes, 2] > iris[:, 2].max() + 0.008]
+        for side in (1.0, -1.0):
+            brow = above[np.sign(body.mesh.vertices[above, 1]) == side]
+            assert len(brow) >= 6 * 200, (name, side, len(brow))
+            assert np.ptp(body.mesh.vertices[brow, 1]) > 0.035  # an arch across the eye, not a tuft
+        assert np.isin(above, body.face.vertices).mean() > 0.7  # most raised with the brows (the units spare the tails)
+
+
 def test_hair_is_recorded_and_the_scalp_under_long_hair_takes_its_colour(styled):
     for name in ("long straight", "buzz"):
         shape, outfit, body = styled[name]

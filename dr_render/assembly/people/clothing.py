@@ -188,6 +188,11 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
         parts.add(strand_vertices, strand_faces, SLOTS.index("strands"), hr.strand_weights(strands, body),
                   hr.strand_freedom(strands, style), uv=strand_uv,
                   origin=np.repeat(strands.root_vertex, 2 * strands.points.shape[1]))
+    brows = hr.brows(body, head, np.random.default_rng([outfit.hair_seed, 1]))
+    if brows.count:
+        brow_vertices, brow_faces, brow_uv = hr.ribbons(brows, head.centre)
+        parts.add(brow_vertices, brow_faces, SLOTS.index("lashes"), np.repeat(weights[brows.root_vertex], 6, axis=0),
+                  uv=brow_uv, origin=np.repeat(brows.root_vertex, 6))
     if outfit.cap:
         cap = hb.load_base_mesh().groups["helper-hair"]
         cap = hb.triangulate(cap[verts[cap].mean(axis=1)[:, 2] > body.z("Head") + CAP_EDGE_M])

@@ -222,9 +222,10 @@ TAPER_FLOOR, TAPER_DEG = 0.35, 20.0  # short cuts are this share of their length
 HAIRLINE_SOFTNESS_DEG = 2.5  # roots thin out over this much either side of the hairline
 
 
-def _roots(body: gm.Body, head: Head, style: HairStyle, quads: np.ndarray, count: int, rng: np.random.Generator):
-    """``count`` points spread over the quads by area and kept inside a hairline that thins out
-    softly: positions, normals, nearest skin vertex."""
+def _roots(body: gm.Body, inside, quads: np.ndarray, count: int, rng: np.random.Generator):
+    """``count`` points spread over the quads by area and kept where ``inside(points, margins)``
+    holds, the margins (degrees) drawn so that the edge thins out softly: positions, normals,
+    nearest skin vertex."""
     verts, normals = body.shape.vertices, body.normals
     tris = hb.triangulate(quads)
     a, b, c = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
@@ -237,7 +238,7 @@ def _roots(body: gm.Body, head: Head, style: HairStyle, quads: np.ndarray, count
     w = np.column_stack([1.0 - u - v, u, v])
     t = tris[pick]
     points = np.einsum("nk,nkj->nj", w, verts[t])
-    kept = np.flatnonzero(on_scalp(head, style, points, rng.normal(0.0, HAIRLINE_SOFTNESS_DEG, tries)))[:count]
+    kept = np.flatnonzero(inside(points, rng.normal(0.0, HAIRLINE_SOFTNESS_DEG, tries)))[:count]
     n = _unit(np.einsum("nk,nkj->nj", w[kept], normals[t[kept]]))
     nearest = t[kept, w[kept].argmax(axis=1)]
     return points[kept] + ROOT_LIFT_M * n, n, nearest
@@ -366,7 +367,8 @@ def grow(body: gm.Body, head: Head, style: HairStyle, scalp: np.ndarray, surface
     (skin and garments, outward normals)."""
     if not scalp.any():
         return Strands(np.zeros((0, style.points, 3)), np.zeros(0, np.int64), np.zeros((0, style.points)))
-    roots, normals, nearest = _roots(body, head, style, body.quads[scalp], style.strands, rng)
+    roots, normals, nearest = _roots(body, lambda p, margin: on_scalp(head, style, p, margin), body.quads[scalp],
+                                     style.strands, rng)
     surface = _Surface(surface_points, surface_normals)
     cut_z = body.z(style.cut) if style.cut else None
     path, count = _grow_paths(style, head, surface, roots, normals, rng, cut_z)
@@ -378,6 +380,43 @@ def grow(body: gm.Body, head: Head, style: HairStyle, scalp: np.ndarray, surface
                                     passes=3).reshape(points[:, 1:].shape)
     t = np.linspace(0.0, 1.0, style.points)
     widths = style.width_m * rng.uniform(0.7, 1.3, (len(points), 1)) * (1.0 - 0.65 * t)[None, :]
+    return Strands(points, nearest, widths)
+
+
+BROW_STRANDS = 260  # a side
+BROW_SPAN_M = (0.008, 0.06)  # from the face's middle, inner to outer end, for a cranium of BROW_RADIUS_M
+BROW_RADIUS_M = 0.083
+BROW_LOW_M, BROW_ARCH_M, BROW_THICK_M = 0.011, 0.006, (0.009, 0.004)  # above the eyes; thick inside, thin outside
+BROW_LENGTH_M, BROW_WIDTH_M = 0.008, 0.0004
+
+
+def brows(body: gm.Body, head: Head, rng: np.random.Generator) -> Strands:
+    """Eyebrows: short strands in an arch above each eye, thick at the inner end, combed outwards
+    and a little up; rooted in the skin the face's brow units move."""
+    verts = body.shape.vertices
+    base = hb.load_base_mesh().vertex_groups
+    eye = np.array([verts[base[g]].mean(axis=0) for g in ("joint-l-eye", "joint-r-eye")])
+    k = head.radius / BROW_RADIUS_M
+
+    def inside(points, margin_deg):
+        across = (np.abs(points[:, 1] - head.centre[1]) / k - BROW_SPAN_M[0]) / (BROW_SPAN_M[1] - BROW_SPAN_M[0])
+        low = eye[0, 2] + k * (BROW_LOW_M + BROW_ARCH_M * np.sin(np.pi * np.clip(across, 0, 1) ** 0.8))
+        thick = k * np.interp(across, [0, 1], BROW_THICK_M) * (1.0 + margin_deg / 20.0)
+        return (across >= 0) & (across <= 1) & (points[:, 2] > low) & (points[:, 2] < low + thick) & \
+            (points[:, 0] > eye[:, 0].min() - 0.015 * k)
+
+    face = body.quads[inside(verts[body.quads].mean(axis=1), np.full(len(body.quads), 20.0))]
+    if not len(face):
+        return Strands(np.zeros((0, 3, 3)), np.zeros(0, np.int64), np.zeros((0, 3)))
+    roots, normals, nearest = _roots(body, inside, face, 2 * BROW_STRANDS, rng)
+    outwards = np.column_stack([np.zeros(len(roots)), np.sign(roots[:, 1] - head.centre[1]),
+                                0.35 * np.ones(len(roots))])
+    along = _unit(_tangential(outwards, normals) + 0.15 * normals)
+    length = BROW_LENGTH_M * k * rng.uniform(0.7, 1.2, len(roots))[:, None]
+    middle = roots + 0.5 * length * along
+    tip = middle + 0.5 * length * _unit(along - 0.3 * normals)
+    points = np.stack([roots, middle, tip], axis=1)
+    widths = BROW_WIDTH_M * np.array([1.0, 0.8, 0.4])[None, :] * rng.uniform(0.8, 1.2, (len(roots), 1))
     return Strands(points, nearest, widths)
 
 
