@@ -135,6 +135,23 @@ def test_everyone_has_eyebrows_above_the_eyes_that_the_brow_units_move(styled):
         assert np.isin(above, body.face.vertices).mean() > 0.7  # most raised with the brows (the units spare the tails)
 
 
+def test_a_beard_grows_on_the_jaw_and_chin_and_leaves_the_lips_bare():
+    shape, outfit, _ = _dressed(2, "short crop")
+    plain = clothing.dress(shape, replace(outfit, facial_hair="none"))
+    bearded = clothing.dress(shape, replace(outfit, facial_hair="beard"))
+    lashes = clothing.SLOTS.index("lashes")
+    extra = np.count_nonzero(bearded.mesh.face_material == lashes) - np.count_nonzero(plain.mesh.face_material == lashes)
+    assert extra == 4 * hair.FACIAL_STRANDS["beard"][0]  # two triangles a segment, two segments a strand
+    body = garments.Body.of(shape)
+    beard = hair.facial_hair(body, hair.Head.of(body), "beard", np.random.default_rng(0)).points[:, 0]
+    base = human_body.load_base_mesh().vertex_groups
+    teeth = shape.vertices[np.concatenate([base["helper-upper-teeth"], base["helper-lower-teeth"]])]
+    mouth_z = teeth[:, 2].mean()
+    assert np.mean(beard[:, 2] < mouth_z) > 0.5  # more on the jaw and chin than up the cheeks
+    lips = (np.abs(beard[:, 1]) < 0.02) & (np.abs(beard[:, 2] - mouth_z) < 0.004) & (beard[:, 0] > teeth[:, 0].max())
+    assert not lips.any()
+
+
 def test_hair_is_recorded_and_the_scalp_under_long_hair_takes_its_colour(styled):
     for name in ("long straight", "buzz"):
         shape, outfit, body = styled[name]

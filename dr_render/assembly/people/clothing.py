@@ -5,7 +5,8 @@ or a dress, sometimes an open jacket or cardigan over it), each a surface of its
 hems and a collar where it has one (``garments``), made of a fabric with a print and colours
 (``fabrics``); loose parts swing (``cloth``), fitted ones fold where joints bend (``folds``). The skin under a
 garment is dropped. Hair is strands grown from the scalp (``hair``), which takes the hair's colour under them; a cap
-is the base mesh's hair-cap helper, with the style's strands below its edge. Sampled per person and recorded
+is the crown's skin lifted, with the style's strands below its edge. Eyebrows, stubble, moustaches and beards are
+short strands in the lashes' colour. Sampled per person and recorded
 (``Outfit.record``).
 """
 
@@ -60,6 +61,7 @@ class Outfit:
     cap: bool = False  # a cap on, the style's strands only below its edge
     sole: tuple[float, float, float] = (0.9, 0.9, 0.9)  # sRGB of the shoes' soles
     hair_seed: int = 0  # what the strands are grown from
+    facial_hair: str = "none"  # a key of ``hair.FACIAL_HAIR``
 
     def layer(self, name: str) -> Garment | None:
         return next((g for g in self.garments if g.kind.layer == name), None)
@@ -73,7 +75,7 @@ HANDS = {"LeftHand", "RightHand", "LThumb", "RThumb", "LeftFingerBase", "RightFi
 # Under hair this long the scalp takes the hair's colour, from this far inside the hairline (the strands cover
 # the edge); shorter hair shows the skin between its strands.
 SCALP_SHOWN_M, SCALP_MARGIN_DEG = 0.05, 15.0
-CAP_EDGE_M, CAP_LIFT_M = 0.06, 0.01  # a cap covers the hair helper above the head joint by this much, this far out
+CAP_EDGE_M, CAP_LIFT_M = 0.06, 0.01  # a cap covers the head's skin this far above the head joint, this far out
 SOLE_UNDERSIDE_M = 0.001  # the shoes' flat undersides (the body stands on them) are not pushed by the collider
 
 
@@ -123,9 +125,11 @@ def sample_outfit(rng: np.random.Generator, params: dict[str, float]) -> Outfit:
     heads = [*styles, "cap"]  # one draw, as many as before: what is drawn after it stays
     head = str(rng.choice(heads, p=np.array([*styles.values(), 0.06 if female else 0.12]) /
                           (sum(styles.values()) + (0.06 if female else 0.12))))
-    seed = int(rng.spawn(1)[0].integers(2 ** 62))
+    own = rng.spawn(1)[0]  # the hair's own draws: what is drawn after them stays as it was
+    seed = int(own.integers(2 ** 62))
+    facial = "none" if female else _choice(own, hr.FACIAL_HAIR)
     return Outfit(tuple(outfit), "short crop" if head == "cap" else head, head == "cap", fabrics.sole_colour(rng),
-                  seed)
+                  seed, facial)
 
 
 class _Parts:
@@ -189,16 +193,18 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
                   hr.strand_freedom(strands, style), uv=strand_uv,
                   origin=np.repeat(strands.root_vertex, 2 * strands.points.shape[1]))
     brows = hr.brows(body, head, np.random.default_rng([outfit.hair_seed, 1]))
-    if brows.count:
-        brow_vertices, brow_faces, brow_uv = hr.ribbons(brows, head.centre)
-        parts.add(brow_vertices, brow_faces, SLOTS.index("lashes"), np.repeat(weights[brows.root_vertex], 6, axis=0),
-                  uv=brow_uv, origin=np.repeat(brows.root_vertex, 6))
-    if outfit.cap:
-        cap = hb.load_base_mesh().groups["helper-hair"]
-        cap = hb.triangulate(cap[verts[cap].mean(axis=1)[:, 2] > body.z("Head") + CAP_EDGE_M])
+    beard = hr.facial_hair(body, head, outfit.facial_hair, np.random.default_rng([outfit.hair_seed, 2]))
+    for short in (brows, beard):
+        if short.count:  # three points a strand: six ribbon vertices
+            short_vertices, short_faces, short_uv = hr.ribbons(short, head.centre)
+            parts.add(short_vertices, short_faces, SLOTS.index("lashes"),
+                      np.repeat(weights[short.root_vertex], 6, axis=0), uv=short_uv,
+                      origin=np.repeat(short.root_vertex, 6))
+    if outfit.cap:  # the crown's skin lifted: one closed shell over the hair
+        head_quads = shape.weights[body.quads, sk.index("Head")].min(axis=1) > 0.5
+        cap = hb.triangulate(body.quads[head_quads & (body.quad_z > body.z("Head") + CAP_EDGE_M)])
         src, faces = hb.compact(verts, cap)
-        parts.add(verts[src] + CAP_LIFT_M * hb.vertex_normals(verts, cap)[src], faces, SLOTS.index("top"),
-                  weights[src], origin=src)
+        parts.add(verts[src] + CAP_LIFT_M * body.normals[src], faces, SLOTS.index("top"), weights[src], origin=src)
     for eye in ("helper-l-eye", "helper-r-eye"):
         src, faces = hb.compact(verts, hb.group_triangles(eye))
         v = verts[src]
@@ -283,4 +289,4 @@ def hair_record(body: DressedBody, materials: tuple[Material, ...]) -> dict:
                   // (2 * (hr.STYLES[body.outfit.hair].points - 1)))
     colour = linear_to_srgb8(np.asarray(materials[SLOTS.index("strands")].base_color)) / 255.0
     return {**hr.STYLES[body.outfit.hair].record(strands), "colour": [round(float(c), 4) for c in colour],
-            "cap": body.outfit.cap}
+            "cap": body.outfit.cap, "facial_hair": body.outfit.facial_hair}

@@ -420,6 +420,52 @@ def brows(body: gm.Body, head: Head, rng: np.random.Generator) -> Strands:
     return Strands(points, nearest, widths)
 
 
+# Facial hair of a share of men (``FACIAL_HAIR``, by kind: how many strands, how long, how wide).
+FACIAL_HAIR = {"none": 0.6, "stubble": 0.2, "moustache": 0.05, "beard": 0.15}
+FACIAL_STRANDS = {"stubble": (4000, 0.0018, 0.0003), "moustache": (700, 0.011, 0.0005), "beard": (3500, 0.018, 0.0006)}
+# The beard's upper edge (m above the mouth, by azimuth from the front), the lips it leaves bare (half width, below
+# and above the mouth), for a cranium of BROW_RADIUS_M.
+BEARD_AZIMUTH, BEARD_TOP_M = (0.0, 25.0, 45.0, 70.0, 95.0), (0.016, 0.02, 0.03, 0.045, 0.055)
+LIPS_M = (0.027, 0.009, 0.008)
+MOUSTACHE_M = (0.03, 0.02)  # half width, top above the mouth
+
+
+def facial_hair(body: gm.Body, head: Head, kind: str, rng: np.random.Generator) -> Strands:
+    """Stubble, a moustache or a beard: short strands on the jaw, chin, cheeks and upper lip (the
+    moustache only on the lip), combed down; rooted in the skin the mouth's units move."""
+    if kind == "none":
+        return Strands(np.zeros((0, 3, 3)), np.zeros(0, np.int64), np.zeros((0, 3)))
+    verts = body.shape.vertices
+    base = hb.load_base_mesh().vertex_groups
+    teeth = np.concatenate([verts[base[g]] for g in ("helper-upper-teeth", "helper-lower-teeth")])
+    mouth = np.array([teeth[:, 0].max(), head.centre[1], teeth[:, 2].mean()])
+    k = head.radius / BROW_RADIUS_M
+    head_bone = body.shape.skeleton.index("Head")
+    skin = body.shape.weights[:, head_bone]
+
+    def inside(points, margin_deg):
+        azimuth = np.abs(head.angles(points)[0])
+        rel_z, rel_y = points[:, 2] - mouth[2], np.abs(points[:, 1] - mouth[1])
+        lips = (rel_y < LIPS_M[0] * k) & (rel_z > -LIPS_M[1] * k) & (rel_z < LIPS_M[2] * k)
+        if kind == "moustache":
+            area = (rel_y < MOUSTACHE_M[0] * k) & (rel_z < MOUSTACHE_M[1] * k) & (rel_z > 0)
+        else:
+            top = np.interp(azimuth, BEARD_AZIMUTH, BEARD_TOP_M) * k * (1.0 - margin_deg / 40.0)
+            area = (azimuth < BEARD_AZIMUTH[-1]) & (rel_z < top) & (points[:, 2] > body.z("Neck1") - 0.02 * k)
+        return area & ~lips & (points[:, 0] > head.centre[0] - 0.2 * head.radius)
+
+    on_head = skin[body.quads].min(axis=1) > 0.3
+    quads = body.quads[on_head & inside(verts[body.quads].mean(axis=1), np.full(len(body.quads), -20.0))]
+    count, length_m, width_m = FACIAL_STRANDS[kind]
+    roots, normals, nearest = _roots(body, inside, quads, count, rng)
+    along = _unit(_tangential(np.tile([0.3, 0.0, -1.0], (len(roots), 1)), normals) + 0.35 * normals)
+    length = length_m * k * rng.uniform(0.6, 1.2, len(roots))[:, None]
+    middle = roots + 0.5 * length * along
+    tip = middle + 0.5 * length * _unit(along - 0.25 * normals)
+    widths = width_m * np.array([1.0, 0.8, 0.4])[None, :] * rng.uniform(0.8, 1.2, (len(roots), 1))
+    return Strands(np.stack([roots, middle, tip], axis=1), nearest, widths)
+
+
 NAPE_BLEND_M = 0.12  # below the top of the neck, hair follows the shoulders and back more than the head, over this
 NAPE_SHARE = 0.8  # at most this much
 
