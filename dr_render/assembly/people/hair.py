@@ -34,7 +34,8 @@ TAIL_CLEARANCE_M = 0.012
 TIE_M = 0.025  # strands this near the knot are tied into the tail
 VOLUME_RAMP_M = 0.03  # a strand reaches its layer's distance from the scalp over this length
 STRANDS_PER_CLUMP = 25
-FLYAWAY_SHARE, FLYAWAY = 0.03, 0.12  # of strands, and how far their tips stray (of their length)
+# The share of strands that fly away, and how far their tips stray (of their length, and at most).
+FLYAWAY_SHARE, FLYAWAY, FLYAWAY_MAX_M = 0.03, 0.12, 0.012
 
 
 @dataclass(frozen=True)
@@ -357,7 +358,8 @@ def _shaped(style: HairStyle, points: np.ndarray, head_centre: np.ndarray, rng: 
         pull = style.clump * rng.uniform(0.6, 1.0, (n, 1, 1)) * t ** 1.2
         points = points + pull * (points[mine] + (points[:, :1] - points[mine, :1]) * (1 - t) - points)
     stray = rng.random(n) < FLYAWAY_SHARE
-    points[stray] += rng.normal(0.0, 1.0, (stray.sum(), p, 3)) * FLYAWAY * length[stray] * t[0] ** 2
+    points[stray] += rng.normal(0.0, 1.0, (stray.sum(), p, 3)) * np.minimum(FLYAWAY * length[stray], FLYAWAY_MAX_M) \
+        * t[0] ** 2
     return points
 
 
@@ -503,7 +505,7 @@ def _coiled(points: np.ndarray, head: Head, rng: np.random.Generator) -> np.ndar
     radius = rng.uniform(0.022, 0.034, len(points))
     out = points.copy()
     dist = np.linalg.norm(points - knot, axis=2)
-    tied = np.where((dist < TIE_M).any(axis=1), (dist < TIE_M).argmax(axis=1), points.shape[1] - 1)
+    tied = dist.argmin(axis=1)  # where a strand comes nearest the knot, it is tied there
     axis = _unit(knot - head.centre)
     e1 = _unit(np.cross(axis, [0.0, 1.0, 0.0]))
     e2 = np.cross(axis, e1)
