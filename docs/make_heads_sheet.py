@@ -1,10 +1,10 @@
-"""Render docs/heads_sheet.png: close-ups of stock people's heads, each from the front with the eyes
+"""Render docs/heads_sheet.jpg: close-ups of stock people's heads, each from the front with the eyes
 open, from the side, and from the front at the person's first blink (lids closed) or, for people who
 smile or talk first, at that moment. The room keeps its shell and loses its furniture, as on the
 people sheet.
 
 Usage: .venv/bin/python docs/make_heads_sheet.py [--scene apartment_0] [--people 12] [--size 640x360]
-       [--samples 24] [--out docs/heads_sheet.png]
+       [--samples 24] [--out docs/heads_sheet.jpg]
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ def _tiles(scene_name: str, seed: int, width: int, height: int, samples: int) ->
 
 
 def main() -> None:
-    args = sheet_arguments(__doc__, "heads_sheet.png").parse_args()
+    args = sheet_arguments(__doc__, "heads_sheet.jpg").parse_args()
     width, height = parse_resolution(args.size)
     rows = []
     for k in range(args.people):
