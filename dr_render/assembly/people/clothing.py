@@ -122,9 +122,7 @@ def sample_outfit(rng: np.random.Generator, params: dict[str, float]) -> Outfit:
         skirt = (float(rng.uniform(-0.12, 0.06)), float(rng.uniform(0.12, 0.35))) if kind.skirt is not None else (0, 0)
         outfit.append(Garment(name, look, *skirt))
     styles = hr.FEMALE_STYLES if female else hr.MALE_STYLES
-    heads = [*styles, "cap"]  # one draw, as many as before: what is drawn after it stays
-    head = str(rng.choice(heads, p=np.array([*styles.values(), 0.06 if female else 0.12]) /
-                          (sum(styles.values()) + (0.06 if female else 0.12))))
+    head = _choice(rng, {**styles, "cap": 0.06 if female else 0.12})  # one draw, as before: what follows stays
     own = rng.spawn(1)[0]  # the hair's own draws: what is drawn after them stays as it was
     seed = int(own.integers(2 ** 62))
     facial = "none" if female else _choice(own, hr.FACIAL_HAIR)
@@ -195,11 +193,12 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
     brows = hr.brows(body, head, np.random.default_rng([outfit.hair_seed, 1]))
     beard = hr.facial_hair(body, head, outfit.facial_hair, np.random.default_rng([outfit.hair_seed, 2]))
     for short in (brows, beard):
-        if short.count:  # three points a strand: six ribbon vertices
+        if short.count:  # every ribbon vertex of a short strand follows its root
             short_vertices, short_faces, short_uv = hr.ribbons(short, head.centre)
+            per_strand = 2 * short.points.shape[1]
             parts.add(short_vertices, short_faces, SLOTS.index("lashes"),
-                      np.repeat(weights[short.root_vertex], 6, axis=0), uv=short_uv,
-                      origin=np.repeat(short.root_vertex, 6))
+                      np.repeat(weights[short.root_vertex], per_strand, axis=0), uv=short_uv,
+                      origin=np.repeat(short.root_vertex, per_strand))
     if outfit.cap:  # the crown's skin lifted: one closed shell over the hair
         head_quads = shape.weights[body.quads, sk.index("Head")].min(axis=1) > 0.5
         cap = hb.triangulate(body.quads[head_quads & (body.quad_z > body.z("Head") + CAP_EDGE_M)])

@@ -173,11 +173,10 @@ def hairline_depth(head: Head, style: HairStyle, points: np.ndarray) -> np.ndarr
     return np.where(np.linalg.norm(points - head.centre, axis=1) < 1.6 * head.radius, depth, -90.0)
 
 
-def scalp_quads(body: gm.Body, head: Head, style: HairStyle, margin_deg: float = 0.0, every: bool = False
-                ) -> np.ndarray:
-    """(Q,) whether each body quad is on the scalp: one of its corners (all, where ``every``)."""
-    inside = on_scalp(head, style, body.shape.vertices[body.quads.ravel()], margin_deg).reshape(body.quads.shape)
-    return inside.all(axis=1) if every else inside.any(axis=1)
+def scalp_quads(body: gm.Body, head: Head, style: HairStyle, margin_deg: float = 0.0) -> np.ndarray:
+    """(Q,) whether each body quad is on the scalp: one of its corners."""
+    return on_scalp(head, style, body.shape.vertices[body.quads.ravel()], margin_deg).reshape(body.quads.shape).any(
+        axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,6 +191,10 @@ class Strands:
     @property
     def count(self) -> int:
         return len(self.points)
+
+    @classmethod
+    def none(cls, points: int) -> "Strands":
+        return cls(np.zeros((0, points, 3)), np.zeros(0, np.int64), np.zeros((0, points)))
 
 
 class _Surface:
@@ -368,7 +371,7 @@ def grow(body: gm.Body, head: Head, style: HairStyle, scalp: np.ndarray, surface
     """The style's strands rooted in the ``scalp`` quads of ``body``, resting on the given surface
     (skin and garments, outward normals)."""
     if not scalp.any():
-        return Strands(np.zeros((0, style.points, 3)), np.zeros(0, np.int64), np.zeros((0, style.points)))
+        return Strands.none(style.points)
     roots, normals, nearest = _roots(body, lambda p, margin: on_scalp(head, style, p, margin), body.quads[scalp],
                                      style.strands, rng)
     surface = _Surface(surface_points, surface_normals)
@@ -409,17 +412,23 @@ def brows(body: gm.Body, head: Head, rng: np.random.Generator) -> Strands:
 
     face = body.quads[inside(verts[body.quads].mean(axis=1), np.full(len(body.quads), 20.0))]
     if not len(face):
-        return Strands(np.zeros((0, 3, 3)), np.zeros(0, np.int64), np.zeros((0, 3)))
+        return Strands.none(3)
     roots, normals, nearest = _roots(body, inside, face, 2 * BROW_STRANDS, rng)
     outwards = np.column_stack([np.zeros(len(roots)), np.sign(roots[:, 1] - head.centre[1]),
                                 0.35 * np.ones(len(roots))])
-    along = _unit(_tangential(outwards, normals) + 0.15 * normals)
-    length = BROW_LENGTH_M * k * rng.uniform(0.7, 1.2, len(roots))[:, None]
+    return _short_strands(roots, normals, nearest, outwards, 0.15, 0.3, BROW_LENGTH_M * k, 0.7, BROW_WIDTH_M, rng)
+
+
+def _short_strands(roots, normals, nearest, comb, lift: float, bend: float, length_m: float, shortest: float,
+                   width_m: float, rng: np.random.Generator) -> Strands:
+    """Strands of three points: out along ``comb`` (laid on the skin, raised by ``lift``), then
+    bent ``bend`` back towards it; each ``shortest``-1.2 times ``length_m`` long, tapering."""
+    along = _unit(_tangential(comb, normals) + lift * normals)
+    length = length_m * rng.uniform(shortest, 1.2, len(roots))[:, None]
     middle = roots + 0.5 * length * along
-    tip = middle + 0.5 * length * _unit(along - 0.3 * normals)
-    points = np.stack([roots, middle, tip], axis=1)
-    widths = BROW_WIDTH_M * np.array([1.0, 0.8, 0.4])[None, :] * rng.uniform(0.8, 1.2, (len(roots), 1))
-    return Strands(points, nearest, widths)
+    tip = middle + 0.5 * length * _unit(along - bend * normals)
+    widths = width_m * np.array([1.0, 0.8, 0.4])[None, :] * rng.uniform(0.8, 1.2, (len(roots), 1))
+    return Strands(np.stack([roots, middle, tip], axis=1), nearest, widths)
 
 
 # Facial hair of a share of men (``FACIAL_HAIR``, by kind: how many strands, how long, how wide).
@@ -436,7 +445,7 @@ def facial_hair(body: gm.Body, head: Head, kind: str, rng: np.random.Generator) 
     """Stubble, a moustache or a beard: short strands on the jaw, chin, cheeks and upper lip (the
     moustache only on the lip), combed down; rooted in the skin the mouth's units move."""
     if kind == "none":
-        return Strands(np.zeros((0, 3, 3)), np.zeros(0, np.int64), np.zeros((0, 3)))
+        return Strands.none(3)
     verts = body.shape.vertices
     base = hb.load_base_mesh().vertex_groups
     teeth = np.concatenate([verts[base[g]] for g in ("helper-upper-teeth", "helper-lower-teeth")])
@@ -460,12 +469,8 @@ def facial_hair(body: gm.Body, head: Head, kind: str, rng: np.random.Generator) 
     quads = body.quads[on_head & inside(verts[body.quads].mean(axis=1), np.full(len(body.quads), -20.0))]
     count, length_m, width_m = FACIAL_STRANDS[kind]
     roots, normals, nearest = _roots(body, inside, quads, count, rng)
-    along = _unit(_tangential(np.tile([0.3, 0.0, -1.0], (len(roots), 1)), normals) + 0.35 * normals)
-    length = length_m * k * rng.uniform(0.6, 1.2, len(roots))[:, None]
-    middle = roots + 0.5 * length * along
-    tip = middle + 0.5 * length * _unit(along - 0.25 * normals)
-    widths = width_m * np.array([1.0, 0.8, 0.4])[None, :] * rng.uniform(0.8, 1.2, (len(roots), 1))
-    return Strands(np.stack([roots, middle, tip], axis=1), nearest, widths)
+    down = np.tile([0.3, 0.0, -1.0], (len(roots), 1))
+    return _short_strands(roots, normals, nearest, down, 0.35, 0.25, length_m * k, 0.6, width_m, rng)
 
 
 NAPE_BLEND_M = 0.12  # below the top of the neck, hair follows the shoulders and back more than the head, over this
