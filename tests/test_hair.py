@@ -51,7 +51,8 @@ def test_strands_rest_outside_the_skin_and_the_garments_and_off_the_face(styled)
     along its normal: never more than 2 mm inside; and none in front of the eyes."""
     for name, (shape, outfit, body) in styled.items():
         surface = body.mesh.face_material != clothing.SLOTS.index("strands")
-        kept = np.unique(body.mesh.faces[surface & (body.mesh.face_material != clothing.SLOTS.index("lashes"))])
+        short = np.isin(body.mesh.face_material, [clothing.SLOTS.index("lashes"), clothing.SLOTS.index("brows")])
+        kept = np.unique(body.mesh.faces[surface & ~short])
         normals = human_body.vertex_normals(body.mesh.vertices, body.mesh.faces[surface])
         points = _strand_points(body, name)[:, 1:].reshape(-1, 3)
         _, nearest = cKDTree(body.mesh.vertices[kept]).query(points)
@@ -125,9 +126,9 @@ def test_long_hair_swings_about_its_skinned_place_and_short_hair_follows_the_hea
 def test_everyone_has_eyebrows_above_the_eyes_that_the_brow_units_move(styled):
     for name in ("bald", "long wavy"):
         shape, _, body = styled[name]
-        lashes = np.unique(body.mesh.faces[body.mesh.face_material == clothing.SLOTS.index("lashes")])
+        brows = np.unique(body.mesh.faces[body.mesh.face_material == clothing.SLOTS.index("brows")])
         iris = body.mesh.vertices[np.unique(body.mesh.faces[body.mesh.face_material == clothing.SLOTS.index("iris")])]
-        above = lashes[body.mesh.vertices[lashes, 2] > iris[:, 2].max() + 0.008]
+        above = brows[body.mesh.vertices[brows, 2] > iris[:, 2].max() + 0.008]
         for side in (1.0, -1.0):
             brow = above[np.sign(body.mesh.vertices[above, 1]) == side]
             assert len(brow) >= 6 * 200, (name, side, len(brow))
@@ -135,12 +136,27 @@ def test_everyone_has_eyebrows_above_the_eyes_that_the_brow_units_move(styled):
         assert np.isin(above, body.face.vertices).mean() > 0.7  # most raised with the brows (the units spare the tails)
 
 
+def test_brows_and_beards_take_the_hair_s_colour_a_shade_darker_and_lashes_stay_dark():
+    """Grey or fair hair gives grey or fair brows (drawn-on black brows read as make-up), while the
+    lashes stay dark."""
+    for age, slots in ((0.3, {}), (0.95, {})):
+        for seed in range(12):
+            rng = np.random.default_rng(seed)
+            params = {**human_body.sample_shape_params(rng), "age": age}
+            materials = clothing.outfit_materials(rng, "p", params)
+            slots[seed] = {m.name.split("_", 1)[1]: np.asarray(m.base_color) for m in materials}
+            brows, strands, lashes = (slots[seed][k] for k in ("brows", "strands", "lashes"))
+            assert np.allclose(brows, clothing.BROW_SHADE * strands)
+            assert lashes.sum() <= max(brows.sum(), 0.05), (age, seed)
+        assert age < 0.5 or any(s["brows"].mean() > 0.2 for s in slots.values())  # some grey brows
+
+
 def test_a_beard_grows_on_the_jaw_and_chin_and_leaves_the_lips_bare():
     shape, outfit, _ = _dressed(2, "short crop")
     plain = clothing.dress(shape, replace(outfit, facial_hair="none"))
     bearded = clothing.dress(shape, replace(outfit, facial_hair="beard"))
-    lashes = clothing.SLOTS.index("lashes")
-    extra = np.count_nonzero(bearded.mesh.face_material == lashes) - np.count_nonzero(plain.mesh.face_material == lashes)
+    brows = clothing.SLOTS.index("brows")
+    extra = np.count_nonzero(bearded.mesh.face_material == brows) - np.count_nonzero(plain.mesh.face_material == brows)
     assert extra == 4 * hair.FACIAL_STRANDS["beard"][0]  # two triangles a segment, two segments a strand
     body = garments.Body.of(shape)
     beard = hair.facial_hair(body, hair.Head.of(body), "beard", np.random.default_rng(0)).points[:, 0]

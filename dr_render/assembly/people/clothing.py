@@ -6,7 +6,7 @@ hems and a collar where it has one (``garments``), made of a fabric with a print
 (``fabrics``); loose parts swing (``cloth``), fitted ones fold where joints bend (``folds``). The skin under a
 garment is dropped. Hair is strands grown from the scalp (``hair``), which takes the hair's colour under them; a cap
 is the crown's skin lifted, with the style's strands below its edge. Eyebrows, stubble, moustaches and beards are
-short strands in the lashes' colour. Sampled per person and recorded
+short strands in the hair's colour a shade darker (their own slot, ``brows``). Sampled per person and recorded
 (``Outfit.record``).
 """
 
@@ -23,7 +23,8 @@ from .folds import FoldMap, fold_map
 from ...srgb import linear_to_srgb8
 from ..types import Material, Mesh
 
-SLOTS = ("skin", "top", "bottom", "shoes", "hair", "sclera", "iris", "outer", "sole", "lashes", "pupil", "strands")
+SLOTS = ("skin", "top", "bottom", "shoes", "hair", "sclera", "iris", "outer", "sole", "lashes", "pupil", "strands",
+         "brows")  # brows: eyebrows and facial hair
 LAYER_SLOT = {"top": "top", "outer": "outer", "bottom": "bottom", "shoes": "shoes"}
 # The base mesh's helpers of the face, and the slot each wears: the upper lashes (the lower ones, as
 # solid quads, read as a grey rim under the eye), teeth off-white as the eyes' whites, the tongue as the skin.
@@ -196,7 +197,7 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
         if short.count:  # every ribbon vertex of a short strand follows its root
             short_vertices, short_faces, short_uv = hr.ribbons(short, head.centre)
             per_strand = 2 * short.points.shape[1]
-            parts.add(short_vertices, short_faces, SLOTS.index("lashes"),
+            parts.add(short_vertices, short_faces, SLOTS.index("brows"),
                       np.repeat(weights[short.root_vertex], per_strand, axis=0), uv=short_uv,
                       origin=np.repeat(short.root_vertex, per_strand))
     if outfit.cap:  # the crown's skin lifted: one closed shell over the hair
@@ -241,6 +242,9 @@ HAIR_COLOURS = np.array([[0.01, 0.008, 0.006], [0.05, 0.025, 0.012], [0.16, 0.08
                          [0.35, 0.33, 0.31]])
 
 
+BROW_SHADE = 0.75  # of the hair's colour
+
+
 def skin_tone(params: dict[str, float], jitter: float) -> tuple[float, float, float]:
     """Linear skin albedo from the sampled ancestry, ``jitter`` darker or lighter along the anchors."""
     darkness = params.get("african", 0.33) * 0.85 + params.get("asian", 0.33) * 0.3 + jitter
@@ -258,6 +262,7 @@ def outfit_materials(rng: np.random.Generator, prefix: str, params: dict[str, fl
     iris = tuple(float(c) for c in rng.choice([[0.05, 0.025, 0.01], [0.1, 0.07, 0.03], [0.08, 0.12, 0.16]]))
     scale = lambda c, k: tuple(float(x * k) for x in c)  # noqa: E731
     lashes = tuple(float(0.008 + 0.1 * c) for c in hair)  # darker than the hair, even where it is grey or fair
+    brows = scale(hair, BROW_SHADE)  # brows and beards a shade darker than the hair, grey where it is
 
     def worn(layer: str) -> Material:
         garment = outfit.layer(layer) if outfit is not None else None
@@ -279,6 +284,7 @@ def outfit_materials(rng: np.random.Generator, prefix: str, params: dict[str, fl
         Material(f"{prefix}_pupil", "plain", (0.004, 0.004, 0.004), (0.004, 0.004, 0.004), 0.05),  # a wet highlight
         Material(f"{prefix}_strands", "strands", hair, scale(HAIR_COLOURS[1], 1.5) if grey else
                  scale(hair, 1.6), 0.35),  # greying hair keeps some dark strands
+        Material(f"{prefix}_brows", "strands", brows, scale(brows, 0.6), 0.45),
     )
 
 

@@ -388,11 +388,11 @@ def grow(body: gm.Body, head: Head, style: HairStyle, scalp: np.ndarray, surface
     return Strands(points, nearest, widths)
 
 
-BROW_STRANDS = 260  # a side
+BROW_STRANDS = 300  # a side
 BROW_SPAN_M = (0.008, 0.06)  # from the face's middle, inner to outer end, for a cranium of BROW_RADIUS_M
 BROW_RADIUS_M = 0.083
 BROW_LOW_M, BROW_ARCH_M, BROW_THICK_M = 0.011, 0.006, (0.009, 0.004)  # above the eyes; thick inside, thin outside
-BROW_LENGTH_M, BROW_WIDTH_M = 0.008, 0.0004
+BROW_LENGTH_M, BROW_WIDTH_M = 0.008, 0.00025
 
 
 def brows(body: gm.Body, head: Head, rng: np.random.Generator) -> Strands:
