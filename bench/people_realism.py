@@ -8,7 +8,8 @@ line: the median ease of fitted tops over the torso (garment to the nearest skin
 90th percentile swing of loose hems about where their skinned garment would put them relative
 to the hips (cm), the deepest garment vertex inside the posed body in any tenth frame (mm, along
 the normal of the nearest point on the skin's triangles: fitted cloth against the skin but the
-hands, which may be in a pocket; swinging cloth against all of it; with and without the collider;
+hands, which may be in a pocket, leaving out points whose nearest skin is on the rim where the
+hands are cut off; swinging cloth against all of it; with and without the collider;
 the skin's own overlap, where the skinning swings the arm into the torso, is printed beside it)
 and the seconds to pose a person (skinning, folds, the collider and the cloth) per sequence.
 
@@ -87,7 +88,7 @@ def _lifted(skeleton: human_body.Skeleton, lift: float) -> human_body.Skeleton:
 def fit_figures(people: int, frames: int) -> None:
     fps = 30.0
     times = frame_times(frames, fps)
-    ease, swings, deepest, sim_seconds = [], [], [], []
+    ease, swings, deepest, sim_seconds, rims = [], [], [], [], []
     for seed in range(people):
         rng = np.random.default_rng(seed)
         params = human_body.sample_shape_params(rng)
@@ -123,13 +124,14 @@ def fit_figures(people: int, frames: int) -> None:
         covered = posed_vertices(replace(body, collider=None), show.rotations, show.root, fps)  # skinning alone
         collider_skin = skin(body.collider.rest, body.collider.weights, body.skeleton, show.rotations, show.root)
         collider_skin[:, :, 2] += correction[:, None]
-        depth = {"any": 0.0, "skin": 0.0, "bare": 0.0}
+        depth, rim = {"any": 0.0, "skin": 0.0, "bare": 0.0}, collections.Counter()
         for t in range(0, len(times), 10):
             for name, vertices in (("any", moved), ("bare", covered)):
                 for points, triangles in kept_out:
                     if len(points):
                         inside = collider.depth_inside(vertices[t, points], collider_skin[t], triangles)
-                        depth[name] = max(depth[name], float(inside.max()))
+                        depth[name] = max(depth[name], float(np.nanmax(inside)))
+                        rim[name] += int(np.isnan(inside).sum())
             normals = human_body.vertex_normals(posed_skin[t], skin_triangles)
             tree = cKDTree(posed_skin[t])
             # The skin's own overlap (the skinning swings the arm into the torso), for reference: skin
@@ -139,6 +141,7 @@ def fit_figures(people: int, frames: int) -> None:
             inside = -np.einsum("ikj,ikj->ik", gap, normals[other])
             depth["skin"] = max(depth["skin"], float(np.where(np.linalg.norm(gap, axis=2) < 0.02, inside, 0).max()))
         deepest.append(depth)
+        rims.append(rim["any"] / len(range(0, len(times), 10)))
     print(f"fit and motion: {people} people walking {frames} frames")
     print(f"  median torso ease of fitted tops: {100 * np.median(ease):.2f} cm (over {len(ease)} tops)")
     print(f"  loose hems' swing, 90th percentile while walking: {100 * np.median(swings):.1f} cm "
@@ -149,6 +152,8 @@ def fit_figures(people: int, frames: int) -> None:
         figures = [d[name] for d in deepest]
         print(f"  {what}: {1000 * np.max(figures):.1f} mm (median person {1000 * np.median(figures):.1f} mm, "
               f"90th percentile {1000 * np.percentile(figures, 90):.1f} mm)")
+    print(f"  garment points left out of the measure, their nearest skin on the rim of the skin cut at the wrists: "
+          f"{np.mean(rims):.1f} a frame (of {len(body.collider.garment_vertices)} or so)")
     print(f"  posing the dressed body (skinning, folds, collider, cloth): {np.mean(sim_seconds):.2f} s per person "
           f"per {frames}-frame sequence")
 

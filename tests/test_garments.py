@@ -292,8 +292,29 @@ def test_the_posed_body_never_passes_through_its_clothes():
     for t in range(0, len(dressed), 9):
         for points, faces in kept_out:
             if len(points):
-                worst = max(worst, collider.depth_inside(dressed[t, points], posed_skin[t], faces).max())
-                worst_bare = max(worst_bare, collider.depth_inside(bare[t, points], posed_skin[t], faces).max())
+                worst = max(worst, np.nanmax(collider.depth_inside(dressed[t, points], posed_skin[t], faces)))
+                worst_bare = max(worst_bare, np.nanmax(collider.depth_inside(bare[t, points], posed_skin[t], faces)))
     assert worst_bare > 0.01  # the skinning swings arms and thighs centimetres into the cloth
-    assert worst < 0.003
+    assert worst < 0.002  # the exact last pass keeps a millimetre in front of the nearest triangle
     assert np.array_equal(dressed, posed_vertices(body, rotations, root, fps))  # bit for bit
+
+
+def test_the_collider_s_nearest_point_on_a_triangle_is_trimesh_s():
+    """The exact last pass measures against the skin's triangles itself (trimesh's query costs
+    ten times as much a frame): its nearest points against trimesh's, over every Voronoi region of
+    a triangle (corners, edges, face), and its pass leaves no point behind a triangle."""
+    import trimesh
+
+    rng = np.random.default_rng(0)
+    corners = rng.normal(size=(3, 4000, 3))
+    points = 2.0 * rng.normal(size=(4000, 3))
+    ours = collider.closest_on_triangles(points, *corners)
+    theirs = trimesh.triangles.closest_point(np.stack(corners, axis=1), points)
+    assert np.abs(ours - theirs).max() < 1e-12
+    sphere = trimesh.creation.icosphere(3, radius=0.1)
+    inside = 0.095 * trimesh.sample.sample_surface(sphere, 500, seed=0)[0] / 0.1
+    around = collider._triangles_around(sphere.faces, len(sphere.vertices))
+    kept = collider._off_triangles(inside, sphere.vertices, sphere.faces, around)
+    depth = collider.depth_inside(kept, sphere.vertices, sphere.faces)
+    assert collider.depth_inside(inside, sphere.vertices, sphere.faces).min() > 0.004
+    assert depth.max() < -collider.EXACT_MARGIN_M + 1e-6

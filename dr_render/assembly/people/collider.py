@@ -12,7 +12,10 @@ a bulge of the hem, not a flap), then each point is held to its floor. A point's
 of how far it stood off the skin at rest, so a jacket pressed against a shirt stays outside the
 shirt. Swinging cloth is kept out again after its step, each point on its own, looked for as deep
 as a swing reaches (an open jacket's front edge swung up into the belly), the hands among what
-keeps it out. Plain numpy and KD-trees in a fixed order: the same pose gives the same vertices,
+keeps it out. A plane through a skin point cuts into the skin where it folds (the armpit's crease
+as the arm hangs, the toes' bend), so last, every point near the skin is measured against its
+triangles (the nearest of those round its nearest skin points) and pushed along the nearest one's
+normal to a millimetre in front of it. Plain numpy and KD-trees in a fixed order: the same pose gives the same vertices,
 bit for bit.
 """
 
@@ -40,6 +43,12 @@ MAX_DEPTH_M = 0.08
 PATCH_M = 0.02
 SPREAD_STEPS = 6  # how far a push spreads over the garment (about one vertex ring a step)
 SLACK_M = 1e-4  # a point pushed to its floor may measure a rounding short of it: it is there
+# Last, points this near the skin are measured against its triangles (the vertex planes cut into the skin
+# where it folds: the armpit's crease, the toes' bend) and kept this far in front of the nearest one.
+EXACT_REACH_M = 0.02
+EXACT_MARGIN_M = 0.001
+EXACT_NEAREST = 6  # skin points whose triangles are searched for the nearest
+EXACT_PASSES = 4
 # The hands keep only the swinging cloth out (a hem swings round a hand): fitted garments meet them
 # where the skinning cannot tell a hand on a thigh from a hand in a pocket.
 HANDS_PART = 3
@@ -118,12 +127,15 @@ def keep_outside(collider: Collider, verts: np.ndarray, posed_skin: np.ndarray,
     reach, hands = MAX_DEPTH_M, False
     if only is not None:  # swung from outside the skin, as far as a swing goes
         chosen, floor, average, reach, hands = chosen[only], floor[only], None, MAX_SWING_M, True
+    faces = collider.skin_faces(hands)
+    around = _triangles_around(faces, len(collider.rest))
     for t in range(len(verts)):
         planes = _planes(posed_skin[t], collider.faces, collider.part, hands)
         points = out[t, chosen]
         gap, normal = _deepest(points, planes, reach)
         short = gap < floor - SLACK_M
         if not short.any():
+            out[t, chosen] = _off_triangles(points, posed_skin[t], faces, around)
             continue
         push = (floor - np.minimum(gap, floor))[:, None] * normal
         for _ in range(SPREAD_STEPS if average is not None else 0):
@@ -137,16 +149,107 @@ def keep_outside(collider: Collider, verts: np.ndarray, posed_skin: np.ndarray,
                 break
             todo, gap, normal = todo[short], gap[short], normal[short]
             points[todo] += (floor[todo] - gap)[:, None] * normal
-        out[t, chosen] = points
+        out[t, chosen] = _off_triangles(points, posed_skin[t], faces, around)
     return out
+
+
+def _triangles_around(faces: np.ndarray, count: int) -> np.ndarray:
+    """(count, K) the triangles each of ``count`` skin points is a corner of, -1 padded."""
+    corner = faces.ravel()
+    order = np.argsort(corner, kind="stable")
+    per_point = np.bincount(corner, minlength=count)
+    start = np.concatenate([[0], np.cumsum(per_point)[:-1]])
+    rank = np.arange(len(corner)) - np.repeat(start, per_point)
+    around = np.full((count, max(int(per_point.max()), 1)), -1)
+    around[corner[order], rank] = order // 3
+    return around
+
+
+def _off_triangles(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, around: np.ndarray) -> np.ndarray:
+    """``points`` each kept ``EXACT_MARGIN_M`` in front of the skin's nearest triangle (among those
+    round its nearest points), pushed along that triangle's normal where it is not."""
+    points = points.copy()
+    tree = cKDTree(skin)
+    todo = np.arange(len(points))
+    for _ in range(EXACT_PASSES):
+        if not len(todo):
+            break
+        distance, nearest = tree.query(points[todo], k=EXACT_NEAREST, distance_upper_bound=EXACT_REACH_M)
+        near = np.isfinite(distance[:, 0])
+        if not near.any():
+            break
+        todo, nearest = todo[near], nearest[near]
+        candidates = around[np.minimum(nearest, len(skin) - 1)].reshape(len(todo), -1)
+        candidates[np.repeat(nearest >= len(skin), around.shape[1], axis=1)] = -1  # fewer than k in reach
+        out, normal = _signed_off(points[todo], skin, faces, candidates)
+        short = out < EXACT_MARGIN_M - SLACK_M
+        if not short.any():
+            break
+        todo = todo[short]
+        points[todo] += (EXACT_MARGIN_M - out[short])[:, None] * normal[short]
+    return points
+
+
+def _signed_off(points: np.ndarray, skin: np.ndarray, faces: np.ndarray,
+                candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per point, how far it lies in front of the nearest of its ``candidates`` triangles (m, along
+    that triangle's normal; negative behind it; infinite with none), and that normal. Neighbouring
+    skin points share triangles: each (point, triangle) pair is measured once."""
+    pairs = np.repeat(np.arange(len(points)), candidates.shape[1]) * len(faces) + candidates.ravel()
+    pairs = np.unique(pairs[candidates.ravel() >= 0])  # by point, then triangle
+    row, tri = pairs // len(faces), pairs % len(faces)
+    a, b, c = (skin[faces[tri, k]] for k in range(3))
+    closest = closest_on_triangles(points[row], a, b, c)
+    distance = np.linalg.norm(points[row] - closest, axis=1)
+    order = np.lexsort((distance, row))  # each point's nearest first
+    first = order[np.r_[True, row[order][1:] != row[order][:-1]]]
+    normal = np.zeros((len(points), 3))
+    normal[row[first]] = np.cross(b[first] - a[first], c[first] - a[first])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+    off = np.full(len(points), np.inf)  # no triangle round it (a hand's, left out)
+    off[row[first]] = np.einsum("ij,ij->i", points[row[first]] - closest[first], normal[row[first]])
+    return off, normal
+
+
+def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(..., 3) the point of each triangle ``a``, ``b``, ``c`` nearest ``p`` (all (..., 3)), by the
+    Voronoi regions of its corners, edges and face (Ericson, Real-Time Collision Detection 5.1.5)."""
+    def dot(x, y):
+        return np.einsum("...i,...i->...", x, y)
+
+    ab, ac, ap, bp, cp = b - a, c - a, p - a, p - b, p - c
+    d1, d2, d3, d4, d5, d6 = dot(ab, ap), dot(ac, ap), dot(ab, bp), dot(ac, bp), dot(ab, cp), dot(ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        on_ab, on_ac = d1 / (d1 - d3), d2 / (d2 - d6)
+        on_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        total = va + vb + vc
+        v, w = vb / total, vc / total
+    regions = [(d1 <= 0) & (d2 <= 0), (d3 >= 0) & (d4 <= d3), (vc <= 0) & (d1 >= 0) & (d3 <= 0),
+               (d6 >= 0) & (d5 <= d6), (vb <= 0) & (d2 >= 0) & (d6 <= 0), (va <= 0) & (d4 >= d3) & (d5 >= d6)]
+    choices = [a, b, a + on_ab[..., None] * ab, c, a + on_ac[..., None] * ac, b + on_bc[..., None] * (c - b)]
+    face = a + v[..., None] * ab + w[..., None] * ac
+    return np.select([r[..., None] for r in regions], choices, face)
 
 
 def depth_inside(points: np.ndarray, skin: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """How far each point lies behind the skin ``skin``/``faces`` (m; negative outside), signed by
     the normal of the nearest point on its triangles (trimesh): the exact measure that the bench
-    and the tests check ``keep_outside``'s vertex planes against."""
+    and the tests check ``keep_outside`` against. NaN where that nearest point is on the rim of an
+    open surface (the skin without its hands, cut at the wrists): behind a rim is not inside."""
     import trimesh
 
     mesh = trimesh.Trimesh(skin, faces, process=False)
     closest, _, triangle = trimesh.proximity.closest_point(mesh, points)
-    return -np.einsum("ij,ij->i", points - closest, mesh.face_normals[triangle])
+    depth = -np.einsum("ij,ij->i", points - closest, mesh.face_normals[triangle])
+    rim = mesh.edges_sorted[trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)]
+    if not len(rim):
+        return depth
+    corners = mesh.triangles[triangle]
+    weights = trimesh.triangles.points_to_barycentric(corners, closest)
+    rim_corner = np.zeros(len(skin), bool)
+    rim_corner[rim.ravel()] = True
+    # On an edge or a corner of its triangle (a weight of none), every corner it lies between on the rim.
+    edge = np.abs(weights) < 1e-6
+    on_rim = edge.any(axis=1) & (rim_corner[faces[triangle]] | edge).all(axis=1)
+    return np.where(on_rim, np.nan, depth)
