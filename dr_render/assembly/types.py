@@ -109,6 +109,7 @@ class Mesh:
     sharp_angle_deg: float | None = None  # smooth shading, but edges sharper than this stay crisp
     colors: np.ndarray | None = None  # (V, 3) linear RGB per vertex, for vertex_color materials
     corner_uv: np.ndarray | None = None  # (F, 3, 2)
+    tint: np.ndarray | None = None  # (V, 3) offsets of a skin material's colour (x 1 + tint): lips, flushed cheeks
 
     def __post_init__(self) -> None:
         if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
@@ -121,6 +122,8 @@ class Mesh:
             raise ValueError("face_material needs one entry per face")
         if self.colors is not None and self.colors.shape != (len(self.vertices), 3):
             raise ValueError(f"colors must be (V, 3) with V = {len(self.vertices)}, got {self.colors.shape}")
+        if self.tint is not None and self.tint.shape != (len(self.vertices), 3):
+            raise ValueError(f"tint must be (V, 3) with V = {len(self.vertices)}, got {self.tint.shape}")
         if self.corner_uv is not None and self.corner_uv.shape != (len(self.faces), 3, 2):
             raise ValueError(f"corner_uv must be (F, 3, 2) with F = {len(self.faces)}, got {self.corner_uv.shape}")
         if self.uv is not None and self.uv.shape != (len(self.vertices), 2):

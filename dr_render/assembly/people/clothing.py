@@ -20,6 +20,7 @@ from . import fabrics, garments as gm, hair as hr, human_body as hb
 from .faces import FaceRig, face_rig
 from .collider import HANDS_PART, Collider, body_parts, collider_for
 from .folds import FoldMap, fold_map
+from .skin import skin_tint
 from ...srgb import linear_to_srgb8
 from ..types import Material, Mesh
 
@@ -220,8 +221,10 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
     lift = vertices[:, 2].min()  # soles stand on z = 0
     vertices = vertices - [0.0, 0.0, lift]
     skeleton = hb.Skeleton(sk.names, sk.parents, sk.heads - [0, 0, lift], sk.tails - [0, 0, lift])
+    origin = np.concatenate(parts.origin)
     mesh = Mesh(vertices, np.concatenate(parts.faces), np.concatenate(parts.slots).astype(np.int64), smooth=True,
-                corner_uv=np.concatenate(parts.uv))
+                corner_uv=np.concatenate(parts.uv),
+                tint=np.where((origin >= 0)[:, None], skin_tint(shape, head.radius)[origin], 0.0))
     soles = np.flatnonzero(vertices[:, 2] < 0.02)
     freedom, garment = np.concatenate(parts.freedom), np.concatenate(parts.garment)
     shoes = [k for k, g in enumerate(outfit.garments) if g.kind.layer == "shoes"]
@@ -233,7 +236,7 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
                             np.flatnonzero((garment >= 0) & (vertices[:, 2] > SOLE_UNDERSIDE_M)))
     return DressedBody(mesh, np.concatenate(parts.weights), skeleton, outfit, soles, freedom, garment,
                        fold_map(vertices, mesh.faces, folding, skeleton), collider,
-                       face_rig(shape, np.concatenate(parts.origin)))
+                       face_rig(shape, origin))
 
 
 SKIN_TONES = np.array([  # linear RGB, light to dark (spread of human skin albedo)

@@ -49,10 +49,13 @@ def holding_phone(body: DressedBody, side: str) -> DressedBody:
     corner_uv = body.mesh.corner_uv
     if corner_uv is not None:  # the phone has no print
         corner_uv = np.concatenate([corner_uv, np.zeros((len(box.faces), 3, 2))])
+    tint = body.mesh.tint
+    if tint is not None:  # nor a tint
+        tint = np.vstack([tint, np.zeros((len(vertices), 3))])
     mesh = replace(body.mesh, vertices=np.vstack([body.mesh.vertices, vertices]),
                    faces=np.vstack([body.mesh.faces, box.faces + n]),
                    face_material=np.concatenate([body.mesh.face_material, np.full(len(box.faces), PHONE_SLOT)]),
-                   corner_uv=corner_uv)
+                   corner_uv=corner_uv, tint=tint)
     weights = np.vstack([body.weights, np.zeros((len(vertices), body.weights.shape[1]))])
     weights[n:, hand] = 1.0
     grown = {name: None if value is None else np.concatenate([value, np.full(len(vertices), fill)])

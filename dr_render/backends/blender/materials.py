@@ -15,6 +15,8 @@ from ...io.archives import read_member
 
 REST_ATTRIBUTE = "rest_position"
 COLOR_ATTRIBUTE = "vertex_color"
+TINT_ATTRIBUTE = "skin_tint"  # per-vertex offsets of the skin's colour (people.skin); absent reads as none
+SKIN_TONE_M, SKIN_TONE_CONTRAST = 0.06, 0.12  # the broad unevenness of a skin's tone (blotches a few cm across)
 # Per-vertex world positions of the same surface point one frame later / earlier, written
 # into AOVs of the single-sample ground-truth layer (scene flow and occlusion come from them).
 NEXT_ATTRIBUTE, PREV_ATTRIBUTE = "next_position", "prev_position"
@@ -424,6 +426,19 @@ def _strands(nodes, links, material: Material, bsdf) -> None:
     bsdf.inputs["Anisotropic"].default_value = STRAND_ANISOTROPY
 
 
+def _tinted_skin(nodes, links, coords, colour):
+    """``colour`` times 1 + the mesh's tint (lips, flushed cheeks, knuckles), then an uneven tone
+    a few centimetres across."""
+    tint = nodes.new("ShaderNodeAttribute")
+    tint.attribute_type, tint.attribute_name = "GEOMETRY", TINT_ATTRIBUTE
+    gain = nodes.new("ShaderNodeVectorMath")
+    gain.operation = "ADD"
+    gain.inputs[1].default_value = (1.0, 1.0, 1.0)
+    links.new(tint.outputs["Vector"], gain.inputs[0])
+    tinted = _multiplied(nodes, links, colour, gain.outputs["Vector"])
+    return _grained(nodes, links, coords, tinted, SKIN_TONE_CONTRAST, SKIN_TONE_M)
+
+
 def _rest_position(nodes):
     attr = nodes.new("ShaderNodeAttribute")
     attr.attribute_type = "GEOMETRY"
@@ -493,6 +508,8 @@ def build_material(bpy, material: Material):
         return mat
     coords = _rest_position(nodes)
     color, height = _pattern(nodes, links, material, coords)
+    if material.kind == "skin":
+        color = _tinted_skin(nodes, links, coords, color)
     if material.dado_m:
         color, height = _dado(nodes, links, coords, color, height, material)
     links.new(color, bsdf.inputs["Base Color"])

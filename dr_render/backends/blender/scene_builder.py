@@ -15,7 +15,7 @@ import numpy as np
 from ...assembly.types import Actor, AssembledScene, Light, Mesh
 from ...cameras import VIEWS, StereoCameraPath, opencv_to_blender
 from .materials import (COLOR_ATTRIBUTE, INSTANCE_ATTRIBUTE, NEXT_ATTRIBUTE, PREV_ATTRIBUTE, REST_ATTRIBUTE,
-                        build_material)
+                        TINT_ATTRIBUTE, build_material)
 
 FRAME_OFFSET = 1
 SENSOR_WIDTH_MM = 36.0
@@ -59,6 +59,11 @@ def _mesh_data(bpy, name: str, parts: list[MeshPart]):
                               for p in parts])
         colors = data.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
         colors.data.foreach_set("color", np.column_stack([rgb, np.ones(len(rgb))]).astype(np.float32).ravel())
+    if any(p.mesh.tint is not None for p in parts):  # read by skin materials: 1 + tint times their colour
+        tint = np.concatenate([p.mesh.tint if p.mesh.tint is not None else np.zeros((len(p.positions), 3))
+                               for p in parts])
+        data.attributes.new(TINT_ATTRIBUTE, "FLOAT_VECTOR", "POINT").data.foreach_set(
+            "vector", tint.astype(np.float32).ravel())
     if any(p.mesh.uv is not None or p.mesh.corner_uv is not None for p in parts):  # image and garment materials
         layer = data.uv_layers.new(name="UVMap")
         layer.data.foreach_set("uv", np.concatenate([_corner_uv(p.mesh) for p in parts]).astype(np.float32).ravel())
