@@ -151,6 +151,22 @@ def test_brows_and_beards_take_the_hair_s_colour_a_shade_darker_and_lashes_stay_
         assert age < 0.5 or any(s["brows"].mean() > 0.2 for s in slots.values())  # some grey brows
 
 
+def test_some_people_dye_their_hair_and_keep_their_brows():
+    dyed = []
+    for seed in range(300):
+        rng = np.random.default_rng(seed)
+        params = human_body.sample_shape_params(rng)
+        outfit = clothing.sample_outfit(rng, params)
+        materials = {m.name.split("_", 1)[1]: m for m in clothing.outfit_materials(rng, "p", params, outfit)}
+        if outfit.dye != "none":
+            dyed.append(outfit.dye)
+            assert materials["strands"].base_color == clothing.DYES[outfit.dye]
+            assert not np.allclose(materials["brows"].base_color,
+                                   clothing.BROW_SHADE * np.asarray(clothing.DYES[outfit.dye]))
+    assert 0.05 < len(dyed) / 300 < 0.2, len(dyed)
+    assert len(set(dyed)) >= 4, set(dyed)
+
+
 def test_a_beard_grows_on_the_jaw_and_chin_and_leaves_the_lips_bare():
     shape, outfit, _ = _dressed(2, "short crop")
     plain = clothing.dress(shape, replace(outfit, facial_hair="none"))

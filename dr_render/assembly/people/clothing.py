@@ -64,6 +64,7 @@ class Outfit:
     sole: tuple[float, float, float] = (0.9, 0.9, 0.9)  # sRGB of the shoes' soles
     hair_seed: int = 0  # what the strands are grown from
     facial_hair: str = "none"  # a key of ``hair.FACIAL_HAIR``
+    dye: str = "none"  # a key of ``DYES``: the hair's colour, where it is dyed (the brows keep theirs)
 
     def layer(self, name: str) -> Garment | None:
         return next((g for g in self.garments if g.kind.layer == name), None)
@@ -128,8 +129,9 @@ def sample_outfit(rng: np.random.Generator, params: dict[str, float]) -> Outfit:
     own = rng.spawn(1)[0]  # the hair's own draws: what is drawn after them stays as it was
     seed = int(own.integers(2 ** 62))
     facial = "none" if female else _choice(own, hr.FACIAL_HAIR)
+    dye = _choice(own, DYES_FEMALE if female else DYES_MALE)
     return Outfit(tuple(outfit), "short crop" if head == "cap" else head, head == "cap", fabrics.sole_colour(rng),
-                  seed, facial)
+                  seed, facial, dye)
 
 
 class _Parts:
@@ -246,6 +248,13 @@ HAIR_COLOURS = np.array([[0.01, 0.008, 0.006], [0.05, 0.025, 0.012], [0.16, 0.08
 
 
 BROW_SHADE = 0.75  # of the hair's colour
+# Dyed hair (linear RGB) and how often people wear it: mostly colours hair can have, now and then a bright one.
+DYES = {"platinum": (0.62, 0.56, 0.44), "honey": (0.42, 0.24, 0.09), "copper": (0.32, 0.1, 0.035),
+        "burgundy": (0.16, 0.025, 0.04), "pink": (0.55, 0.2, 0.3), "blue": (0.04, 0.1, 0.3)}
+DYES_FEMALE = {"none": 0.8, "platinum": 0.05, "honey": 0.05, "copper": 0.04, "burgundy": 0.04, "pink": 0.01,
+               "blue": 0.01}
+DYES_MALE = {"none": 0.95, "platinum": 0.02, "honey": 0.01, "copper": 0.01, "burgundy": 0.0, "pink": 0.005,
+             "blue": 0.005}
 
 
 def skin_tone(params: dict[str, float], jitter: float) -> tuple[float, float, float]:
@@ -261,11 +270,13 @@ def outfit_materials(rng: np.random.Generator, prefix: str, params: dict[str, fl
     skin = skin_tone(params, float(rng.uniform(-0.1, 0.15)))
     grey = params["age"] > 0.72 and rng.random() < 0.7
     hair_pick = HAIR_COLOURS[4] if grey else HAIR_COLOURS[rng.integers(4)]
-    hair = tuple(float(c) for c in hair_pick * rng.uniform(0.8, 1.1))
+    natural = tuple(float(c) for c in hair_pick * rng.uniform(0.8, 1.1))
+    dye = outfit.dye if outfit is not None else "none"
+    hair = DYES[dye] if dye != "none" else natural
     iris = tuple(float(c) for c in rng.choice([[0.05, 0.025, 0.01], [0.1, 0.07, 0.03], [0.08, 0.12, 0.16]]))
     scale = lambda c, k: tuple(float(x * k) for x in c)  # noqa: E731
-    lashes = tuple(float(0.008 + 0.1 * c) for c in hair)  # darker than the hair, even where it is grey or fair
-    brows = scale(hair, BROW_SHADE)  # brows and beards a shade darker than the hair, grey where it is
+    lashes = tuple(float(0.008 + 0.1 * c) for c in natural)  # darker than the hair, even where it is grey or fair
+    brows = scale(natural, BROW_SHADE)  # brows and beards a shade darker than the hair, grey where it is
 
     def worn(layer: str) -> Material:
         garment = outfit.layer(layer) if outfit is not None else None
@@ -285,7 +296,7 @@ def outfit_materials(rng: np.random.Generator, prefix: str, params: dict[str, fl
         Material(f"{prefix}_sole", "synthetic", sole, scale(sole, 0.8), 0.6, 0.02),
         Material(f"{prefix}_lashes", "plain", lashes, lashes, 0.9),
         Material(f"{prefix}_pupil", "plain", (0.004, 0.004, 0.004), (0.004, 0.004, 0.004), 0.05),  # a wet highlight
-        Material(f"{prefix}_strands", "strands", hair, scale(HAIR_COLOURS[1], 1.5) if grey else
+        Material(f"{prefix}_strands", "strands", hair, scale(HAIR_COLOURS[1], 1.5) if grey and dye == "none" else
                  scale(hair, 1.6), 0.35),  # greying hair keeps some dark strands
         Material(f"{prefix}_brows", "strands", brows, scale(brows, 0.6), 0.45),
     )
@@ -297,4 +308,4 @@ def hair_record(body: DressedBody, materials: tuple[Material, ...]) -> dict:
                   // (2 * (hr.STYLES[body.outfit.hair].points - 1)))
     colour = linear_to_srgb8(np.asarray(materials[SLOTS.index("strands")].base_color)) / 255.0
     return {**hr.STYLES[body.outfit.hair].record(strands), "colour": [round(float(c), 4) for c in colour],
-            "cap": body.outfit.cap, "facial_hair": body.outfit.facial_hair}
+            "dye": body.outfit.dye, "cap": body.outfit.cap, "facial_hair": body.outfit.facial_hair}
