@@ -34,6 +34,9 @@ TAIL_CLEARANCE_M = 0.012
 TIE_M = 0.025  # strands this near the knot are tied into the tail
 VOLUME_RAMP_M = 0.03  # a strand reaches its layer's distance from the scalp over this length
 STRANDS_PER_CLUMP = 25
+ROUND_RAISE_M = 0.015
+OUTLINE_BAND_M = 0.03
+COIL_POINTS = 2.6  # of a strand's points to a turn of its coil: a strand of a few points zigzags round its line
 # The share of strands that fly away, and how far their tips stray (of their length, and at most).
 FLYAWAY_SHARE, FLYAWAY, FLYAWAY_MAX_M = 0.03, 0.12, 0.012
 
@@ -45,8 +48,9 @@ class HairStyle:
     point at the back, then ``tail``: a ponytail or a bun)); ``cut``: the joint a long style is cut
     level with (``None``: strands keep their length); ``lift``: how much a root points away from
     the scalp; ``gravity``: bend per metre; ``volume_m``: the outer layer's distance off the scalp;
-    ``wave_m``, ``wavelength_m`` and ``curl``: waves and the jitter of tight curls; ``clump``: how
-    far tips draw together; ``recede``: how far back the hairline starts (degrees)."""
+    ``wave_m``, ``wavelength_m``: waves; ``curl_m``: the radius of tight curls' coils; ``clump``: how
+    far tips draw together; ``recede``: how far back the hairline starts (degrees); ``round_m``:
+    tips cut round, this far beyond the cranium."""
 
     name: str
     length_m: float
@@ -61,11 +65,12 @@ class HairStyle:
     part_m: float = 0.0
     wave_m: float = 0.0
     wavelength_m: float = 0.09
-    curl: float = 0.0
+    curl_m: float = 0.0
     clump: float = 0.4
     tail: str = ""
     recede: float = 0.0
     fringe_only: bool = False
+    round_m: float = 0.0  # tips cut round this far beyond the cranium (an afro's rounded outline)
 
     def record(self, strands: int) -> dict:
         return {"style": self.name, "kind": "strands" if strands else "none", "strands": strands}
@@ -86,10 +91,10 @@ STYLES = {s.name: s for s in (
     HairStyle("ponytail", 0.3, 3200, 9, "gather", width_m=0.0009, gravity=10.0, volume_m=0.004, clump=0.5,
               tail="ponytail"),
     HairStyle("bun", 0.2, 3200, 9, "gather", width_m=0.0009, gravity=6.0, volume_m=0.004, clump=0.3, tail="bun"),
-    HairStyle("afro", 0.07, 5000, 6, "out", width_m=0.0011, lift=0.25, gravity=0.0, volume_m=0.045, curl=0.3,
-              clump=0.0),
-    HairStyle("curly", 0.16, 3500, 10, "part", width_m=0.0009, lift=0.2, gravity=12.0, volume_m=0.025, wave_m=0.008,
-              wavelength_m=0.035, curl=0.08, clump=0.5),
+    HairStyle("afro", 0.08, 5000, 8, "out", width_m=0.0011, lift=0.25, gravity=0.0, volume_m=0.045, curl_m=0.005,
+              clump=0.25, round_m=0.065),
+    HairStyle("curly", 0.16, 3500, 12, "part", width_m=0.0009, lift=0.2, gravity=12.0, volume_m=0.025, wave_m=0.006,
+              wavelength_m=0.05, curl_m=0.006, clump=0.5),
     HairStyle("bald", 0.012, 3000, 2, "back", lift=0.3, gravity=0.0, volume_m=0.003, clump=0.0, recede=60.0,
               fringe_only=True),
 )}
@@ -280,6 +285,10 @@ def _grow_paths(style: HairStyle, head: Head, surface: _Surface, roots, normals,
     n = len(roots)
     steps = int(np.ceil(style.length_m / STEP_M))
     lengths = style.length_m * rng.uniform(0.75, 1.1, n)
+    if style.round_m:  # out to a round outline, a little above the cranium's centre
+        reach = head.radius + style.round_m - np.linalg.norm(roots - head.centre - [0.0, 0.0, ROUND_RAISE_M], axis=1)
+        lengths = np.clip(reach, 0.3 * style.length_m, style.length_m * 1.3) * rng.uniform(0.93, 1.04, n)
+        steps = int(np.ceil(lengths.max() / STEP_M))
     if style.cut is None and not style.tail:  # short cuts taper to the hairline
         lengths *= np.clip(TAPER_FLOOR + hairline_depth(head, style, roots) / TAPER_DEG, TAPER_FLOOR, 1.0)
     if style.comb == "gather":
@@ -302,6 +311,9 @@ def _grow_paths(style: HairStyle, head: Head, surface: _Surface, roots, normals,
                                  _unit(direction + 0.6 * pull))
         else:
             direction = _unit(direction + style.gravity * STEP_M * down)
+        if style.round_m:  # near the outline a strand turns along it: the mass shows coils' sides, not ends
+            direction = _along_outline(direction, p - head.centre - [0.0, 0.0, ROUND_RAISE_M],
+                                       head.radius + style.round_m)
         p = p + STEP_M * direction
         offset = np.where(tied, TAIL_CLEARANCE_M, layer * min(1.0, s / VOLUME_RAMP_M)) + ROOT_LIFT_M
         p = surface.outside(p, offset)
@@ -317,6 +329,15 @@ def _grow_paths(style: HairStyle, head: Head, surface: _Surface, roots, normals,
         first = np.where(below.any(axis=1), below.argmax(axis=1), steps)
         count = np.minimum(count, np.maximum(first, 2))
     return path, count
+
+
+def _along_outline(direction: np.ndarray, rel: np.ndarray, radius_m: float) -> np.ndarray:
+    """``direction`` turned towards the sphere of ``radius_m`` round the points at ``rel`` from its
+    centre, the more the nearer they come to it (within ``OUTLINE_BAND_M``)."""
+    radial = _unit(rel)
+    along = _unit(direction - np.einsum("ij,ij->i", direction, radial)[:, None] * radial)
+    near = np.clip((np.linalg.norm(rel, axis=1) - radius_m + OUTLINE_BAND_M) / OUTLINE_BAND_M, 0.0, 1.0)[:, None]
+    return _unit((1.0 - near) * direction + near * along)
 
 
 def _resample(path: np.ndarray, count: np.ndarray, points: int) -> np.ndarray:
@@ -354,9 +375,13 @@ def _shaped(style: HairStyle, points: np.ndarray, head_centre: np.ndarray, rng: 
         phase = rng.uniform(0, 2 * np.pi, (n, 1))[mine] + rng.normal(0.0, 0.3, (n, 1))
         points = points + style.wave_m * np.sin(2 * np.pi * arc / style.wavelength_m + phase)[..., None] * \
             _sideways(points, head_centre) * np.minimum(1.0, t * 4)
-    if style.curl:
-        jitter = rng.normal(0.0, 1.0, (n, p, 3))
-        points = points + style.curl * length / max(p - 1, 1) * jitter * np.minimum(1.0, t * 3)
+    if style.curl_m:  # a coil round the strand's line, in step within a clump (a lock), either hand
+        across = _sideways(points, head_centre)
+        third = _unit(np.cross(_unit(np.gradient(points, axis=1)), across))
+        turn = (rng.choice([-1.0, 1.0], (n, 1)) * rng.uniform(0, 2 * np.pi, (n, 1)))[mine] + rng.normal(0.0, 0.4, (n, 1))
+        phase = turn + np.sign(turn) * 2 * np.pi * np.arange(p)[None, :] / COIL_POINTS
+        radius = style.curl_m * rng.uniform(0.7, 1.3, (n, 1, 1)) * np.minimum(1.0, t * 3)
+        points = points + radius * (np.cos(phase)[..., None] * across + np.sin(phase)[..., None] * third)
     if style.clump:
         pull = style.clump * rng.uniform(0.6, 1.0, (n, 1, 1)) * t ** 1.2
         points = points + pull * (points[mine] + (points[:, :1] - points[mine, :1]) * (1 - t) - points)
