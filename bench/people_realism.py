@@ -6,8 +6,8 @@ garments, the hair styles seen and the strands per head. Faces: 60 people's blin
 a talking mouth opens and closes. Fit and motion: ``--people`` stock people walking ``--frames`` frames in a straight
 line: the median ease of fitted tops over the torso (garment to the nearest skin point, cm), the
 90th percentile swing of loose hems about where their skinned garment would put them relative
-to the hips (cm), the deepest garment vertex inside the posed body in any tenth frame (mm, along
-the normal of the nearest point on the skin's triangles: fitted cloth against the skin but the
+to the hips (cm), the deepest garment vertex inside the posed body in any tenth frame (mm: the
+distance to the nearest point on the skin's triangles, signed by the skin's normal there: fitted cloth against the skin but the
 hands, which may be in a pocket, leaving out points whose nearest skin is on the rim where the
 hands are cut off; swinging cloth against all of it; with and without the collider;
 the skin's own overlap, where the skinning swings the arm into the torso, is printed beside it)

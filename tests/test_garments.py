@@ -314,7 +314,7 @@ def test_the_collider_s_nearest_point_on_a_triangle_is_trimesh_s():
     sphere = trimesh.creation.icosphere(3, radius=0.1)
     inside = 0.095 * trimesh.sample.sample_surface(sphere, 500, seed=0)[0] / 0.1
     around = collider._triangles_around(sphere.faces, len(sphere.vertices))
-    kept = collider._off_triangles(inside, sphere.vertices, sphere.faces, around)
+    kept = collider._off_triangles(inside, sphere.vertices, sphere.faces, around, collider.EXACT_REACH_M)
     depth = collider.depth_inside(kept, sphere.vertices, sphere.faces)
     assert collider.depth_inside(inside, sphere.vertices, sphere.faces).min() > 0.004
-    assert depth.max() < -collider.EXACT_MARGIN_M + 1e-6
+    assert depth.max() < -collider.EXACT_MARGIN_M + collider.SLACK_M + 1e-9

@@ -14,8 +14,8 @@ shirt. Swinging cloth is kept out again after its step, each point on its own, l
 as a swing reaches (an open jacket's front edge swung up into the belly), the hands among what
 keeps it out. A plane through a skin point cuts into the skin where it folds (the armpit's crease
 as the arm hangs, the toes' bend), so last, every point near the skin is measured against its
-triangles (the nearest of those round its nearest skin points) and pushed along the nearest one's
-normal to a millimetre in front of it. Plain numpy and KD-trees in a fixed order: the same pose gives the same vertices,
+triangles (the nearest of those round its nearest skin points; swinging cloth as far as a swing
+goes) and pushed along the skin's normal there to a millimetre outside it. Plain numpy and KD-trees in a fixed order: the same pose gives the same vertices,
 bit for bit.
 """
 
@@ -128,6 +128,9 @@ def keep_outside(collider: Collider, verts: np.ndarray, posed_skin: np.ndarray,
     if only is not None:  # swung from outside the skin, as far as a swing goes
         chosen, floor, average, reach, hands = chosen[only], floor[only], None, MAX_SWING_M, True
     faces = collider.skin_faces(hands)
+    # Swinging cloth is measured as far as a swing goes: a hem swung deep into the body is centimetres
+    # from the nearest skin point, off to the side of it (the planes' patch), and inside all the same.
+    exact_reach = EXACT_REACH_M if only is None else MAX_SWING_M
     around = _triangles_around(faces, len(collider.rest))
     for t in range(len(verts)):
         planes = _planes(posed_skin[t], collider.faces, collider.part, hands)
@@ -135,7 +138,7 @@ def keep_outside(collider: Collider, verts: np.ndarray, posed_skin: np.ndarray,
         gap, normal = _deepest(points, planes, reach)
         short = gap < floor - SLACK_M
         if not short.any():
-            out[t, chosen] = _off_triangles(points, posed_skin[t], faces, around)
+            out[t, chosen] = _off_triangles(points, posed_skin[t], faces, around, exact_reach)
             continue
         push = (floor - np.minimum(gap, floor))[:, None] * normal
         for _ in range(SPREAD_STEPS if average is not None else 0):
@@ -149,7 +152,7 @@ def keep_outside(collider: Collider, verts: np.ndarray, posed_skin: np.ndarray,
                 break
             todo, gap, normal = todo[short], gap[short], normal[short]
             points[todo] += (floor[todo] - gap)[:, None] * normal
-        out[t, chosen] = _off_triangles(points, posed_skin[t], faces, around)
+        out[t, chosen] = _off_triangles(points, posed_skin[t], faces, around, exact_reach)
     return out
 
 
@@ -165,23 +168,25 @@ def _triangles_around(faces: np.ndarray, count: int) -> np.ndarray:
     return around
 
 
-def _off_triangles(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, around: np.ndarray) -> np.ndarray:
-    """``points`` each kept ``EXACT_MARGIN_M`` in front of the skin's nearest triangle (among those
-    round its nearest points), pushed along that triangle's normal where it is not."""
+def _off_triangles(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, around: np.ndarray,
+                   reach_m: float) -> np.ndarray:
+    """``points`` within ``reach_m`` of the skin each kept ``EXACT_MARGIN_M`` off it, outside it (its
+    nearest point among the triangles round its nearest skin points), pushed along the skin's normal
+    there where it is not."""
     points = points.copy()
-    tree = cKDTree(skin)
+    tree, normals = cKDTree(skin), summed_normals(skin, faces)
     todo = np.arange(len(points))
     for _ in range(EXACT_PASSES):
         if not len(todo):
             break
-        distance, nearest = tree.query(points[todo], k=EXACT_NEAREST, distance_upper_bound=EXACT_REACH_M)
+        distance, nearest = tree.query(points[todo], k=EXACT_NEAREST, distance_upper_bound=reach_m)
         near = np.isfinite(distance[:, 0])
         if not near.any():
             break
         todo, nearest = todo[near], nearest[near]
         candidates = around[np.minimum(nearest, len(skin) - 1)].reshape(len(todo), -1)
         candidates[np.repeat(nearest >= len(skin), around.shape[1], axis=1)] = -1  # fewer than k in reach
-        out, normal = _signed_off(points[todo], skin, faces, candidates)
+        out, normal = _signed_off(points[todo], skin, faces, normals, candidates)
         short = out < EXACT_MARGIN_M - SLACK_M
         if not short.any():
             break
@@ -190,11 +195,11 @@ def _off_triangles(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, arou
     return points
 
 
-def _signed_off(points: np.ndarray, skin: np.ndarray, faces: np.ndarray,
+def _signed_off(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, normals: np.ndarray,
                 candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per point, how far it lies in front of the nearest of its ``candidates`` triangles (m, along
-    that triangle's normal; negative behind it; infinite with none), and that normal. Neighbouring
-    skin points share triangles: each (point, triangle) pair is measured once."""
+    """Per point, its signed distance to the nearest of its ``candidates`` triangles (m; negative
+    inside, infinite with none; ``signed_distance``) and the skin's normal there. Neighbouring skin
+    points share triangles: each (point, triangle) pair is measured once."""
     pairs = np.repeat(np.arange(len(points)), candidates.shape[1]) * len(faces) + candidates.ravel()
     pairs = np.unique(pairs[candidates.ravel() >= 0])  # by point, then triangle
     row, tri = pairs // len(faces), pairs % len(faces)
@@ -203,12 +208,35 @@ def _signed_off(points: np.ndarray, skin: np.ndarray, faces: np.ndarray,
     distance = np.linalg.norm(points[row] - closest, axis=1)
     order = np.lexsort((distance, row))  # each point's nearest first
     first = order[np.r_[True, row[order][1:] != row[order][:-1]]]
-    normal = np.zeros((len(points), 3))
-    normal[row[first]] = np.cross(b[first] - a[first], c[first] - a[first])
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
-    off = np.full(len(points), np.inf)  # no triangle round it (a hand's, left out)
-    off[row[first]] = np.einsum("ij,ij->i", points[row[first]] - closest[first], normal[row[first]])
+    off, normal = np.full(len(points), np.inf), np.zeros((len(points), 3))  # no triangle round it: a hand's
+    corners = faces[tri[first]]
+    weights = _barycentric(closest[first], a[first], b[first], c[first])
+    off[row[first]], normal[row[first]] = signed_distance(points[row[first]], closest[first], corners, weights,
+                                                          normals)
     return off, normal
+
+
+def signed_distance(points: np.ndarray, closest: np.ndarray, corners: np.ndarray, weights: np.ndarray,
+                    normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How far ``points`` lie outside a surface (m; negative inside) whose nearest points to them
+    are ``closest``, at barycentric ``weights`` of triangles ``corners`` (N, 3), and the surface's
+    normal there: the skin's vertex ``normals`` blended by those weights. A triangle's own normal
+    misleads where the nearest point is on an edge or a corner (a point far off a fold, nearly level
+    with the triangle, measures as a few millimetres behind it); the blended normal does not."""
+    normal = np.einsum("nk,nkj->nj", weights, normals[corners])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+    gap = points - closest
+    return np.copysign(np.linalg.norm(gap, axis=1), np.einsum("ij,ij->i", gap, normal)), normal
+
+
+def _barycentric(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(N, 3) weights of the corners ``a``, ``b``, ``c`` at points ``p`` of their triangles."""
+    v0, v1, v2 = b - a, c - a, p - a
+    d00, d01, d11 = (np.einsum("ij,ij->i", x, y) for x, y in ((v0, v0), (v0, v1), (v1, v1)))
+    d20, d21 = np.einsum("ij,ij->i", v2, v0), np.einsum("ij,ij->i", v2, v1)
+    denom = np.maximum(d00 * d11 - d01 * d01, 1e-30)
+    v, w = (d11 * d20 - d01 * d21) / denom, (d00 * d21 - d01 * d20) / denom
+    return np.column_stack([1.0 - v - w, v, w])
 
 
 def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -233,20 +261,20 @@ def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndar
 
 
 def depth_inside(points: np.ndarray, skin: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """How far each point lies behind the skin ``skin``/``faces`` (m; negative outside), signed by
-    the normal of the nearest point on its triangles (trimesh): the exact measure that the bench
-    and the tests check ``keep_outside`` against. NaN where that nearest point is on the rim of an
+    """How far each point lies behind the skin ``skin``/``faces`` (m; negative outside): the distance
+    to the nearest point on its triangles (trimesh's query), signed by the skin's normal there
+    (``signed_distance``, with trimesh's vertex normals): the exact measure that the bench and the
+    tests check ``keep_outside`` against. NaN where that nearest point is on the rim of an
     open surface (the skin without its hands, cut at the wrists): behind a rim is not inside."""
     import trimesh
 
     mesh = trimesh.Trimesh(skin, faces, process=False)
     closest, _, triangle = trimesh.proximity.closest_point(mesh, points)
-    depth = -np.einsum("ij,ij->i", points - closest, mesh.face_normals[triangle])
+    weights = trimesh.triangles.points_to_barycentric(mesh.triangles[triangle], closest)
+    depth = -signed_distance(points, closest, faces[triangle], weights, mesh.vertex_normals)[0]
     rim = mesh.edges_sorted[trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)]
     if not len(rim):
         return depth
-    corners = mesh.triangles[triangle]
-    weights = trimesh.triangles.points_to_barycentric(corners, closest)
     rim_corner = np.zeros(len(skin), bool)
     rim_corner[rim.ravel()] = True
     # On an edge or a corner of its triangle (a weight of none), every corner it lies between on the rim.
