@@ -46,9 +46,8 @@ def skin_tint(shape: hb.BodyShape, head_radius_m: float) -> np.ndarray:
     lips *= verts[:, 0] > mouth[0] - 0.004 * k  # the front of the mouth, not the chin's underside
     face = [falloff(eye + k * np.array([0.0, 0.012 * np.sign(eye[1]), -0.035]), k * CHEEK_RADIUS_M) for eye in eyes]
     body = verts[groups["body"]]
-    nose = body[np.argmax(body[:, 0] - 100.0 * (np.abs(body[:, 1]) > 0.01) - 100.0 * (body[:, 2] < mouth[2])
-                          - 100.0 * (body[:, 2] > eyes[:, 2].mean()))]
-    face.append(falloff(nose, k * NOSE_RADIUS_M))
+    midline = body[(np.abs(body[:, 1]) < 0.01 * k) & (body[:, 2] > mouth[2]) & (body[:, 2] < eyes[:, 2].mean())]
+    face.append(falloff(midline[np.argmax(midline[:, 0])], k * NOSE_RADIUS_M))  # the nose's tip: foremost there
     level = body[(np.abs(body[:, 2] - eyes[:, 2].mean()) < 0.03 * k) & (body[:, 0] < eyes[:, 0].mean() - 0.04 * k)]
     for side in (1.0, -1.0):
         widest = level[np.argmax(side * level[:, 1])]
