@@ -7,9 +7,10 @@ a talking mouth opens and closes. Fit and motion: ``--people`` stock people walk
 line: the median ease of fitted tops over the torso (garment to the nearest skin point, cm), the
 90th percentile swing of loose hems about where their skinned garment would put them relative
 to the hips (cm), the deepest garment vertex inside the posed body in any tenth frame (mm: the
-distance to the nearest point on the skin's triangles, signed by the skin's normal there: fitted cloth against the skin but the
-hands, which may be in a pocket, leaving out points whose nearest skin is on the rim where the
-hands are cut off; swinging cloth against all of it; with and without the collider;
+distance to the nearest point on the skin's triangles, signed by the skin's normal there: fitted
+cloth against the skin but the hands, which may be in a pocket, leaving out points whose nearest
+skin is on the rim where the hands are cut off; swinging cloth against all of it; with and
+without the collider;
 the skin's own overlap, where the skinning swings the arm into the torso, is printed beside it)
 and the seconds to pose a person (skinning, folds, the collider and the cloth) per sequence.
 
@@ -124,14 +125,14 @@ def fit_figures(people: int, frames: int) -> None:
         covered = posed_vertices(replace(body, collider=None), show.rotations, show.root, fps)  # skinning alone
         collider_skin = skin(body.collider.rest, body.collider.weights, body.skeleton, show.rotations, show.root)
         collider_skin[:, :, 2] += correction[:, None]
-        depth, rim = {"any": 0.0, "skin": 0.0, "bare": 0.0}, collections.Counter()
+        depth, rim = {"any": 0.0, "skin": 0.0, "bare": 0.0}, 0
         for t in range(0, len(times), 10):
             for name, vertices in (("any", moved), ("bare", covered)):
                 for points, triangles in kept_out:
                     if len(points):
                         inside = collider.depth_inside(vertices[t, points], collider_skin[t], triangles)
                         depth[name] = max(depth[name], float(np.nanmax(inside)))
-                        rim[name] += int(np.isnan(inside).sum())
+                        rim += int(np.isnan(inside).sum()) if name == "any" else 0
             normals = human_body.vertex_normals(posed_skin[t], skin_triangles)
             tree = cKDTree(posed_skin[t])
             # The skin's own overlap (the skinning swings the arm into the torso), for reference: skin
@@ -141,7 +142,7 @@ def fit_figures(people: int, frames: int) -> None:
             inside = -np.einsum("ikj,ikj->ik", gap, normals[other])
             depth["skin"] = max(depth["skin"], float(np.where(np.linalg.norm(gap, axis=2) < 0.02, inside, 0).max()))
         deepest.append(depth)
-        rims.append(rim["any"] / len(range(0, len(times), 10)))
+        rims.append(rim / len(range(0, len(times), 10)))
     print(f"fit and motion: {people} people walking {frames} frames")
     print(f"  median torso ease of fitted tops: {100 * np.median(ease):.2f} cm (over {len(ease)} tops)")
     print(f"  loose hems' swing, 90th percentile while walking: {100 * np.median(swings):.1f} cm "

@@ -295,7 +295,7 @@ def test_the_posed_body_never_passes_through_its_clothes():
                 worst = max(worst, np.nanmax(collider.depth_inside(dressed[t, points], posed_skin[t], faces)))
                 worst_bare = max(worst_bare, np.nanmax(collider.depth_inside(bare[t, points], posed_skin[t], faces)))
     assert worst_bare > 0.01  # the skinning swings arms and thighs centimetres into the cloth
-    assert worst < 0.002  # the exact last pass keeps a millimetre in front of the nearest triangle
+    assert worst < 0.002  # the exact last pass keeps a millimetre outside the skin
     assert np.array_equal(dressed, posed_vertices(body, rotations, root, fps))  # bit for bit
 
 

@@ -15,8 +15,8 @@ as a swing reaches (an open jacket's front edge swung up into the belly), the ha
 keeps it out. A plane through a skin point cuts into the skin where it folds (the armpit's crease
 as the arm hangs, the toes' bend), so last, every point near the skin is measured against its
 triangles (the nearest of those round its nearest skin points; swinging cloth as far as a swing
-goes) and pushed along the skin's normal there to a millimetre outside it. Plain numpy and KD-trees in a fixed order: the same pose gives the same vertices,
-bit for bit.
+goes) and pushed along the skin's normal there to a millimetre outside it. Plain numpy and
+KD-trees in a fixed order: the same pose gives the same vertices, bit for bit.
 """
 
 from __future__ import annotations
@@ -43,8 +43,8 @@ MAX_DEPTH_M = 0.08
 PATCH_M = 0.02
 SPREAD_STEPS = 6  # how far a push spreads over the garment (about one vertex ring a step)
 SLACK_M = 1e-4  # a point pushed to its floor may measure a rounding short of it: it is there
-# Last, points this near the skin are measured against its triangles (the vertex planes cut into the skin
-# where it folds: the armpit's crease, the toes' bend) and kept this far in front of the nearest one.
+# Last, fitted cloth this near the skin is measured against its triangles (the vertex planes cut into the
+# skin where it folds: the armpit's crease, the toes' bend) and kept this far outside it.
 EXACT_REACH_M = 0.02
 EXACT_MARGIN_M = 0.001
 EXACT_NEAREST = 6  # skin points whose triangles are searched for the nearest
@@ -124,36 +124,41 @@ def keep_outside(collider: Collider, verts: np.ndarray, posed_skin: np.ndarray,
     after its step, which keeps it outside the fitted garment but not off a wrist it swings into)."""
     out = verts.copy()
     chosen, floor, average = collider.garment_vertices, collider.floor_m, collider.average
-    reach, hands = MAX_DEPTH_M, False
-    if only is not None:  # swung from outside the skin, as far as a swing goes
-        chosen, floor, average, reach, hands = chosen[only], floor[only], None, MAX_SWING_M, True
+    reach, exact_reach, hands = MAX_DEPTH_M, EXACT_REACH_M, False
+    # Swung from outside the skin, as far as a swing goes: measured against the triangles that far too
+    # (a hem swung deep into the body is centimetres off to the side of every skin point's patch).
+    if only is not None:
+        chosen, floor, average, hands = chosen[only], floor[only], None, True
+        reach = exact_reach = MAX_SWING_M
     faces = collider.skin_faces(hands)
-    # Swinging cloth is measured as far as a swing goes: a hem swung deep into the body is centimetres
-    # from the nearest skin point, off to the side of it (the planes' patch), and inside all the same.
-    exact_reach = EXACT_REACH_M if only is None else MAX_SWING_M
     around = _triangles_around(faces, len(collider.rest))
     for t in range(len(verts)):
         planes = _planes(posed_skin[t], collider.faces, collider.part, hands)
         points = out[t, chosen]
         gap, normal = _deepest(points, planes, reach)
-        short = gap < floor - SLACK_M
-        if not short.any():
-            out[t, chosen] = _off_triangles(points, posed_skin[t], faces, around, exact_reach)
-            continue
-        push = (floor - np.minimum(gap, floor))[:, None] * normal
-        for _ in range(SPREAD_STEPS if average is not None else 0):
-            push = 0.5 * push + 0.5 * (average @ push)
-        points += push
-        todo = np.flatnonzero(push.any(axis=1))  # the points that did not move were not short
-        for _ in range(PASSES):
-            gap, normal = _deepest(points[todo], planes, reach)
-            short = gap < floor[todo] - SLACK_M
-            if not short.any():
-                break
-            todo, gap, normal = todo[short], gap[short], normal[short]
-            points[todo] += (floor[todo] - gap)[:, None] * normal
+        if (gap < floor - SLACK_M).any():
+            _push_to_floors(points, gap, normal, floor, average, planes, reach)
         out[t, chosen] = _off_triangles(points, posed_skin[t], faces, around, exact_reach)
     return out
+
+
+def _push_to_floors(points: np.ndarray, gap: np.ndarray, normal: np.ndarray, floor: np.ndarray,
+                    average: sparse.csr_matrix | None, planes: list, reach: float) -> None:
+    """Move ``points`` (in place) out to their floors off the skin's ``planes``: the pushes their
+    ``gap`` and ``normal`` call for, spread over the garment where ``average`` is given, then the
+    points still short pushed again, each on its own."""
+    push = (floor - np.minimum(gap, floor))[:, None] * normal
+    for _ in range(SPREAD_STEPS if average is not None else 0):
+        push = 0.5 * push + 0.5 * (average @ push)
+    points += push
+    todo = np.flatnonzero(push.any(axis=1))  # the points that did not move were not short
+    for _ in range(PASSES):
+        gap, normal = _deepest(points[todo], planes, reach)
+        short = gap < floor[todo] - SLACK_M
+        if not short.any():
+            break
+        todo, gap, normal = todo[short], gap[short], normal[short]
+        points[todo] += (floor[todo] - gap)[:, None] * normal
 
 
 def _triangles_around(faces: np.ndarray, count: int) -> np.ndarray:

@@ -34,8 +34,8 @@ TAIL_CLEARANCE_M = 0.012
 TIE_M = 0.025  # strands this near the knot are tied into the tail
 VOLUME_RAMP_M = 0.03  # a strand reaches its layer's distance from the scalp over this length
 STRANDS_PER_CLUMP = 25
-ROUND_RAISE_M = 0.015
-OUTLINE_BAND_M = 0.03
+ROUND_RAISE_M = 0.015  # a round cut's centre above the cranium's
+OUTLINE_BAND_M = 0.03  # strands turn along a round cut's outline within this of it
 COIL_POINTS = 2.6  # of a strand's points to a turn of its coil: a strand of a few points zigzags round its line
 # The share of strands that fly away, and how far their tips stray (of their length, and at most).
 FLYAWAY_SHARE, FLYAWAY, FLYAWAY_MAX_M = 0.03, 0.12, 0.012
@@ -285,8 +285,8 @@ def _grow_paths(style: HairStyle, head: Head, surface: _Surface, roots, normals,
     n = len(roots)
     steps = int(np.ceil(style.length_m / STEP_M))
     lengths = style.length_m * rng.uniform(0.75, 1.1, n)
-    if style.round_m:  # out to a round outline, a little above the cranium's centre
-        reach = head.radius + style.round_m - np.linalg.norm(roots - head.centre - [0.0, 0.0, ROUND_RAISE_M], axis=1)
+    if style.round_m:  # out to a round outline
+        reach = head.radius + style.round_m - np.linalg.norm(_from_outline_centre(roots, head), axis=1)
         lengths = np.clip(reach, 0.3 * style.length_m, style.length_m * 1.3) * rng.uniform(0.93, 1.04, n)
         steps = int(np.ceil(lengths.max() / STEP_M))
     if style.cut is None and not style.tail:  # short cuts taper to the hairline
@@ -312,8 +312,7 @@ def _grow_paths(style: HairStyle, head: Head, surface: _Surface, roots, normals,
         else:
             direction = _unit(direction + style.gravity * STEP_M * down)
         if style.round_m:  # near the outline a strand turns along it: the mass shows coils' sides, not ends
-            direction = _along_outline(direction, p - head.centre - [0.0, 0.0, ROUND_RAISE_M],
-                                       head.radius + style.round_m)
+            direction = _along_outline(direction, _from_outline_centre(p, head), head.radius + style.round_m)
         p = p + STEP_M * direction
         offset = np.where(tied, TAIL_CLEARANCE_M, layer * min(1.0, s / VOLUME_RAMP_M)) + ROOT_LIFT_M
         p = surface.outside(p, offset)
@@ -329,6 +328,11 @@ def _grow_paths(style: HairStyle, head: Head, surface: _Surface, roots, normals,
         first = np.where(below.any(axis=1), below.argmax(axis=1), steps)
         count = np.minimum(count, np.maximum(first, 2))
     return path, count
+
+
+def _from_outline_centre(points: np.ndarray, head: Head) -> np.ndarray:
+    """``points`` relative to a round cut's centre, ``ROUND_RAISE_M`` above the cranium's."""
+    return points - head.centre - [0.0, 0.0, ROUND_RAISE_M]
 
 
 def _along_outline(direction: np.ndarray, rel: np.ndarray, radius_m: float) -> np.ndarray:
@@ -378,7 +382,8 @@ def _shaped(style: HairStyle, points: np.ndarray, head_centre: np.ndarray, rng: 
     if style.curl_m:  # a coil round the strand's line, in step within a clump (a lock), either hand
         across = _sideways(points, head_centre)
         third = _unit(np.cross(_unit(np.gradient(points, axis=1)), across))
-        turn = (rng.choice([-1.0, 1.0], (n, 1)) * rng.uniform(0, 2 * np.pi, (n, 1)))[mine] + rng.normal(0.0, 0.4, (n, 1))
+        hand = rng.choice([-1.0, 1.0], (n, 1))
+        turn = (hand * rng.uniform(0, 2 * np.pi, (n, 1)))[mine] + rng.normal(0.0, 0.4, (n, 1))
         phase = turn + np.sign(turn) * 2 * np.pi * np.arange(p)[None, :] / COIL_POINTS
         radius = style.curl_m * rng.uniform(0.7, 1.3, (n, 1, 1)) * np.minimum(1.0, t * 3)
         points = points + radius * (np.cos(phase)[..., None] * across + np.sin(phase)[..., None] * third)

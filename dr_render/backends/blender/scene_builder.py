@@ -54,14 +54,12 @@ def _mesh_data(bpy, name: str, parts: list[MeshPart]):
     ids = data.attributes.new(INSTANCE_ATTRIBUTE, "FLOAT", "FACE")
     ids.data.foreach_set("value", np.concatenate(
         [np.full(len(p.mesh.faces), p.instance_id, np.float32) for p in parts]))
-    if any(p.mesh.colors is not None for p in parts):  # read by vertex_color materials only
-        rgb = np.concatenate([p.mesh.colors if p.mesh.colors is not None else np.zeros((len(p.positions), 3))
-                              for p in parts])
+    rgb = _per_vertex(parts, "colors")
+    if rgb is not None:  # read by vertex_color materials only
         colors = data.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
         colors.data.foreach_set("color", np.column_stack([rgb, np.ones(len(rgb))]).astype(np.float32).ravel())
-    if any(p.mesh.tint is not None for p in parts):  # read by skin materials: 1 + tint times their colour
-        tint = np.concatenate([p.mesh.tint if p.mesh.tint is not None else np.zeros((len(p.positions), 3))
-                               for p in parts])
+    tint = _per_vertex(parts, "tint")
+    if tint is not None:  # read by skin materials: 1 + tint times their colour
         data.attributes.new(TINT_ATTRIBUTE, "FLOAT_VECTOR", "POINT").data.foreach_set(
             "vector", tint.astype(np.float32).ravel())
     if any(p.mesh.uv is not None or p.mesh.corner_uv is not None for p in parts):  # image and garment materials
@@ -71,6 +69,15 @@ def _mesh_data(bpy, name: str, parts: list[MeshPart]):
     data.polygons.foreach_set("use_smooth", np.concatenate([np.full(len(p.mesh.faces), p.mesh.smooth) for p in parts]))
     data.update()
     return data
+
+
+def _per_vertex(parts: list[MeshPart], field: str) -> np.ndarray | None:
+    """(V, 3) the parts' per-vertex ``field`` (a Mesh attribute) side by side, zeros for parts
+    without it; None where no part has it."""
+    if all(getattr(p.mesh, field) is None for p in parts):
+        return None
+    return np.concatenate([getattr(p.mesh, field) if getattr(p.mesh, field) is not None
+                           else np.zeros((len(p.positions), 3)) for p in parts])
 
 
 def _corner_uv(mesh) -> np.ndarray:
