@@ -3,7 +3,7 @@
 Casts: the people of ``--seeds`` seeds of ``--scenes`` (assembled as a sequence would be):
 garment types seen, the share of people wearing a simulated garment, the share of patterned
 garments, the hair styles seen and the strands per head. Faces: 60 people's blinks per minute and the longest stretch without one, and how far
-a talking mouth opens and closes. Fit and motion: ``--people`` stock people walking ``--frames`` frames in a straight
+a talking mouth opens and closes, and how often the eyes move. Fit and motion: ``--people`` stock people walking ``--frames`` frames in a straight
 line: the median ease of fitted tops over the torso (garment to the nearest skin point, cm), the
 90th percentile swing of loose hems about where their skinned garment would put them relative
 to the hips (cm), the deepest garment vertex inside the posed body in any tenth frame (mm: the
@@ -36,7 +36,7 @@ from scipy.spatial import cKDTree
 
 from dr_render.assembly import assemble, frame_times
 from dr_render.assembly.actors import PACE_RANGE, posed_vertices
-from dr_render.assembly.people import clothing, collider, faces, gait, garments, human_body
+from dr_render.assembly.people import clothing, collider, eyes, faces, gait, garments, human_body
 from dr_render.assembly.people.retarget import skin
 from dr_render.assembly import locomotion
 from dr_render.spec import load_spec
@@ -163,8 +163,11 @@ def face_figures(people: int) -> None:
     """Blinks and speech of ``people`` faces over a minute, one talking for 5 s of it."""
     fps, talk = 30.0, [{"start_s": 20.0, "end_s": 25.0, "clip": "talk"}]
     times = frame_times(int(60 * fps), fps)
-    rates, gaps, opening = [], [], []
+    rates, gaps, opening, fixations, still = [], [], [], [], []
     for seed in range(people):
+        gaze = eyes.look(np.random.default_rng([seed, 1]), times, talk)
+        fixations.append(len(gaze.fixations))
+        still.append(np.mean(np.degrees(np.hypot(*np.diff(gaze.angles, axis=0).T)) * fps < 30.0))
         performance = faces.perform(np.random.default_rng(seed), times, talk)
         blinks = np.asarray(performance.blinks)
         rates.append(len(blinks))
@@ -176,6 +179,8 @@ def face_figures(people: int) -> None:
           f"longest time without one {max(gaps):.1f} s")
     print(f"  talking mouth's opening range (mouth-open unit weight): median {np.median(opening):.2f} "
           f"(lowest {min(opening):.2f})")
+    print(f"  eyes: fixations per minute median {np.median(fixations):.0f} (lowest {min(fixations)}, highest "
+          f"{max(fixations)}); share of frames the eyes are still (under 30 degrees a second) {np.mean(still):.2f}")
 
 
 def render_figures(scene: str, seed: int) -> None:

@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from .animals import artist, procedural, zeroad
-from .people import byo, cloth, clothing, collider, faces, folds, gait, human_body, props, visits
+from .people import byo, cloth, clothing, collider, eyes, faces, folds, gait, human_body, props, visits
 from . import locomotion
 from .locomotion import NoRoomError
-from .people.retarget import joint_heads, skin
+from .people.retarget import joint_heads, skin, skinned_offsets
 from ..errors import DrRenderError
 from ..spec import ANIMAL_SOURCES, PeopleSources
 from .types import Actor, AssetRecord, Material, OccupancyGrid, Place
@@ -132,10 +132,11 @@ def _stock_body(rng: np.random.Generator, name: str):
 
 
 def posed_vertices(body, rotations: np.ndarray, root: np.ndarray, fps: float, clearance=None,
-                   face: np.ndarray | None = None) -> np.ndarray:
+                   face: np.ndarray | None = None, gaze: np.ndarray | None = None) -> np.ndarray:
     """(T, V, 3) skinned vertices of a body (``human_body`` or ``byo``), each frame lifted or
     lowered so that its lowest sole point is on the floor while it stands; the face moves by its
-    expression units' weights ``face`` (T, U; ``faces``) where given; fitted garments fold
+    expression units' weights ``face`` (T, U; ``faces``) and the eyes look along ``gaze`` (T, 2;
+    ``eyes``) where given; fitted garments fold
     (``folds``), are kept outside the posed skin (``collider``) and loose ones swing (``cloth``),
     clear of the furniture where ``clearance`` (the floor's) is given."""
     verts = skin(body.mesh.vertices, body.weights, body.skeleton, rotations, root)
@@ -144,6 +145,10 @@ def posed_vertices(body, rotations: np.ndarray, root: np.ndarray, fps: float, cl
     if face is not None and body.face is not None:
         rig = body.face
         verts[:, rig.vertices] += faces.posed_offsets(rig, body.weights[rig.vertices], rotations, face)
+    if gaze is not None and body.eyes is not None:
+        rig = body.eyes
+        offsets = eyes.rest_offsets(rig, body.mesh.vertices, gaze)
+        verts[:, rig.vertices] += skinned_offsets(offsets, body.weights[rig.vertices], rotations)
     if body.folds is not None:
         verts = folds.apply(body.folds, verts, rotations, body.skeleton)
     if body.collider is None:
@@ -173,12 +178,13 @@ class PlannedPerson:
     root_path: np.ndarray  # (T, 3) on the floor
     fps: float
     face: np.ndarray | None  # (T, U) expression unit weights
+    gaze: np.ndarray | None  # (T, 2) the eyes' yaw and pitch, radians
     clearance: Callable[[np.ndarray], np.ndarray] | None  # floor points -> metres to the nearest furniture
     materials: tuple[str, ...]
 
     def actor(self) -> Actor:
         """The posed person."""
-        verts = posed_vertices(self.body, self.rotations, self.root, self.fps, self.clearance, self.face)
+        verts = posed_vertices(self.body, self.rotations, self.root, self.fps, self.clearance, self.face, self.gaze)
         stature = float(self.body.mesh.vertices[:, 2].max())
         return Actor(self.name, "person", self.instance_id, self.body.mesh, self.materials, verts, self.root_path,
                      focus_height_m=0.75 * stature)
@@ -246,13 +252,19 @@ def plan_person(rng: np.random.Generator, name: str, instance_id: int, occupancy
         info.update({"speed_mps": speed, "gait": style.record(), "stride_m": round(cycle.stride_m, 3),
                      "loop_centre": loop.mean(axis=0).tolist(),
                      "acts": [{"start_s": round(a, 3), "end_s": round(b, 3), "clip": c} for a, b, c in show.acts]})
-    face = None
+    face = gaze = None
+    first_frame = round(float(times[0]) * fps)  # the records count the sequence's frames (times start at -1)
     if body.face is not None:  # drawn from a child generator: the cast after this person is drawn as before
-        performance = faces.perform(rng.spawn(1)[0], times, info.get("acts", []))
+        face_rng = rng.spawn(1)[0]
+        performance = faces.perform(face_rng, times, info.get("acts", []))
         face = performance.weights
-        info.update(performance.record())
+        info.update(performance.record(first_frame))
+        if body.eyes is not None:  # the face's own child: its performance is drawn as before
+            looking = eyes.look(face_rng.spawn(1)[0], times, info.get("acts", []))
+            gaze = looking.angles
+            info["gaze"] = looking.record(first_frame)
     roots = np.column_stack([floor_xy, np.zeros(len(times))])
-    planned = PlannedPerson(name, instance_id, body, rotations, root, roots, fps, face, occupancy.clearance_at,
+    planned = PlannedPerson(name, instance_id, body, rotations, root, roots, fps, face, gaze, occupancy.clearance_at,
                             tuple(m.name for m in materials))
     record = {"name": name, **info, "motion": [src for src, _ in used]}
     return planned, materials, record, tuple(used)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import fabrics, garments as gm, hair as hr, human_body as hb
+from .eyes import EyeRig, eye_rig
 from .faces import FaceRig, face_rig
 from .collider import HANDS_PART, Collider, body_parts, collider_for
 from .folds import FoldMap, fold_map
@@ -94,6 +95,7 @@ class DressedBody:
     folds: FoldMap | None = None  # where fitted cloth folds as joints bend
     collider: Collider | None = None  # the skin, which the garments are kept outside of
     face: FaceRig | None = None  # what blinks, speech and smiles move
+    eyes: EyeRig | None = None  # what turns to look
 
 
 def _choice(rng: np.random.Generator, options: dict[str, float]) -> str:
@@ -208,8 +210,10 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
         cap = hb.triangulate(body.quads[head_quads & (body.quad_z > body.z("Head") + CAP_EDGE_M)])
         src, faces = hb.compact(verts, cap)
         parts.add(verts[src] + CAP_LIFT_M * body.normals[src], faces, SLOTS.index("top"), weights[src], origin=src)
+    eyeballs = []
     for eye in ("helper-l-eye", "helper-r-eye"):
         src, faces = hb.compact(verts, hb.group_triangles(eye))
+        eyeballs.append(parts.count + np.arange(len(src)))
         v = verts[src]
         facing = hb.vertex_normals(v, faces)[faces].mean(axis=1)
         facing = facing[:, 0] / np.linalg.norm(facing, axis=1)
@@ -238,7 +242,7 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
                             np.flatnonzero((garment >= 0) & (vertices[:, 2] > SOLE_UNDERSIDE_M)))
     return DressedBody(mesh, np.concatenate(parts.weights), skeleton, outfit, soles, freedom, garment,
                        fold_map(vertices, mesh.faces, folding, skeleton), collider,
-                       face_rig(shape, origin))
+                       face_rig(shape, origin), eye_rig(vertices, eyeballs))
 
 
 SKIN_TONES = np.array([  # linear RGB, light to dark (spread of human skin albedo)

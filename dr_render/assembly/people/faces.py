@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import human_body as hb
+from .retarget import skinned_offsets
 
 UNITS = ("eye-left-closure", "eye-right-closure", "eye-left-slit", "eye-right-slit", "mouth-open",
          "mouth-parling", "mouth-corner-puller", "mouth-depression", "eyebrows-left-up", "eyebrows-right-up",
@@ -49,10 +50,11 @@ class FacePerformance:
     episodes: tuple[tuple[str, int, int], ...]  # (smile | talk | brows raised, first frame, last frame)
     rest: dict[str, float]  # the unit weights of the person's resting face
 
-    def record(self) -> dict:
-        return {"blinks": list(self.blinks),
+    def record(self, first_frame: int = 0) -> dict:
+        """The performance with frame numbers counted from ``first_frame`` (the first time's)."""
+        return {"blinks": [first_frame + k for k in self.blinks],
                 "expressions": [{"name": "rest", "units": self.rest}]
-                + [{"name": n, "frames": [a, b]} for n, a, b in self.episodes]}
+                + [{"name": n, "frames": [first_frame + a, first_frame + b]} for n, a, b in self.episodes]}
 
 
 def face_rig(shape: hb.BodyShape, origin: np.ndarray) -> FaceRig:
@@ -111,12 +113,9 @@ def perform(rng: np.random.Generator, times: np.ndarray, acts: list[dict]) -> Fa
 
 
 def posed_offsets(rig: FaceRig, weights: np.ndarray, rotations: np.ndarray, face: np.ndarray) -> np.ndarray:
-    """(T, F, 3) the rig's vertices' offsets for unit ``weights`` (T, U), turned as linear blend
-    skinning turns those vertices (their skin ``weights`` (F, B), the bones' ``rotations``
-    (T, B, 3, 3)): skinning is linear, so skinned rest + these = the skinned moved face."""
-    rest = np.einsum("tu,ufc->tfc", face, rig.offsets)
-    blended = np.einsum("fb,tbij->tfij", weights, rotations)
-    return np.einsum("tfij,tfj->tfi", blended, rest)
+    """(T, F, 3) the rig's vertices' offsets for unit ``weights`` (T, U), turned with the skin
+    (their skin ``weights`` (F, B), the bones' ``rotations`` (T, B, 3, 3))."""
+    return skinned_offsets(np.einsum("tu,ufc->tfc", face, rig.offsets), weights, rotations)
 
 
 def _blinks(rng: np.random.Generator, times: np.ndarray) -> tuple[tuple[int, ...], np.ndarray]:

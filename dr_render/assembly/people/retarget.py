@@ -173,6 +173,14 @@ def skin(rest: np.ndarray, weights: np.ndarray, skeleton: Skeleton, rotations: n
     return out
 
 
+def skinned_offsets(offsets: np.ndarray, weights: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """(T, V, 3) rest-pose vertex ``offsets`` (T, V, 3) turned as linear blend skinning turns
+    those vertices (their skin ``weights`` (V, B), the bones' ``rotations`` (T, B, 3, 3)):
+    skinning is linear, so skinned rest + these = the skinned moved vertices."""
+    blended = np.einsum("vb,tbij->tvij", weights, rotations)
+    return np.einsum("tvij,tvj->tvi", blended, offsets)
+
+
 def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(T, 3, 3) minimal rotations turning directions ``a`` onto ``b`` (T, 3)."""
     a = a / np.linalg.norm(a, axis=-1, keepdims=True)
