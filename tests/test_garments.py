@@ -299,6 +299,39 @@ def test_the_posed_body_never_passes_through_its_clothes():
     assert np.array_equal(dressed, posed_vertices(body, rotations, root, fps))  # bit for bit
 
 
+def _winding_number(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The generalised winding number of a closed mesh at ``points`` (1 inside, 0 outside): the
+    triangles' solid angles summed (Van Oosterom and Strackee), an inside test that uses no normal."""
+    out = np.zeros(len(points))
+    for k in range(0, len(points), 64):
+        a, b, c = (vertices[faces[:, j]][None] - points[k:k + 64, None] for j in range(3))
+        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
+        dot = lambda x, y: np.einsum("pfi,pfi->pf", x, y)  # noqa: E731
+        det = dot(a, np.cross(b, c))
+        out[k:k + 64] = 2 * np.arctan2(det, la * lb * lc + dot(a, b) * lc + dot(b, c) * la + dot(c, a) * lb).sum(1)
+    return out / (4 * np.pi)
+
+
+def test_inside_or_outside_the_skin_is_told_exactly_in_its_creases():
+    """The collider's sign of a point's distance to the skin (the pseudonormal of the face, edge or
+    corner its nearest point lies on) against the winding number, a test that uses no normal, at
+    points about the groin, the armpits and the fingers of the closed skin (with the hands) at rest,
+    where it does not pass through itself. (Posed, an arm the skinning sinks into the torso is a
+    surface inside the body: a point near it is outside the arm, by the nearest skin, while inside
+    the torso.)"""
+    body = _person(23)[2]
+    c, names = body.collider, body.skeleton.names
+    faces = c.skin_faces(hands=True)
+    rng = np.random.default_rng(0)
+    creases = np.flatnonzero(np.isin(c.weights.argmax(axis=1), [names.index(n) for n in (
+        "Hips", "LeftUpLeg", "RightUpLeg", "LeftArm", "RightArm", "LeftHand", "RightHand")]))
+    points = c.rest[rng.choice(creases, 3000)] + rng.normal(scale=0.01, size=(3000, 3))
+    depth = collider.depth_inside(points, c.rest, faces)
+    winding = _winding_number(points, c.rest, faces)
+    assert np.abs(winding - np.round(winding)).max() < 0.1 and set(np.round(winding)) == {0.0, 1.0}
+    assert np.array_equal(depth > 0, winding > 0.5)
+
+
 def test_the_collider_s_nearest_point_on_a_triangle_is_trimesh_s():
     """The exact last pass measures against the skin's triangles itself (trimesh's query costs
     ten times as much a frame): its nearest points against trimesh's, over every Voronoi region of
@@ -314,7 +347,8 @@ def test_the_collider_s_nearest_point_on_a_triangle_is_trimesh_s():
     sphere = trimesh.creation.icosphere(3, radius=0.1)
     inside = 0.095 * trimesh.sample.sample_surface(sphere, 500, seed=0)[0] / 0.1
     around = collider._triangles_around(sphere.faces, len(sphere.vertices))
-    kept = collider._off_triangles(inside, sphere.vertices, sphere.faces, around, collider.EXACT_REACH_M)
+    kept = collider._off_triangles(inside, sphere.vertices, sphere.faces, around,
+                                   collider.edge_neighbours(sphere.faces), collider.EXACT_REACH_M)
     depth = collider.depth_inside(kept, sphere.vertices, sphere.faces)
     assert collider.depth_inside(inside, sphere.vertices, sphere.faces).min() > 0.004
     assert depth.max() < -collider.EXACT_MARGIN_M + collider.SLACK_M + 1e-9

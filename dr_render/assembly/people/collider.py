@@ -15,7 +15,9 @@ as a swing reaches (an open jacket's front edge swung up into the belly), the ha
 keeps it out. A plane through a skin point cuts into the skin where it folds (the armpit's crease
 as the arm hangs, the toes' bend), so last, every point near the skin is measured against its
 triangles (the nearest of those round its nearest skin points; swinging cloth as far as a swing
-goes) and pushed along the skin's normal there to a millimetre outside it. Plain numpy and
+goes) and moved to a millimetre outside it (straight away from the nearest point, or through it
+from inside: inside or not is told by the angle-weighted pseudonormal of the face, edge or corner
+it lies on, exact for a closed surface, in a crease too). Plain numpy and
 KD-trees in a fixed order: the same pose gives the same vertices, bit for bit.
 """
 
@@ -131,14 +133,14 @@ def keep_outside(collider: Collider, verts: np.ndarray, posed_skin: np.ndarray,
         chosen, floor, average, hands = chosen[only], floor[only], None, True
         reach = exact_reach = MAX_SWING_M
     faces = collider.skin_faces(hands)
-    around = _triangles_around(faces, len(collider.rest))
+    around, neighbours = _triangles_around(faces, len(collider.rest)), edge_neighbours(faces)
     for t in range(len(verts)):
         planes = _planes(posed_skin[t], collider.faces, collider.part, hands)
         points = out[t, chosen]
         gap, normal = _deepest(points, planes, reach)
         if (gap < floor - SLACK_M).any():
             _push_to_floors(points, gap, normal, floor, average, planes, reach)
-        out[t, chosen] = _off_triangles(points, posed_skin[t], faces, around, exact_reach)
+        out[t, chosen] = _off_triangles(points, posed_skin[t], faces, around, neighbours, exact_reach)
     return out
 
 
@@ -174,12 +176,13 @@ def _triangles_around(faces: np.ndarray, count: int) -> np.ndarray:
 
 
 def _off_triangles(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, around: np.ndarray,
-                   reach_m: float) -> np.ndarray:
+                   neighbours: np.ndarray, reach_m: float) -> np.ndarray:
     """``points`` within ``reach_m`` of the skin each kept ``EXACT_MARGIN_M`` off it, outside it (its
-    nearest point among the triangles round its nearest skin points), pushed along the skin's normal
-    there where it is not."""
+    nearest point among the triangles round its nearest skin points; ``neighbours``: the faces'
+    ``edge_neighbours``), moved straight away from that nearest point where it is too near, and
+    through it where it is inside."""
     points = points.copy()
-    tree, normals = cKDTree(skin), summed_normals(skin, faces)
+    tree, normals = cKDTree(skin), pseudonormals(skin, faces, neighbours)
     todo = np.arange(len(points))
     for _ in range(EXACT_PASSES):
         if not len(todo):
@@ -191,20 +194,21 @@ def _off_triangles(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, arou
         todo, nearest = todo[near], nearest[near]
         candidates = around[np.minimum(nearest, len(skin) - 1)].reshape(len(todo), -1)
         candidates[np.repeat(nearest >= len(skin), around.shape[1], axis=1)] = -1  # fewer than k in reach
-        out, normal = _signed_off(points[todo], skin, faces, normals, candidates)
+        out, outward = _signed_off(points[todo], skin, faces, normals, candidates)
         short = out < EXACT_MARGIN_M - SLACK_M
         if not short.any():
             break
         todo = todo[short]
-        points[todo] += (EXACT_MARGIN_M - out[short])[:, None] * normal[short]
+        points[todo] += (EXACT_MARGIN_M - out[short])[:, None] * outward[short]
     return points
 
 
-def _signed_off(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, normals: np.ndarray,
+def _signed_off(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, normals: tuple,
                 candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per point, its signed distance to the nearest of its ``candidates`` triangles (m; negative
-    inside, infinite with none; ``signed_distance``) and the skin's normal there. Neighbouring skin
-    points share triangles: each (point, triangle) pair is measured once."""
+    inside, infinite with none; ``signed_distance`` with the skin's ``pseudonormals``) and the way
+    out from there. Neighbouring skin points share triangles: each (point, triangle) pair is
+    measured once."""
     pairs = np.repeat(np.arange(len(points)), candidates.shape[1]) * len(faces) + candidates.ravel()
     pairs = np.unique(pairs[candidates.ravel() >= 0])  # by point, then triangle
     row, tri = pairs // len(faces), pairs % len(faces)
@@ -213,25 +217,65 @@ def _signed_off(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, normals
     distance = np.linalg.norm(points[row] - closest, axis=1)
     order = np.lexsort((distance, row))  # each point's nearest first
     first = order[np.r_[True, row[order][1:] != row[order][:-1]]]
-    off, normal = np.full(len(points), np.inf), np.zeros((len(points), 3))  # no triangle round it: a hand's
-    corners = faces[tri[first]]
+    off, outward = np.full(len(points), np.inf), np.zeros((len(points), 3))  # no triangle round it: a hand's
     weights = _barycentric(closest[first], a[first], b[first], c[first])
-    off[row[first]], normal[row[first]] = signed_distance(points[row[first]], closest[first], corners, weights,
-                                                          normals)
-    return off, normal
+    off[row[first]], outward[row[first]] = signed_distance(points[row[first]], closest[first], tri[first], weights,
+                                                           faces, normals)
+    return off, outward
 
 
-def signed_distance(points: np.ndarray, closest: np.ndarray, corners: np.ndarray, weights: np.ndarray,
-                    normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def edge_neighbours(faces: np.ndarray) -> np.ndarray:
+    """(F, 3) the triangle across each triangle's edge k (from its corner k to corner k + 1), -1
+    where the edge is on a rim (the skin cut at the wrists)."""
+    edges = np.sort(np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    key = edges[:, 0] * (int(faces.max()) + 1) + edges[:, 1]
+    order = np.argsort(key, kind="stable")
+    shared = np.flatnonzero(key[order][1:] == key[order][:-1])
+    out = np.full(len(key), -1)
+    out[order[shared]], out[order[shared + 1]] = order[shared + 1] // 3, order[shared] // 3
+    return out.reshape(-1, 3)
+
+
+def pseudonormals(skin: np.ndarray, faces: np.ndarray, neighbours: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The skin's angle-weighted pseudonormals (Baerentzen and Aanaes, IEEE TVCG 2005): each face's
+    own normal (F, 3), each edge's (F, 3, 3: the two faces' normals summed, per ``edge_neighbours``)
+    and each vertex's (S, 3: its faces' normals weighted by their angles there). Which of them the
+    nearest point lies on, face, edge or corner, signs a point's distance to a closed surface exactly,
+    in a crease too, where a blend of vertex normals can point the wrong way."""
+    corner = [skin[faces[:, k]] for k in range(3)]
+    face = np.cross(corner[1] - corner[0], corner[2] - corner[0])
+    face /= np.maximum(np.linalg.norm(face, axis=1, keepdims=True), 1e-30)
+    edge = face[:, None] + np.where(neighbours[..., None] >= 0, face[np.maximum(neighbours, 0)], face[:, None])
+    edge /= np.maximum(np.linalg.norm(edge, axis=2, keepdims=True), 1e-30)
+    vertex = np.zeros_like(skin)
+    for k in range(3):
+        u, v = corner[(k + 1) % 3] - corner[k], corner[(k + 2) % 3] - corner[k]
+        angle = np.arctan2(np.linalg.norm(np.cross(u, v), axis=1), np.einsum("ij,ij->i", u, v))
+        for c in range(3):
+            vertex[:, c] += np.bincount(faces[:, k], angle * face[:, c], minlength=len(skin))
+    vertex /= np.maximum(np.linalg.norm(vertex, axis=1, keepdims=True), 1e-30)
+    return face, edge, vertex
+
+
+def signed_distance(points: np.ndarray, closest: np.ndarray, triangle: np.ndarray, weights: np.ndarray,
+                    faces: np.ndarray, normals: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
     """How far ``points`` lie outside a surface (m; negative inside) whose nearest points to them
-    are ``closest``, at barycentric ``weights`` of triangles ``corners`` (N, 3), and the surface's
-    normal there: the skin's vertex ``normals`` blended by those weights. A triangle's own normal
-    misleads where the nearest point is on an edge or a corner (a point far off a fold, nearly level
-    with the triangle, measures as a few millimetres behind it); the blended normal does not."""
-    normal = np.einsum("nk,nkj->nj", weights, normals[corners])
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+    are ``closest``, at barycentric ``weights`` of its triangles ``triangle`` (of ``faces``), and
+    the way out from there (away from the nearest point outside, through it inside): signed by
+    the ``pseudonormals`` of the face, edge or corner the nearest point lies on."""
+    edge = np.abs(weights) < 1e-6
+    sign_normal = normals[0][triangle]
+    on_edge, at_corner = edge.sum(axis=1) == 1, edge.sum(axis=1) == 2
+    # Weight zero at corner j: the edge opposite it, from corner j + 1 to j + 2, is edge (j + 1) % 3.
+    opposite = (np.argmax(edge, axis=1) + 1) % 3
+    sign_normal[on_edge] = normals[1][triangle[on_edge], opposite[on_edge]]
+    kept = faces[triangle[at_corner], np.argmin(edge[at_corner], axis=1)]
+    sign_normal[at_corner] = normals[2][kept]
     gap = points - closest
-    return np.copysign(np.linalg.norm(gap, axis=1), np.einsum("ij,ij->i", gap, normal)), normal
+    distance = np.linalg.norm(gap, axis=1)
+    sign = np.where(np.einsum("ij,ij->i", gap, sign_normal) < 0, -1.0, 1.0)
+    away = np.where((distance > 1e-12)[:, None], gap / np.maximum(distance, 1e-12)[:, None], sign_normal)
+    return sign * distance, np.where((distance > 1e-12)[:, None], sign[:, None] * away, sign_normal)
 
 
 def _barycentric(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -267,8 +311,8 @@ def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndar
 
 def depth_inside(points: np.ndarray, skin: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """How far each point lies behind the skin ``skin``/``faces`` (m; negative outside): the distance
-    to the nearest point on its triangles (trimesh's query), signed by the skin's normal there
-    (``signed_distance``, with trimesh's vertex normals): the exact measure that the bench and the
+    to the nearest point on its triangles (trimesh's query), signed by the skin's pseudonormal
+    there (``signed_distance``): the exact measure that the bench and the
     tests check ``keep_outside`` against. NaN where that nearest point is on the rim of an
     open surface (the skin without its hands, cut at the wrists): behind a rim is not inside."""
     import trimesh
@@ -276,7 +320,8 @@ def depth_inside(points: np.ndarray, skin: np.ndarray, faces: np.ndarray) -> np.
     mesh = trimesh.Trimesh(skin, faces, process=False)
     closest, _, triangle = trimesh.proximity.closest_point(mesh, points)
     weights = trimesh.triangles.points_to_barycentric(mesh.triangles[triangle], closest)
-    depth = -signed_distance(points, closest, faces[triangle], weights, mesh.vertex_normals)[0]
+    normals = pseudonormals(skin, faces, edge_neighbours(faces))
+    depth = -signed_distance(points, closest, triangle, weights, faces, normals)[0]
     rim = mesh.edges_sorted[trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)]
     if not len(rim):
         return depth
