@@ -147,3 +147,23 @@ def test_a_planned_person_records_the_gaze_the_eyeballs_follow():
         expected.append(np.degrees(np.arccos(np.clip(ahead[0] @ ahead[1], -1, 1))))
     assert max(expected) > 3.0
     assert np.allclose(turns, expected, atol=1.0)
+
+
+def test_the_upper_lids_follow_the_eyes_down_and_blinks_still_close_them():
+    from dr_render.assembly.people import faces
+
+    times = frame_times(600, FPS)
+    performance = faces.perform(np.random.default_rng(3), times, TALK)
+    gaze = eyes.look(np.random.default_rng(4), times, TALK)
+    lowered = faces.with_lids_lowered(performance.weights, eyes.lids_lowered(gaze.angles))
+    closure, slit = faces.UNITS.index("eye-left-closure"), faces.UNITS.index("eye-left-slit")
+    down, level = gaze.angles[:, 1] < np.radians(-3), gaze.angles[:, 1] >= 0
+    assert down.any() and level.any()
+    assert np.all(lowered[:, closure] >= performance.weights[:, closure])  # lowered, never raised
+    open_ = down & (performance.weights[:, closure] == 0)  # between blinks
+    assert open_.sum() > 100 and np.all(lowered[open_, closure] > 0.045)  # 3 degrees down or more: 5% of the way
+    assert np.array_equal(lowered[level], performance.weights[level])  # looking level or up: as they were
+    blinks = list(performance.blinks)
+    assert np.allclose(lowered[blinks, closure] + lowered[blinks, slit], 1.0)  # shut, never past the slit
+    others = [u for u in range(len(faces.UNITS)) if "closure" not in faces.UNITS[u]]
+    assert np.array_equal(lowered[:, others], performance.weights[:, others])

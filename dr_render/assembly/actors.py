@@ -262,6 +262,7 @@ def plan_person(rng: np.random.Generator, name: str, instance_id: int, occupancy
         if body.eyes is not None:  # the face's own child: its performance is drawn as before
             looking = eyes.look(face_rng.spawn(1)[0], times, info.get("acts", []))
             gaze = looking.angles
+            face = faces.with_lids_lowered(face, eyes.lids_lowered(gaze))
             info["gaze"] = looking.record(first_frame)
     roots = np.column_stack([floor_xy, np.zeros(len(times))])
     planned = PlannedPerson(name, instance_id, body, rotations, root, roots, fps, face, gaze, occupancy.clearance_at,

@@ -3,10 +3,11 @@
 People's eyes are never still: they fix on something for a fraction of a second to a few seconds
 and jump to the next thing in a few hundredths of a second (a saccade). A walker looks ahead and a
 little down, a talker holds the eyes near the one spoken to, whom the head already turns to
-(``gestures``). MakeHuman's eyes are spheres skinned wholly to the head, so a gaze is each eyeball
-turned about its own centre in the rest pose, then turned with the head as the skinning turns it:
-plain vertex data, so depth, flow and tracks on the eyes stay exact. Looking at the camera is not
-planned: the camera's path is made after the people (docs/ARCHITECTURE.md).
+(``gestures``); the upper lids follow the eyes down. MakeHuman's eyes are spheres skinned wholly
+to the head, so a gaze is each eyeball turned about its own centre in the rest pose, then turned
+with the head as the skinning turns it: plain vertex data, so depth, flow and tracks on the eyes
+stay exact. Looking at the camera is not planned: the camera's path is made after the people
+(docs/ARCHITECTURE.md).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ MEAN_FIXATION_S = 1.0
 SACCADE_S, SACCADE_S_PER_DEG = 0.03, 0.0022  # a saccade's duration grows with its size (the main sequence)
 LOOK_DEG = {"about": ((0.0, 9.0), (-4.0, 4.0)), "talk": ((0.0, 4.0), (0.0, 3.0))}  # (mean, sd) yaw, pitch
 YAW_LIMIT_DEG, PITCH_LIMIT_DEG = 20.0, (-12.0, 8.0)  # beyond these people turn the head rather than the eyes
+LID_TRAVEL_DEG = 60.0  # the upper lid's turn from open to shut, which it follows the eye down by
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,6 +89,12 @@ def _fixations(times: np.ndarray, starts: list[float], targets: list[tuple[float
         if len(frames):
             out.append((int(frames[0]), int(frames[-1]), round(yaw, 2), round(pitch, 2)))
     return tuple(out)
+
+
+def lids_lowered(angles: np.ndarray) -> np.ndarray:
+    """(T,) the share of their travel the upper lids come down by as the eyes look down (the
+    lid follows the eye, so no white shows above the iris)."""
+    return np.clip(-np.degrees(angles[:, 1]) / LID_TRAVEL_DEG, 0.0, 1.0)
 
 
 def turned(angles: np.ndarray) -> np.ndarray:

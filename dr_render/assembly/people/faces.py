@@ -112,6 +112,17 @@ def perform(rng: np.random.Generator, times: np.ndarray, acts: list[dict]) -> Fa
     return FacePerformance(weights, blinks, tuple(sorted(episodes, key=lambda e: (e[1], e[0]))), rest)
 
 
+def with_lids_lowered(weights: np.ndarray, lowered: np.ndarray) -> np.ndarray:
+    """Unit ``weights`` (T, U) with both upper lids lowered by the share ``lowered`` (T,) of
+    the rest of their travel (the lids follow the eyes down), never closing a narrowed eye
+    past its slit."""
+    out = weights.copy()
+    for side in ("left", "right"):
+        closure, slit = UNITS.index(f"eye-{side}-closure"), UNITS.index(f"eye-{side}-slit")
+        out[:, closure] = np.minimum(out[:, closure] + lowered * (1.0 - out[:, closure]), 1.0 - out[:, slit])
+    return out
+
+
 def posed_offsets(rig: FaceRig, weights: np.ndarray, rotations: np.ndarray, face: np.ndarray) -> np.ndarray:
     """(T, F, 3) the rig's vertices' offsets for unit ``weights`` (T, U), turned with the skin
     (their skin ``weights`` (F, B), the bones' ``rotations`` (T, B, 3, 3))."""
