@@ -161,3 +161,15 @@ def locate_on_triangles(points: np.ndarray, tri: np.ndarray, chunk_bytes: float 
     face = np.argmin(score, axis=1)
     rows = np.arange(len(points))
     return face, np.stack([u[rows, face], v[rows, face], w[rows, face]], axis=1), score[rows, face]
+
+
+def walking_stock_person(seed: int, times: np.ndarray, fps: float):
+    """A stock person drawn from ``seed``, dressed, and their walk in a straight line over
+    ``times`` (the gait of generator 1): (dressed body, performance)."""
+    from dr_render.assembly import locomotion
+    from dr_render.assembly.people import clothing, gait, human_body
+
+    rng = np.random.default_rng(seed)
+    params = human_body.sample_shape_params(rng)
+    body = clothing.dress(human_body.build_shape(params), clothing.sample_outfit(rng, params))
+    return body, locomotion.walk_only(body.skeleton, gait.sample_gait_style(np.random.default_rng(1)), 1.0, times, fps)

@@ -9,21 +9,22 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial.transform import Rotation
 
-from dr_render.assembly import frame_times, locomotion
+from dr_render.assembly import frame_times
 from dr_render.assembly.actors import posed_vertices
-from dr_render.assembly.people import clothing, eyes, gait, human_body
+from dr_render.assembly.people import clothing, eyes
 
 FPS = 30.0
-TIMES = frame_times(150, FPS)
-TALK = [{"start_s": 20.0, "end_s": 40.0, "clip": "talk (turned to the cast)"}]
+TIMES = frame_times(150, FPS)  # a walk of five seconds: a few fixations
+# Talking from 20 s to 40 s of a minute: the eyes held near the one spoken to.
+TALKING_A_MINUTE = [{"start_s": 20.0, "end_s": 40.0, "clip": "talk (turned to the cast)"}]
 
 
 @pytest.fixture(scope="module")
 def person():
-    rng = np.random.default_rng(7)
-    params = human_body.sample_shape_params(rng)
-    body = clothing.dress(human_body.build_shape(params), clothing.sample_outfit(rng, params))
-    show = locomotion.walk_only(body.skeleton, gait.sample_gait_style(np.random.default_rng(1)), 1.0, TIMES, FPS)
+    """A walker whose eyes look about, and the same walk with the eyes left at rest."""
+    from helpers import walking_stock_person
+
+    body, show = walking_stock_person(7, TIMES, FPS)
     gaze = eyes.look(np.random.default_rng(2), TIMES, [])
     posed = posed_vertices(body, show.rotations, show.root, FPS, gaze=gaze.angles)
     still = posed_vertices(body, show.rotations, show.root, FPS)
@@ -77,7 +78,7 @@ def test_fixations_and_saccades_have_peoples_timing():
     talking, about = (times > 21.0) & (times < 39.0), (times < 19.0) | (times > 41.0)
     spread = {"talking": [], "about": []}
     for seed in range(6):
-        gaze = eyes.look(np.random.default_rng(seed), times, TALK)
+        gaze = eyes.look(np.random.default_rng(seed), times, TALKING_A_MINUTE)
         fixations = gaze.fixations
         starts = np.array([a for a, *_ in fixations])
         assert starts[0] == 0 and all(b + 1 == a for (_, b, *_), (a, *_) in zip(fixations, fixations[1:]))
@@ -95,7 +96,7 @@ def test_fixations_and_saccades_have_peoples_timing():
         spread["about"].append(degrees[about, 0])
         for (a, b, yaw, pitch) in fixations[1:-1]:  # a fixation's record is where its eyes rest
             assert np.allclose(degrees[b], (yaw, pitch), atol=0.01)
-        again = eyes.look(np.random.default_rng(seed), times, TALK)
+        again = eyes.look(np.random.default_rng(seed), times, TALKING_A_MINUTE)
         assert np.array_equal(again.angles, gaze.angles) and again.record() == gaze.record()
     assert np.concatenate(spread["talking"]).std() < 0.6 * np.concatenate(spread["about"]).std()  # on the one spoken to
 
@@ -153,8 +154,8 @@ def test_the_upper_lids_follow_the_eyes_down_and_blinks_still_close_them():
     from dr_render.assembly.people import faces
 
     times = frame_times(600, FPS)
-    performance = faces.perform(np.random.default_rng(3), times, TALK)
-    gaze = eyes.look(np.random.default_rng(4), times, TALK)
+    performance = faces.perform(np.random.default_rng(3), times, TALKING_A_MINUTE)
+    gaze = eyes.look(np.random.default_rng(4), times, TALKING_A_MINUTE)
     lowered = faces.with_lids_lowered(performance.weights, eyes.lids_lowered(gaze.angles))
     closure, slit = faces.UNITS.index("eye-left-closure"), faces.UNITS.index("eye-left-slit")
     down, level = gaze.angles[:, 1] < np.radians(-3), gaze.angles[:, 1] >= 0

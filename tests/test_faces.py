@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from dr_render.assembly import frame_times, locomotion
+from dr_render.assembly import frame_times
 from dr_render.assembly.actors import posed_vertices
-from dr_render.assembly.people import clothing, faces, gait, human_body
+from dr_render.assembly.people import clothing, faces
 from dr_render.assembly.people.retarget import skin
 
 FPS = 30.0
@@ -19,10 +19,9 @@ TALK = [{"start_s": 2.0, "end_s": 6.0, "clip": "talk (turned to the cast)"}]
 
 @pytest.fixture(scope="module")
 def person():
-    rng = np.random.default_rng(4)
-    params = human_body.sample_shape_params(rng)
-    body = clothing.dress(human_body.build_shape(params), clothing.sample_outfit(rng, params))
-    show = locomotion.walk_only(body.skeleton, gait.sample_gait_style(np.random.default_rng(1)), 1.0, TIMES, FPS)
+    from helpers import walking_stock_person
+
+    body, show = walking_stock_person(4, TIMES, FPS)
     performance = faces.perform(np.random.default_rng(2), TIMES, TALK)
     posed = posed_vertices(body, show.rotations, show.root, FPS, face=performance.weights)
     return body, show, performance, posed
