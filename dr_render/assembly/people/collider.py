@@ -182,7 +182,7 @@ def _off_triangles(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, arou
     ``edge_neighbours``), moved straight away from that nearest point where it is too near, and
     through it where it is inside."""
     points = points.copy()
-    tree, normals = cKDTree(skin), pseudonormals(skin, faces, neighbours)
+    tree, normals = cKDTree(skin), Pseudonormals.of(skin, faces, neighbours)
     todo = np.arange(len(points))
     for _ in range(EXACT_PASSES):
         if not len(todo):
@@ -203,10 +203,10 @@ def _off_triangles(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, arou
     return points
 
 
-def _signed_off(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, normals: tuple,
+def _signed_off(points: np.ndarray, skin: np.ndarray, faces: np.ndarray, normals: Pseudonormals,
                 candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per point, its signed distance to the nearest of its ``candidates`` triangles (m; negative
-    inside, infinite with none; ``signed_distance`` with the skin's ``pseudonormals``) and the way
+    inside, infinite with none; ``signed_distance`` with the skin's ``Pseudonormals``) and the way
     out from there. Neighbouring skin points share triangles: each (point, triangle) pair is
     measured once."""
     pairs = np.repeat(np.arange(len(points)), candidates.shape[1]) * len(faces) + candidates.ravel()
@@ -236,41 +236,50 @@ def edge_neighbours(faces: np.ndarray) -> np.ndarray:
     return out.reshape(-1, 3)
 
 
-def pseudonormals(skin: np.ndarray, faces: np.ndarray, neighbours: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The skin's angle-weighted pseudonormals (Baerentzen and Aanaes, IEEE TVCG 2005): each face's
-    own normal (F, 3), each edge's (F, 3, 3: the two faces' normals summed, per ``edge_neighbours``)
-    and each vertex's (S, 3: its faces' normals weighted by their angles there). Which of them the
-    nearest point lies on, face, edge or corner, signs a point's distance to a closed surface exactly,
-    in a crease too, where a blend of vertex normals can point the wrong way."""
-    corner = [skin[faces[:, k]] for k in range(3)]
-    face = np.cross(corner[1] - corner[0], corner[2] - corner[0])
-    face /= np.maximum(np.linalg.norm(face, axis=1, keepdims=True), 1e-30)
-    edge = face[:, None] + np.where(neighbours[..., None] >= 0, face[np.maximum(neighbours, 0)], face[:, None])
-    edge /= np.maximum(np.linalg.norm(edge, axis=2, keepdims=True), 1e-30)
-    vertex = np.zeros_like(skin)
-    for k in range(3):
-        u, v = corner[(k + 1) % 3] - corner[k], corner[(k + 2) % 3] - corner[k]
-        angle = np.arctan2(np.linalg.norm(np.cross(u, v), axis=1), np.einsum("ij,ij->i", u, v))
-        for c in range(3):
-            vertex[:, c] += np.bincount(faces[:, k], angle * face[:, c], minlength=len(skin))
-    vertex /= np.maximum(np.linalg.norm(vertex, axis=1, keepdims=True), 1e-30)
-    return face, edge, vertex
+@dataclass(frozen=True)
+class Pseudonormals:
+    """A surface's angle-weighted pseudonormals (Baerentzen and Aanaes, IEEE TVCG 2005): each face's
+    own normal, each edge's (its two faces' normals summed) and each vertex's (its faces' normals
+    weighted by their angles there). Which of them the nearest point lies on, face, edge or corner,
+    signs a point's distance to a closed surface exactly, in a crease too, where a blend of vertex
+    normals can point the wrong way."""
+
+    face: np.ndarray  # (F, 3) unit
+    vertex: np.ndarray  # (S, 3) unit
+    neighbours: np.ndarray  # (F, 3) edge_neighbours
+
+    @classmethod
+    def of(cls, skin: np.ndarray, faces: np.ndarray, neighbours: np.ndarray) -> Pseudonormals:
+        corner = [skin[faces[:, k]] for k in range(3)]
+        face = np.cross(corner[1] - corner[0], corner[2] - corner[0])
+        twice_area = np.linalg.norm(face, axis=1)  # |u x v| at every corner of a triangle
+        face /= np.maximum(twice_area, 1e-30)[:, None]
+        angles = np.stack([np.arctan2(twice_area, np.einsum("ij,ij->i", corner[(k + 1) % 3] - corner[k],
+                                                            corner[(k + 2) % 3] - corner[k])) for k in range(3)], 1)
+        weighted = (angles[:, :, None] * face[:, None]).reshape(-1, 3)
+        vertex = np.stack([np.bincount(faces.ravel(), weighted[:, c], minlength=len(skin)) for c in range(3)], axis=1)
+        vertex /= np.maximum(np.linalg.norm(vertex, axis=1, keepdims=True), 1e-30)
+        return cls(face, vertex, neighbours)
+
+    def edge(self, triangle: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """(N, 3) the normals of edges ``k`` of triangles ``triangle`` (a rim's: its one face's)."""
+        across = self.neighbours[triangle, k]
+        summed = self.face[triangle] + self.face[np.where(across >= 0, across, triangle)]
+        return summed / np.maximum(np.linalg.norm(summed, axis=1, keepdims=True), 1e-30)
 
 
 def signed_distance(points: np.ndarray, closest: np.ndarray, triangle: np.ndarray, weights: np.ndarray,
-                    faces: np.ndarray, normals: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
+                    faces: np.ndarray, normals: Pseudonormals) -> tuple[np.ndarray, np.ndarray]:
     """How far ``points`` lie outside a surface (m; negative inside) whose nearest points to them
     are ``closest``, at barycentric ``weights`` of its triangles ``triangle`` (of ``faces``), and
     the way out from there (away from the nearest point outside, through it inside): signed by
-    the ``pseudonormals`` of the face, edge or corner the nearest point lies on."""
+    the pseudonormal of the face, edge or corner the nearest point lies on."""
     edge = np.abs(weights) < 1e-6
-    sign_normal = normals[0][triangle]
+    sign_normal = normals.face[triangle]
     on_edge, at_corner = edge.sum(axis=1) == 1, edge.sum(axis=1) == 2
     # Weight zero at corner j: the edge opposite it, from corner j + 1 to j + 2, is edge (j + 1) % 3.
-    opposite = (np.argmax(edge, axis=1) + 1) % 3
-    sign_normal[on_edge] = normals[1][triangle[on_edge], opposite[on_edge]]
-    kept = faces[triangle[at_corner], np.argmin(edge[at_corner], axis=1)]
-    sign_normal[at_corner] = normals[2][kept]
+    sign_normal[on_edge] = normals.edge(triangle[on_edge], (np.argmax(edge[on_edge], axis=1) + 1) % 3)
+    sign_normal[at_corner] = normals.vertex[faces[triangle[at_corner], np.argmin(edge[at_corner], axis=1)]]
     gap = points - closest
     distance = np.linalg.norm(gap, axis=1)
     sign = np.where(np.einsum("ij,ij->i", gap, sign_normal) < 0, -1.0, 1.0)
@@ -320,7 +329,7 @@ def depth_inside(points: np.ndarray, skin: np.ndarray, faces: np.ndarray) -> np.
     mesh = trimesh.Trimesh(skin, faces, process=False)
     closest, _, triangle = trimesh.proximity.closest_point(mesh, points)
     weights = trimesh.triangles.points_to_barycentric(mesh.triangles[triangle], closest)
-    normals = pseudonormals(skin, faces, edge_neighbours(faces))
+    normals = Pseudonormals.of(skin, faces, edge_neighbours(faces))
     depth = -signed_distance(points, closest, triangle, weights, faces, normals)[0]
     rim = mesh.edges_sorted[trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)]
     if not len(rim):
