@@ -7,7 +7,7 @@ a talking mouth opens and closes, and how often the eyes move. Fit and motion: `
 line: the median ease of fitted tops over the torso (garment to the nearest skin point, cm), the
 90th percentile swing of loose hems about where their skinned garment would put them relative
 to the hips (cm), the deepest garment vertex inside the posed body in any tenth frame (mm: the
-distance to the nearest point on the skin's triangles, signed by the skin's normal there: fitted
+distance to the nearest point on the skin's triangles, signed by the skin's pseudonormal there: fitted
 cloth against the skin but the hands, which may be in a pocket, leaving out points whose nearest
 skin is on the rim where the hands are cut off; swinging cloth against all of it; with and
 without the collider;
