@@ -283,8 +283,8 @@ def signed_distance(points: np.ndarray, closest: np.ndarray, triangle: np.ndarra
     gap = points - closest
     distance = np.linalg.norm(gap, axis=1)
     sign = np.where(np.einsum("ij,ij->i", gap, sign_normal) < 0, -1.0, 1.0)
-    away = np.where((distance > 1e-12)[:, None], gap / np.maximum(distance, 1e-12)[:, None], sign_normal)
-    return sign * distance, np.where((distance > 1e-12)[:, None], sign[:, None] * away, sign_normal)
+    away = sign[:, None] * gap / np.maximum(distance, 1e-12)[:, None]
+    return sign * distance, np.where((distance > 1e-12)[:, None], away, sign_normal)
 
 
 def _barycentric(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

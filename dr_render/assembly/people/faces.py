@@ -106,9 +106,7 @@ def perform(rng: np.random.Generator, times: np.ndarray, acts: list[dict]) -> Fa
                 weights[:, UNITS.index(brow)] += raised
             episodes.append(("brows raised", *_frames(times, beat, beat + span)))
     np.clip(weights, 0.0, 1.0, out=weights)
-    for side in ("left", "right"):  # a narrowed eye closes the rest of the way
-        closure, slit = UNITS.index(f"eye-{side}-closure"), UNITS.index(f"eye-{side}-slit")
-        weights[:, closure] = np.minimum(weights[:, closure], 1.0 - weights[:, slit])
+    weights = with_lids_lowered(weights, np.zeros(len(times)))  # a narrowed eye closes only the rest of the way
     return FacePerformance(weights, blinks, tuple(sorted(episodes, key=lambda e: (e[1], e[0]))), rest)
 
 
