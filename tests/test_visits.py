@@ -142,3 +142,35 @@ def test_a_reaching_hand_rests_on_a_clear_spot_of_the_top_and_nothing_goes_into_
         xy = actor.vertex_frames[frames][:, :, :2][low]
         assert room.occupancy.clearance_at(xy).min() > 0.0, f"{record['name']} steps into furniture"
     assert reached >= 2
+
+
+def test_the_floor_map_knows_how_high_each_piece_rises(sitters, reachers):
+    """Over every seat and top people visit, the floor map's height is the piece's own, cell by
+    cell (under a sofa's seat the seat, behind it its back, on a top its props; shelves on the wall
+    above do not count): what is above it is clear of it there, what is below is inside it, and at
+    the floor the map is the floor's."""
+    checked = 0
+    for room, _, _ in sitters[::2] + reachers[::2]:  # each room once
+        occupancy = room.occupancy
+        for place in room.places:
+            points = meshes.surface_points(place.surface, 0.01)
+            rows, cols, inside = occupancy.cells(points[:, :2])
+            own = np.full(occupancy.clearance_m.shape, -np.inf)
+            np.maximum.at(own, (rows[inside], cols[inside]), points[inside, 2])
+            x0, y0, x1, y1 = place.box + [0.1, 0.1, -0.1, -0.1]  # clear of what hangs on the wall behind it
+            xs, ys = np.meshgrid(np.arange(x0, x1, occupancy.cell_m), np.arange(y0, y1, occupancy.cell_m))
+            xy = np.column_stack([xs.ravel(), ys.ravel()])
+            rows, cols, _ = occupancy.cells(xy)
+            top, own = occupancy.top_m[rows, cols], own[rows, cols]
+            over = np.isfinite(own)
+            gap = np.abs(top - own)[over]  # the map samples surfaces every 2.5 cm, the test every 1 cm
+            assert np.median(gap) < 0.005 and np.percentile(gap, 90) < 0.015, place.name
+            assert (top - own)[over].max() < 0.02, place.name  # nothing but the piece and what is on it
+            assert (occupancy.clearance_at(xy) == 0).all()
+            assert (occupancy.clearance_above(np.column_stack([xy, top + 0.025])) > 0).all()
+            assert (occupancy.clearance_above(np.column_stack([xy, top - 0.01])) == 0).all()
+            checked += 1
+        floor = occupancy.free_cells_xy(0.0)
+        assert np.array_equal(occupancy.clearance_above(np.column_stack([floor, np.zeros(len(floor))])),
+                              occupancy.clearance_at(floor))
+    assert checked >= 4

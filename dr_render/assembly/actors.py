@@ -138,7 +138,7 @@ def posed_vertices(body, rotations: np.ndarray, root: np.ndarray, fps: float, cl
     expression units' weights ``face`` (T, U; ``faces``) and the eyes look along ``gaze`` (T, 2;
     ``eyes``) where given; fitted garments fold
     (``folds``), are kept outside the posed skin (``collider``) and loose ones swing (``cloth``),
-    clear of the furniture where ``clearance`` (the floor's) is given."""
+    clear of the furniture where ``clearance`` (``OccupancyGrid.clearance_above``) is given."""
     verts = skin(body.mesh.vertices, body.weights, body.skeleton, rotations, root)
     lift = locomotion.floor_correction(verts[:, body.sole_vertices, 2].min(axis=1))
     verts[:, :, 2] += lift[:, None]
@@ -179,7 +179,7 @@ class PlannedPerson:
     fps: float
     face: np.ndarray | None  # (T, U) expression unit weights
     gaze: np.ndarray | None  # (T, 2) the eyes' yaw and pitch, radians
-    clearance: Callable[[np.ndarray], np.ndarray] | None  # floor points -> metres to the nearest furniture
+    clearance: Callable[[np.ndarray], np.ndarray] | None  # points -> metres to the nearest furniture above them
     materials: tuple[str, ...]
 
     def actor(self) -> Actor:
@@ -265,8 +265,8 @@ def plan_person(rng: np.random.Generator, name: str, instance_id: int, occupancy
             face = faces.with_lids_lowered(face, eyes.lids_lowered(gaze))
             info["gaze"] = looking.record(first_frame)
     roots = np.column_stack([floor_xy, np.zeros(len(times))])
-    planned = PlannedPerson(name, instance_id, body, rotations, root, roots, fps, face, gaze, occupancy.clearance_at,
-                            tuple(m.name for m in materials))
+    planned = PlannedPerson(name, instance_id, body, rotations, root, roots, fps, face, gaze,
+                            occupancy.clearance_above, tuple(m.name for m in materials))
     record = {"name": name, **info, "motion": [src for src, _ in used]}
     return planned, materials, record, tuple(used)
 

@@ -6,8 +6,10 @@ Units: metres, world Z up. Colours are linear Rec.709 RGB in 0..1.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 
 GARMENT_FABRICS = ("jersey", "cotton", "denim", "wool", "fleece", "leather", "synthetic")
 MATERIAL_KINDS = ("paint", "plaster", "glass", "wallpaper", "wood", "tile", "fabric", "metal", "plastic", "skin", "hair",
@@ -213,16 +215,30 @@ class Light:
             raise ValueError(f"light {self.name!r}: power and size must be positive")
 
 
+TOP_STEP_M = 0.02  # obstacles' tops are taken this much higher at most (``OccupancyGrid.clearance_above``)
+
+
+def free_clearance(free: np.ndarray, cell_m: float) -> np.ndarray:
+    """(rows, cols) float32 clearance of each free cell (bool map): the distance from its centre to
+    the nearest cell that is not free, or beyond the map, less half a cell; 0 where not free.
+    scipy's exact transform, not OpenCV's, whose last bits change with where the map lies in memory."""
+    dist = distance_transform_edt(np.pad(free, 1))[1:-1, 1:-1].astype(np.float32) * cell_m
+    return (np.maximum(dist - cell_m / 2, 0.0) * free).astype(np.float32)
+
+
 @dataclass(frozen=True, eq=False)
 class OccupancyGrid:
     """Top-down map of the floor. ``clearance_m[r, c]`` is the distance from the centre of
     cell (r, c) to the nearest wall or furniture footprint; 0 inside obstacles. Row r covers
-    y in [origin_y + r*cell, ...), column c covers x likewise."""
+    y in [origin_y + r*cell, ...), column c covers x likewise. ``top_m`` says how high each
+    obstacle cell's contents rise, so that what moves above the floor (a sitter's hair over the
+    sofa's back, a sleeve over a counter) meets only what rises above it (``clearance_above``)."""
 
     origin_xy: tuple[float, float]
     cell_m: float
     clearance_m: np.ndarray  # (rows, cols) float32
     see_through: np.ndarray | None = None  # (rows, cols) bool: inside a room or doorway (walls block sight)
+    top_m: np.ndarray | None = None  # (rows, cols) float32: highest point over each cell; 0 free, inf at walls
 
     def sees(self, a_xy: np.ndarray, b_xy: np.ndarray) -> np.ndarray:
         """Whether the straight floor-plan line from each a (..., 2) to b (..., 2) stays inside
@@ -243,14 +259,41 @@ class OccupancyGrid:
 
     def clearance_at(self, xy: np.ndarray) -> np.ndarray:
         """Clearance at points (..., 2); points outside the map have clearance 0."""
+        rows, cols, inside = self.cells(xy)
+        out = np.zeros(rows.shape, np.float32)
+        out[inside] = self.clearance_m[rows[inside], cols[inside]]
+        return out
+
+    def clearance_above(self, points: np.ndarray) -> np.ndarray:
+        """Clearance at points (..., 3) from the obstacles that rise above each point's height
+        (to within ``TOP_STEP_M``, never less); the floor's clearance where the map has no tops."""
+        points = np.asarray(points, float)
+        if self.top_m is None:
+            return self.clearance_at(points[..., :2])
+        heights, maps = self._clearance_by_height
+        level = np.searchsorted(heights, points[..., 2], side="right")  # 0: below every top
+        rows, cols, inside = self.cells(points[..., :2])
+        out = np.zeros(rows.shape, np.float32)
+        out[inside] = maps[level[inside], rows[inside], cols[inside]]
+        return out
+
+    @cached_property
+    def _clearance_by_height(self) -> tuple[np.ndarray, np.ndarray]:
+        """The heights obstacles' tops reach (rounded up to ``TOP_STEP_M``) and, for each, the
+        clearance above it (obstacles no higher are free); first, the floor's."""
+        tops = self.top_m[np.isfinite(self.top_m) & (self.top_m > 0)]
+        heights = np.unique(np.ceil(tops / TOP_STEP_M - 1e-9) * TOP_STEP_M)
+        free = self.clearance_m > 0
+        maps = [self.clearance_m] + [free_clearance(free | (self.top_m <= h), self.cell_m) for h in heights]
+        return heights, np.stack(maps)
+
+    def cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The row and column of the cell under each point (..., 2), and whether it is on the map."""
         xy = np.asarray(xy, float)
         cols = np.floor((xy[..., 0] - self.origin_xy[0]) / self.cell_m).astype(int)
         rows = np.floor((xy[..., 1] - self.origin_xy[1]) / self.cell_m).astype(int)
         n_rows, n_cols = self.clearance_m.shape
-        inside = (rows >= 0) & (rows < n_rows) & (cols >= 0) & (cols < n_cols)
-        out = np.zeros(xy.shape[:-1], np.float32)
-        out[inside] = self.clearance_m[rows[inside], cols[inside]]
-        return out
+        return rows, cols, (rows >= 0) & (rows < n_rows) & (cols >= 0) & (cols < n_cols)
 
     def free_cells_xy(self, min_clearance_m: float) -> np.ndarray:
         """Centres (K, 2) of the cells with at least ``min_clearance_m`` of clearance."""

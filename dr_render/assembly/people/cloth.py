@@ -7,8 +7,10 @@ what it moved). Constraints: it strays no more than ``MAX_SWING_M`` times its fr
 skinned garment, never inside that garment's surface (which has its ease over the skin, so it
 never passes into the body or a seat the body rests on), and never inside the capsules round the
 legs (a stride kicks the skirt forward instead of passing through it), and not into furniture
-(where a swing would take it nearer a piece than its skinned place, it stays there; where it
-is over a piece's footprint all the same, the piece pushes it back towards the hips).
+that rises above it (where a swing would take it nearer such a piece than its skinned place, it
+stays there; where it is inside a piece all the same, the piece pushes it back towards the hips).
+Only what rises above the cloth counts: a sitter's hair over the sofa's back, a sleeve over the
+counter reached onto, a skirt over the seat swing as over free floor.
 
 Why this solver (docs/PEOPLE.md): a mass-spring net or Blender's cloth simulate folds the
 garments do not need at this size, cost seconds a frame and need a collider mesh; warp-lang
@@ -68,8 +70,9 @@ def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple
 def simulate(body, skinned: np.ndarray, joints: np.ndarray, fps: float, clearance=None) -> np.ndarray:
     """(T, V, 3) ``skinned`` with the loose vertices (``body.freedom`` > 0) swinging about it;
     ``joints`` (T, B, 3): the posed heads of the bones, as lifted as the skinned frames;
-    ``clearance`` (floor points -> metres to the nearest furniture or wall): cloth does not swing
-    into a piece of furniture the person walks by, reaches onto or sits on."""
+    ``clearance`` (points (..., 3) -> metres to the nearest furniture rising above them, or wall;
+    ``OccupancyGrid.clearance_above``): cloth does not swing into a piece of furniture the person
+    walks by, reaches onto or sits on."""
     loose = np.flatnonzero(body.freedom > 0)
     faces = body.mesh.faces[np.isin(body.mesh.faces, loose).any(axis=1)]
     local = np.full(len(body.freedom), -1)
@@ -122,24 +125,25 @@ def _constrained(x, target, normals, freedom, capsule_ends, radii, clearance=Non
             away = (x[inside] - closest[inside]) / np.maximum(dist[inside], 1e-9)[:, None]
             x[inside] = closest[inside] + away * r
     if clearance is not None:  # near furniture, no nearer to it than the skinned garment is
-        room = clearance(x[:, :2])
-        held = room < np.minimum(clearance(target[:, :2]), FURNITURE_MARGIN_M)
+        room = clearance(x)
+        held = room < np.minimum(clearance(target), FURNITURE_MARGIN_M)
         x[held] = target[held]
         x = _out_of_furniture(x, clearance, centre_xy)
     return x
 
 
 def _out_of_furniture(x: np.ndarray, clearance, centre_xy: np.ndarray) -> np.ndarray:
-    """Cloth over a piece's footprint (a skirt's flare against a cabinet's front) pushed back
-    towards the wearer's hips, to the first free floor within ``FURNITURE_PUSH_M``."""
-    blocked = np.flatnonzero(clearance(x[:, :2]) <= 0.0)
+    """Cloth inside a piece (a skirt's flare against a cabinet's front) pushed back level towards
+    the wearer's hips, to the first place free at its height within ``FURNITURE_PUSH_M``."""
+    blocked = np.flatnonzero(clearance(x) <= 0.0)
     if not len(blocked):
         return x
     back = centre_xy - x[blocked, :2]
     back /= np.maximum(np.linalg.norm(back, axis=1, keepdims=True), 1e-9)
     steps = np.linspace(0.01, FURNITURE_PUSH_M, 15)
-    tried = x[blocked, None, :2] + steps[None, :, None] * back[:, None, :]
+    tried = np.repeat(x[blocked, None, :], len(steps), axis=1)
+    tried[:, :, :2] += steps[None, :, None] * back[:, None, :]
     free = clearance(tried) > 0.0
     first = np.where(free.any(axis=1), free.argmax(axis=1), len(steps) - 1)
-    x[blocked, :2] = tried[np.arange(len(blocked)), first]
+    x[blocked] = tried[np.arange(len(blocked)), first]
     return x

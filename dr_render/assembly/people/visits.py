@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from scipy.ndimage import maximum_filter
 from scipy.spatial.transform import Rotation
 
 from .. import meshes
@@ -177,6 +178,7 @@ class _HeightField:
         points = meshes.surface_points(place.surface, CELL_M / 2)
         i, j, inside = self.cells(points[:, :2])
         np.maximum.at(self.z, (i[inside], j[inside]), points[inside, 2])
+        self.z_near = maximum_filter(self.z, size=3, mode="nearest")  # the highest within a cell
         self.v = (np.arange(self.n[1]) + 0.5) * CELL_M - self.half[1]
         self.u = (np.arange(self.n[0]) + 0.5) * CELL_M - self.half[0]
 
@@ -193,10 +195,13 @@ class _HeightField:
         inside = (i >= 0) & (i < self.n[0]) & (j >= 0) & (j < self.n[1])
         return np.clip(i, 0, self.n[0] - 1), np.clip(j, 0, self.n[1] - 1), inside
 
-    def depth_below(self, points: np.ndarray) -> np.ndarray:
-        """How far each point (N, 3) lies below the seat's surface (0 outside the footprint or above it)."""
+    def depth_below(self, points: np.ndarray, clear_by_a_cell: bool = False) -> np.ndarray:
+        """How far each point (N, 3) lies below the seat's surface (0 outside the footprint or above it);
+        with ``clear_by_a_cell``, below the highest surface within a cell of it: a body leaning over a
+        top keeps a cell clear of what stands on it, not just out of it."""
         i, j, inside = self.cells(points[:, :2])
-        return np.where(inside, np.maximum(self.z[i, j] - points[:, 2], 0.0), 0.0)
+        z = self.z_near if clear_by_a_cell else self.z
+        return np.where(inside, np.maximum(z[i, j] - points[:, 2], 0.0), 0.0)
 
 
 @lru_cache(maxsize=64)
@@ -341,7 +346,7 @@ def _counter_spot(body: Visitor, top: Place, field: _HeightField, u: float, side
             if np.linalg.norm(wrist - hand) > 0.03:
                 continue  # out of reach at this lean
             roots = np.repeat(root[None], len(REACH_CHECKS), axis=0)
-            if field.depth_below(body.skinned(rotations, roots).reshape(-1, 3)).max() > TOLERANCE_M:
+            if field.depth_below(body.skinned(rotations, roots).reshape(-1, 3), True).max() > TOLERANCE_M:
                 break  # the hand or arm in the top, on the way or there
             return visit
     return None

@@ -21,9 +21,10 @@ import numpy as np
 from ...errors import DrRenderError
 from ...io.reading import reading
 from ...srgb import srgb_to_linear
-from ..types import AssetRecord, Material, Mesh, OccupancyGrid, StaticObject
+from ..types import AssetRecord, Material, Mesh, OccupancyGrid, StaticObject, free_clearance
 
 OCCUPANCY_CELL_M = 0.05
+OBSTACLE_BAND_M = (0.1, 1.9)  # scan points at these heights stand in the way
 CATEGORY_OF_CLASS = {"wall": "wall", "floor": "floor", "rug": "floor", "ceiling": "ceiling", "window": "window",
                      "door": "door", "sofa": "sofa", "couch": "sofa", "table": "table", "chair": "chair",
                      "shelf": "shelf", "cabinet": "cabinet", "bed": "bed", "desk": "desk", "lamp": "lamp",
@@ -93,14 +94,17 @@ def _occupancy(vertices: np.ndarray, width: float, depth: float) -> OccupancyGri
     floor, blocked = np.zeros((rows, cols), bool), np.zeros((rows, cols), bool)
     z = vertices[:, 2]
     floor[r[z < 0.05], c[z < 0.05]] = True
-    obstacle = (z > 0.1) & (z < 1.9)
+    obstacle = (z > OBSTACLE_BAND_M[0]) & (z < OBSTACLE_BAND_M[1])
     blocked[r[obstacle], c[obstacle]] = True
     floor = cv2.morphologyEx(floor.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)) > 0  # scan holes
-    free = (floor & ~blocked).astype(np.uint8)
-    free[0, :] = free[-1, :] = free[:, 0] = free[:, -1] = 0
-    clearance = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * OCCUPANCY_CELL_M
-    clearance = np.maximum(clearance - OCCUPANCY_CELL_M / 2, 0.0) * (free > 0)
-    return OccupancyGrid((0.0, 0.0), OCCUPANCY_CELL_M, clearance.astype(np.float32))
+    free = floor & ~blocked
+    free[0, :] = free[-1, :] = free[:, 0] = free[:, -1] = False
+    # How high each obstacle rises: what reaches the top of the band is as a wall, as is what is not floor.
+    top = np.zeros((rows, cols), np.float32)
+    np.maximum.at(top, (r[obstacle], c[obstacle]), z[obstacle].astype(np.float32))
+    top[(top >= OBSTACLE_BAND_M[1] - 0.05) | ~floor] = np.inf
+    top[free] = 0.0
+    return OccupancyGrid((0.0, 0.0), OCCUPANCY_CELL_M, free_clearance(free, OCCUPANCY_CELL_M), top_m=top)
 
 
 def read_replica(root: str | Path):

@@ -10,17 +10,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-import cv2
 import numpy as np
 
 from ...spec import SceneSpec
 from .. import meshes
 from .catalog import TextureEntry, entries_for, textures_for
-from .decor import (Space, box_of, ceiling_fixtures, curtains, cushions, floor_clutter, radiators, rugs, surface_props,
-                    throw, wall_decor, wall_fittings)
+from .decor import (HEADROOM_M, Space, box_of, ceiling_fixtures, curtains, cushions, floor_clutter, radiators, rugs,
+                    surface_props, throw, wall_decor, wall_fittings)
 from .furniture import BOOK_ROLES, WALL_KINDS, FurniturePiece, build_piece, moved
 from .openings import MARGIN_M, Opening, door, keep_clear, sample_openings, skirting, wall_with_windows, window_frame
-from ..types import AssetRecord, Light, Material, Mesh, OccupancyGrid, Place, ReferencePlane, StaticObject, TextureRef
+from ..types import (AssetRecord, Light, Material, Mesh, OccupancyGrid, Place, ReferencePlane, StaticObject, TextureRef,
+                     free_clearance)
 
 WALL_THICKNESS_M = 0.12
 OCCUPANCY_CELL_M = 0.05
@@ -275,10 +275,23 @@ def _occupancy(width: float, depth: float, footprints: list[np.ndarray],
         c0, r0 = int(np.floor(box[0] / OCCUPANCY_CELL_M)) + 1, int(np.floor(box[1] / OCCUPANCY_CELL_M)) + 1
         c1, r1 = int(np.ceil(box[2] / OCCUPANCY_CELL_M)) + 1, int(np.ceil(box[3] / OCCUPANCY_CELL_M)) + 1
         free[max(r0, 0):r1, max(c0, 0):c1] = 0
-    dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * OCCUPANCY_CELL_M
-    # Distances are between cell centres; the wall border cell's centre sits half a cell outside.
-    clearance = np.maximum(dist[1:-1, 1:-1] - OCCUPANCY_CELL_M / 2, 0.0) * (free[1:-1, 1:-1] > 0)
-    return OccupancyGrid((0.0, 0.0), OCCUPANCY_CELL_M, clearance.astype(np.float32), see_through)
+    return OccupancyGrid((0.0, 0.0), OCCUPANCY_CELL_M, free_clearance(free[1:-1, 1:-1] > 0, OCCUPANCY_CELL_M),
+                         see_through)
+
+
+def _with_tops(occupancy: OccupancyGrid, solids: list[Mesh]) -> OccupancyGrid:
+    """``occupancy`` with how high each footprint cell's contents rise: the highest point of the
+    furnishings (``solids``) over it, below HEADROOM_M (ceiling fixtures hang above people);
+    0 on free floor and where nothing in a footprint rises over the cell, inf at walls."""
+    top = np.zeros(occupancy.clearance_m.shape, np.float32)
+    for mesh in solids:
+        points = meshes.surface_points(mesh, occupancy.cell_m / 2)
+        points = points[points[:, 2] < HEADROOM_M]
+        rows, cols, inside = occupancy.cells(points[:, :2])
+        np.maximum.at(top, (rows[inside], cols[inside]), points[inside, 2].astype(np.float32))
+    top[occupancy.clearance_m > 0] = 0.0
+    top[~occupancy.see_through] = np.inf
+    return replace(occupancy, top_m=top)
 
 
 def _free_fraction(occ: OccupancyGrid) -> float:
@@ -386,8 +399,9 @@ def _furnish(room: RoomBox, counts: dict[str, tuple[int, int]], rng: np.random.G
 def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng: np.random.Generator,
            placed: dict[str, int], ceiling_lights: list[Light]):
     """One room furnished and dressed, in its own frame: curtains, furniture, props on every top,
-    wall decor, ceiling fixtures and floor clutter. Returns [(name, piece)], the floor
-    footprints actors must walk around, and the lamp bulbs."""
+    wall decor, ceiling fixtures and floor clutter. Returns [(name, piece, mesh)], the floor
+    footprints actors must walk around, the lamp bulbs, the places people visit and the names of
+    what hangs on the walls and the ceiling (what people and cloth pass beneath)."""
     width, depth = room.width, room.depth
     space = Space.of_room(width, depth, height, room.holes)
     hangings = curtains(room.holes, space, rng, room.prefix) + radiators(room.holes, space, rng, room.prefix)
@@ -414,10 +428,10 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
                                                            ("props",)))]
         items += props
     walls = (0, 1, 2, 3)
-    items += wall_fittings(room.holes, space, rng, room.prefix)
-    items += wall_decor(space, walls, rng, room.prefix)
     lights_xy = [(light.position[0] - room.x0, light.position[1], light.size_m) for light in ceiling_lights]
-    items += ceiling_fixtures(space, lights_xy, rng, room.prefix)
+    mounted = (wall_fittings(room.holes, space, rng, room.prefix) + wall_decor(space, walls, rng, room.prefix)
+               + ceiling_fixtures(space, lights_xy, rng, room.prefix))
+    items += mounted
 
     def claim_floor(footprint: np.ndarray) -> bool:
         if _free_fraction(_occupancy(width, depth, footprints + [footprint])) < MIN_FREE_FRACTION_FOR_CLUTTER:
@@ -430,7 +444,8 @@ def _dress(room: RoomBox, height: float, counts: dict[str, tuple[int, int]], rng
     items += rugs(space, anchors, rng, room.prefix)  # walkable: not in the footprints
     shift = np.array([room.x0, 0.0, room.x0, 0.0])
     placed_items = [(name, piece, _shift(piece.mesh, room.x0)) for name, piece in items]
-    return placed_items, [b + shift for b in footprints], lamps, _places(supports, placed_items, shift)
+    return (placed_items, [b + shift for b in footprints], lamps, _places(supports, placed_items, shift),
+            {name for name, _ in mounted})
 
 
 def _places(supports: list[Support], items, shift: np.ndarray) -> list[Place]:
@@ -509,16 +524,19 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
     footprints: list[np.ndarray] = []
     lights: list[Light] = []
     places: list[Place] = []
+    solids: list[Mesh] = []  # what stands on the floor or on what does (not what hangs on walls and ceilings), world
     n_lights = int(rng.integers(spec.lights[0], spec.lights[1] + 1)) or 1
     for room in rooms:
         counts = spec.furniture if not room.prefix else annex.furniture
         count = n_lights if not room.prefix else 1
         ceiling = _ceiling_lights(room, height, count, rng, len([x for x in lights if x.kind == "AREA"]) + 1)
-        pieces, boxes, lamps, room_places = _dress(room, height, counts, rng, placed, ceiling)
+        pieces, boxes, lamps, room_places, mounted = _dress(room, height, counts, rng, placed, ceiling)
         places += room_places
         for name, piece, mesh in pieces:
             materials.update({m.name: m for m in piece.materials})
             add(name, piece.kind, mesh, piece.roles)
+            if name not in mounted:
+                solids.append(mesh)
             if piece.asset is not None:
                 assets.append(piece.asset)
         footprints += boxes
@@ -531,7 +549,7 @@ def build_room(spec: SceneSpec, rng: np.random.Generator) -> Room:
     free = [(r.x0, 0.0, r.x0 + r.width, r.depth) for r in rooms]
     if doorway:
         free.append((width, doorway[0], width + t, doorway[1]))
-    occupancy = _occupancy(total_width, depth, footprints, free)
+    occupancy = _with_tops(_occupancy(total_width, depth, footprints, free), solids)
     params = {"width_m": width, "depth_m": depth, "height_m": height, "furniture": placed,
               "floor": materials["floor"].kind, "textures": {k: e.name for k, e in textures.items()},
               "lights": n_lights, "windows": len(windows),
