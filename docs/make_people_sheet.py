@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from dr_render.assembly import assemble, frame_times
-from dr_render.assembly.actors import build_person
+from dr_render.assembly.actors import plan_person
 from dr_render.cameras import Intrinsics, StereoCameraPath, look_at
 from dr_render.io.sequence import Sequence
 from dr_render.pipeline import SequencePlan, render_sequence
@@ -43,11 +43,11 @@ def person_in_room(scene_name: str, seed: int, frames: int, sitting: bool):
         room = assemble(load_spec(scene_name), seed + 100 * (attempt // 15), frames, FPS, n_actors=0)
         rng = rng_for(seed + 1000 * attempt, "people-sheet")
         centre = np.mean(room.room_bounds, axis=0)[:2]
-        actor, materials, record, _ = build_person(rng, "person_1", len(room.objects) + 1, room.occupancy, times,
-                                                   None if sitting else centre, places=room.places if sitting else ())
+        planned, materials, record, _ = plan_person(rng, "person_1", len(room.objects) + 1, room.occupancy, times,
+                                                    None if sitting else centre, places=room.places if sitting else ())
         sat = [a for a in record["acts"] if a["clip"].startswith("sit on")]
-        if not sitting or sat:
-            return room, actor, materials, record, sat
+        if not sitting or sat:  # posed only once found: posing is most of a person's cost
+            return room, planned.actor(), materials, record, sat
     raise RuntimeError(f"{scene_name} seed {seed}: nobody sat down in 150 tries")
 
 

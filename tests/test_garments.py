@@ -8,11 +8,14 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import trimesh
 from scipy.spatial import cKDTree
+from trimesh.intersections import mesh_plane
 
 from dr_render.assembly import frame_times, locomotion
 from dr_render.assembly.actors import posed_vertices
 from dr_render.assembly.people import cloth, clothing, collider, gait, human_body
+from dr_render.assembly.types import OccupancyGrid, free_clearance
 
 SHOES = ("sneakers", "boots", "flats")
 
@@ -96,6 +99,60 @@ def test_a_top_bridges_the_hollow_between_the_breasts(people):
     assert checked >= 4
 
 
+def _deepest_dip(vertices: np.ndarray, faces: np.ndarray, normal, origin, along: np.ndarray, up: np.ndarray) -> float:
+    """How deep the outline of a plane section dips: along ``along`` in 1 mm bins, the section's
+    furthest point ``up``; the deepest point below the lower of the highest either side of it."""
+    segments = mesh_plane(trimesh.Trimesh(vertices, faces, process=False), normal, origin)
+    t = np.linspace(0.0, 1.0, 200)[None, :, None]
+    points = (segments[:, :1] * (1 - t) + segments[:, 1:] * t).reshape(-1, 3)
+    bins = np.floor(points @ along / 0.001).astype(int)
+    outline = np.full(bins.max() - bins.min() + 1, -np.inf)
+    np.maximum.at(outline, bins - bins.min(), points @ up)
+    outline = outline[np.isfinite(outline)]
+    highest_before, highest_after = np.maximum.accumulate(outline), np.maximum.accumulate(outline[::-1])[::-1]
+    return float((np.minimum(highest_before, highest_after) - outline).max())
+
+
+def _toe_dips(vertices: np.ndarray, faces: np.ndarray) -> tuple[float, float]:
+    """The deepest dips, of either foot, in the top line across the toes 2.5 cm behind the tip
+    (the hollows between them) and in the front outline 3 cm over the floor (the slits)."""
+    across, level = [], []
+    for side in (1, -1):
+        mine = faces[(side * vertices[faces][:, :, 1] > 0).all(axis=1)]
+        tip = vertices[np.unique(mine), 0].max()
+        y, z = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+        across.append(_deepest_dip(vertices, mine, [1, 0, 0], [tip - 0.025, 0, 0], y, z))
+        level.append(_deepest_dip(vertices, mine, [0, 0, 1], [0, 0, 0.03], y, np.array([1.0, 0.0, 0.0])))
+    return max(across), max(level)
+
+
+def test_closed_shoes_span_the_toes_and_their_soles_edge_runs_clean(people):
+    """Sneakers and boots are shoes, not socks: their uppers bridge the hollows between the toes
+    that the bare feet show, and the sole's colour ends along the mesh's edges rather than in a
+    row of teeth (a triangle of sole with only one corner on the edge)."""
+    base_faces = human_body.triangulate(human_body.load_base_mesh().groups["body"])
+    checked = 0
+    for shape, outfit, body in people:
+        shoe = next(k for k, g in enumerate(outfit.garments) if g.kind.layer == "shoes")
+        if outfit.garments[shoe].type == "flats":  # open over the toes' roots
+            continue
+        checked += 1
+        lift = body.skeleton.heads[0, 2] - shape.skeleton.heads[0, 2]
+        skin = shape.vertices + [0.0, 0.0, lift]
+        bare_across, _ = _toe_dips(skin, base_faces[(skin[base_faces][:, :, 2] < 0.12).all(axis=1)])
+        mesh = body.mesh
+        mine = (body.garment[mesh.faces] == shoe).all(axis=1)
+        across, level = _toe_dips(mesh.vertices, mesh.faces[mine])
+        assert bare_across > 0.005 and across < min(0.004, 0.5 * bare_across), (outfit.garments[shoe].type, across)
+        assert level < 0.001, level
+        sole = mesh.face_material[mine] == clothing.SLOTS.index("sole")
+        on_sole = np.bincount(mesh.faces[mine][sole].ravel(), minlength=len(mesh.vertices))
+        on_upper = np.bincount(mesh.faces[mine][~sole].ravel(), minlength=len(mesh.vertices))
+        edge = (on_sole > 0) & (on_upper > 0)
+        assert np.mean(on_sole[edge] == 1) < 0.08
+    assert checked >= 4
+
+
 def test_each_layer_stands_outside_the_one_beneath_it(people):
     for shape, outfit, body in people:
         tree = cKDTree(_skin_rest(shape, body))
@@ -154,16 +211,22 @@ def test_a_skirt_swings_while_walking_settles_when_still_and_repeats_bit_for_bit
     assert np.array_equal(moved, posed_vertices(body, rotations, root, fps))  # the same vertices, bit for bit
 
 
-def test_swinging_cloth_stays_outside_its_skinned_garment_and_the_legs():
+def _skinned_walk(body, seconds_walking: float, seconds_still: float):
+    """The walk's skinned vertices with nothing swinging, and the posed joints as lifted as they are."""
     from dr_render.assembly.people.retarget import joint_heads, skin
 
-    _, _, body = _loose_person()
-    rotations, root, _, fps = _walk_then_stand(body, 2.0, 0.5)
-    loose = np.flatnonzero(body.freedom > 0)
+    rotations, root, _, fps = _walk_then_stand(body, seconds_walking, seconds_still)
     skinned = posed_vertices(replace(body, freedom=np.zeros_like(body.freedom)), rotations, root, fps)
     raw = skin(body.mesh.vertices[body.sole_vertices], body.weights[body.sole_vertices], body.skeleton, rotations, root)
     heads = joint_heads(body.skeleton, rotations, root)
     heads[:, :, 2] += locomotion.floor_correction(raw[:, :, 2].min(axis=1))[:, None]
+    return skinned, heads, fps
+
+
+def test_swinging_cloth_stays_outside_its_skinned_garment_and_the_legs():
+    _, _, body = _loose_person()
+    loose = np.flatnonzero(body.freedom > 0)
+    skinned, heads, fps = _skinned_walk(body, 2.0, 0.5)
     moved = cloth.simulate(body, skinned, heads, fps)  # the cloth step alone (the body's collider then has its say)
     capsules, radii = cloth.capsule_ends(heads, body.skeleton), cloth.capsule_radii(body)
     for t in range(0, len(moved), 5):
@@ -177,6 +240,39 @@ def test_swinging_cloth_stays_outside_its_skinned_garment_and_the_legs():
         # Never inside the eased garment nor further than its swing from it, but where a leg holds it out.
         assert np.einsum("ij,ij->i", offset, normals)[~against_leg].min() > -1e-6
         assert np.linalg.norm(offset, axis=1)[~against_leg].max() <= cloth.MAX_SWING_M + 1e-9
+
+
+def _grid_under(points: np.ndarray, top_of_row) -> OccupancyGrid:
+    """A floor map 5 cm a cell about ``points`` (..., 3) whose every row is one piece, as high as
+    ``top_of_row(y of the row's centre)`` (0: free floor)."""
+    lo, hi = points[..., :2].reshape(-1, 2).min(axis=0) - 0.5, points[..., :2].reshape(-1, 2).max(axis=0) + 0.5
+    cell = 0.05
+    rows, cols = np.ceil((hi - lo) / cell).astype(int)[::-1]
+    top = np.repeat(np.array([top_of_row(lo[1] + (r + 0.5) * cell) for r in range(rows)], np.float32)[:, None], cols, 1)
+    return OccupancyGrid(tuple(lo), cell, free_clearance(top == 0, cell), top_m=top)
+
+
+def test_cloth_meets_only_the_furniture_that_rises_above_it():
+    """A piece 15 cm high under the whole walk: the skirt swings over it as over free floor, to the
+    bit (read as a footprint alone, with no height, the piece pushes the skirt about). A piece up
+    to the chest along one side of the walk: the swinging hem never goes into it, though the skinned
+    skirt does."""
+    _, _, body = _loose_person()
+    loose = body.freedom > 0
+    skinned, heads, fps = _skinned_walk(body, 2.0, 0.0)
+    over_free_floor = cloth.simulate(body, skinned, heads, fps)
+    platform = _grid_under(skinned, lambda y: 0.15)
+    assert np.array_equal(cloth.simulate(body, skinned, heads, fps, platform.clearance_above), over_free_floor)
+    footprint_only = replace(platform, top_m=None)
+    assert not np.array_equal(cloth.simulate(body, skinned, heads, fps, footprint_only.clearance_above),
+                              over_free_floor)
+
+    hem_y = skinned[:, loose, 1].max() - 0.05  # the skinned skirt's furthest 5 cm are inside the piece
+    side = _grid_under(skinned, lambda y: 1.3 if y > hem_y else 0.0)
+    assert (side.clearance_above(skinned[:, loose]) <= 0).any()
+    moved = cloth.simulate(body, skinned, heads, fps, side.clearance_above)
+    assert (side.clearance_above(moved[:, loose]) > 0).all()
+    assert not np.array_equal(moved, over_free_floor)
 
 
 @pytest.mark.parametrize("motif, across", [("stripes", 0), ("pinstripes", 1)])

@@ -12,6 +12,7 @@ short strands in the hair's colour a shade darker (their own slot, ``brows``). S
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -168,9 +169,11 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
     for index, garment in enumerate(outfit.garments):
         kind = garment.kind
         slot = SLOTS.index(LAYER_SLOT[kind.layer])
-        pieces = [gm.body_piece(body, kind, worn)]
+        phase = zlib.crc32(repr(garment).encode()) / 2**32 * 2 * np.pi  # where its folds fall: its own, by its look
+        pieces = [gm.body_piece(body, kind, worn, phase)]
         if kind.skirt is not None:
-            under = pieces[0] if kind.layer == "bottom" else gm.body_piece(body, gm.GARMENT_TYPES["briefs"], worn)
+            under = pieces[0] if kind.layer == "bottom" else gm.body_piece(body, gm.GARMENT_TYPES["briefs"], worn,
+                                                                           phase)
             pieces = ([] if kind.layer == "bottom" else pieces) + [under, gm.skirt_piece(body, kind, garment.length_m,
                                                                                          garment.flare)]
         for piece in pieces:

@@ -216,6 +216,11 @@ SLEEVE_TAPER = 0.35
 PINCH_M = 0.08
 CROTCH_BELOW_HIPS_M = 0.08  # how far below the hip joints the legs part
 BUTTOCKS_BEHIND_HIPS_M = 0.06  # where the cleft of the buttocks begins behind the hip joints
+FOLD_SPACING_M = 0.11  # round the body, from one hanging fold to the next
+FOLD_SHARE = 0.6  # of the slack (how much further off the skin than where it rests cloth hangs): a fold's depth
+FOLD_DEPTH_M = 0.012  # the deepest a hanging fold gets
+FOLD_WANDER_RAD, FOLD_WANDER_M = 0.8, 0.3  # a fold's line wanders this far round the body, and back, this far down
+TOE_BOX_M = 0.02  # the furthest a shoe's upper stands out to span the toes
 SOLE_FLAT_M, SOLE_RIM_M = 0.012, 0.035  # shoes: skin below the first stands on the flat sole, graded up to the second
 WEIGHT_SMOOTHING = 2  # steps: a garment follows the skin without its every crease
 HEM_ON_HIPS = 0.25  # of a top's skin weights on the thighs, the share moved onto the hips
@@ -259,15 +264,19 @@ def hang(base: np.ndarray, normals: np.ndarray, offset: np.ndarray, start: np.nd
 SLICE_M = 0.015  # the height of the cross-sections a top is stretched taut across
 
 
-def spanned(points: np.ndarray, centre: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    """How much further out (m, along the horizontal ray from ``centre``, at most ``limit``) each
-    point must stand for every horizontal cross-section to be convex: cloth stretched across the
-    body bridges what is hollow side to side (between the breasts, the spine's groove)."""
+def spanned(points: np.ndarray, centre: np.ndarray | None, limit: np.ndarray) -> np.ndarray:
+    """(N, 3) how far each point must move out (along the horizontal ray from ``centre``, or where
+    it is None from the middle of the point's cross-section; at most ``limit``) for every horizontal
+    cross-section to be convex: cloth stretched across the body bridges what is hollow side to side
+    (between the breasts, the spine's groove, the slits between the toes)."""
     out = np.zeros(len(points))
-    rel = points[:, :2] - centre[:2]
+    rel = points[:, :2] - (centre[:2] if centre is not None else 0.0)
+    level = np.floor(points[:, 2] / SLICE_M).astype(np.int64)
+    if centre is None:
+        for z in np.unique(level):
+            rel[level == z] -= rel[level == z].mean(axis=0)
     radius = np.linalg.norm(rel, axis=1)
     direction = rel / np.maximum(radius, 1e-9)[:, None]
-    level = np.floor(points[:, 2] / SLICE_M).astype(np.int64)
     for z in np.unique(level):
         mine = np.flatnonzero(level == z)
         if len(mine) < 4:
@@ -287,7 +296,7 @@ def spanned(points: np.ndarray, centre: np.ndarray, limit: np.ndarray) -> np.nda
                                                                                          np.nan)
         hit = np.where((t > 0) & (s >= -1e-9) & (s <= 1 + 1e-9), t, -np.inf).max(axis=1)
         out[mine] = np.clip(hit - radius[mine], 0.0, limit[mine])
-    return np.nan_to_num(out, neginf=0.0)
+    return np.column_stack([direction * np.nan_to_num(out, neginf=0.0)[:, None], np.zeros(len(points))])
 
 
 def relax(base: np.ndarray, normals: np.ndarray, faces: np.ndarray, start: np.ndarray, floor_m: np.ndarray,
@@ -305,19 +314,22 @@ def relax(base: np.ndarray, normals: np.ndarray, faces: np.ndarray, start: np.nd
     return x
 
 
-def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: GarmentType,
-           floor: np.ndarray) -> np.ndarray:
-    """Where a garment's vertices (over body vertices ``used``) first stand: off the skin by half
-    their ease (at least ``floor``), and where they hang from something above, as ``hang`` says:
-    round the body's vertical axis on the torso, round each limb's axis on the limbs."""
+def _stand_off(body: "Body", used: np.ndarray, garment: GarmentType,
+               floor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How far a garment's vertices (over body vertices ``used``) stand off the skin where they
+    rest on it (half their ease, at least ``floor``) and where they hang at most (three times
+    their ease); less of both where the body leaves no room."""
+    room = body.room[used]
+    return floor + room * np.maximum(0.5 * garment.ease_m - floor, 0.0), floor + room * 3.0 * garment.ease_m
+
+
+def _regions(body: "Body", used: np.ndarray, garment: GarmentType) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The parts of a garment (over body vertices ``used``) that hang round an axis of their own:
+    (mask, the axis's top, its bottom); the torso first, round the body's vertical axis, then the
+    limbs, round theirs."""
     shape, sk = body.shape, body.shape.skeleton
     base = shape.vertices[used]
-    room = body.room[used]
-    offset = floor + room * np.maximum(0.5 * garment.ease_m - floor, 0.0)
-    limit = floor + room * 3.0 * garment.ease_m
     bone = np.array(sk.names)[shape.weights[used].argmax(axis=1)]
-    height = offset.copy()
-    radial = normals.copy()
     spine = sk.heads[sk.index("Spine1")]
     # A top's hem over the buttocks (skin the thighs carry) hangs from the body as the rest of it does.
     limbs = {axis: bones for axis, bones in LIMBS.items()
@@ -326,7 +338,20 @@ def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: Garment
     legs_start = base[:, 2] < body.z("Hips") - CROTCH_BELOW_HIPS_M
     on_limb = [np.isin(bone, list(bones)) & (legs_start | axis[0].endswith("Arm")) for axis, bones in limbs.items()]
     regions = [(~np.any(on_limb, axis=0), spine + [0, 0, 1], spine - [0, 0, 1])]
-    regions += [(mask, sk.heads[sk.index(a)], sk.heads[sk.index(b)]) for mask, (a, b) in zip(on_limb, limbs)]
+    return regions + [(mask, sk.heads[sk.index(a)], sk.heads[sk.index(b)]) for mask, (a, b) in zip(on_limb, limbs)]
+
+
+def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: GarmentType,
+           floor: np.ndarray) -> np.ndarray:
+    """Where a garment's vertices (over body vertices ``used``) first stand: off the skin by half
+    their ease (at least ``floor``), and where they hang from something above, as ``hang`` says:
+    round the body's vertical axis on the torso, round each limb's axis on the limbs."""
+    base = body.shape.vertices[used]
+    offset, limit = _stand_off(body, used, garment, floor)
+    height = offset.copy()
+    radial = normals.copy()
+    spine = body.shape.skeleton.heads[body.shape.skeleton.index("Spine1")]
+    regions = _regions(body, used, garment)
     for k, (mask, top, bottom) in enumerate(regions):
         if mask.any():  # sleeves (regions 1 and 2) follow the arm more closely than the body's cloth falls
             taper = max(garment.taper, SLEEVE_TAPER) if k in (1, 2) else garment.taper
@@ -339,10 +364,7 @@ def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: Garment
     points = base + normals * offset[:, None] + radial * (height - offset)[:, None]
     torso = regions[0][0]
     if garment.layer in ("top", "outer", "bottom") and torso.any():  # stretched across the torso's hollows
-        rel = points[torso, :2] - spine[:2]
-        across = np.column_stack([rel / np.maximum(np.linalg.norm(rel, axis=1, keepdims=True), 1e-9),
-                                  np.zeros(torso.sum())])
-        points[torso] += across * spanned(points[torso], spine, limit[torso] - height[torso])[:, None]
+        points[torso] += spanned(points[torso], spine, limit[torso] - height[torso])
     return points
 
 
@@ -400,9 +422,30 @@ def _add_band(points, faces, weights, freedom, edges, offset):
             np.vstack([weights, weights[ring]]), np.concatenate([freedom, freedom[ring]]), len(strip))
 
 
-def body_piece(body: Body, garment: GarmentType, worn: np.ndarray) -> Piece:
+def hanging_folds(body: Body, used: np.ndarray, garment: GarmentType, points: np.ndarray, normals: np.ndarray,
+                  offset: np.ndarray, phase: float) -> np.ndarray:
+    """(N,) how far each of a garment's ``points`` (over body vertices ``used``) moves out along its
+    ``normals`` for the folds of cloth that hangs: where it stands further off the skin than where
+    it rests (``offset``), as a T-shirt below the chest, a sleeve below the shoulder or a trouser
+    leg below the buttocks, it falls in ridges about ``FOLD_SPACING_M`` apart round each part's
+    axis that run down it and wander round it, ``FOLD_SHARE`` of that slack deep (at most
+    ``FOLD_DEPTH_M``); cloth that lies on the skin has none. ``phase`` (radians) sets where."""
+    slack = np.einsum("ij,ij->i", points - body.shape.vertices[used], normals) - offset
+    depth = np.clip(FOLD_SHARE * slack, 0.0, FOLD_DEPTH_M)
+    out = np.zeros(len(points))
+    for k, (mask, top, bottom) in enumerate(_regions(body, used, garment)):
+        if not mask.any():
+            continue
+        down, angle, radius, _, _ = _axis_frame(points[mask], top, bottom)
+        count = max(2, round(2 * np.pi * float(np.median(radius)) / FOLD_SPACING_M))
+        wander = FOLD_WANDER_RAD * np.sin(2 * np.pi * down / FOLD_WANDER_M + phase + k)
+        out[mask] = depth[mask] * 0.5 * (1.0 + np.cos(count * angle + wander + 2.3 * phase + k))
+    return out
+
+
+def body_piece(body: Body, garment: GarmentType, worn: np.ndarray, fold_phase: float = 0.0) -> Piece:
     """A garment grown from the body quads it covers; ``worn`` (per body vertex, updated in place)
-    is how far out the garments already on reach."""
+    is how far out the garments already on reach; ``fold_phase`` sets where its hanging folds fall."""
     shape, sk = body.shape, body.shape.skeleton
     covers = coverage(body, garment)
     quads = body.quads[covers]
@@ -415,8 +458,15 @@ def body_piece(body: Body, garment: GarmentType, worn: np.ndarray) -> Piece:
     used, faces = hb.compact(shape.vertices, tris)
     base, normals = shape.vertices[used], body.normals[used]
     floor = np.maximum(garment.contact_m, worn[used] + LAYER_GAP_M)
-    points = relax(base, normals, faces, draped(body, used, normals, garment, floor), floor,
-                   floor + body.room[used] * 3.0 * garment.ease_m)
+    offset, limit = _stand_off(body, used, garment, floor)
+    points = relax(base, normals, faces, draped(body, used, normals, garment, floor), floor, limit)
+    if garment.layer == "shoes":  # the upper spans the toes, the slits and the dips between them: a shoe, not a sock
+        for foot in (base[:, 1] > 0, base[:, 1] <= 0):
+            points[foot] += spanned(points[foot], None, np.full(foot.sum(), TOE_BOX_M))  # level sections
+            across = spanned(points[foot][:, [1, 2, 0]], None, np.full(foot.sum(), TOE_BOX_M))
+            points[foot] += across[:, [2, 0, 1]]  # sections across the foot
+    else:
+        points += normals * hanging_folds(body, used, garment, points, normals, offset, fold_phase)[:, None]
     if garment.sole_m:  # the sole: a flat underside sole_m below the foot's, its rim graded up to the upper
         points[:, 2] -= garment.sole_m * np.clip((SOLE_RIM_M - base[:, 2]) / (SOLE_RIM_M - SOLE_FLAT_M), 0.0, 1.0)
         flat = base[:, 2] < SOLE_FLAT_M
@@ -456,8 +506,8 @@ def body_piece(body: Body, garment: GarmentType, worn: np.ndarray) -> Piece:
     bone = np.concatenate([bone, bone[np.unique(rim.ravel())]])
     uv = texture_coordinates(points, faces, bone[faces[:, 0]], sk)
     sole = np.zeros(len(faces), bool)
-    if garment.sole_m:
-        sole[:n_surface] = points[faces[:n_surface]].mean(axis=1)[:, 2] < -0.1 * garment.sole_m
+    if garment.sole_m:  # every corner low: the sole's edge runs along the mesh's edges, not zigzag across them
+        sole[:n_surface] = (points[faces[:n_surface]][:, :, 2] < -0.1 * garment.sole_m).all(axis=1)
     return Piece(points, faces, weights, freedom, uv, covers, sole)
 
 
