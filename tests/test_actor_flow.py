@@ -42,6 +42,10 @@ def test_deforming_actor_flow_matches_projected_vertex_motion(tmp_path):
             assert own_motion.mean() > 0.1  # 10x the mean error allowed below
             good = dist < 1e-3
             assert err[good].mean() < 0.01, f"{view} {kind}: mean {err[good].mean():.4f} px"
-            assert err[good].max() < 0.05
+            # Hair strands are ribbons a fraction of a pixel wide, several within a millimetre of a
+            # pixel's depth point: which one the pixel shows is not told by its depth, so the
+            # worst pixel is judged off them.
+            strands = actor.rest.face_material[face] == actor.materials.index(f"{actor.name}_strands")
+            assert err[good & ~strands].max() < 0.05
             checked += 1
     assert checked >= 2
