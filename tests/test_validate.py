@@ -65,10 +65,13 @@ def test_sgbm_agrees_on_a_real_render_and_catches_scaled_disparity(sgbm_sequence
 
 
 def test_flipped_flow_sign_fails_flow_checks(broken):
+    """Flipped forward flow fails the static scene's check and the actors' (the tracks, whatever
+    the image shows; the photometric one too where the actor moves enough to show it: one that
+    stands nearly still, as this sequence's person now does at 0.17 px a frame, does not)."""
     _rewrite_flow(broken, "flow_fwd", lambda f, v, t: -f)
     failed = _failed(validate_sequence(broken.root))
-    assert "static_flow_fwd" in failed and "actor_flow_fwd" in failed
-    assert "static_flow_bwd" not in failed
+    assert "static_flow_fwd" in failed and "actor_tracks_fwd" in failed
+    assert "static_flow_bwd" not in failed and "actor_tracks_bwd" not in failed
 
 
 def test_flipped_actor_flow_fails_actor_check_only(broken):
