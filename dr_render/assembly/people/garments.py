@@ -341,17 +341,16 @@ def _regions(body: "Body", used: np.ndarray, garment: GarmentType) -> list[tuple
     return regions + [(mask, sk.heads[sk.index(a)], sk.heads[sk.index(b)]) for mask, (a, b) in zip(on_limb, limbs)]
 
 
-def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: GarmentType,
-           floor: np.ndarray) -> np.ndarray:
-    """Where a garment's vertices (over body vertices ``used``) first stand: off the skin by half
-    their ease (at least ``floor``), and where they hang from something above, as ``hang`` says:
-    round the body's vertical axis on the torso, round each limb's axis on the limbs."""
+def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: GarmentType, offset: np.ndarray,
+           limit: np.ndarray, regions: list) -> np.ndarray:
+    """Where a garment's vertices (over body vertices ``used``) first stand: off the skin by
+    ``offset`` (``_stand_off``), and where they hang from something above, as ``hang`` says (at
+    most ``limit``): round the body's vertical axis on the torso, round each limb's axis on the
+    limbs (``regions``: ``_regions``)."""
     base = body.shape.vertices[used]
-    offset, limit = _stand_off(body, used, garment, floor)
     height = offset.copy()
     radial = normals.copy()
     spine = body.shape.skeleton.heads[body.shape.skeleton.index("Spine1")]
-    regions = _regions(body, used, garment)
     for k, (mask, top, bottom) in enumerate(regions):
         if mask.any():  # sleeves (regions 1 and 2) follow the arm more closely than the body's cloth falls
             taper = max(garment.taper, SLEEVE_TAPER) if k in (1, 2) else garment.taper
@@ -422,18 +421,19 @@ def _add_band(points, faces, weights, freedom, edges, offset):
             np.vstack([weights, weights[ring]]), np.concatenate([freedom, freedom[ring]]), len(strip))
 
 
-def hanging_folds(body: Body, used: np.ndarray, garment: GarmentType, points: np.ndarray, normals: np.ndarray,
-                  offset: np.ndarray, phase: float) -> np.ndarray:
+def hanging_folds(body: Body, used: np.ndarray, points: np.ndarray, normals: np.ndarray, offset: np.ndarray,
+                  regions: list, phase: float) -> np.ndarray:
     """(N,) how far each of a garment's ``points`` (over body vertices ``used``) moves out along its
     ``normals`` for the folds of cloth that hangs: where it stands further off the skin than where
     it rests (``offset``), as a T-shirt below the chest, a sleeve below the shoulder or a trouser
     leg below the buttocks, it falls in ridges about ``FOLD_SPACING_M`` apart round each part's
     axis that run down it and wander round it, ``FOLD_SHARE`` of that slack deep (at most
-    ``FOLD_DEPTH_M``); cloth that lies on the skin has none. ``phase`` (radians) sets where."""
+    ``FOLD_DEPTH_M``); cloth that lies on the skin has none. ``regions``: ``_regions``; ``phase``
+    (radians) sets where the folds fall."""
     slack = np.einsum("ij,ij->i", points - body.shape.vertices[used], normals) - offset
     depth = np.clip(FOLD_SHARE * slack, 0.0, FOLD_DEPTH_M)
     out = np.zeros(len(points))
-    for k, (mask, top, bottom) in enumerate(_regions(body, used, garment)):
+    for k, (mask, top, bottom) in enumerate(regions):
         if not mask.any():
             continue
         down, angle, radius, _, _ = _axis_frame(points[mask], top, bottom)
@@ -459,14 +459,15 @@ def body_piece(body: Body, garment: GarmentType, worn: np.ndarray, fold_phase: f
     base, normals = shape.vertices[used], body.normals[used]
     floor = np.maximum(garment.contact_m, worn[used] + LAYER_GAP_M)
     offset, limit = _stand_off(body, used, garment, floor)
-    points = relax(base, normals, faces, draped(body, used, normals, garment, floor), floor, limit)
+    regions = _regions(body, used, garment)
+    points = relax(base, normals, faces, draped(body, used, normals, garment, offset, limit, regions), floor, limit)
     if garment.layer == "shoes":  # the upper spans the toes, the slits and the dips between them: a shoe, not a sock
         for foot in (base[:, 1] > 0, base[:, 1] <= 0):
             points[foot] += spanned(points[foot], None, np.full(foot.sum(), TOE_BOX_M))  # level sections
             across = spanned(points[foot][:, [1, 2, 0]], None, np.full(foot.sum(), TOE_BOX_M))
             points[foot] += across[:, [2, 0, 1]]  # sections across the foot
     else:
-        points += normals * hanging_folds(body, used, garment, points, normals, offset, fold_phase)[:, None]
+        points += normals * hanging_folds(body, used, points, normals, offset, regions, fold_phase)[:, None]
     if garment.sole_m:  # the sole: a flat underside sole_m below the foot's, its rim graded up to the upper
         points[:, 2] -= garment.sole_m * np.clip((SOLE_RIM_M - base[:, 2]) / (SOLE_RIM_M - SOLE_FLAT_M), 0.0, 1.0)
         flat = base[:, 2] < SOLE_FLAT_M
