@@ -153,6 +153,64 @@ def test_closed_shoes_span_the_toes_and_their_soles_edge_runs_clean(people):
     assert checked >= 4
 
 
+def _seat_dip(shape, body, bottom: int) -> float:
+    """How far (m) the back of a bottom's outline sinks at the middle behind the buttocks beside it,
+    at its worst between 2 cm below the hip joints and 2 cm above where the legs part."""
+    sk = body.skeleton
+    hips = sk.heads[sk.index("Hips")]
+    skin = _skin_rest(shape, body)
+    crotch = skin[np.abs(skin[:, 1] - hips[1]) < 0.004, 2].min()
+    faces = body.mesh.faces[(body.garment[body.mesh.faces] == bottom).all(axis=1)]
+    mesh = trimesh.Trimesh(body.mesh.vertices, faces, process=False)
+    worst = 0.0
+    for z in np.arange(hips[2] - 0.02, crotch + 0.02, -0.005):
+        section = mesh_plane(mesh, [0, 0, 1], [0, 0, z]).reshape(-1, 3)
+        behind = section[section[:, 0] < hips[0]]
+        middle = behind[np.abs(behind[:, 1] - hips[1]) < 0.01, 0].min()
+        buttocks = behind[np.abs(np.abs(behind[:, 1] - hips[1]) - 0.06) < 0.03, 0].min()
+        worst = max(worst, middle - buttocks)
+    return worst
+
+
+def test_trousers_span_the_cleft_of_the_buttocks_down_to_where_the_legs_part(people):
+    """The seat of jeans, trousers and shorts runs across from one buttock to the other, as cloth
+    does, not into the cleft between them (it sank 3-4 cm there before the seat was spanned down to
+    the crotch)."""
+    dips = [_seat_dip(shape, body, k) for shape, outfit, body in people for k, g in enumerate(outfit.garments)
+            if g.kind.layer == "bottom" and g.kind.skirt is None]
+    assert len(dips) >= 5 and max(dips) < 0.02, np.round(dips, 4)
+
+
+def test_hanging_folds_never_turn_the_cloth_over(people, monkeypatch):
+    """Folds push cloth out along the garment's own normals, as deep as it hangs: where the skin's
+    normals face each other (the crotch, the cleft of the buttocks, the armpits) pushing along them
+    turned faces over by more than 90 degrees: 0.047% of eight people's garment faces, 0.1-0.4% of
+    some people's; now 0.015%, on sliver faces."""
+    from dr_render.assembly.people import garments
+
+    def unit_normals(vertices, faces):
+        n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-15)
+
+    monkeypatch.setattr(garments, "FOLD_DEPTH_M", 0.0)
+    turned, total, folded = 0, 0, 0.0
+    for shape, outfit, body in people[:8]:
+        smooth = clothing.dress(shape, outfit)
+        for k in range(len(outfit.garments)):
+            mine, flat = np.flatnonzero(body.garment == k), np.flatnonzero(smooth.garment == k)
+            if len(mine) != len(flat):  # the hem's band of a layer over a folded one may differ
+                continue
+            faces = body.mesh.faces[(body.garment[body.mesh.faces] == k).all(axis=1)]
+            flat_faces = smooth.mesh.faces[(smooth.garment[smooth.mesh.faces] == k).all(axis=1)]
+            folded = max(folded, np.abs(body.mesh.vertices[mine] - smooth.mesh.vertices[flat]).max())
+            turned += np.sum(np.einsum("ij,ij->i", unit_normals(body.mesh.vertices, faces),
+                                       unit_normals(smooth.mesh.vertices, flat_faces)) < 0.0)
+            total += len(faces)
+    assert total > 60000
+    assert folded > 0.008  # the folds are there
+    assert turned / total < 0.00025, (turned, total)
+
+
 def test_each_layer_stands_outside_the_one_beneath_it(people):
     for shape, outfit, body in people:
         tree = cKDTree(_skin_rest(shape, body))

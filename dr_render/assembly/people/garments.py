@@ -12,10 +12,10 @@ the body vertex it came from, so fitted garments follow the skin without its eve
 
 Every garment also gets texture coordinates in metres, per face corner (``Mesh.corner_uv``):
 the torso in a front and a back panel (u round the body from the panel's middle, v up from the
-chest joint), the limbs as tubes (u round the limb from its front, v down it), so prints keep
-their true size and break at side seams as sewn cloth does. The back panel's u is offset by
-``types.GARMENT_BACK_U``, the limbs' by ``GARMENT_LIMB_U``, so a material can tell where it
-is (a chest print, back pockets).
+chest joint; a bottom's from the hips, its seat down to where the legs part), the limbs as tubes
+(u round the limb from its front, v down it), so prints keep their true size and break at side
+seams as sewn cloth does. The back panel's u is offset by ``types.GARMENT_BACK_U``, the limbs'
+by ``GARMENT_LIMB_U``, so a material can tell where it is (a chest print, back pockets).
 """
 
 from __future__ import annotations
@@ -161,6 +161,13 @@ def _between_legs(body: Body) -> np.ndarray:
     return below & ((facing[:, 1] * np.sign(centre[:, 1]) < -0.3) | (facing[:, 2] < -0.5))
 
 
+def _crotch_z(body: Body) -> float:
+    """The height where the legs part: the lowest skin on the body's middle plane."""
+    vertices = body.shape.vertices[np.unique(body.quads)]
+    hips = body.shape.skeleton.heads[body.shape.skeleton.index("Hips")]
+    return float(vertices[np.abs(vertices[:, 1] - hips[1]) < 0.004, 2].min())
+
+
 def coverage(body: Body, garment: GarmentType) -> np.ndarray:
     """The body quads a garment covers (per quad, so its hems follow the base mesh's edge loops)."""
     z = body.quad_z
@@ -210,15 +217,19 @@ def neighbour_average(n: int, faces: np.ndarray) -> sparse.csr_matrix:
 
 DRAPE_REACH_M = 0.35  # how far below what holds it up a garment still hangs from it
 ANGLE_BINS = 36
+HANG_FROM_AXIS_M = 0.04  # on the torso: skin this near the body's vertical axis (the crotch) hangs from nothing
 SLEEVE_TAPER = 0.35
 # Under the arm, where the arm swings against the torso, cloth keeps to its contact gap: within
 # this distance of the other side's skin its ease (and how far it may hang) shrinks to nothing.
 PINCH_M = 0.08
 CROTCH_BELOW_HIPS_M = 0.08  # how far below the hip joints the legs part
 BUTTOCKS_BEHIND_HIPS_M = 0.06  # where the cleft of the buttocks begins behind the hip joints
+CLEFT_SPAN_M = 0.1  # the furthest a bottom's cloth moves out to span the cleft of the buttocks
 FOLD_SPACING_M = 0.11  # round the body, from one hanging fold to the next
 FOLD_SHARE = 0.6  # of the slack (how much further off the skin than where it rests cloth hangs): a fold's depth
 FOLD_DEPTH_M = 0.012  # the deepest a hanging fold gets
+FOLD_FACING_MAX = 0.7  # cloth whose normal is this near its part's axis (the crotch, a shoulder) has no fold
+FOLD_SMOOTHING = 4  # steps: a fold's depth, and the way it pushes, change gently from one vertex to the next
 FOLD_WANDER_RAD, FOLD_WANDER_M = 0.8, 0.3  # a fold's line wanders this far round the body, and back, this far down
 TOE_BOX_M = 0.02  # the furthest a shoe's upper stands out to span the toes
 SOLE_FLAT_M, SOLE_RIM_M = 0.012, 0.035  # shoes: skin below the first stands on the flat sole, graded up to the second
@@ -240,11 +251,12 @@ def _axis_frame(points: np.ndarray, start: np.ndarray, end: np.ndarray):
 
 
 def hang(base: np.ndarray, normals: np.ndarray, offset: np.ndarray, start: np.ndarray, end: np.ndarray,
-         taper: float, limit: np.ndarray) -> np.ndarray:
+         taper: float, limit: np.ndarray, clear_of_axis_m: float = 0.0) -> np.ndarray:
     """Radial heights off the skin of cloth that hangs: each point stands ``offset`` off the skin, or
     further where the cloth comes down from a point above it (within ``DRAPE_REACH_M`` down the
     axis ``start`` -> ``end`` and one angle bin either side) that stands further out, closing in by
-    ``taper`` per metre down; at most ``limit``. Only skin facing sideways holds cloth up."""
+    ``taper`` per metre down; at most ``limit``. Only skin facing sideways holds cloth up; skin within
+    ``clear_of_axis_m`` of the axis (the crotch, on the body's vertical axis) has no way round it to hang from."""
     down, angle, radius, _, axis = _axis_frame(base, start, end)
     bins = np.floor((angle + np.pi) / (2 * np.pi) * ANGLE_BINS).astype(np.int64) % ANGLE_BINS
     reach = radius + offset
@@ -258,6 +270,7 @@ def hang(base: np.ndarray, normals: np.ndarray, offset: np.ndarray, start: np.nd
         drop = down[mine][:, None] - down[near][None, :]
         hung = np.where((drop > 0) & (drop < DRAPE_REACH_M), reach[near][None, :] - taper * drop, -np.inf)
         out[mine] = np.maximum(out[mine], hung.max(axis=1))
+    out = np.where(radius > clear_of_axis_m, out, reach)
     return np.minimum(out - radius, limit)
 
 
@@ -342,11 +355,12 @@ def _regions(body: "Body", used: np.ndarray, garment: GarmentType) -> list[tuple
 
 
 def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: GarmentType, offset: np.ndarray,
-           limit: np.ndarray, regions: list) -> np.ndarray:
+           limit: np.ndarray, regions: list) -> tuple[np.ndarray, np.ndarray]:
     """Where a garment's vertices (over body vertices ``used``) first stand: off the skin by
     ``offset`` (``_stand_off``), and where they hang from something above, as ``hang`` says (at
     most ``limit``): round the body's vertical axis on the torso, round each limb's axis on the
-    limbs (``regions``: ``_regions``)."""
+    limbs (``regions``: ``_regions``); and how much further out than ``offset`` each hangs (its
+    slack: cloth stretched across a hollow is taut, not slack)."""
     base = body.shape.vertices[used]
     height = offset.copy()
     radial = normals.copy()
@@ -357,14 +371,22 @@ def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: Garment
             # A trouser leg also hangs from the buttock and hip above it, on its own side.
             side = np.sign(top[1]) * base[:, 1] > 0.03 if k > 2 else np.zeros(len(base), bool)
             group = mask | (regions[0][0] & side)
-            heights = hang(base[group], normals[group], offset[group], top, bottom, taper, limit[group])
+            heights = hang(base[group], normals[group], offset[group], top, bottom, taper, limit[group],
+                           HANG_FROM_AXIS_M if k == 0 else 0.0)
             height[mask] = heights[mask[group]]
             radial[mask] = _axis_frame(base[mask], top, bottom)[3]
     points = base + normals * offset[:, None] + radial * (height - offset)[:, None]
     torso = regions[0][0]
-    if garment.layer in ("top", "outer", "bottom") and torso.any():  # stretched across the torso's hollows
+    if garment.layer in ("top", "outer") and torso.any():  # stretched across the torso's hollows
         points[torso] += spanned(points[torso], spine, limit[torso] - height[torso])
-    return points
+    if garment.layer == "bottom":  # across the hollows of the hips and, behind, the cleft of the buttocks down to
+        hips = body.shape.skeleton.heads[body.shape.skeleton.index("Hips")]  # where the legs part; round each
+        seat = torso | (base[:, 2] > _crotch_z(body))  # section's middle (the spine's axis lies behind a low one)
+        behind = base[seat, 0] < hips[0]  # however deep the cleft (7.5 cm in a heavy body), not across the front
+        moved = spanned(points[seat], None, np.where(behind, np.maximum(limit[seat] - height[seat], CLEFT_SPAN_M),
+                                                     limit[seat] - height[seat]))
+        points[seat] += moved * (torso[seat] | behind)[:, None]  # between the legs
+    return points, height - offset
 
 
 def smoothed_weights(weights: np.ndarray, faces: np.ndarray, steps: int) -> np.ndarray:
@@ -398,9 +420,10 @@ def _tube_uv(points: np.ndarray, faces: np.ndarray, start: np.ndarray, end: np.n
 
 
 def texture_coordinates(points: np.ndarray, faces: np.ndarray, face_bone: np.ndarray,
-                        skeleton: hb.Skeleton) -> np.ndarray:
-    """(F, 3, 2) coordinates in metres: limb faces as tubes round their limb, the rest as panels."""
-    out = _panel_uv(points, faces, skeleton.heads[skeleton.index("Spine1")])
+                        skeleton: hb.Skeleton, panel_joint: str = "Spine1") -> np.ndarray:
+    """(F, 3, 2) coordinates in metres: limb faces as tubes round their limb, the rest as panels,
+    their v up from ``panel_joint`` (a top's the chest joint, a bottom's the hips)."""
+    out = _panel_uv(points, faces, skeleton.heads[skeleton.index(panel_joint)])
     for (root, tip), bones in LIMBS.items():
         mask = np.isin(face_bone, list(bones))
         if mask.any():
@@ -421,17 +444,20 @@ def _add_band(points, faces, weights, freedom, edges, offset):
             np.vstack([weights, weights[ring]]), np.concatenate([freedom, freedom[ring]]), len(strip))
 
 
-def hanging_folds(body: Body, used: np.ndarray, points: np.ndarray, normals: np.ndarray, offset: np.ndarray,
-                  regions: list, phase: float) -> np.ndarray:
-    """(N,) how far each of a garment's ``points`` (over body vertices ``used``) moves out along its
-    ``normals`` for the folds of cloth that hangs: where it stands further off the skin than where
-    it rests (``offset``), as a T-shirt below the chest, a sleeve below the shoulder or a trouser
-    leg below the buttocks, it falls in ridges about ``FOLD_SPACING_M`` apart round each part's
-    axis that run down it and wander round it, ``FOLD_SHARE`` of that slack deep (at most
-    ``FOLD_DEPTH_M``); cloth that lies on the skin has none. ``regions``: ``_regions``; ``phase``
-    (radians) sets where the folds fall."""
-    slack = np.einsum("ij,ij->i", points - body.shape.vertices[used], normals) - offset
+def hanging_folds(points: np.ndarray, faces: np.ndarray, slack: np.ndarray, regions: list,
+                  phase: float) -> np.ndarray:
+    """(N, 3) how far each of a garment's ``points`` moves, out along the garment's own normals,
+    for the folds of cloth that hangs: where it has ``slack`` (``draped``), as a T-shirt below the
+    chest, a sleeve below the shoulder or a trouser leg below the buttocks, it falls in ridges
+    about ``FOLD_SPACING_M`` apart round each part's axis that run down it and wander round it,
+    ``FOLD_SHARE`` of that slack deep (at most ``FOLD_DEPTH_M``); cloth that lies on the skin or is
+    stretched across a hollow has none. The skin's normals would not do: across the cleft of the
+    buttocks or the crotch they point sideways at each other, and folds along them turned the
+    bridging cloth over. ``regions``: ``_regions``; ``phase`` (radians) sets where the folds fall."""
+    average = neighbour_average(len(points), faces)
     depth = np.clip(FOLD_SHARE * slack, 0.0, FOLD_DEPTH_M)
+    for _ in range(FOLD_SMOOTHING):
+        depth = average @ depth
     out = np.zeros(len(points))
     for k, (mask, top, bottom) in enumerate(regions):
         if not mask.any():
@@ -440,7 +466,10 @@ def hanging_folds(body: Body, used: np.ndarray, points: np.ndarray, normals: np.
         count = max(2, round(2 * np.pi * float(np.median(radius)) / FOLD_SPACING_M))
         wander = FOLD_WANDER_RAD * np.sin(2 * np.pi * down / FOLD_WANDER_M + phase + k)
         out[mask] = depth[mask] * 0.5 * (1.0 + np.cos(count * angle + wander + 2.3 * phase + k))
-    return out
+    normals = hb.vertex_normals(points, faces)
+    for _ in range(FOLD_SMOOTHING):
+        normals = average @ normals
+    return normals / np.linalg.norm(normals, axis=1, keepdims=True) * out[:, None]
 
 
 def body_piece(body: Body, garment: GarmentType, worn: np.ndarray, fold_phase: float = 0.0) -> Piece:
@@ -460,14 +489,16 @@ def body_piece(body: Body, garment: GarmentType, worn: np.ndarray, fold_phase: f
     floor = np.maximum(garment.contact_m, worn[used] + LAYER_GAP_M)
     offset, limit = _stand_off(body, used, garment, floor)
     regions = _regions(body, used, garment)
-    points = relax(base, normals, faces, draped(body, used, normals, garment, offset, limit, regions), floor, limit)
+    start, slack = draped(body, used, normals, garment, offset, limit, regions)
+    points = relax(base, normals, faces, start, floor, limit)
     if garment.layer == "shoes":  # the upper spans the toes, the slits and the dips between them: a shoe, not a sock
         for foot in (base[:, 1] > 0, base[:, 1] <= 0):
             points[foot] += spanned(points[foot], None, np.full(foot.sum(), TOE_BOX_M))  # level sections
             across = spanned(points[foot][:, [1, 2, 0]], None, np.full(foot.sum(), TOE_BOX_M))
             points[foot] += across[:, [2, 0, 1]]  # sections across the foot
     else:
-        points += normals * hanging_folds(body, used, points, normals, offset, regions, fold_phase)[:, None]
+        stands = np.einsum("ij,ij->i", points - base, normals) - offset  # after relaxing; across a hollow it is taut
+        points += hanging_folds(points, faces, np.minimum(slack, stands), regions, fold_phase)
     if garment.sole_m:  # the sole: a flat underside sole_m below the foot's, its rim graded up to the upper
         points[:, 2] -= garment.sole_m * np.clip((SOLE_RIM_M - base[:, 2]) / (SOLE_RIM_M - SOLE_FLAT_M), 0.0, 1.0)
         flat = base[:, 2] < SOLE_FLAT_M
@@ -488,6 +519,8 @@ def body_piece(body: Body, garment: GarmentType, worn: np.ndarray, fold_phase: f
         front = base[:, 0] > sk.heads[sk.index("Spine")][0]
         freedom *= ~arm * np.where(front & garment.open_front, 1.0, 0.4)  # open fronts swing most
     bone = np.array(sk.names)[shape.weights[used].argmax(axis=1)]
+    if garment.layer == "bottom":  # the seat is one panel round the hips down to where the legs part (back pockets)
+        bone[base[:, 2] > _crotch_z(body)] = "Hips"
     n_surface = len(faces)
     normals_all = normals.copy()
     if garment.collar:  # a collar standing up round the neck opening, turned out a little
@@ -505,7 +538,7 @@ def body_piece(body: Body, garment: GarmentType, worn: np.ndarray, fold_phase: f
                                                    lambda ring: -np.minimum(HEM_DEPTH_M, 0.5 * heights[ring])[:, None]
                                                    * normals_all[ring])
     bone = np.concatenate([bone, bone[np.unique(rim.ravel())]])
-    uv = texture_coordinates(points, faces, bone[faces[:, 0]], sk)
+    uv = texture_coordinates(points, faces, bone[faces[:, 0]], sk, "Hips" if garment.layer == "bottom" else "Spine1")
     sole = np.zeros(len(faces), bool)
     if garment.sole_m:  # every corner low: the sole's edge runs along the mesh's edges, not zigzag across them
         sole[:n_surface] = (points[faces[:n_surface]][:, :, 2] < -0.1 * garment.sole_m).all(axis=1)

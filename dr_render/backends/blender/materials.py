@@ -262,6 +262,7 @@ SLUB = {"jersey": (0.02, 0.02, 0.1), "cotton": (0.03, 0.03, 0.08), "denim": (0.0
         "wool": (0.012, 0.012, 0.18), "fleece": (0.015, 0.015, 0.14), "leather": (0.025, 0.025, 0.2),
         "synthetic": (0.04, 0.04, 0.1)}
 STITCH_M = 0.003  # the width of a stitched seam line
+POCKET_BOTTOM_V, POCKET_TOP_V = -0.1, 0.035  # a back pocket's edges, metres up from the hip joints
 
 
 def _uv(nodes):
@@ -346,13 +347,13 @@ def _trim(nodes, links, material: Material, uv):
                      _math(nodes, links, "MULTIPLY", _within(nodes, links, u, -0.125, 0.125),
                            _within(nodes, links, v, -0.415, -0.225)))
         return _math(nodes, links, "MULTIPLY", ring, 0.7), (0.02, 0.02, 0.02)
-    if trim == "pockets":  # back pockets: two stitched outlines under the waist, in a lighter thread
+    if trim == "pockets":  # back pockets on the seat (v up from the hips), stitched outlines in a lighter thread
         ring = None
         for lo, hi in ((GARMENT_BACK_U + 0.03, GARMENT_BACK_U + 0.16), (GARMENT_BACK_U - 0.16, GARMENT_BACK_U - 0.03)):
             outer = _math(nodes, links, "MULTIPLY", _within(nodes, links, u, lo, hi),
-                          _within(nodes, links, v, -0.5, -0.34))
+                          _within(nodes, links, v, POCKET_BOTTOM_V, POCKET_TOP_V))
             inner = _math(nodes, links, "MULTIPLY", _within(nodes, links, u, lo + STITCH_M, hi - STITCH_M),
-                          _within(nodes, links, v, -0.5 + STITCH_M, -0.34 - STITCH_M))
+                          _within(nodes, links, v, POCKET_BOTTOM_V + STITCH_M, POCKET_TOP_V - STITCH_M))
             one = _math(nodes, links, "SUBTRACT", outer, inner)
             ring = one if ring is None else _math(nodes, links, "MAXIMUM", ring, one)
         return ring, (0.55, 0.4, 0.2)
