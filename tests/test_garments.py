@@ -233,6 +233,21 @@ def test_garment_texture_coordinates_are_metres_along_the_cloth(people):
         assert 0.85 < np.median(ratio) < 1.15 and np.percentile(ratio, 90) < 1.6, np.percentile(ratio, [10, 50, 90])
 
 
+def test_garment_texture_coordinates_agree_where_faces_meet(people):
+    """A print runs on unbroken from one face to the next: the faces round a vertex give it the
+    same coordinates, except across a seam (front and back panels, a limb's seam at its back,
+    where they jump by 15 cm or more). Each face scaling its angle by its own radius broke thin
+    stripes into dashes across the back of a leg (jumps of millimetres to centimetres)."""
+    for _, outfit, body in people[:4]:
+        faces = np.flatnonzero(body.garment[body.mesh.faces[:, 0]] >= 0)
+        corners = body.mesh.faces[faces].ravel()
+        u = body.mesh.corner_uv[faces][:, :, 0].ravel()
+        order = np.lexsort((u, corners))
+        same = corners[order][1:] == corners[order][:-1]
+        jump = np.diff(u[order])[same]
+        assert np.mean((jump > 0.001) & (jump < 0.1)) < 0.001, np.percentile(jump, [50, 90, 99])
+
+
 def _loose_person():
     for seed in range(40):
         shape, outfit, body = _person(seed)

@@ -274,6 +274,7 @@ def hang(base: np.ndarray, normals: np.ndarray, offset: np.ndarray, start: np.nd
     return np.minimum(out - radius, limit)
 
 
+RING_M = 0.02  # the rings whose mean radius scales texture coordinates round the body
 SLICE_M = 0.015  # the height of the cross-sections a top is stretched taut across
 
 
@@ -396,17 +397,28 @@ def smoothed_weights(weights: np.ndarray, faces: np.ndarray, steps: int) -> np.n
     return weights / weights.sum(axis=1, keepdims=True)
 
 
+def _ring_radius(along: np.ndarray, radius: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Per point, the mean radius of the points of ``faces`` at its height along the axis (``RING_M``
+    rings, interpolated): the scale that turns an angle round the axis into metres of cloth. One per height,
+    not per face, so that neighbouring faces agree where they meet (per face, thin stripes broke into
+    dashes across the back of a leg, where the angle is largest)."""
+    used = np.unique(faces)
+    rings, index = np.unique(np.floor(along[used] / RING_M).astype(np.int64), return_inverse=True)
+    mean = np.bincount(index, radius[used]) / np.bincount(index)
+    return np.interp(along, (rings + 0.5) * RING_M, mean)
+
+
 def _panel_uv(points: np.ndarray, faces: np.ndarray, axis_point: np.ndarray) -> np.ndarray:
     """(F, 3, 2) torso coordinates: front and back panels split at the sides (each face on the
     panel its centre lies on), u the arc round the body from the panel's middle (plus
     ``GARMENT_BACK_U`` behind), v the height over ``axis_point``."""
     rel = points[:, :2] - axis_point[:2]
     angle = np.arctan2(rel[:, 1], rel[:, 0])
-    radius = np.linalg.norm(rel, axis=1)
+    scale = _ring_radius(points[:, 2], np.linalg.norm(rel, axis=1), faces)
     centre_angle = np.arctan2(rel[faces].mean(axis=1)[:, 1], rel[faces].mean(axis=1)[:, 0])
     middle = np.where(np.abs(centre_angle) < np.pi / 2, 0.0, np.pi)[:, None]
     around = (angle[faces] - middle + np.pi) % (2 * np.pi) - np.pi
-    u = around * radius[faces].mean(axis=1, keepdims=True) + np.where(middle > 0, GARMENT_BACK_U, 0.0)
+    u = around * scale[faces] + np.where(middle > 0, GARMENT_BACK_U, 0.0)
     return np.stack([u, points[faces][:, :, 2] - axis_point[2]], axis=-1)
 
 
@@ -414,16 +426,20 @@ def _tube_uv(points: np.ndarray, faces: np.ndarray, start: np.ndarray, end: np.n
     """(F, 3, 2) limb coordinates: u the arc round the axis ``start`` -> ``end`` from its front
     (seam at the back), v the distance down the axis."""
     along, angle, radius, _, _ = _axis_frame(points, start, end)
+    scale = _ring_radius(along, radius, faces)
     first = angle[faces][:, :1]
     around = first + (angle[faces] - first + np.pi) % (2 * np.pi) - np.pi  # unwrapped within each face
-    return np.stack([GARMENT_LIMB_U + around * radius[faces].mean(axis=1, keepdims=True), -along[faces]], axis=-1)
+    return np.stack([GARMENT_LIMB_U + around * scale[faces], -along[faces]], axis=-1)
 
 
 def texture_coordinates(points: np.ndarray, faces: np.ndarray, face_bone: np.ndarray,
                         skeleton: hb.Skeleton, panel_joint: str = "Spine1") -> np.ndarray:
     """(F, 3, 2) coordinates in metres: limb faces as tubes round their limb, the rest as panels,
     their v up from ``panel_joint`` (a top's the chest joint, a bottom's the hips)."""
-    out = _panel_uv(points, faces, skeleton.heads[skeleton.index(panel_joint)])
+    out = np.empty((len(faces), 3, 2))
+    panel = ~np.isin(face_bone, [b for bones in LIMBS.values() for b in bones])
+    if panel.any():
+        out[panel] = _panel_uv(points, faces[panel], skeleton.heads[skeleton.index(panel_joint)])
     for (root, tip), bones in LIMBS.items():
         mask = np.isin(face_bone, list(bones))
         if mask.any():
