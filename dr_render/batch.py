@@ -3,10 +3,13 @@ with N worker processes or on a Ray cluster, resumably.
 
 Every sequence is one ``dr-render`` process (a fresh Blender each time; an interrupted one
 resumes at its first missing frame when run again). A manifest (``manifest.json`` in the
-job's output folder) records each sequence's state, attempts and errors; per-sequence lock
-files (created exclusively, holding host and pid) make two batch commands on the same output
-share the work instead of rendering a sequence twice; a lock whose process is gone is taken
-over. Failures are retried up to ``retries`` times and then reported.
+job's output folder) records each sequence's state, attempts and errors; a lease per sequence
+(``leases``: a lock file naming its holder, renewed every 30 s while it renders) makes batch
+commands on the same output, on any number of machines, share the work instead of rendering a
+sequence twice; a lease not renewed for ``lease_expiry_s`` (a node that died) is taken over.
+Failures are retried up to ``retries`` times and then reported. A batch ends honestly: every
+sequence done, failed (with its error) or held by a live lease elsewhere, and it exits non-zero
+unless all are done (``wait`` waits for those held elsewhere instead).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from .settings import CAMERA_MODES, PRESETS
 from .spec import check_animal_sources, check_animals, known_scenes
 from .io.storage import StorageError, bytes_per_stereo_frame, check_precision, describe_bytes, stored_kinds
 from .io.files import write_json
+from .leases import EXPIRY_S, age_s, claim, read_holder
 
 SPLITS = ("train", "valid", "test")
 RENDER_KEYS = {"preset", "resolution", "samples", "trajectory", "actors", "threads", "motions", "characters",
@@ -72,6 +76,7 @@ class Job:
     retries: int = 2
     validate: bool = False
     export: bool = False
+    lease_expiry_s: float = EXPIRY_S  # a sequence's lease not renewed for this long is taken over
 
 
 def _render_args(table: dict, where: str) -> tuple[str, ...]:
@@ -139,7 +144,10 @@ def load_job(path: str | Path) -> Job:
     path = Path(path)
     with reading(path, "job file (TOML)"):
         data = tomllib.loads(path.read_text(encoding="utf-8"))
-    _check_keys(data, {"name", "out", "render", "splits", "retries", "validate", "export"}, str(path))
+    _check_keys(data, {"name", "out", "render", "splits", "retries", "validate", "export", "lease_expiry_s"}, str(path))
+    expiry = data.get("lease_expiry_s", EXPIRY_S)
+    if isinstance(expiry, bool) or not isinstance(expiry, (int, float)) or not expiry > 0:
+        raise JobError(f"{path}: lease_expiry_s must be a number of seconds above 0, got {expiry!r}")
     splits = data.get("splits", {})
     if not splits or set(splits) - set(SPLITS):
         raise JobError(f"{path}: [splits] needs some of {SPLITS}, got {sorted(splits)}")
@@ -173,7 +181,7 @@ def load_job(path: str | Path) -> Job:
     if not out.is_absolute():
         out = (path.parent / out).resolve()
     return Job(str(data.get("name", path.stem)), out, tuple(sequences), _whole(data, "retries", 2, 0, str(path)),
-               bool(data.get("validate", False)), bool(data.get("export", False)))
+               bool(data.get("validate", False)), bool(data.get("export", False)), float(expiry))
 
 
 # ---- manifest and locks -------------------------------------------------------------------
@@ -209,38 +217,6 @@ class Manifest:
         return data
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def claim(lock: Path) -> bool:
-    """Take the sequence's lock; a lock left by a dead process on this host is taken over."""
-    lock.parent.mkdir(parents=True, exist_ok=True)
-    me = f"{socket.gethostname()} {os.getpid()}"
-    for _ in range(2):
-        try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            try:
-                host, pid = lock.read_text().split()
-            except (OSError, ValueError):
-                return False
-            if host != socket.gethostname() or _alive(int(pid)):
-                return False
-            lock.unlink(missing_ok=True)  # stale: its owner is gone
-            continue
-        with os.fdopen(fd, "w") as f:
-            f.write(me)
-        return True
-    return False
-
-
 def is_complete(root: Path) -> bool:
     """Quick completeness check: the metadata says complete and every frame's files exist."""
     if not SequenceLayout(root).metadata_path.is_file():
@@ -258,9 +234,14 @@ def run_sequence(job: Job, seq: SequenceJob, manifest: Manifest, threads: int = 
     if is_complete(out):
         return manifest.update(seq.key, state="done", out=str(out))
     lock = job.out / "locks" / (seq.key.replace("/", "__") + ".lock")
-    if not claim(lock):
-        return {"state": "elsewhere"}
-    try:
+    lease = claim(lock, job.lease_expiry_s)
+    if lease is None:
+        try:
+            renewed = age_s(lock)
+        except FileNotFoundError:  # released a moment ago
+            renewed = 0.0
+        return {"state": "elsewhere", "holder": read_holder(lock), "renewed_s_ago": round(renewed, 1)}
+    with lease:
         if is_complete(out):  # finished by another batch between the check above and the claim
             return manifest.update(seq.key, state="done", out=str(out))
         log_path = job.out / "logs" / (seq.key.replace("/", "__") + ".log")
@@ -282,8 +263,6 @@ def run_sequence(job: Job, seq: SequenceJob, manifest: Manifest, threads: int = 
             if tries > job.retries:
                 return manifest.update(seq.key, state="failed", finished=time.time(), error=error)
             manifest.update(seq.key, state="retrying", error=error)
-    finally:
-        lock.unlink(missing_ok=True)
 
 
 def _register(job: Job) -> Manifest:
@@ -308,25 +287,41 @@ def frames_written(root: Path, n_frames: int, known: int = 0) -> int:
     return known
 
 
-def run_local(job: Job, workers: int, progress: bool = True) -> dict[str, dict]:
+WAIT_POLL_S = 15.0  # how often a waiting batch looks again at the sequences held elsewhere
+
+
+def run_local(job: Job, workers: int, progress: bool = True, wait_elsewhere: bool = False) -> dict[str, dict]:
     """Every sequence of the job, ``workers`` at a time (threads that each wait on one process).
-    The progress bar counts frames as they are written, so its rate and ETA follow the render."""
+    The progress bar counts frames as they are written, here or elsewhere, so its rate and ETA
+    follow the render. With ``wait_elsewhere``, sequences held by a live lease elsewhere are
+    looked at again every ``WAIT_POLL_S`` until they are done or their lease expires (then taken)."""
     manifest = _register(job)
     results = {}
     written = {s.key: frames_written(job.out / s.key, s.frames) for s in job.sequences}
     with ThreadPoolExecutor(max_workers=workers) as pool, \
             tqdm(total=sum(s.frames for s in job.sequences), initial=sum(written.values()), unit="frame",
                  disable=not progress, desc=job.name) as bar:
-        threads = max(1, (os.cpu_count() or 1) // workers)
-        futures = {pool.submit(run_sequence, job, seq, manifest, threads): seq for seq in job.sequences}
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, timeout=PROGRESS_POLL_S, return_when=FIRST_COMPLETED)
-            for future in done:
-                results[futures[future].key] = future.result()
+        def count_frames() -> None:
             for seq in job.sequences:
                 written[seq.key] = frames_written(job.out / seq.key, seq.frames, written[seq.key])
             bar.update(sum(written.values()) - bar.n)
+
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        todo = list(job.sequences)
+        while todo:
+            futures = {pool.submit(run_sequence, job, seq, manifest, threads): seq for seq in todo}
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, timeout=PROGRESS_POLL_S, return_when=FIRST_COMPLETED)
+                for future in done:
+                    results[futures[future].key] = future.result()
+                count_frames()
+            todo = [s for s in job.sequences if wait_elsewhere and results[s.key].get("state") == "elsewhere"]
+            if todo:
+                deadline = time.monotonic() + WAIT_POLL_S
+                while time.monotonic() < deadline:
+                    time.sleep(min(PROGRESS_POLL_S, max(0.0, deadline - time.monotonic())))
+                    count_frames()
     return results
 
 
@@ -432,8 +427,10 @@ def connect_ray(ray, address: str) -> None:
                        "check the address and that the head node runs (`ray status` there)") from None
 
 
-def run_ray(job: Job, address: str) -> dict[str, dict]:
-    """The same sequences as tasks on a Ray cluster (one CPU-hungry task per sequence)."""
+def run_ray(job: Job, address: str, wait_elsewhere: bool = False) -> dict[str, dict]:
+    """The same sequences as tasks on a Ray cluster (one CPU-hungry task per sequence), gathered
+    as they finish; a task that raises (or whose node is lost past Ray's own retries) is reported
+    as failed with its error, and the others run on. ``wait_elsewhere`` as for ``run_local``."""
     try:
         import ray
     except ImportError:
@@ -441,8 +438,28 @@ def run_ray(job: Job, address: str) -> dict[str, dict]:
     connect_ray(ray, address)
     manifest = _register(job)
     task = ray.remote(num_cpus=1)(run_sequence)
-    refs = {seq.key: task.remote(job, seq, manifest, 1) for seq in job.sequences}  # one core each
-    return {key: ray.get(ref) for key, ref in refs.items()}
+    pending = {task.remote(job, seq, manifest, 1): seq for seq in job.sequences}  # one core each
+    again: list[tuple[float, SequenceJob]] = []  # sequences held elsewhere, and when to look again
+    results = {}
+    while pending or again:
+        now = time.monotonic()
+        pending |= {task.remote(job, seq, manifest, 1): seq for when, seq in again if when <= now}
+        again = [(when, seq) for when, seq in again if when > now]
+        if not pending:
+            time.sleep(max(0.0, min(when for when, _ in again) - now))
+            continue
+        done, _ = ray.wait(list(pending), num_returns=1, timeout=WAIT_POLL_S)
+        for ref in done:
+            seq = pending.pop(ref)
+            try:
+                results[seq.key] = ray.get(ref)
+            except Exception as exc:  # the task's own error or its node's loss: this sequence fails, not the job
+                first = (str(exc).splitlines() or [""])[0][:300]
+                results[seq.key] = manifest.update(seq.key, state="failed", finished=time.time(),
+                                                   error=f"{type(exc).__name__}: {first}")
+            if wait_elsewhere and results[seq.key].get("state") == "elsewhere":
+                again.append((time.monotonic() + WAIT_POLL_S, seq))
+    return results
 
 
 def finish(job: Job, results: dict[str, dict]) -> dict:
@@ -480,4 +497,15 @@ def summarize(job: Job, results: dict[str, dict]) -> str:
     lines = [f"{job.name}: " + ", ".join(f"{len(v)} {k}" for k, v in sorted(states.items()))]
     for key in states.get("failed", []):
         lines.append(f"  failed {key}: {results[key].get('error')}")
+    for key in states.get("elsewhere", []):
+        held, entry = results[key].get("holder", {}), results[key]
+        who = " ".join(str(held[k]) for k in ("host", "pid", "ray_node") if k in held) or "an unreadable lease"
+        lines.append(f"  held elsewhere {key}: by {who}, renewed {entry.get('renewed_s_ago', '?')} s ago "
+                     f"(rerun with --wait to wait for it, or after {job.lease_expiry_s:.0f} s without renewal "
+                     "to take it over)")
     return "\n".join(lines)
+
+
+def all_done(results: dict[str, dict]) -> bool:
+    """Whether the batch may exit 0: every sequence done (and, where validated, valid)."""
+    return all(r.get("state") == "done" and r.get("validated") is not False for r in results.values())

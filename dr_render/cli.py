@@ -252,7 +252,9 @@ def _export(argv: list[str]) -> int:
 def _batch(argv: list[str]) -> int:
     import os
 
-    from .batch import children_cpu_s, finish, load_job, projected_cost, run_local, run_ray, summarize
+    from dataclasses import replace
+
+    from .batch import all_done, children_cpu_s, finish, load_job, projected_cost, run_local, run_ray, summarize
 
     p = _command("batch", "Render every sequence of a job file (splits, scenes, seeds, settings), "
                                             "resumably; see docs/BATCH.md.")
@@ -263,22 +265,33 @@ def _batch(argv: list[str]) -> int:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-estimate", action="store_true",
                    help="start at once, without the calibration render that projects the job's cost")
+    p.add_argument("--wait", action="store_true",
+                   help="wait for sequences that another machine's live lease holds: until done, or until their "
+                        "lease expires, then render them here")
+    p.add_argument("--lease-expiry", type=float, metavar="SECONDS",
+                   help="take over a sequence whose lease was not renewed for this long (default: the job's "
+                        "lease_expiry_s, else 600)")
     args = p.parse_args(argv)
     job = load_job(args.job)
+    if args.lease_expiry is not None:
+        if not args.lease_expiry > 0:
+            p.error(f"--lease-expiry must be a number of seconds above 0, got {args.lease_expiry}")
+        job = replace(job, lease_expiry_s=args.lease_expiry)
     projection = None if args.no_estimate else projected_cost(job)
     if projection is not None:
         print(projection.describe(os.cpu_count() or 1), flush=True)
     if args.ray_address:
-        results = run_ray(job, args.ray_address)
+        results = run_ray(job, args.ray_address, wait_elsewhere=args.wait)
     else:
         before = children_cpu_s()
-        results = run_local(job, args.workers or max(1, (os.cpu_count() or 2) // 2), progress=not args.quiet)
+        results = run_local(job, args.workers or max(1, (os.cpu_count() or 2) // 2), progress=not args.quiet,
+                            wait_elsewhere=args.wait)
         used = (children_cpu_s() - before) / 3600.0
         print(f"used: {used:.3g} core-hours" + (f" (projected {projection.core_hours:.3g})" if projection else ""))
     finish(job, results)
     print(summarize(job, results))
     print(f"report: {job.out / 'report.md'}; browse: {job.out / 'site' / 'index.html'}")
-    return 1 if any(r.get("state") == "failed" or r.get("validated") is False for r in results.values()) else 0
+    return 0 if all_done(results) else 1
 
 
 def _preview(argv: list[str]) -> int:

@@ -16,10 +16,11 @@ import pytest
 from helpers import array_files
 
 from dr_render.assembly.people.motion_capture import CMU_BVH_FOLDER
-from dr_render.batch import JobError, claim, load_job
+from dr_render.batch import JobError, load_job
 from dr_render.errors import DrRenderError
 from dr_render.io.layout import SequenceLayout
 from dr_render.io.sequence import Sequence
+from dr_render.leases import age_s, claim, read_holder, storage_now
 
 # 16 samples: at 64x48, 4 leave the lived-in rooms' fine detail (book spines, floor textures) noisy
 # enough that stereo photometry reads 0.021-0.027, over validate's 0.02 (16 read 0.015-0.017).
@@ -78,13 +79,39 @@ def test_job_files_are_checked_with_the_reason(tmp_path):
     assert str(clip) in pooled.sequences[0].args
 
 
-def test_a_stale_lock_is_taken_over_and_a_live_one_is_not(tmp_path):
-    lock = tmp_path / "x.lock"
-    assert claim(lock) and not claim(lock)  # held by this (live) process
+def test_a_lease_is_respected_while_renewed_and_taken_over_once_it_expires(tmp_path):
+    """A lease of any host holds while it is renewed; one not renewed for its expiry (by the
+    storage's clock) is taken over, as is one of this host whose process is gone; the holder's
+    heartbeat renews it, and releasing it removes only its own lease."""
+    lock = tmp_path / "locks" / "x.lock"
+    lease = claim(lock, expiry_s=60)
+    assert lease is not None and claim(lock, expiry_s=60) is None  # held by this (live) process
+    assert json.loads(lock.read_text())["pid"] == os.getpid()
+    with lease:
+        pass
+    assert not lock.exists()  # released
+    lock.write_text("deadnode 4242")  # another machine's lease (the older "host pid" form), renewed just now
+    assert claim(lock, expiry_s=60) is None
+    now = storage_now(lock.parent)
+    os.utime(lock, (now - 30, now - 30))
+    assert claim(lock, expiry_s=60) is None  # 30 s old: still live
+    os.utime(lock, (now - 90, now - 90))
+    taken = claim(lock, expiry_s=60)  # 90 s without renewal: that node is gone
+    assert taken is not None and read_holder(lock)["host"] == socket.gethostname()
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    lock.write_text(f"{socket.gethostname()} {dead.pid}")
-    assert claim(lock)
+    lock.write_text(json.dumps({"host": socket.gethostname(), "pid": dead.pid}))  # this host's, its process gone
+    assert claim(lock, expiry_s=3600) is not None
+    lock.unlink()
+    beating = claim(lock, expiry_s=60, renew_s=0.05)
+    os.utime(lock, (now - 50, now - 50))
+    with beating:
+        time.sleep(0.3)
+        assert age_s(lock) < 5  # renewed by its heartbeat
+        lock.unlink()
+        lock.write_text("othernode 7")  # taken over meanwhile (this holder stalled past its expiry)
+        time.sleep(0.2)
+    assert lock.read_text() == "othernode 7"  # not renewed by, nor removed with, the stalled holder
 
 
 def test_the_manifest_survives_sigkill_during_its_own_rewrites(tmp_path):
@@ -202,10 +229,28 @@ def test_a_killed_batch_resumes_to_the_files_of_an_uninterrupted_one(tmp_path):
 
 
 @pytest.mark.render
+def test_a_sequence_a_dead_node_holds_is_named_and_taken_over_once_its_lease_expires(tmp_path):
+    """A node died mid-sequence and left its lease: the batch names the sequence as held
+    elsewhere and exits 1 (it used to say it succeeded, and the sequence stayed pending for
+    ever); with --wait it waits for the lease to expire, takes the sequence over and renders it."""
+    job = _job(tmp_path / "job.toml", '[splits.train]\nsequences = 1\nframes = 1\nscenes = ["room_0"]\n')
+    lock = tmp_path / "out" / "locks" / "train__room_0_seed0.lock"
+    lock.parent.mkdir(parents=True)
+    lock.write_text("deadnode 4242")
+    held = _batch(job)
+    assert held.returncode == 1 and "held elsewhere train/room_0_seed0: by deadnode 4242" in held.stdout, held.stdout
+    assert not (tmp_path / "out" / "train" / "room_0_seed0" / "metadata.json").exists()
+    waited = _batch(job, "--wait", "--lease-expiry", "3")
+    assert waited.returncode == 0 and "t: 1 done" in waited.stdout, waited.stdout + waited.stderr
+    assert not lock.exists() and _attempts(tmp_path / "out") == {"train__room_0_seed0": 1}
+
+
+@pytest.mark.render
 def test_two_batches_on_one_output_share_the_work(tmp_path):
     splits = '[splits.train]\nsequences = 3\nframes = 1\nscenes = ["room_0", "room_1", "room_2"]\n'
     job = _job(tmp_path / "job.toml", splits)
-    run = [sys.executable, "-m", "dr_render.cli", "batch", str(job), "--quiet", "--workers", "1", "--no-estimate"]
+    run = [sys.executable, "-m", "dr_render.cli", "batch", str(job), "--quiet", "--workers", "1", "--no-estimate",
+           "--wait"]  # each ends when all are done, here or by the other
     first, second = subprocess.Popen(run, stdout=subprocess.PIPE, text=True), \
         subprocess.Popen(run, stdout=subprocess.PIPE, text=True)
     outputs = [p.communicate(timeout=600)[0] for p in (first, second)]
