@@ -16,7 +16,6 @@ from dataclasses import dataclass, replace
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
 from . import __version__
@@ -30,6 +29,7 @@ from .errors import DrRenderError
 from .io.layout import FORMAT_VERSION, SequenceLayout
 from .paths import REPO_ROOT
 from .preview import DEFAULT_NAME as PREVIEW_NAME, write_preview
+from .seeding import DIGEST_DECIMALS, rounded_bytes
 from .settings import RenderSettings
 from .io.storage import DERIVABLE, absolute_error, layout_for, relative_error
 from .spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, ANIMAL_SOURCES, PeopleSources, load_spec
@@ -150,7 +150,7 @@ def _view_geometry(path: StereoCameraPath, view: str, frame: int) -> ViewGeometr
 
 
 def _path_digest(path: StereoCameraPath) -> str:
-    h = hashlib.sha256(np.ascontiguousarray(path.left_cam2world).tobytes())
+    h = hashlib.sha256(rounded_bytes(path.left_cam2world, DIGEST_DECIMALS + 3))  # rotations: to a billionth
     h.update(repr((path.intrinsics, path.baseline_m, path.fps)).encode())
     return h.hexdigest()
 

@@ -1,5 +1,6 @@
 """Independent random streams per pipeline stage, so that changing one stage
-(e.g. how furniture is placed) does not reshuffle another (e.g. the camera path)."""
+(e.g. how furniture is placed) does not reshuffle another (e.g. the camera path); and the bytes
+that identify computed geometry in a sequence's digests."""
 
 import hashlib
 
@@ -11,3 +12,13 @@ def rng_for(seed: int, stream: str) -> np.random.Generator:
     digest = hashlib.sha256(stream.encode()).digest()
     key = int.from_bytes(digest[:8], "little")
     return np.random.default_rng(np.random.SeedSequence([seed, key]))
+
+
+DIGEST_DECIMALS = 6  # micrometres, millionths of a unit: far coarser than the last bits of float64
+
+
+def rounded_bytes(values: np.ndarray, decimals: int = DIGEST_DECIMALS) -> bytes:
+    """The bytes of ``values`` rounded to ``decimals`` places: what a digest of computed geometry
+    hashes, so that a sequence resumed on a machine whose CPU (its vector units, its maths
+    library) leaves other last bits in the same computation is still known as the same sequence."""
+    return np.ascontiguousarray(np.round(np.asarray(values, dtype=np.float64), decimals) + 0.0).tobytes()

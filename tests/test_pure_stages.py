@@ -29,8 +29,27 @@ def test_every_named_scene_assembles_deterministically():
     """Assembled again, each scene is the same to the last digit; another seed gives another."""
     assert len(known_scenes()) == 18
     for name, a, other in zip(known_scenes(), furnished_scenes(0), furnished_scenes(1)):
-        assert scene_digest(assemble(load_spec(name), 0, 2, 30.0)) == scene_digest(a), name
+        again = assemble(load_spec(name), 0, 2, 30.0)
+        assert scene_digest(again) == scene_digest(a), name
+        assert all(np.array_equal(x.mesh.vertices, y.mesh.vertices) for x, y in zip(again.objects, a.objects)), name
         assert scene_digest(other) != scene_digest(a), name
+
+
+def test_the_scene_digest_ignores_last_bits_but_not_a_micrometre():
+    """A sequence resumed on another CPU, whose maths leaves other last bits in the same
+    geometry, is still the same sequence; a scene moved by a micrometre is not."""
+    from dataclasses import replace
+
+    scene = furnished_scenes(0)[0]
+    first = scene.objects[0]
+
+    def moved(vertices):
+        return replace(scene, objects=(replace(first, mesh=replace(first.mesh, vertices=vertices)), *scene.objects[1:]))
+
+    ulp = np.nextafter(first.mesh.vertices, np.inf)  # every coordinate one bit up
+    assert not np.array_equal(ulp, first.mesh.vertices)
+    assert scene_digest(moved(ulp)) == scene_digest(scene)
+    assert scene_digest(moved(first.mesh.vertices + [0.0, 0.0, 2e-6])) != scene_digest(scene)
 
 
 def test_seed_changes_layout_cast_path_and_baseline():

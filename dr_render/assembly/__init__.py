@@ -6,7 +6,7 @@ import hashlib
 
 import numpy as np
 
-from ..seeding import rng_for
+from ..seeding import rng_for, rounded_bytes
 from ..spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, ANIMAL_SOURCES, PeopleSources, SceneSpec
 from .actors import CastError, place_cast
 from .rooms.room import build_room
@@ -100,15 +100,17 @@ def assemble_replica(root, name: str, seed: int, n_frames: int, fps: float, n_ac
 
 
 def scene_digest(scene: AssembledScene) -> str:
-    """Content hash of everything that reaches the renderer, to prove determinism."""
+    """Content hash of everything that reaches the renderer, to prove determinism; positions
+    rounded to a micrometre (``seeding.rounded_bytes``), so that another CPU's last bits do not
+    make a half-done sequence another sequence."""
     h = hashlib.sha256()
     for obj in scene.objects:
         h.update(obj.name.encode())
-        h.update(np.ascontiguousarray(obj.mesh.vertices).tobytes())
+        h.update(rounded_bytes(obj.mesh.vertices))
         h.update(np.ascontiguousarray(obj.mesh.faces).tobytes())
     for actor in scene.actors:
         h.update(actor.name.encode())
-        h.update(np.ascontiguousarray(actor.vertex_frames).tobytes())
+        h.update(rounded_bytes(actor.vertex_frames))
     h.update(repr(sorted((k, repr(v)) for k, v in scene.materials.items())).encode())
     h.update(repr(scene.lights).encode())
     return h.hexdigest()
