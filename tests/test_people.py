@@ -3,6 +3,8 @@ through free space, and their ground truth in a real render."""
 
 from dataclasses import replace
 
+import sys
+
 import numpy as np
 import pytest
 from helpers import TINY, plan_cast, surface_flow
@@ -178,6 +180,10 @@ def test_cast_varies_with_the_seed_and_records_its_assets(long_scenes):
     assert any(r["acts"] for r in records)
     names = " ".join(a.name + " " + a.licence for a in long_scenes[0].assets)
     assert "MakeHuman" in names and "CC0-1.0" in names and "humanoid3d_walk" in names
+    # Recorded relative to their package: another node's environment lives elsewhere (#46).
+    recorded = [a.source for a in long_scenes[0].assets] + [m for r in records for m in r["motion"]]
+    assert not [s for s in recorded if s.startswith(sys.prefix)], sys.prefix
+    assert "site-packages/pybullet_data/data/motions/humanoid3d_walk.txt" in recorded
     again = assemble(replace(load_spec("apartment_0"), animal_share=0.0), 7, 300, 30.0, n_actors=2)
     assert np.array_equal(again.actors[0].vertex_frames, long_scenes[0].actors[0].vertex_frames)
 

@@ -21,6 +21,7 @@ from . import locomotion
 from .locomotion import NoRoomError
 from .people.retarget import joint_heads, skin, skinned_offsets
 from ..errors import DrRenderError
+from ..paths import portable
 from ..spec import ANIMAL_SOURCES, PeopleSources
 from .types import Actor, AssetRecord, Material, OccupancyGrid, Place
 
@@ -115,9 +116,9 @@ def person_assets(sources: set[tuple[str, str]], people: PeopleSources, stock_bo
     out = []
     if stock_bodies:
         out.append(AssetRecord(f"MakeHuman / MPFB2 base mesh, shape targets, cmu_mb rig and weights "
-                               f"(anny {human_body.anny_version()})", str(human_body.mpfb_folder()), "CC0-1.0",
+                               f"(anny {human_body.anny_version()})", portable(human_body.mpfb_folder()), "CC0-1.0",
                                "MakeHuman team, via the anny package (NAVER)"))
-    return out + [AssetRecord(f"{'body' if src in bodies else 'motion'} {Path(src).name}", src, licence)
+    return out + [AssetRecord(f"{'body' if src in bodies else 'motion'} {Path(src).name}", portable(src), licence)
                   for src, licence in sorted(sources)]
 
 
@@ -267,7 +268,7 @@ def plan_person(rng: np.random.Generator, name: str, instance_id: int, occupancy
     roots = np.column_stack([floor_xy, np.zeros(len(times))])
     planned = PlannedPerson(name, instance_id, body, rotations, root, roots, fps, face, gaze,
                             occupancy.clearance_above, tuple(m.name for m in materials))
-    record = {"name": name, **info, "motion": [src for src, _ in used]}
+    record = {"name": name, **info, "motion": [portable(src) for src, _ in used]}
     return planned, materials, record, tuple(used)
 
 
