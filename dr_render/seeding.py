@@ -21,4 +21,5 @@ def rounded_bytes(values: np.ndarray, decimals: int = DIGEST_DECIMALS) -> bytes:
     """The bytes of ``values`` rounded to ``decimals`` places: what a digest of computed geometry
     hashes, so that a sequence resumed on a machine whose CPU (its vector units, its maths
     library) leaves other last bits in the same computation is still known as the same sequence."""
-    return np.ascontiguousarray(np.round(np.asarray(values, dtype=np.float64), decimals) + 0.0).tobytes()
+    rounded = np.round(np.asarray(values, dtype=np.float64), decimals) + 0.0  # + 0.0: -0.0 (a tiny negative) is 0.0
+    return np.ascontiguousarray(rounded).tobytes()

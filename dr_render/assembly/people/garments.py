@@ -113,6 +113,7 @@ class Body:
     owner: np.ndarray  # (Q,) bone name of each quad
     quad_z: np.ndarray  # (Q,) rest height of each quad's centre
     room: np.ndarray  # (V,) 0 where the upper arm and the torso meet (the armpit), rising to 1 PINCH_M off
+    crotch_z: float  # where the legs part: the lowest skin on the body's middle plane
 
     @classmethod
     def of(cls, shape: hb.BodyShape) -> "Body":
@@ -127,7 +128,9 @@ class Body:
         for near, far in ((arm, torso), (torso, arm)):  # each side's distance from the other
             room[skin[near]] = np.clip(cKDTree(shape.vertices[skin[far]]).query(shape.vertices[skin[near]])[0]
                                        / PINCH_M, 0.0, 1.0)
-        return cls(shape, normals, quads, owner, shape.vertices[quads].mean(axis=1)[:, 2], room)
+        middle = np.abs(shape.vertices[skin, 1] - shape.skeleton.heads[shape.skeleton.index("Hips"), 1]) < 0.004
+        return cls(shape, normals, quads, owner, shape.vertices[quads].mean(axis=1)[:, 2], room,
+                   float(shape.vertices[skin[middle], 2].min()))
 
     def z(self, joint: str) -> float:
         return float(self.shape.skeleton.heads[self.shape.skeleton.index(joint), 2])
@@ -159,13 +162,6 @@ def _between_legs(body: Body) -> np.ndarray:
     hips = body.shape.skeleton.heads[body.shape.skeleton.index("Hips")]
     below = (centre[:, 2] < hips[2] - CROTCH_BELOW_HIPS_M) & (centre[:, 0] > hips[0] - BUTTOCKS_BEHIND_HIPS_M)
     return below & ((facing[:, 1] * np.sign(centre[:, 1]) < -0.3) | (facing[:, 2] < -0.5))
-
-
-def _crotch_z(body: Body) -> float:
-    """The height where the legs part: the lowest skin on the body's middle plane."""
-    vertices = body.shape.vertices[np.unique(body.quads)]
-    hips = body.shape.skeleton.heads[body.shape.skeleton.index("Hips")]
-    return float(vertices[np.abs(vertices[:, 1] - hips[1]) < 0.004, 2].min())
 
 
 def coverage(body: Body, garment: GarmentType) -> np.ndarray:
@@ -382,7 +378,7 @@ def draped(body: "Body", used: np.ndarray, normals: np.ndarray, garment: Garment
         points[torso] += spanned(points[torso], spine, limit[torso] - height[torso])
     if garment.layer == "bottom":  # across the hollows of the hips and, behind, the cleft of the buttocks down to
         hips = body.shape.skeleton.heads[body.shape.skeleton.index("Hips")]  # where the legs part; round each
-        seat = torso | (base[:, 2] > _crotch_z(body))  # section's middle (the spine's axis lies behind a low one)
+        seat = torso | (base[:, 2] > body.crotch_z)  # section's middle (the spine's axis lies behind a low one)
         behind = base[seat, 0] < hips[0]  # however deep the cleft (7.5 cm in a heavy body), not across the front
         moved = spanned(points[seat], None, np.where(behind, np.maximum(limit[seat] - height[seat], CLEFT_SPAN_M),
                                                      limit[seat] - height[seat]))
@@ -471,9 +467,9 @@ def hanging_folds(points: np.ndarray, faces: np.ndarray, slack: np.ndarray, regi
     buttocks or the crotch they point sideways at each other, and folds along them turned the
     bridging cloth over. ``regions``: ``_regions``; ``phase`` (radians) sets where the folds fall."""
     average = neighbour_average(len(points), faces)
-    depth = np.clip(FOLD_SHARE * slack, 0.0, FOLD_DEPTH_M)
+    depth, normals = np.clip(FOLD_SHARE * slack, 0.0, FOLD_DEPTH_M), hb.vertex_normals(points, faces)
     for _ in range(FOLD_SMOOTHING):
-        depth = average @ depth
+        depth, normals = average @ depth, average @ normals
     out = np.zeros(len(points))
     for k, (mask, top, bottom) in enumerate(regions):
         if not mask.any():
@@ -482,9 +478,6 @@ def hanging_folds(points: np.ndarray, faces: np.ndarray, slack: np.ndarray, regi
         count = max(2, round(2 * np.pi * float(np.median(radius)) / FOLD_SPACING_M))
         wander = FOLD_WANDER_RAD * np.sin(2 * np.pi * down / FOLD_WANDER_M + phase + k)
         out[mask] = depth[mask] * 0.5 * (1.0 + np.cos(count * angle + wander + 2.3 * phase + k))
-    normals = hb.vertex_normals(points, faces)
-    for _ in range(FOLD_SMOOTHING):
-        normals = average @ normals
     return normals / np.linalg.norm(normals, axis=1, keepdims=True) * out[:, None]
 
 
@@ -536,7 +529,7 @@ def body_piece(body: Body, garment: GarmentType, worn: np.ndarray, fold_phase: f
         freedom *= ~arm * np.where(front & garment.open_front, 1.0, 0.4)  # open fronts swing most
     bone = np.array(sk.names)[shape.weights[used].argmax(axis=1)]
     if garment.layer == "bottom":  # the seat is one panel round the hips down to where the legs part (back pockets)
-        bone[base[:, 2] > _crotch_z(body)] = "Hips"
+        bone[base[:, 2] > body.crotch_z] = "Hips"
     n_surface = len(faces)
     normals_all = normals.copy()
     if garment.collar:  # a collar standing up round the neck opening, turned out a little
