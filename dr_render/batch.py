@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import socket
 import subprocess
 import sys
@@ -38,6 +37,7 @@ from .spec import check_animal_sources, check_animals, known_scenes
 from .io.storage import StorageError, bytes_per_stereo_frame, check_precision, describe_bytes, stored_kinds
 from .io.files import write_json
 from .leases import EXPIRY_S, age_s, claim, read_holder
+from .lifeline import child_environment
 
 SPLITS = ("train", "valid", "test")
 RENDER_KEYS = {"preset", "resolution", "samples", "trajectory", "actors", "threads", "motions", "characters",
@@ -228,8 +228,24 @@ def is_complete(root: Path) -> bool:
 
 # ---- running ------------------------------------------------------------------------------
 
+def render(command: list[str], stdout, stderr=subprocess.STDOUT) -> tuple[int, float]:
+    """Run one ``dr-render`` child (output to files, as ``subprocess.Popen`` takes them), which dies
+    with this process (``lifeline``): its exit code and the CPU seconds (user + system) it used,
+    its own, so that concurrent renders on threads of one batch are each counted once."""
+    child = subprocess.Popen(command, stdout=stdout, stderr=stderr, env=child_environment())
+    try:
+        _, status, usage = os.wait4(child.pid, 0)
+    except BaseException:  # interrupted: the render must not outlive the wait either
+        child.kill()
+        child.wait()
+        raise
+    child.returncode = os.waitstatus_to_exitcode(status)
+    return child.returncode, usage.ru_utime + usage.ru_stime
+
+
 def run_sequence(job: Job, seq: SequenceJob, manifest: Manifest, threads: int = 0) -> dict:
-    """Render one sequence (with retries) unless it is done or another batch holds it."""
+    """Render one sequence (with retries) unless it is done or another batch holds it: its
+    manifest entry, with ``cpu_s_now``, the CPU seconds this call's renders used."""
     out = job.out / seq.key
     if is_complete(out):
         return manifest.update(seq.key, state="done", out=str(out))
@@ -248,6 +264,7 @@ def run_sequence(job: Job, seq: SequenceJob, manifest: Manifest, threads: int = 
         log_path.parent.mkdir(parents=True, exist_ok=True)
         entry = manifest.read().get(seq.key, {"attempts": 0})
         attempts, tries = int(entry.get("attempts", 0)), 0  # attempts over all runs; 1 + retries tries per run
+        cpu_s = 0.0
         while True:
             attempts, tries = attempts + 1, tries + 1
             manifest.update(seq.key, state="running", attempts=attempts, host=socket.gethostname(), pid=os.getpid(),
@@ -256,12 +273,14 @@ def run_sequence(job: Job, seq: SequenceJob, manifest: Manifest, threads: int = 
                 command = seq.command(out, threads)
                 log.write(f"--- attempt {attempts}: {' '.join(command)}\n")
                 log.flush()
-                result = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT)
-            if result.returncode == 0 and is_complete(out):
-                return manifest.update(seq.key, state="done", finished=time.time(), error=None)
-            error = f"exit code {result.returncode} (see {log_path})"
+                code, used = render(command, log)
+            cpu_s += used
+            if code == 0 and is_complete(out):
+                return {**manifest.update(seq.key, state="done", finished=time.time(), error=None), "cpu_s_now": cpu_s}
+            error = f"exit code {code} (see {log_path})"
             if tries > job.retries:
-                return manifest.update(seq.key, state="failed", finished=time.time(), error=error)
+                return {**manifest.update(seq.key, state="failed", finished=time.time(), error=error),
+                        "cpu_s_now": cpu_s}
             manifest.update(seq.key, state="retrying", error=error)
 
 
@@ -290,22 +309,36 @@ def frames_written(root: Path, n_frames: int, known: int = 0) -> int:
 WAIT_POLL_S = 15.0  # how often a waiting batch looks again at the sequences held elsewhere
 
 
+class FrameProgress:
+    """The job's progress bar: frames counted on disk as they are written, here, on a Ray node or
+    by another batch, so its rate and ETA follow the render wherever it runs."""
+
+    def __init__(self, job: Job, progress: bool):
+        self.job = job
+        self.written = {s.key: frames_written(job.out / s.key, s.frames) for s in job.sequences}
+        self.bar = tqdm(total=sum(s.frames for s in job.sequences), initial=sum(self.written.values()), unit="frame",
+                        disable=not progress, desc=job.name)
+
+    def count(self) -> None:
+        for seq in self.job.sequences:
+            self.written[seq.key] = frames_written(self.job.out / seq.key, seq.frames, self.written[seq.key])
+        self.bar.update(sum(self.written.values()) - self.bar.n)
+
+    def __enter__(self) -> "FrameProgress":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.bar.close()
+
+
 def run_local(job: Job, workers: int, progress: bool = True, wait_elsewhere: bool = False) -> dict[str, dict]:
-    """Every sequence of the job, ``workers`` at a time (threads that each wait on one process).
-    The progress bar counts frames as they are written, here or elsewhere, so its rate and ETA
-    follow the render. With ``wait_elsewhere``, sequences held by a live lease elsewhere are
-    looked at again every ``WAIT_POLL_S`` until they are done or their lease expires (then taken)."""
+    """Every sequence of the job, ``workers`` at a time (threads that each wait on one process),
+    under the frame-counting progress bar. With ``wait_elsewhere``, sequences held by a live lease
+    elsewhere are looked at again every ``WAIT_POLL_S`` until they are done or their lease expires
+    (then taken)."""
     manifest = _register(job)
     results = {}
-    written = {s.key: frames_written(job.out / s.key, s.frames) for s in job.sequences}
-    with ThreadPoolExecutor(max_workers=workers) as pool, \
-            tqdm(total=sum(s.frames for s in job.sequences), initial=sum(written.values()), unit="frame",
-                 disable=not progress, desc=job.name) as bar:
-        def count_frames() -> None:
-            for seq in job.sequences:
-                written[seq.key] = frames_written(job.out / seq.key, seq.frames, written[seq.key])
-            bar.update(sum(written.values()) - bar.n)
-
+    with ThreadPoolExecutor(max_workers=workers) as pool, FrameProgress(job, progress) as bar:
         threads = max(1, (os.cpu_count() or 1) // workers)
         todo = list(job.sequences)
         while todo:
@@ -315,14 +348,20 @@ def run_local(job: Job, workers: int, progress: bool = True, wait_elsewhere: boo
                 done, pending = wait(pending, timeout=PROGRESS_POLL_S, return_when=FIRST_COMPLETED)
                 for future in done:
                     results[futures[future].key] = future.result()
-                count_frames()
+                bar.count()
             todo = [s for s in job.sequences if wait_elsewhere and results[s.key].get("state") == "elsewhere"]
             if todo:
                 deadline = time.monotonic() + WAIT_POLL_S
                 while time.monotonic() < deadline:
                     time.sleep(min(PROGRESS_POLL_S, max(0.0, deadline - time.monotonic())))
-                    count_frames()
+                    bar.count()
     return results
+
+
+def used_core_hours(results: dict[str, dict]) -> float:
+    """Core-hours the renders of this run used (those that ended: a render lost with its Ray node
+    is not counted)."""
+    return sum(r.get("cpu_s_now", 0.0) for r in results.values()) / 3600.0
 
 
 # ---- projected cost -----------------------------------------------------------------------
@@ -342,23 +381,19 @@ class Calibration:
     bytes_per_frame: dict[str, float]  # per stored kind, per stereo frame
 
 
-def children_cpu_s() -> float:
-    """CPU seconds (user + system) of this process's finished child processes, so far."""
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
-
-
 def calibrate(seq: SequenceJob) -> Calibration | str:
     """Render the first CALIBRATION_FRAMES frames of ``seq`` in a scratch folder and time the
     process: CPU seconds (user + system) of the whole run, split by Cycles' share of its wall
     time. A render that fails gives the reason instead (the job itself will report it too)."""
     short = replace(seq, frames=CALIBRATION_FRAMES)
     with tempfile.TemporaryDirectory(prefix="dr-render-calibration-") as tmp:
-        before, started = children_cpu_s(), time.perf_counter()
-        result = subprocess.run(short.command(Path(tmp) / "seq"), capture_output=True, text=True)
-        wall, cpu = time.perf_counter() - started, children_cpu_s() - before
-        if result.returncode != 0:
-            return (result.stderr.strip().splitlines() or [f"exit code {result.returncode}"])[-1]
+        started = time.perf_counter()
+        with open(Path(tmp) / "errors", "w+") as log:
+            code, cpu = render(short.command(Path(tmp) / "seq"), subprocess.DEVNULL, log)
+            wall = time.perf_counter() - started
+            if code != 0:
+                log.seek(0)
+                return (log.read().strip().splitlines() or [f"exit code {code}"])[-1]
         calibrated = Sequence(Path(tmp) / "seq")
         status = calibrated.metadata["status"]
         sizes = bytes_per_stereo_frame(calibrated.layout, CALIBRATION_FRAMES)
@@ -404,6 +439,7 @@ def projected_cost(job: Job) -> Projection:
     return Projection(cpu / 3600.0, frames, sequences, calibrations, size)
 
 
+RAY_TASK_RETRIES = 3  # Ray's own retries of a task whose node (or worker process) is lost
 RAY_TOKEN_HELP = ("run `ray get-auth-token` on the head node and put the token in ~/.ray/auth_token on this "
                   "machine, or set RAY_AUTH_TOKEN (or RAY_AUTH_TOKEN_PATH, a file holding it); see docs/BATCH.md")
 
@@ -427,38 +463,44 @@ def connect_ray(ray, address: str) -> None:
                        "check the address and that the head node runs (`ray status` there)") from None
 
 
-def run_ray(job: Job, address: str, wait_elsewhere: bool = False) -> dict[str, dict]:
+def run_ray(job: Job, address: str, progress: bool = True, wait_elsewhere: bool = False) -> dict[str, dict]:
     """The same sequences as tasks on a Ray cluster (one CPU-hungry task per sequence), gathered
-    as they finish; a task that raises (or whose node is lost past Ray's own retries) is reported
-    as failed with its error, and the others run on. ``wait_elsewhere`` as for ``run_local``."""
+    as they finish under the same progress bar. A task whose node is lost is run again by Ray
+    (``RAY_TASK_RETRIES`` times), on another node, where it takes the sequence's lease over and
+    resumes from the frames on shared storage; a task that raises, or is lost past those retries,
+    fails its sequence with its error, and the others run on. ``wait_elsewhere`` as for
+    ``run_local``."""
     try:
         import ray
     except ImportError:
         raise JobError("--ray-address needs Ray: pip install 'dr-render[cluster]'") from None
     connect_ray(ray, address)
     manifest = _register(job)
-    task = ray.remote(num_cpus=1)(run_sequence)
+    task = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES)(run_sequence)
     pending = {task.remote(job, seq, manifest, 1): seq for seq in job.sequences}  # one core each
     again: list[tuple[float, SequenceJob]] = []  # sequences held elsewhere, and when to look again
     results = {}
-    while pending or again:
-        now = time.monotonic()
-        pending |= {task.remote(job, seq, manifest, 1): seq for when, seq in again if when <= now}
-        again = [(when, seq) for when, seq in again if when > now]
-        if not pending:
-            time.sleep(max(0.0, min(when for when, _ in again) - now))
-            continue
-        done, _ = ray.wait(list(pending), num_returns=1, timeout=WAIT_POLL_S)
-        for ref in done:
-            seq = pending.pop(ref)
-            try:
-                results[seq.key] = ray.get(ref)
-            except Exception as exc:  # the task's own error or its node's loss: this sequence fails, not the job
-                first = (str(exc).splitlines() or [""])[0][:300]
-                results[seq.key] = manifest.update(seq.key, state="failed", finished=time.time(),
-                                                   error=f"{type(exc).__name__}: {first}")
-            if wait_elsewhere and results[seq.key].get("state") == "elsewhere":
-                again.append((time.monotonic() + WAIT_POLL_S, seq))
+    with FrameProgress(job, progress) as bar:
+        while pending or again:
+            now = time.monotonic()
+            pending |= {task.remote(job, seq, manifest, 1): seq for when, seq in again if when <= now}
+            again = [(when, seq) for when, seq in again if when > now]
+            if pending:
+                done = ray.wait(list(pending), num_returns=1, timeout=PROGRESS_POLL_S)[0]
+            else:  # only sequences held elsewhere: look at the frames until it is time to ask again
+                done = []
+                time.sleep(min(PROGRESS_POLL_S, max(0.0, min(when for when, _ in again) - now)))
+            bar.count()
+            for ref in done:
+                seq = pending.pop(ref)
+                try:
+                    results[seq.key] = ray.get(ref)
+                except Exception as exc:  # the task's own error or its node's loss: this sequence fails, not the job
+                    first = (str(exc).splitlines() or [""])[0][:300]
+                    results[seq.key] = manifest.update(seq.key, state="failed", finished=time.time(),
+                                                       error=f"{type(exc).__name__}: {first}")
+                if wait_elsewhere and results[seq.key].get("state") == "elsewhere":
+                    again.append((time.monotonic() + WAIT_POLL_S, seq))
     return results
 
 

@@ -254,7 +254,8 @@ def _batch(argv: list[str]) -> int:
 
     from dataclasses import replace
 
-    from .batch import all_done, children_cpu_s, finish, load_job, projected_cost, run_local, run_ray, summarize
+    from .batch import (all_done, finish, load_job, projected_cost, run_local, run_ray, summarize,
+                        used_core_hours)
 
     p = _command("batch", "Render every sequence of a job file (splits, scenes, seeds, settings), "
                                             "resumably; see docs/BATCH.md.")
@@ -281,13 +282,12 @@ def _batch(argv: list[str]) -> int:
     if projection is not None:
         print(projection.describe(os.cpu_count() or 1), flush=True)
     if args.ray_address:
-        results = run_ray(job, args.ray_address, wait_elsewhere=args.wait)
+        results = run_ray(job, args.ray_address, progress=not args.quiet, wait_elsewhere=args.wait)
     else:
-        before = children_cpu_s()
         results = run_local(job, args.workers or max(1, (os.cpu_count() or 2) // 2), progress=not args.quiet,
                             wait_elsewhere=args.wait)
-        used = (children_cpu_s() - before) / 3600.0
-        print(f"used: {used:.3g} core-hours" + (f" (projected {projection.core_hours:.3g})" if projection else ""))
+    used = used_core_hours(results)
+    print(f"used: {used:.3g} core-hours" + (f" (projected {projection.core_hours:.3g})" if projection else ""))
     finish(job, results)
     print(summarize(job, results))
     print(f"report: {job.out / 'report.md'}; browse: {job.out / 'site' / 'index.html'}")
@@ -332,6 +332,9 @@ def _scenes(argv: list[str]) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .lifeline import die_with_parent
+
+    die_with_parent()  # a render a batch started ends with that batch
     argv = list(sys.argv[1:] if argv is None else argv)
     command = argv.pop(0) if argv and argv[0] in SUBCOMMANDS else "render"
     try:

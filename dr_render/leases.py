@@ -5,7 +5,10 @@ and task where there is one) and when it was taken. The worker that holds it ren
 ``RENEW_S`` seconds (a heartbeat: the file's modification time is set again). A lease not renewed
 for ``expiry_s`` seconds has expired and is taken over, whatever host holds it: a node that died
 mid-sequence (preempted, out of memory, power) frees its sequences after that time. A lease of
-this host whose process is gone is taken over at once.
+this host whose process is gone is taken over at once, and so, inside a Ray task, is a lease held
+on a Ray node that the cluster has declared dead: Ray fences such a node (its raylet ends itself
+and its workers once it learns it was declared dead, or cannot reach the cluster for a minute),
+and the render a worker started ends with the worker (``lifeline``).
 
 Expiry is judged by the storage's own clock, never the local one: "now" is the modification time
 of a file just written beside the lease, so hosts whose clocks disagree still agree on a lease's
@@ -69,6 +72,14 @@ def read_holder(lock: Path) -> dict:
     return held if isinstance(held, dict) else {}
 
 
+def _dead_ray_node(node: object) -> bool:
+    """Whether ``node`` is a Ray node id that the cluster this process belongs to says is dead."""
+    ray = sys.modules.get("ray")
+    if not isinstance(node, str) or ray is None or not ray.is_initialized():
+        return False
+    return any(n.get("NodeID") == node and not n.get("Alive", True) for n in ray.nodes())
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -85,10 +96,12 @@ def age_s(lock: Path) -> float:
 
 
 def expired(lock: Path, expiry_s: float) -> bool:
-    """Whether the lease at ``lock`` may be taken over: not renewed for ``expiry_s`` seconds, or
-    held by a process of this host that is gone."""
+    """Whether the lease at ``lock`` may be taken over: not renewed for ``expiry_s`` seconds, held
+    by a process of this host that is gone, or held on a Ray node declared dead."""
     held = read_holder(lock)
     if held.get("host") == socket.gethostname() and isinstance(held.get("pid"), int) and not _alive(held["pid"]):
+        return True
+    if _dead_ray_node(held.get("ray_node")):
         return True
     try:
         return age_s(lock) > expiry_s

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
@@ -173,3 +175,27 @@ def walking_stock_person(seed: int, times: np.ndarray, fps: float):
     params = human_body.sample_shape_params(rng)
     body = clothing.dress(human_body.build_shape(params), clothing.sample_outfit(rng, params))
     return body, locomotion.walk_only(body.skeleton, gait.sample_gait_style(np.random.default_rng(1)), 1.0, times, fps)
+
+
+# Every Ray process of a test on the loopback address: without this, Ray turns 127.0.0.1 given to
+# ray.init into the machine's network address, where nodes started on 127.0.0.1 do not listen.
+RAY_LOOPBACK = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
+
+
+def renders_under(out: Path) -> Counter:
+    """Live ``dr-render`` render processes per sequence folder under ``out``, from /proc (a child
+    it forks, e.g. for ``git``, shows its command line until it execs: counted with its parent)."""
+    seen: dict[int, tuple[int, str]] = {}
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            args = (proc / "cmdline").read_bytes().split(b"\0")
+            parent = int((proc / "stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError):
+            continue
+        if b"dr_render.cli" in args and b"--out" in args:
+            where = args[args.index(b"--out") + 1].decode()
+            if where.startswith(str(out)):
+                seen[int(proc.name)] = (parent, where)
+    return Counter(where for parent, where in seen.values() if seen.get(parent, (0, ""))[1] != where)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import array_files
+from helpers import RAY_LOOPBACK, array_files, renders_under
 
 from dr_render.assembly.people.motion_capture import CMU_BVH_FOLDER
 from dr_render.batch import JobError, load_job
@@ -218,8 +218,12 @@ def test_a_killed_batch_resumes_to_the_files_of_an_uninterrupted_one(tmp_path):
     while not (seq_dir / "metadata.json").exists() or not layout.frame_complete(0, 4, derived=False):
         assert time.time() < deadline and proc.poll() is None, "the batch ended before it could be killed"
         time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)  # the batch and its worker, mid-sequence
+    os.kill(proc.pid, signal.SIGKILL)  # the batch, mid-sequence: its render must not go on alone
     proc.wait()
+    deadline = time.time() + 10
+    while renders_under(tmp_path / "b" / "out"):
+        assert time.time() < deadline, "the render outlived the batch that started it"
+        time.sleep(0.2)
     assert sum(layout.frame_complete(f, 4, derived=False) for f in range(4)) < 4, "killed too late"
     assert json.loads((tmp_path / "b" / "out" / "manifest.json").read_text())["train/room_2_seed4"]["state"] == "running"
     assert _batch(killed).returncode == 0  # the dead batch's lock is stale: taken over
@@ -271,21 +275,22 @@ def test_the_ray_path_runs_on_a_token_authenticated_local_ray_cluster(tmp_path):
     head_home, submit_home = tmp_path / "head", tmp_path / "submitter"  # their own ~/.ray, not the user's
     head_home.mkdir(), submit_home.mkdir()
     clean = {k: v for k, v in os.environ.items() if not k.startswith("RAY_AUTH")}
-    head = {**clean, "HOME": str(head_home), "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "token"}
+    head = {**clean, "HOME": str(head_home), "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "token", **RAY_LOOPBACK}
     token = subprocess.run([ray, "get-auth-token", "--generate"], capture_output=True, text=True, timeout=60,
                            env=head)
     assert token.returncode == 0, token.stderr
     token = (head_home / ".ray" / "auth_token").read_text().strip()
     port = "6391"
-    start = subprocess.run([ray, "start", "--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
-                            "--disable-usage-stats"], capture_output=True, text=True, timeout=180, env=head)
+    start = subprocess.run([ray, "start", "--head", f"--port={port}", "--node-ip-address=127.0.0.1", "--num-cpus=2",
+                            "--include-dashboard=false", "--disable-usage-stats"], capture_output=True, text=True,
+                           timeout=180, env=head)
     assert start.returncode == 0, start.stderr
     try:
         splits = '[splits.train]\nsequences = 2\nframes = 1\nscenes = ["room_0", "room_1"]\n'
         job = _job(tmp_path / "job.toml", splits)
         command = [sys.executable, "-m", "dr_render.cli", "batch", str(job), "--quiet", "--no-estimate", "--ray-address",
                    f"127.0.0.1:{port}"]
-        submitter = {**clean, "HOME": str(submit_home), "RAY_AUTH_MODE": "token"}
+        submitter = {**clean, "HOME": str(submit_home), "RAY_AUTH_MODE": "token", **RAY_LOOPBACK}
         for wrong in ({}, {"RAY_AUTH_TOKEN": "0" * len(token)}):
             refused = subprocess.run(command, capture_output=True, text=True, timeout=180, env={**submitter, **wrong})
             assert refused.returncode == 2, refused.stderr[-2000:]

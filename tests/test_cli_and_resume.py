@@ -246,11 +246,16 @@ def test_point_tracks_follow_the_flow(cli_sequence):
     assert checked
 
 
-def test_killed_render_resumes_to_the_same_files(tmp_path):
-    """SIGKILL the CLI after its first frame, rerun it: only the missing frames are rendered and
-    every file equals an uninterrupted run's."""
+def test_killed_render_resumes_to_the_same_files_from_a_checkout_elsewhere(tmp_path):
+    """SIGKILL the CLI after its first frame, rerun it from a copy of the checkout at another path
+    (as a cluster node with its own install resumes a half-done sequence): only the missing frames
+    are rendered and every file equals an uninterrupted run's."""
+    import os
+    import shutil
     import signal
     import time
+
+    from dr_render.paths import REPO_ROOT
 
     args = ["--scene", "room_2", "--seed", "4", "--frames", "4", "--resolution", "64x48", "--samples", "4",
             "--threads", "2", "--quiet"]
@@ -267,8 +272,17 @@ def test_killed_render_resumes_to_the_same_files(tmp_path):
     proc.wait()
     done_before = sum(layout.frame_complete(f, 4, derived=False) for f in range(4))
     assert done_before < 4, "killed too late to test resuming"
-    out = subprocess.run(run + ["--out", str(resumed)], check=True, capture_output=True, text=True, timeout=300).stdout
-    assert f"{4 - done_before} rendered, {done_before} already done" in out
+    elsewhere = tmp_path / "another" / "checkout"
+    shutil.copytree(REPO_ROOT, elsewhere, ignore=shutil.ignore_patterns(".git", ".venv", "__pycache__", "tests", "docs",
+                                                                       "bench", "out"))
+    env = {**os.environ, "PYTHONPATH": str(elsewhere)}
+    where = subprocess.run([sys.executable, "-c", "import dr_render; print(dr_render.__file__)"], cwd=elsewhere,
+                           env=env, capture_output=True, text=True, check=True).stdout
+    assert where.startswith(str(elsewhere)), where  # the copy's code renders, not this checkout's
+    out = subprocess.run(run + ["--out", str(resumed)], cwd=elsewhere, env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert f"{4 - done_before} rendered, {done_before} already done" in out.stdout
     ref, res = Sequence(reference), Sequence(resumed)
     for frame, view, kind in array_files(4):
         assert np.array_equal(ref.load(view, kind, frame), res.load(view, kind, frame)), (frame, view, kind)

@@ -16,7 +16,8 @@ FOUNDATION = ("dr_render.errors", "dr_render.paths", "dr_render.seeding", "dr_re
               "dr_render.srgb")
 RULES: dict[str, tuple[str, ...]] = {
     **{name: () for name in ("dr_render.errors", "dr_render.paths", "dr_render.seeding", "dr_render.cameras",
-                             "dr_render.srgb", "dr_render.visualize", "dr_render.leases")},
+                             "dr_render.srgb", "dr_render.visualize", "dr_render.leases",
+                             "dr_render.lifeline")},
     "dr_render.geometry": ("dr_render.cameras",),
     "dr_render.io": ("dr_render.io", "dr_render.errors", "dr_render.cameras"),
     "dr_render.spec": ("dr_render.errors", "dr_render.paths", "dr_render.io.reading"),
