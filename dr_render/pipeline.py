@@ -33,7 +33,7 @@ from .seeding import DIGEST_DECIMALS, rounded_bytes
 from .settings import RenderSettings
 from .io.storage import DERIVABLE, absolute_error, layout_for, relative_error
 from .spec import ANIMAL_CATEGORIES, ANIMAL_SHARE, ANIMAL_SOURCES, PeopleSources, load_spec
-from .trajectory import sample_rig_path
+from .trajectory import TrajectoryError, sample_rig_path
 from .topdown import write_topdown
 from .io.files import write_json
 from .writer import cameras_record, remove_partial_files, write_view_frame
@@ -77,14 +77,23 @@ def prepare_people(people: PeopleSources) -> PeopleSources:
                                           for c in people.characters))
 
 
+REBLOCKS = 2  # other blockings of the cast tried, per actor count, before filming one actor fewer
+
+
 def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors: int | None = None,
                   replica_root: str | Path | None = None, people: PeopleSources | None = None,
                   animal_share: float | None = None, animals: tuple[str, ...] | None = None,
-                  animal_sources: tuple[str, ...] | None = None) -> SequencePlan:
+                  animal_sources: tuple[str, ...] | None = None, blocking: int = 0) -> SequencePlan:
     """The scene ``scene_name`` assembled for ``seed`` (or, with ``replica_root``, the user's
     Replica scan in that folder), its actors and camera path; ``people``: the user's own
     bodies and motion files instead of the spec's (or the stock ones); ``animal_share``,
-    ``animals`` (the category pool) and ``animal_sources`` override the spec's."""
+    ``animals`` (the category pool) and ``animal_sources`` override the spec's.
+
+    Every seed is filmed: where no camera path fits the cast, the cast is blocked again
+    (``REBLOCKS`` times, each from a sub-seed of ``seed``: other people, places and paths in the
+    same room; recorded as ``reblocked``), then, unless ``n_actors`` was asked for, one actor
+    fewer (recorded as ``actors_sampled``), down to one. ``blocking`` is where that search
+    starts (a sequence re-planned from its metadata starts at the blocking it was filmed with)."""
     people = people if people is not None and people != PeopleSources() else None
     cast = {} if animal_share is None else {"animal_share": animal_share}
     if animals is not None:
@@ -92,16 +101,21 @@ def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors
     if animal_sources is not None:
         cast["animal_sources"] = tuple(animal_sources)
     cast_people = prepare_people(people) if people is not None else None
-    if replica_root is not None:
-        scene = assemble_replica(Path(replica_root).resolve(), scene_name, seed, settings.n_frames, settings.fps, n_actors,
-                                 cast_people, cast.get("animal_share", ANIMAL_SHARE),
-                                 cast.get("animals", ANIMAL_CATEGORIES), cast.get("animal_sources", ANIMAL_SOURCES))
-    else:
+
+    def scene_for(blocking: int, max_actors: int | None) -> AssembledScene:
+        if replica_root is not None:
+            return assemble_replica(Path(replica_root).resolve(), scene_name, seed, settings.n_frames, settings.fps,
+                                    n_actors, cast_people, cast.get("animal_share", ANIMAL_SHARE),
+                                    cast.get("animals", ANIMAL_CATEGORIES), cast.get("animal_sources", ANIMAL_SOURCES),
+                                    blocking=blocking, max_actors=max_actors)
         spec = load_spec(scene_name)
-        scene = assemble(replace(spec, people=prepare_people(spec.people), **cast), seed, settings.n_frames,
-                         settings.fps, n_actors=n_actors, people=cast_people)
-    path, camera_params = sample_rig_path(scene, seed, settings.width, settings.height, settings.trajectory)
+        return assemble(replace(spec, people=prepare_people(spec.people), **cast), seed, settings.n_frames,
+                        settings.fps, n_actors=n_actors, people=cast_people, blocking=blocking, max_actors=max_actors)
+
+    scene, path, camera_params, blocking = _film(scene_for, seed, settings, blocking, fewer=n_actors is None)
     sampled = {"scene": scene.params, "camera": camera_params, "n_actors": len(scene.actors)}
+    if blocking:
+        sampled["reblocked"] = blocking
     if replica_root is not None:
         sampled["replica_root"] = str(Path(replica_root).resolve())
     if people is not None:
@@ -109,6 +123,30 @@ def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors
     if cast:
         sampled["cast"] = cast
     return SequencePlan(scene, path, sampled)
+
+
+def _film(scene_for, seed: int, settings: RenderSettings, first_blocking: int,
+          fewer: bool) -> tuple[AssembledScene, StereoCameraPath, dict, int]:
+    """The first cast a camera path can film (see ``plan_sequence``): the scene, its path and the
+    path's parameters, and the blocking it took."""
+    scene = scene_for(first_blocking, None)
+    most, errors = len(scene.actors), []
+    while True:
+        for blocking in range(first_blocking, first_blocking + (REBLOCKS + 1 if most else 1)):
+            if blocking != first_blocking or most < len(scene.actors):
+                scene = scene_for(blocking, most)
+            try:
+                path, camera_params = sample_rig_path(scene, seed, settings.width, settings.height,
+                                                      settings.trajectory)
+                return scene, path, camera_params, blocking
+            except TrajectoryError as exc:
+                errors.append(f"{len(scene.actors)} actors, blocking {blocking}: {str(exc).split(';')[0]}")
+        if not fewer or most <= 1:
+            raise TrajectoryError(f"no camera path films scene {scene.name!r} seed {seed} with any of the "
+                                  f"{len(errors)} casts tried ({'; '.join(errors)}); "
+                                  + ("ask for fewer actors (--actors) or " if not fewer else "") +
+                                  "try another seed or trajectory preset")
+        most = min(most, len(scene.actors)) - 1
 
 
 def plan_from_metadata(root: str | Path) -> SequencePlan:
@@ -121,7 +159,7 @@ def plan_from_metadata(root: str | Path) -> SequencePlan:
     settings = RenderSettings(**meta["settings"])
     people = meta["sampled"].get("people")
     plan = plan_sequence(meta["scene"], meta["seed"], settings, n_actors=meta["sampled"]["n_actors"],
-                         replica_root=meta["sampled"].get("replica_root"),
+                         replica_root=meta["sampled"].get("replica_root"), blocking=meta["sampled"].get("reblocked", 0),
                          people=PeopleSources.from_dict(people) if people else None, **meta["sampled"].get("cast", {}))
     if _identity(plan, settings) != meta["identity"]:
         raise DrRenderError(f"{root} was rendered by another version of dr-render: its scene or camera path can no "

@@ -109,3 +109,66 @@ def test_camera_path_error_says_why(scenes):
     tight = type(preset)(**{**preset.__dict__, "max_speed_mps": 1e-6})
     with pytest.raises(TrajectoryError, match="too jerky"):
         sample_camera_path(scene, 0, 64, 48, tight, attempts=5)
+
+
+def _casts_filmed(monkeypatch, films, fewer: bool, sampled: int = 3):
+    """What ``pipeline._film`` tries and returns when the camera can film only the casts
+    ``films`` names ((blocking, actors) pairs); the scene is a stand-in: only its cast matters."""
+    from types import SimpleNamespace
+
+    from dr_render import pipeline
+    from dr_render.settings import settings_for
+
+    tried = []
+
+    def scene_for(blocking, max_actors):
+        tried.append((blocking, sampled if max_actors is None else min(sampled, max_actors)))
+        return SimpleNamespace(name="room", actors=tuple(range(tried[-1][1])), blocking=blocking)
+
+    def path_for(scene, seed, width, height, trajectory):
+        if (scene.blocking, len(scene.actors)) not in films:
+            raise TrajectoryError("no handheld camera path found; no orbit camera path found")
+        return "path", {"preset": "handheld"}
+
+    monkeypatch.setattr(pipeline, "sample_rig_path", path_for)
+    try:
+        scene, _, _, blocking = pipeline._film(scene_for, 7, settings_for("preview"), 0, fewer)
+    except TrajectoryError as exc:
+        return tried, str(exc)
+    return tried, (blocking, len(scene.actors))
+
+
+def test_a_cast_no_camera_path_can_film_is_blocked_again_then_filmed_with_fewer_actors(monkeypatch):
+    """Issue 46: a seed whose cast leaves no camera path is not lost. First other blockings of
+    the same cast (sub-seeds), then, for a cast the spec sampled, one actor fewer; a count the
+    user asked for is kept and the error says what to do."""
+    from dr_render.pipeline import REBLOCKS
+
+    assert REBLOCKS == 2
+    assert _casts_filmed(monkeypatch, {(0, 3)}, True) == ([(0, 3)], (0, 3))  # films today: unchanged
+    assert _casts_filmed(monkeypatch, {(2, 3)}, True) == ([(0, 3), (1, 3), (2, 3)], (2, 3))
+    assert _casts_filmed(monkeypatch, {(1, 2)}, True) == ([(0, 3), (1, 3), (2, 3), (0, 2), (1, 2)], (1, 2))
+    tried, error = _casts_filmed(monkeypatch, set(), True)
+    assert tried == [(b, n) for n in (3, 2, 1) for b in range(3)] and "9 casts tried" in error
+    tried, error = _casts_filmed(monkeypatch, {(0, 2)}, False)  # --actors 3: never fewer
+    assert tried == [(0, 3), (1, 3), (2, 3)] and "ask for fewer actors (--actors)" in error
+    assert _casts_filmed(monkeypatch, set(), True, sampled=0)[0] == [(0, 0)]  # no cast: nothing to block again
+
+
+def test_another_blocking_is_another_cast_in_the_same_room_and_replans_to_the_same_scene():
+    """The real assembly behind re-blocking: blocking 1 keeps the room and the count and draws
+    another cast; planned again from what metadata records (its count and blocking, as
+    ``plan_from_metadata`` does), it is the same scene, bit for bit."""
+    from dr_render.assembly import scene_digest
+    from dr_render.pipeline import plan_sequence
+    from dr_render.settings import settings_for
+
+    settings = settings_for("preview", n_frames=3, width=64, height=48)
+    first, other = (plan_sequence("room_0", 4, settings, blocking=b) for b in (0, 1))
+    assert "reblocked" not in first.sampled and other.sampled["reblocked"] == 1
+    assert [o.mesh.vertices.tobytes() for o in first.scene.objects] == \
+        [o.mesh.vertices.tobytes() for o in other.scene.objects]  # the same room
+    assert len(first.scene.actors) == len(other.scene.actors) >= 1
+    assert not np.allclose(first.scene.actors[0].vertex_frames[0][:10], other.scene.actors[0].vertex_frames[0][:10])
+    again = plan_sequence("room_0", 4, settings, n_actors=other.sampled["n_actors"], blocking=1)
+    assert scene_digest(again.scene) == scene_digest(other.scene)

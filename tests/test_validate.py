@@ -52,6 +52,20 @@ def test_a_real_render_passes_every_check(cli_sequence, static_sequence):
         {r.check for r in validate_sequence(cli_sequence.root) if TOO_FEW not in r.detail}
 
 
+def test_a_tiny_render_through_the_phone_camera_passes(tmp_path):
+    """Issue 46's case: the preview preset's phone camera (motion blur over 1/100 s or so, noise)
+    at 64x48 and 4 samples: a correct render, which validate used to fail (stereo_right's
+    photometric ratio 0.858 over 666 pixels). Every check passes or says it skipped."""
+    out = tmp_path / "seq"
+    render = subprocess.run([sys.executable, "-m", "dr_render.cli", "--scene", "apartment_0", "--seed", "3", "--preset",
+                             "preview", "--frames", "4", "--resolution", "64x48", "--samples", "4", "--out", str(out),
+                             "--quiet"], capture_output=True, text=True, timeout=600)
+    assert render.returncode == 0, render.stderr[-2000:]
+    results = validate_sequence(out)
+    assert not _failed(results), [r for r in results if not r.passed]
+    assert {"stereo_left", "stereo_right", "static_flow_fwd"} <= {r.check for r in results if TOO_FEW not in r.detail}
+
+
 def test_sgbm_agrees_on_a_real_render_and_catches_scaled_disparity(sgbm_sequence, tmp_path):
     results = {(r.check, r.metric): r for r in validate_sequence(sgbm_sequence.root)}
     sgbm = results[("sgbm", "share within 1 px")]

@@ -29,15 +29,28 @@ def frame_times(n_frames: int, fps: float) -> np.ndarray:
     return np.arange(-1, n_frames + 1) / fps
 
 
+def cast_stream(seed: int, stream: str, blocking: int) -> np.random.Generator:
+    """Where another blocking of the cast (``blocking`` > 0: no camera path could film the first)
+    draws its people, places and paths from: a stream of the sequence's seed of its own. The
+    count is still drawn from the cast's first stream, so it is the same for every blocking."""
+    return rng_for(seed, f"{stream}/blocking{blocking}")
+
+
 def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: int | None = None,
-             people: PeopleSources | None = None) -> AssembledScene:
+             people: PeopleSources | None = None, blocking: int = 0, max_actors: int | None = None) -> AssembledScene:
     """The scene ``spec`` turns into for ``seed``; ``n_actors`` overrides the spec's sampled count
-    and ``people`` the spec's own ``[people]`` files."""
+    and ``people`` the spec's own ``[people]`` files; ``blocking`` > 0 places another cast (its
+    own sub-seed) in the same room, and ``max_actors`` caps the spec's sampled count (the cap and
+    the count sampled are recorded as ``actors_sampled``)."""
     # Streams keyed by the scene's name too: one seed gives every scene its own layout, look and cast.
     room = build_room(spec, rng_for(seed, f"{spec.name}/room"))
     cast_rng = rng_for(seed, f"{spec.name}/cast")
     sampled_count = int(cast_rng.integers(spec.actors[0], spec.actors[1] + 1))  # drawn either way: same stream after
     count = sampled_count if n_actors is None else n_actors
+    if n_actors is None and max_actors is not None:
+        count = min(count, max_actors)
+    if blocking:
+        cast_rng = cast_stream(seed, f"{spec.name}/cast", blocking)
     first_id = len(room.objects) + 1
     state = cast_rng.bit_generator.state
     while True:
@@ -78,14 +91,20 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
 def assemble_replica(root, name: str, seed: int, n_frames: int, fps: float, n_actors: int | None = None,
                      people: PeopleSources | None = None, animal_share: float = ANIMAL_SHARE,
                      animals: tuple[str, ...] = ANIMAL_CATEGORIES,
-                     animal_sources: tuple[str, ...] = ANIMAL_SOURCES) -> AssembledScene:
-    """A scene from the user's Replica scan at ``root`` with our actors (assembly/replica.py)."""
+                     animal_sources: tuple[str, ...] = ANIMAL_SOURCES, blocking: int = 0,
+                     max_actors: int | None = None) -> AssembledScene:
+    """A scene from the user's Replica scan at ``root`` with our actors (assembly/replica.py);
+    ``blocking`` and ``max_actors`` as for ``assemble``."""
     from .rooms.replica import read_replica
 
     objects, materials, occupancy, (width, depth, height), asset = read_replica(root)
     cast_rng = rng_for(seed, "cast")
     sampled_count = int(cast_rng.integers(1, 3))
     count = sampled_count if n_actors is None else n_actors
+    if n_actors is None and max_actors is not None:
+        count = min(count, max_actors)
+    if blocking:
+        cast_rng = cast_stream(seed, "cast", blocking)
     actors, actor_materials, actor_params, actor_assets = place_cast(
         occupancy, count, frame_times(n_frames, fps), len(objects) + 1, cast_rng, people or PeopleSources(),
         animal_share, animals, animal_sources)
@@ -95,7 +114,8 @@ def assemble_replica(root, name: str, seed: int, n_frames: int, fps: float, n_ac
         occupancy=occupancy, room_bounds=((0.0, 0.0, 0.0), (width, depth, height)),
         assets=(asset, GENERATED_ASSET, *actor_assets),
         params={"room": {"replica_root": str(root), "width_m": width, "depth_m": depth, "height_m": height},
-                "actors": actor_params},
+                "actors": actor_params,
+                **({"actors_sampled": sampled_count} if n_actors is None and count != sampled_count else {})},
     )
 
 
