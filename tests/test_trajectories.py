@@ -155,20 +155,28 @@ def test_a_cast_no_camera_path_can_film_is_blocked_again_then_filmed_with_fewer_
     assert _casts_filmed(monkeypatch, set(), True, sampled=0)[0] == [(0, 0)]  # no cast: nothing to block again
 
 
-def test_another_blocking_is_another_cast_in_the_same_room_and_replans_to_the_same_scene():
-    """The real assembly behind re-blocking: blocking 1 keeps the room and the count and draws
-    another cast; planned again from what metadata records (its count and blocking, as
-    ``plan_from_metadata`` does), it is the same scene, bit for bit."""
+def test_a_seed_whose_cast_no_orbit_can_film_is_filmed_with_another_blocking_and_replans_to_it():
+    """A real case: frl_apartment_1 seed 4 on the orbit preset (20 frames) leaves no orbit that
+    keeps clear of its first cast, and used to end in TrajectoryError. Now it is filmed with the
+    cast's second blocking: the same room and count, other actors; planned again from what
+    metadata records (its count and blocking, as ``plan_from_metadata`` does), it is the same
+    scene, bit for bit."""
+    from dataclasses import replace as replaced
+
     from dr_render.assembly import scene_digest
-    from dr_render.pipeline import plan_sequence
+    from dr_render.pipeline import plan_sequence, prepare_people
     from dr_render.settings import settings_for
 
-    settings = settings_for("preview", n_frames=3, width=64, height=48)
-    first, other = (plan_sequence("room_0", 4, settings, blocking=b) for b in (0, 1))
-    assert "reblocked" not in first.sampled and other.sampled["reblocked"] == 1
-    assert [o.mesh.vertices.tobytes() for o in first.scene.objects] == \
-        [o.mesh.vertices.tobytes() for o in other.scene.objects]  # the same room
-    assert len(first.scene.actors) == len(other.scene.actors) >= 1
-    assert not np.allclose(first.scene.actors[0].vertex_frames[0][:10], other.scene.actors[0].vertex_frames[0][:10])
-    again = plan_sequence("room_0", 4, settings, n_actors=other.sampled["n_actors"], blocking=1)
-    assert scene_digest(again.scene) == scene_digest(other.scene)
+    settings = settings_for("preview", n_frames=20, width=64, height=48, trajectory="orbit")
+    plan = plan_sequence("frl_apartment_1", 4, settings)
+    assert plan.sampled["reblocked"] == 1 and plan.sampled["camera"]["preset"] == "orbit"
+    spec = load_spec("frl_apartment_1")
+    first = assemble(replaced(spec, people=prepare_people(spec.people)), 4, 20, settings.fps)
+    with pytest.raises(TrajectoryError):
+        sample_camera_path(first, 4, 64, 48, load_preset("orbit"))
+    assert [o.mesh.vertices.tobytes() for o in first.objects] == \
+        [o.mesh.vertices.tobytes() for o in plan.scene.objects]  # the same room
+    assert len(first.actors) == len(plan.scene.actors)
+    assert not np.allclose(first.actors[0].vertex_frames[0][:10], plan.scene.actors[0].vertex_frames[0][:10])
+    again = plan_sequence("frl_apartment_1", 4, settings, n_actors=plan.sampled["n_actors"], blocking=1)
+    assert scene_digest(again.scene) == scene_digest(plan.scene)
