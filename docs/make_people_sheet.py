@@ -64,22 +64,29 @@ def facing(actor, frame: int, seated: bool) -> np.ndarray:
 
 def _camera(room, vertices: np.ndarray, heading: np.ndarray, angle: float, close: bool) -> np.ndarray:
     """A camera ``angle`` round from the body's front at the furthest distance the room allows
-    (trying directions up to 40 degrees either side before coming nearer) with nothing but
-    floor between it and the person's last 0.7 m, aimed at the body's middle."""
+    (trying directions up to 75 degrees either side before coming nearer) with nothing but
+    floor between it and the person's last 0.7 m, aimed at the body's middle; where the room has
+    no such place (a person facing a near wall), the place that comes closest to it (the sheet
+    showed a wall for such a person: the last place tried, inside it)."""
     tall = vertices[:, 2].max()
     at = np.array([*vertices[:, :2].mean(axis=0), 0.5 * tall])
     (x0, y0, _), (x1, y1, _) = room.room_bounds
+    best, best_score = None, -np.inf
     for distance in np.linspace(1.6 if close else DISTANCE_M, 1.2 if close else 1.8, 5):
-        for turn in np.radians([0, 15, -15, 30, -30, 40, -40]):
+        for turn in np.radians([0, 15, -15, 30, -30, 45, -45, 60, -60, 75, -75]):
             c, s = np.cos(angle + turn), np.sin(angle + turn)
             direction = np.array([c * heading[0] - s * heading[1], s * heading[0] + c * heading[1], 0.0])
             eye = at + direction * distance + [0, 0, 1.15 - 0.5 * tall]
-            inside = x0 + 0.3 < eye[0] < x1 - 0.3 and y0 + 0.3 < eye[1] < y1 - 0.3
+            if not (x0 + 0.3 < eye[0] < x1 - 0.3 and y0 + 0.3 < eye[1] < y1 - 0.3):
+                continue
             sight = eye[:2] + np.linspace(0.0, 1.0 - 0.7 / distance, 12)[:, None] * (at[:2] - eye[:2])
-            if inside and room.occupancy.clearance_at(eye[None, :2])[0] > 0.35 and \
-                    room.occupancy.clearance_at(sight).min() > 0.05:  # no wall between it and the person
+            score = min(room.occupancy.clearance_at(eye[None, :2])[0] / 0.35,
+                        room.occupancy.clearance_at(sight).min() / 0.05)  # 1: room round it, no wall in between
+            if score >= 1.0:
                 return look_at(eye, at)
-    return look_at(eye, at)
+            if score > best_score:
+                best, best_score = eye, score
+    return look_at(best if best is not None else eye, at)  # nothing inside the room: as asked
 
 
 def _tiles(scene_name: str, seed: int, width: int, height: int, samples: int, sitting: bool) -> list[np.ndarray]:
