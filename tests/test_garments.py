@@ -221,6 +221,45 @@ def test_each_layer_stands_outside_the_one_beneath_it(people):
             assert outer_gap > top_gap
 
 
+def test_a_hoodie_has_its_hood_folded_on_the_upper_back_outside_the_hoodie(people):
+    """A hoodie, not a sweatshirt: a hood lies on the upper back below the back of the neck, narrower
+    than the shoulders, standing off the hoodie (a hood, not a print) but never inside it nor the
+    body, facing away from the back; the dressed body carries it with the hoodie's vertices."""
+    from dr_render.assembly.people import garments, hood
+
+    wearers = [(shape, outfit, body) for shape, outfit, body in people
+               if any(g.type == "hoodie" for g in outfit.garments)]
+    assert wearers, "no hoodie among the test people"
+    for shape, outfit, dressed in wearers:
+        body = garments.Body.of(shape)
+        top = garments.body_piece(body, garments.GARMENT_TYPES["hoodie"], np.zeros(len(shape.vertices)))
+        piece = hood.hood_piece(body, top)
+        neck, blades = body.z("Neck"), body.z("Spine1")
+        x_neck = shape.skeleton.heads[shape.skeleton.index("Neck"), 0]
+        v = piece.vertices
+        assert (v[:, 0] < x_neck).all() and neck - 0.3 < v[:, 2].min() < blades + 0.1 and v[:, 2].max() < neck + 0.1
+        assert np.ptp(v[:, 1]) < 0.8 * np.ptp(shape.vertices[:, 1][shape.vertices[:, 2] > blades])
+        normals = human_body.vertex_normals(top.vertices, top.faces)
+        nearest = cKDTree(top.vertices).query(v)[1]
+        off = np.einsum("ij,ij->i", v - top.vertices[nearest], normals[nearest])
+        assert off.min() >= hood.CLEAR_M - 1e-6 and off.max() > 0.03, (off.min(), off.max())
+        skin = human_body.load_base_mesh().vertex_groups["body"]
+        near = skin[cKDTree(shape.vertices[skin]).query(v)[1]]
+        assert (np.einsum("ij,ij->i", v - shape.vertices[near], body.normals[near]) > 0.01).all()
+        tri = v[piece.faces]
+        facing = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        outer = (piece.faces < len(v) // 2).all(axis=1)  # its outer layer, then the one on the hoodie
+        lower = tri[:, :, 2].mean(axis=1) < neck - 0.03  # below the fold, the hood faces back
+        assert np.mean(facing[outer & lower, 0] < 0) > 0.95 and np.mean(facing[~outer & lower, 0] > 0) > 0.8
+        opening = np.unique(garments.boundary_edges(piece.faces))  # a pouch, open only at the fold
+        assert (np.isin(opening % (len(v) // 2), np.arange(hood.COLUMNS))).all()
+        index = next(k for k, g in enumerate(outfit.garments) if g.type == "hoodie")
+        carried = dressed.mesh.vertices[dressed.garment == index]
+        lift = dressed.skeleton.heads[0, 2] - shape.skeleton.heads[0, 2]
+        gaps = np.linalg.norm(carried[:, None] - (v + [0.0, 0.0, lift])[None, :5], axis=2).min(axis=0)
+        assert gaps.max() < 1e-3, gaps  # within the layers beneath's sub-millimetre difference
+
+
 def test_garment_texture_coordinates_are_metres_along_the_cloth(people):
     """Prints keep their true size: a garment face's edges are as long in its texture coordinates
     as on the garment (within the stretch of unrolling a curved surface)."""

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import fabrics, garments as gm, hair as hr, human_body as hb
+from . import fabrics, garments as gm, hair as hr, hood, human_body as hb
 from .eyes import EyeRig, eye_rig
 from .faces import FaceRig, face_rig
 from .collider import HANDS_PART, Collider, body_parts, collider_for
@@ -171,6 +171,8 @@ def dress(shape: hb.BodyShape, outfit: Outfit) -> DressedBody:
         slot = SLOTS.index(LAYER_SLOT[kind.layer])
         phase = zlib.crc32(repr(garment).encode()) / 2**32 * 2 * np.pi  # where its folds fall: its own, by its look
         pieces = [gm.body_piece(body, kind, worn, phase)]
+        if kind.hood:
+            pieces.append(hood.hood_piece(body, pieces[0]))
         if kind.skirt is not None:
             under = pieces[0] if kind.layer == "bottom" else gm.body_piece(body, gm.GARMENT_TYPES["briefs"], worn,
                                                                            phase)

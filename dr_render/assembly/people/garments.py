@@ -62,6 +62,7 @@ class GarmentType:
     skirt: float | None = None
     open_front: bool = False
     collar: bool = False
+    hood: bool = False  # a hood folded down on the upper back (``hood``)
     trim: str = ""  # detail the fabric draws (types.TRIMS)
     sole_m: float = 0.0
     taper: float = 1.0  # how fast it closes in under what holds it up (m in per m down): 0 falls straight
@@ -84,7 +85,7 @@ GARMENT_TYPES = {g.name: g for g in (
                 trim="buttons"),
     GarmentType("sweater", "top", ("wool",), 0.032, 0.010, sleeves="long", hem=0.1, loose_m=0.06, taper=0.2),
     GarmentType("hoodie", "top", ("fleece",), 0.040, 0.012, sleeves="long", hem=0.1, loose_m=0.08, trim="pocket",
-                taper=0.1),
+                taper=0.1, hood=True),
     GarmentType("dress", "top", ("jersey", "cotton"), 0.020, 0.007, sleeves="short", hem=0.0, legs="briefs", taper=0.3,
                 skirt=0.05),
     GarmentType("jacket", "outer", ("leather", "denim", "cotton", "synthetic"), 0.048, 0.012, sleeves="long",
