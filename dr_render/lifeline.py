@@ -30,7 +30,7 @@ def child_environment() -> dict[str, str]:
 def die_with_parent() -> None:
     """When started by a batch (``PARENT_ENV`` set): end with that process. Called first thing
     by the CLI, before any work."""
-    parent = os.environ.get(PARENT_ENV, "")
+    parent = os.environ.pop(PARENT_ENV, "")  # not passed on: a process this one starts has its own parent
     if not parent.isdigit() or not sys.platform.startswith("linux"):
         return
     libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)

@@ -118,16 +118,23 @@ def _ray_says(address: str, env: dict, code: str) -> str:
     return result.stdout.strip().splitlines()[-1]
 
 
-@pytest.mark.render
-def test_a_node_that_dies_mid_render_loses_nothing_and_renders_nothing_twice(cluster, tmp_path):
-    ray_cluster, workers, env = cluster
+def _job_under_way(cluster, tmp_path: Path, frames: int):
+    """The job submitted to the cluster by a driver of its own, watched, once one of its sequences
+    has ``frames`` whole frames: the output, the driver, the watch, that sequence and its files."""
+    ray_cluster, _, env = cluster
     (tmp_path / "job.toml").write_text(JOB)
     out = tmp_path / "out"
     driver, watch = _driver(tmp_path / "job.toml", ray_cluster.address, env), RenderWatch(out)
-    seq = _sequence_with_frames(out, 2, driver)
+    seq = _sequence_with_frames(out, frames, driver)
+    return out, driver, watch, seq, _frame_files(seq)
+
+
+@pytest.mark.render
+def test_a_node_that_dies_mid_render_loses_nothing_and_renders_nothing_twice(cluster, tmp_path):
+    ray_cluster, workers, env = cluster
+    out, driver, watch, seq, kept = _job_under_way(cluster, tmp_path, 2)
     holder = read_holder(out / "locks" / f"train__{seq.name}.lock")
     lost = next(node for node in workers if node.node_id == holder["ray_node"])
-    kept = _frame_files(seq)
     ray_cluster.remove_node(lost, allow_graceful=False)  # its raylet and workers killed: the node died
     manifest, stdout = _finished(driver, out)
     most = watch.stop()
@@ -153,11 +160,7 @@ def test_a_node_that_dies_mid_render_loses_nothing_and_renders_nothing_twice(clu
 @pytest.mark.render
 def test_a_driver_killed_mid_job_and_run_again_loses_nothing(cluster, tmp_path):
     ray_cluster, _, env = cluster
-    (tmp_path / "job.toml").write_text(JOB)
-    out = tmp_path / "out"
-    driver, watch = _driver(tmp_path / "job.toml", ray_cluster.address, env), RenderWatch(out)
-    seq = _sequence_with_frames(out, 1, driver)
-    kept = _frame_files(seq)
+    out, driver, watch, seq, kept = _job_under_way(cluster, tmp_path, 1)
     driver.send_signal(signal.SIGKILL)
     driver.communicate()
     deadline = time.time() + 60
