@@ -101,16 +101,19 @@ def plan_sequence(scene_name: str, seed: int, settings: RenderSettings, n_actors
     if animal_sources is not None:
         cast["animal_sources"] = tuple(animal_sources)
     cast_people = prepare_people(people) if people is not None else None
+    spec = None
+    if replica_root is None:  # read and prepared once, however many blockings are tried
+        spec = load_spec(scene_name)
+        spec = replace(spec, people=prepare_people(spec.people), **cast)
 
     def scene_for(blocking: int, max_actors: int | None) -> AssembledScene:
-        if replica_root is not None:
+        if spec is None:
             return assemble_replica(Path(replica_root).resolve(), scene_name, seed, settings.n_frames, settings.fps,
                                     n_actors, cast_people, cast.get("animal_share", ANIMAL_SHARE),
                                     cast.get("animals", ANIMAL_CATEGORIES), cast.get("animal_sources", ANIMAL_SOURCES),
                                     blocking=blocking, max_actors=max_actors)
-        spec = load_spec(scene_name)
-        return assemble(replace(spec, people=prepare_people(spec.people), **cast), seed, settings.n_frames,
-                        settings.fps, n_actors=n_actors, people=cast_people, blocking=blocking, max_actors=max_actors)
+        return assemble(spec, seed, settings.n_frames, settings.fps, n_actors=n_actors, people=cast_people,
+                        blocking=blocking, max_actors=max_actors)
 
     scene, path, camera_params, blocking = _film(scene_for, seed, settings, blocking, fewer=n_actors is None)
     sampled = {"scene": scene.params, "camera": camera_params, "n_actors": len(scene.actors)}

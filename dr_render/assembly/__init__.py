@@ -29,11 +29,19 @@ def frame_times(n_frames: int, fps: float) -> np.ndarray:
     return np.arange(-1, n_frames + 1) / fps
 
 
-def cast_stream(seed: int, stream: str, blocking: int) -> np.random.Generator:
-    """Where another blocking of the cast (``blocking`` > 0: no camera path could film the first)
-    draws its people, places and paths from: a stream of the sequence's seed of its own. The
-    count is still drawn from the cast's first stream, so it is the same for every blocking."""
-    return rng_for(seed, f"{stream}/blocking{blocking}")
+def _cast_draws(seed: int, stream: str, sampled_range: tuple[int, int], n_actors: int | None,
+                max_actors: int | None, blocking: int) -> tuple[np.random.Generator, int, int]:
+    """The cast's random stream, the count its spec samples and the count to place. The sampled
+    count is the first draw of the cast's own stream, so it is the same for every blocking;
+    ``n_actors`` overrides it and ``max_actors`` caps it. Another blocking (``blocking`` > 0: no
+    camera path could film the first) draws its people, places and paths from a stream of the
+    sequence's seed of its own."""
+    rng = rng_for(seed, stream)
+    sampled = int(rng.integers(sampled_range[0], sampled_range[1] + 1))
+    count = sampled if n_actors is None else n_actors
+    if n_actors is None and max_actors is not None:
+        count = min(count, max_actors)
+    return (rng_for(seed, f"{stream}/blocking{blocking}") if blocking else rng), sampled, count
 
 
 def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: int | None = None,
@@ -44,13 +52,8 @@ def assemble(spec: SceneSpec, seed: int, n_frames: int, fps: float, n_actors: in
     the count sampled are recorded as ``actors_sampled``)."""
     # Streams keyed by the scene's name too: one seed gives every scene its own layout, look and cast.
     room = build_room(spec, rng_for(seed, f"{spec.name}/room"))
-    cast_rng = rng_for(seed, f"{spec.name}/cast")
-    sampled_count = int(cast_rng.integers(spec.actors[0], spec.actors[1] + 1))  # drawn either way: same stream after
-    count = sampled_count if n_actors is None else n_actors
-    if n_actors is None and max_actors is not None:
-        count = min(count, max_actors)
-    if blocking:
-        cast_rng = cast_stream(seed, f"{spec.name}/cast", blocking)
+    cast_rng, sampled_count, count = _cast_draws(seed, f"{spec.name}/cast", spec.actors, n_actors, max_actors,
+                                                 blocking)
     first_id = len(room.objects) + 1
     state = cast_rng.bit_generator.state
     while True:
@@ -98,13 +101,7 @@ def assemble_replica(root, name: str, seed: int, n_frames: int, fps: float, n_ac
     from .rooms.replica import read_replica
 
     objects, materials, occupancy, (width, depth, height), asset = read_replica(root)
-    cast_rng = rng_for(seed, "cast")
-    sampled_count = int(cast_rng.integers(1, 3))
-    count = sampled_count if n_actors is None else n_actors
-    if n_actors is None and max_actors is not None:
-        count = min(count, max_actors)
-    if blocking:
-        cast_rng = cast_stream(seed, "cast", blocking)
+    cast_rng, sampled_count, count = _cast_draws(seed, "cast", (1, 2), n_actors, max_actors, blocking)
     actors, actor_materials, actor_params, actor_assets = place_cast(
         occupancy, count, frame_times(n_frames, fps), len(objects) + 1, cast_rng, people or PeopleSources(),
         animal_share, animals, animal_sources)

@@ -192,6 +192,24 @@ def _adjacency(n: int, faces: np.ndarray) -> sparse.csr_matrix:
     return sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
 
 
+class Surface:
+    """Points with outward normals (skin, a garment) that something must stay outside of: hair
+    resting on the body and its clothes, a hood on its hoodie; queried by distance."""
+
+    def __init__(self, points: np.ndarray, normals: np.ndarray) -> None:
+        self.points, self.normals = points, normals
+        self.tree = cKDTree(points)
+
+    def outside(self, p: np.ndarray, offset: np.ndarray, passes: int = 2) -> np.ndarray:
+        """``p`` pushed out along the nearest surface point's normal to ``offset`` off it."""
+        for _ in range(passes):
+            _, nearest = self.tree.query(p, workers=1)
+            depth = offset - np.einsum("ij,ij->i", p - self.points[nearest], self.normals[nearest])
+            inside = depth > 0
+            p[inside] += depth[inside, None] * self.normals[nearest[inside]]
+        return p
+
+
 def boundary_edges(faces: np.ndarray) -> np.ndarray:
     """(E, 2) directed edges that only one triangle uses, in that triangle's winding."""
     edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])

@@ -202,23 +202,6 @@ class Strands:
         return cls(np.zeros((0, points, 3)), np.zeros(0, np.int64), np.zeros((0, points)))
 
 
-class _Surface:
-    """What hair rests on: points with outward normals (skin and garments), queried by distance."""
-
-    def __init__(self, points: np.ndarray, normals: np.ndarray) -> None:
-        self.points, self.normals = points, normals
-        self.tree = cKDTree(points)
-
-    def outside(self, p: np.ndarray, offset: np.ndarray, passes: int = 2) -> np.ndarray:
-        """``p`` pushed out along the nearest surface point's normal to ``offset`` off it."""
-        for _ in range(passes):
-            _, nearest = self.tree.query(p, workers=1)
-            depth = offset - np.einsum("ij,ij->i", p - self.points[nearest], self.normals[nearest])
-            inside = depth > 0
-            p[inside] += depth[inside, None] * self.normals[nearest[inside]]
-        return p
-
-
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
 
@@ -280,7 +263,7 @@ def _comb(style: HairStyle, head: Head, points: np.ndarray, normals: np.ndarray)
     return _unit(style.lift * normals + (1.0 - style.lift) * tangent)
 
 
-def _grow_paths(style: HairStyle, head: Head, surface: _Surface, roots, normals, rng, cut_z: float | None):
+def _grow_paths(style: HairStyle, head: Head, surface: gm.Surface, roots, normals, rng, cut_z: float | None):
     """(N, S, 3) polylines at STEP_M spacing and each strand's length in steps."""
     n = len(roots)
     steps = int(np.ceil(style.length_m / STEP_M))
@@ -404,7 +387,7 @@ def grow(body: gm.Body, head: Head, style: HairStyle, scalp: np.ndarray, surface
         return Strands.none(style.points)
     roots, normals, nearest = _roots(body, lambda p, margin: on_scalp(head, style, p, margin), body.quads[scalp],
                                      style.strands, rng)
-    surface = _Surface(surface_points, surface_normals)
+    surface = gm.Surface(surface_points, surface_normals)
     cut_z = body.z(style.cut) if style.cut else None
     path, count = _grow_paths(style, head, surface, roots, normals, rng, cut_z)
     points = _resample(path, count, style.points)

@@ -41,11 +41,13 @@ def hood_piece(body: gm.Body, top: gm.Piece) -> gm.Piece:
     z = np.broadcast_to(back_of_neck[2] + PROFILE[:, 0:1], (rows, COLUMNS))
     y = neck[1] + WIDTH_M * PROFILE[:, 2:3] * across
     base, normal = _back_at(top, y.ravel(), z.ravel(), float(top.vertices[:, 0].min()) - 1.0)
-    outer = _outside(base + normal * np.repeat(PROFILE[:, 1], COLUMNS)[:, None], top, CLEAR_M)
-    inner = _outside(base + normal * CLEAR_M, top, CLEAR_M)  # the layer lying on the hoodie
+    hoodie = gm.Surface(top.vertices, hb.vertex_normals(top.vertices, top.faces))
+    # Pushed out to CLEAR_M off the hoodie where a ray met its back at a slant (the hood's sides).
+    outer = hoodie.outside(base + normal * np.repeat(PROFILE[:, 1], COLUMNS)[:, None], CLEAR_M, passes=3)
+    inner = hoodie.outside(base + normal * CLEAR_M, CLEAR_M, passes=3)  # the layer lying on the hoodie
     points = np.vstack([outer, inner])
     faces = _pouch_faces(rows, COLUMNS, points)
-    nearest = cKDTree(top.vertices).query(points)[1]
+    nearest = hoodie.tree.query(points)[1]
     weights = gm.smoothed_weights(top.weights[nearest], faces, 2)
     uv = _vertex_uv(outer, rows)
     return gm.Piece(points, faces, weights, np.zeros(len(points)), np.vstack([uv, uv])[faces],
@@ -55,7 +57,8 @@ def hood_piece(body: gm.Body, top: gm.Piece) -> gm.Piece:
 def _back_at(top: gm.Piece, y: np.ndarray, z: np.ndarray, x_behind: float) -> tuple[np.ndarray, np.ndarray]:
     """Where rays cast forward (+x) from behind the body at heights ``z`` and sideways places ``y``
     first meet the hoodie, and its outward normal there; above the hoodie's top (the fold), the
-    hoodie's highest point behind, raised to ``z``, with a normal leaning back and up."""
+    nearest of the hoodie's back vertices in ``y`` and ``z``, moved to ``y`` and ``z``, with a normal
+    leaning back and up."""
     mesh = trimesh.Trimesh(top.vertices, top.faces, process=False)
     origins = np.column_stack([np.full(len(y), x_behind), y, z])
     hits, ray, tri = mesh.ray.intersects_location(origins, np.tile([1.0, 0.0, 0.0], (len(y), 1)))
@@ -73,19 +76,6 @@ def _back_at(top: gm.Piece, y: np.ndarray, z: np.ndarray, x_behind: float) -> tu
         nearest = cKDTree(backs[:, 1:]).query(np.column_stack([y[missed], z[missed]]))[1]
         base[missed] = np.column_stack([backs[nearest, 0], y[missed], z[missed]])
     return base, normal
-
-
-def _outside(points: np.ndarray, top: gm.Piece, clear_m: float) -> np.ndarray:
-    """``points`` pushed out along the hoodie's normals to at least ``clear_m`` off its surface
-    (the hood's sides, where rays met the hoodie's back at a slant)."""
-    normals = hb.vertex_normals(top.vertices, top.faces)
-    tree = cKDTree(top.vertices)
-    for _ in range(3):
-        nearest = tree.query(points)[1]
-        depth = clear_m - np.einsum("ij,ij->i", points - top.vertices[nearest], normals[nearest])
-        inside = depth > 0
-        points[inside] += depth[inside, None] * normals[nearest[inside]]
-    return points
 
 
 def _pouch_faces(rows: int, columns: int, points: np.ndarray) -> np.ndarray:
